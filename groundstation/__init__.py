@@ -1,0 +1,7 @@
+"""groundstation: the operator's web page (viser) for one hopping robot."""
+
+from groundstation._link import LinkStatus, RobotLink
+from groundstation._scene import RobotPose, RobotScene
+from groundstation.app import GroundStation
+
+__all__ = ["GroundStation", "LinkStatus", "RobotLink", "RobotPose", "RobotScene"]

@@ -1,0 +1,168 @@
+"""The station's side of the Zenoh link: latest telemetry in, operator commands out."""
+
+from __future__ import annotations
+
+import collections
+import json
+import threading
+import time
+from dataclasses import dataclass
+
+import zenoh
+
+from robot_link import (
+    Ack,
+    DecodeError,
+    HopEvent,
+    ModeCommand,
+    ModeRequest,
+    RobotState,
+    Topics,
+    Truth,
+    VelocityCommand,
+    decode,
+    encode,
+)
+
+
+@dataclass(frozen=True)
+class LinkStatus:
+    """What the HUD shows about the link."""
+
+    alive: bool
+    """The robot-side liveliness token is present."""
+    state_age_s: float | None
+    """Seconds since the last RobotState arrived (None: never)."""
+    state_rate_hz: float
+    """RobotState messages per second over the last second."""
+    lost: int
+    """RobotState messages missing from the sequence since start."""
+    bad_messages: int
+    """Undecodable messages dropped."""
+
+
+class RobotLink:
+    """Subscribes to one robot's telemetry and publishes the operator's commands.
+
+    Callbacks decode (a few microseconds) and store the newest message; the GUI thread reads
+    the newest values. Nothing here blocks a Zenoh callback.
+    """
+
+    def __init__(self, session: zenoh.Session, robot: str) -> None:
+        self.topics = t = Topics(robot)
+        self._session = session
+        self.state: RobotState | None = None
+        self.truth: Truth | None = None
+        self.last_hop: HopEvent | None = None
+        self.last_ack: Ack | None = None
+        self.info: dict | None = None
+        self.alive = False
+        self.bad_messages = 0
+        self.lost = 0
+        self._state_arrival = 0.0
+        self._truth_arrival = 0.0
+        self._arrivals: collections.deque[float] = collections.deque(maxlen=1000)
+        self._lock = threading.Lock()
+        self._cmd_seq = 0
+        self._pub_velocity = session.declare_publisher(t.cmd_velocity)
+        self._pub_mode = session.declare_publisher(t.cmd_mode)
+        self._subs = [
+            session.declare_subscriber(t.state, self._on_state),
+            session.declare_subscriber(t.truth, self._on_truth),
+            session.declare_subscriber(t.hop, self._on_hop),
+            session.declare_subscriber(t.ack, self._on_ack),
+        ]
+        self._alive_sub = session.liveliness().declare_subscriber(
+            t.alive, self._on_alive, history=True
+        )
+
+    # -- callbacks ----------------------------------------------------------------------------
+
+    def _decode(self, sample: zenoh.Sample, cls: type):
+        try:
+            return decode(sample.payload.to_bytes(), cls)
+        except DecodeError:
+            self.bad_messages += 1
+            return None
+
+    def _on_state(self, sample: zenoh.Sample) -> None:
+        msg = self._decode(sample, RobotState)
+        if msg is None:
+            return
+        now = time.monotonic()
+        with self._lock:
+            prev = self.state
+            if prev is not None and msg.seq > prev.seq + 1:
+                self.lost += msg.seq - prev.seq - 1
+            self.state = msg
+            self._state_arrival = now
+            self._arrivals.append(now)
+
+    def _on_truth(self, sample: zenoh.Sample) -> None:
+        msg = self._decode(sample, Truth)
+        if msg is not None:
+            self.truth = msg
+            self._truth_arrival = time.monotonic()
+
+    def _on_hop(self, sample: zenoh.Sample) -> None:
+        msg = self._decode(sample, HopEvent)
+        if msg is not None:
+            self.last_hop = msg
+
+    def _on_ack(self, sample: zenoh.Sample) -> None:
+        msg = self._decode(sample, Ack)
+        if msg is not None:
+            self.last_ack = msg
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        self.alive = sample.kind == zenoh.SampleKind.PUT
+        if not self.alive:
+            self.info = None  # a restarted robot may describe itself differently
+
+    # -- reading ------------------------------------------------------------------------------
+
+    def status(self) -> LinkStatus:
+        now = time.monotonic()
+        with self._lock:
+            age = now - self._state_arrival if self.state is not None else None
+            rate = sum(1 for a in self._arrivals if now - a <= 1.0)
+        return LinkStatus(self.alive, age, float(rate), self.lost, self.bad_messages)
+
+    def fresh_truth(self, max_age_s: float = 0.5) -> Truth | None:
+        """The newest Truth if it is recent (simulator only), else None."""
+        if self.truth is not None and time.monotonic() - self._truth_arrival <= max_age_s:
+            return self.truth
+        return None
+
+    def fetch_info(self, timeout_s: float = 1.0) -> dict | None:
+        """Ask ``hopper/{robot}/info`` once; keep and return the description."""
+        for reply in self._session.get(self.topics.info, timeout=timeout_s):
+            if reply.ok is not None:
+                try:
+                    self.info = json.loads(reply.ok.payload.to_bytes())
+                except ValueError:
+                    self.bad_messages += 1
+                    continue
+                return self.info
+        return None
+
+    # -- commanding ---------------------------------------------------------------------------
+
+    def _next_seq(self) -> int:
+        self._cmd_seq += 1
+        return self._cmd_seq
+
+    def send_velocity(self, vx: float, vz: float) -> VelocityCommand:
+        cmd = VelocityCommand(seq=self._next_seq(), t_sent=time.time(), vx=vx, vz=vz)
+        self._pub_velocity.put(encode(cmd))
+        return cmd
+
+    def send_mode(self, mode: ModeRequest) -> ModeCommand:
+        cmd = ModeCommand(seq=self._next_seq(), t_sent=time.time(), mode=mode)
+        self._pub_mode.put(encode(cmd))
+        return cmd
+
+    def close(self) -> None:
+        self._alive_sub.undeclare()
+        for sub in self._subs:
+            sub.undeclare()

@@ -1,0 +1,1 @@
+"""The ``hopper`` command line: composes robot_link, sim2d and groundstation."""

@@ -1,0 +1,80 @@
+"""``hopper demo``: the simulator and the station as two child processes.
+
+Each child has its own Zenoh session (the simulator listens on 127.0.0.1:7447, the station
+connects to it). Ctrl-C or SIGTERM stops both: they get SIGTERM, then SIGKILL after 2 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import subprocess
+import sys
+import threading
+import time
+import webbrowser
+
+
+def _child(*argv: str, **kwargs: object) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "hopper", *argv], **kwargs)
+
+
+def _forward_station_output(station: subprocess.Popen, open_browser: bool) -> None:
+    """Pass the station's lines through; open the page once it prints its real URL."""
+    for line in station.stdout:
+        sys.stdout.write(line)
+        sys.stdout.flush()
+        if open_browser and line.startswith("Ground station: "):
+            webbrowser.open(line.split(": ", 1)[1].strip())
+
+
+def _stop_all(children: list[subprocess.Popen], grace_s: float = 2.0) -> None:
+    for c in children:
+        if c.poll() is None:
+            c.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    for c in children:
+        try:
+            c.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            c.kill()
+            c.wait()
+
+
+def run_demo(args: argparse.Namespace) -> int:
+    """Start sim + station, open the page, wait for Ctrl-C/SIGTERM or a child's exit."""
+    sim_args = ["sim", "--robot", args.robot, "--scenario", args.scenario, "--seed", str(args.seed)]
+    if args.fast:
+        sim_args.append("--fast")
+    children = [_child(*sim_args)]
+    try:
+        station = _child(
+            "station",
+            "--robot",
+            args.robot,
+            "--port",
+            str(args.port),
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        children.append(station)
+        threading.Thread(
+            target=_forward_station_output, args=(station, not args.headless), daemon=True
+        ).start()
+        while all(c.poll() is None for c in children):
+            time.sleep(0.2)
+        failed = [c for c in children if c.returncode not in (None, 0)]
+        if failed:
+            print(
+                f"hopper demo: a child exited with code {failed[0].returncode}; stopping",
+                file=sys.stderr,
+            )
+            return 1
+        return 0
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        # Ignore further Ctrl-C while tearing down so no child is orphaned.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        _stop_all(children)

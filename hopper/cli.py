@@ -1,0 +1,130 @@
+"""The ``hopper`` command: demo, sim, station, echo, pub.
+
+Every subcommand defaults to the embedded loopback setup (robot side listening on
+``tcp/127.0.0.1:7447``), so it works against a running ``hopper demo`` with no flags.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from collections.abc import Sequence
+
+from robot_link import DEFAULT_ENDPOINT, DEFAULT_ROBOT
+
+
+def _add_zenoh_options(p: argparse.ArgumentParser, *, robot_side: bool) -> None:
+    g = p.add_argument_group("zenoh")
+    if robot_side:
+        g.add_argument(
+            "--listen",
+            metavar="ENDPOINT",
+            help=f"endpoint to listen on (default {DEFAULT_ENDPOINT})",
+        )
+    g.add_argument(
+        "--connect",
+        metavar="ENDPOINT",
+        help="endpoint to connect to" + ("" if robot_side else f" (default {DEFAULT_ENDPOINT})"),
+    )
+    g.add_argument(
+        "--zenoh-config",
+        metavar="FILE",
+        help="a full Zenoh JSON5 config; --listen/--connect override its endpoints",
+    )
+
+
+def _add_robot_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robot", default=DEFAULT_ROBOT, help="robot id in the keys (default salto)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hopper", description="Hopper Ground Station: simulator, station and tools."
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("demo", help="start the simulator and the ground station together")
+    p.add_argument("--port", type=int, default=8080, help="web page port (default 8080)")
+    _add_robot_option(p)
+    p.add_argument("--scenario", default="flat", help="simulator scenario (default flat)")
+    p.add_argument("--seed", type=int, default=0, help="simulator random seed")
+    p.add_argument("--headless", action="store_true", help="do not open a browser")
+    p.add_argument("--fast", action="store_true", help=argparse.SUPPRESS)
+
+    p = sub.add_parser("sim", help="run the simulated robot (robot side)")
+    _add_robot_option(p)
+    p.add_argument("--scenario", default="flat", help="terrain scenario (default flat)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same run)")
+    p.add_argument("--rate", type=float, default=200.0, help="state publish rate, Hz")
+    p.add_argument("--fast", action="store_true", help="run as fast as possible, not real time")
+    _add_zenoh_options(p, robot_side=True)
+
+    p = sub.add_parser("station", help="run the ground station web page (operator side)")
+    _add_robot_option(p)
+    p.add_argument("--port", type=int, default=8080, help="web page port (default 8080)")
+    p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
+    _add_zenoh_options(p, robot_side=False)
+
+    p = sub.add_parser("echo", help="print decoded messages of a key, one per line")
+    p.add_argument("key", help="key expression, e.g. hopper/salto/state (wildcards allowed)")
+    p.add_argument("--count", type=int, help="exit 0 after this many messages")
+    p.add_argument(
+        "--timeout",
+        type=float,
+        help="give up after S seconds: exit 1 unless --count was reached "
+        "(without --count: exit 1 only if nothing arrived)",
+    )
+    p.add_argument("--json", action="store_true", help="one JSON object of fields per line")
+    _add_zenoh_options(p, robot_side=False)
+
+    p = sub.add_parser("pub", help="publish a message built from JSON")
+    p.add_argument("key", help="key, e.g. hopper/salto/cmd/velocity")
+    p.add_argument("json", help="message fields as JSON, e.g. '{\"vx\": 0.5}'")
+    p.add_argument("--rate", type=float, help="publish repeatedly at this rate, Hz")
+    p.add_argument("--duration", type=float, help="with --rate: stop after S seconds")
+    _add_zenoh_options(p, robot_side=False)
+    return parser
+
+
+def _install_sigterm_as_interrupt() -> None:
+    """SIGTERM ends a process like Ctrl-C, so ``finally`` blocks close Zenoh sessions."""
+
+    def raise_interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, raise_interrupt)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    _install_sigterm_as_interrupt()
+    # Imports per command: `hopper pub` should not pay for viser or pymunk.
+    try:
+        if args.command == "demo":
+            from hopper._demo import run_demo
+
+            return run_demo(args)
+        if args.command == "sim":
+            from hopper._run import run_sim
+
+            return run_sim(args)
+        if args.command == "station":
+            from hopper._run import run_station
+
+            return run_station(args)
+        if args.command == "echo":
+            from hopper._tools import run_echo
+
+            return run_echo(args)
+        if args.command == "pub":
+            from hopper._tools import run_pub
+
+            return run_pub(args)
+    except KeyboardInterrupt:
+        return 130
+    raise AssertionError(args.command)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

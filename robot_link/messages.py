@@ -1,0 +1,179 @@
+"""The message catalogue: one declaration per message (fields, units, frames).
+
+Frames (../shared/DESIGN.md): world x forward, y left, z up, metres, seconds, radians.
+Attitude is ZXY Euler (yaw psi, roll phi, pitch theta; thesis section 1.4). Pitch theta is the
+rotation about world +y: positive pitch swings the foot backward (-x) and the head forward, so
+a forward-leaning leg (foot ahead of the CG, the touchdown angle that brakes forward motion)
+has negative pitch. The planar simulator lives in the x-z plane (y = 0, pitch only).
+
+Times: ``t`` is the robot's own clock (s since the robot-side process started); ``t_sent`` is
+the sender's Unix time (s), which the robot side uses to drop stale commands.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+from robot_link._schema import item, message, wire
+
+
+class Mode(enum.IntEnum):
+    """What the robot is doing (reported in RobotState and Ack)."""
+
+    IDLE = 0
+    STAND = 1
+    HOP = 2
+    FOOTHOLDS = 3
+    LEAP = 4
+    LAND = 5
+    ESTOP = 6
+
+
+class ModeRequest(enum.IntEnum):
+    """What the operator asks for (ModeCommand). E-stop latches until CLEAR_ESTOP."""
+
+    STAND = 1
+    HOP = 2
+    FOOTHOLDS = 3
+    LEAP = 4
+    LAND = 5
+    ESTOP = 6
+    CLEAR_ESTOP = 7
+
+
+class Phase(enum.IntEnum):
+    """Gait phase as the robot's estimator sees it."""
+
+    IDLE = 0
+    FLIGHT = 1
+    STANCE = 2
+    FALLEN = 3
+
+
+@message(type_id=1, topic="state")
+@dataclass(frozen=True, kw_only=True, slots=True)
+class RobotState:
+    """Estimator state, robot -> station at 100-200 Hz. 62 bytes encoded."""
+
+    seq: int = wire("u32", doc="message counter, +1 per message; gaps are losses", default=0)
+    t: float = wire("f64", unit="s", doc="robot clock", default=0.0)
+    mode: Mode = wire("enum", enum_type=Mode, doc="current mode", default=Mode.IDLE)
+    phase: Phase = wire("enum", enum_type=Phase, doc="gait phase", default=Phase.IDLE)
+    x: float = wire("f32", unit="m", doc="dead-reckoned CG position, world x", default=0.0)
+    z: float = wire("f32", unit="m", doc="CG height, world z", default=0.0)
+    pitch: float = wire("f32", unit="rad", doc="pitch estimate (about world +y)", default=0.0)
+    pitch_rate: float = wire("f32", unit="rad/s", doc="pitch rate estimate", default=0.0)
+    vx: float = wire("f32", unit="m/s", doc="CG velocity estimate, world x", default=0.0)
+    vz: float = wire("f32", unit="m/s", doc="CG velocity estimate, world z", default=0.0)
+    leg_length: float = wire("f32", unit="m", doc="CG-to-foot distance", default=0.0)
+    tail_angle: float = wire("f32", unit="rad", doc="tail wheel angle rel. body", default=0.0)
+    cmd_vx: float = wire("f32", unit="m/s", doc="liftoff vx in force (clamped)", default=0.0)
+    cmd_vz: float = wire("f32", unit="m/s", doc="liftoff vz in force (clamped)", default=0.0)
+    clamped: bool = wire("bool", doc="the last command was clamped to limits", default=False)
+    estop: bool = wire("bool", doc="E-stop latched", default=False)
+    hops: int = wire("u32", doc="touchdowns since start", default=0)
+
+
+@message(type_id=2, topic="hop")
+@dataclass(frozen=True, kw_only=True, slots=True)
+class HopEvent:
+    """One per touchdown, robot -> station."""
+
+    seq: int = wire("u32", doc="message counter", default=0)
+    t: float = wire("f64", unit="s", doc="robot clock at touchdown", default=0.0)
+    hop: int = wire("u32", doc="touchdown index", default=0)
+    has_target: bool = wire("bool", doc="a foothold target was set", default=False)
+    target_x: float = wire("f32", unit="m", doc="target foothold, world x", default=0.0)
+    target_z: float = wire("f32", unit="m", doc="target foothold, world z", default=0.0)
+    foot_x: float = wire("f32", unit="m", doc="achieved foot placement, world x", default=0.0)
+    foot_z: float = wire("f32", unit="m", doc="achieved foot placement, world z", default=0.0)
+    error_x: float = wire("f32", unit="m", doc="foot_x - target_x (0 without target)", default=0.0)
+    vx_lo: float = wire("f32", unit="m/s", doc="previous liftoff velocity, x", default=0.0)
+    vz_lo: float = wire("f32", unit="m/s", doc="previous liftoff velocity, z", default=0.0)
+    td_angle_cmd: float = wire("f32", unit="rad", doc="commanded touchdown pitch", default=0.0)
+    td_angle: float = wire("f32", unit="rad", doc="achieved touchdown pitch", default=0.0)
+    shove_correction: float = wire(
+        "f32", unit="rad", doc="SHOVE pitch correction at liftoff (0 if off)", default=0.0
+    )
+
+
+@message(type_id=3, topic="truth")
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Truth:
+    """Ground truth from the simulator or emulator (never from the real robot)."""
+
+    seq: int = wire("u32", doc="message counter", default=0)
+    t: float = wire("f64", unit="s", doc="simulation time", default=0.0)
+    x: float = wire("f32", unit="m", doc="CG, world x", default=0.0)
+    z: float = wire("f32", unit="m", doc="CG, world z", default=0.0)
+    pitch: float = wire("f32", unit="rad", doc="pitch about world +y", default=0.0)
+    pitch_rate: float = wire("f32", unit="rad/s", doc="pitch rate", default=0.0)
+    vx: float = wire("f32", unit="m/s", doc="CG velocity, world x", default=0.0)
+    vz: float = wire("f32", unit="m/s", doc="CG velocity, world z", default=0.0)
+    leg_length: float = wire("f32", unit="m", doc="CG-to-foot distance", default=0.0)
+    tail_angle: float = wire("f32", unit="rad", doc="tail angle relative to body", default=0.0)
+    foot_x: float = wire("f32", unit="m", doc="foot, world x", default=0.0)
+    foot_z: float = wire("f32", unit="m", doc="foot, world z", default=0.0)
+    in_stance: bool = wire("bool", doc="foot touching the terrain", default=False)
+    fallen: bool = wire("bool", doc="chassis touched the terrain", default=False)
+
+
+@message(type_id=10, topic="cmd/velocity")
+@dataclass(frozen=True, kw_only=True, slots=True)
+class VelocityCommand:
+    """Commanded liftoff velocity, station -> robot; stale after 0.3 s (DESIGN.md safety)."""
+
+    seq: int = wire(
+        "u32", doc="sender's counter; older seq than the last seen is dropped", default=0
+    )
+    t_sent: float = wire("f64", unit="s", doc="sender's Unix time", default=0.0)
+    vx: float = wire("f32", unit="m/s", doc="liftoff velocity, world x (forward)", default=0.0)
+    vy: float = wire("f32", unit="m/s", doc="liftoff velocity, world y (3D robots)", default=0.0)
+    vz: float = wire("f32", unit="m/s", doc="takeoff vertical velocity", default=3.0)
+    yaw_rate: float = wire("f32", unit="rad/s", doc="yaw rate (3D robots)", default=0.0)
+
+
+@item
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Foothold:
+    """One target of a FootholdPlan."""
+
+    x: float = wire("f32", unit="m", doc="world x", default=0.0)
+    y: float = wire("f32", unit="m", doc="world y", default=0.0)
+    z: float = wire("f32", unit="m", doc="world z (terrain top)", default=0.0)
+    yaw: float = wire("f32", unit="rad", doc="heading on arrival", default=0.0)
+    vz: float = wire("f32", unit="m/s", doc="takeoff vertical velocity toward it", default=3.0)
+
+
+@message(type_id=11, topic="cmd/footholds")
+@dataclass(frozen=True, kw_only=True, slots=True)
+class FootholdPlan:
+    """The whole foothold queue, station -> robot; replaces the previous plan."""
+
+    seq: int = wire("u32", doc="sender's counter", default=0)
+    t_sent: float = wire("f64", unit="s", doc="sender's Unix time", default=0.0)
+    footholds: tuple[Foothold, ...] = wire("list", item=Foothold, doc="targets in order")
+
+
+@message(type_id=12, topic="cmd/mode")
+@dataclass(frozen=True, kw_only=True, slots=True)
+class ModeCommand:
+    """Mode change request, station -> robot; answered by an Ack."""
+
+    seq: int = wire("u32", doc="sender's counter, echoed in the Ack", default=0)
+    t_sent: float = wire("f64", unit="s", doc="sender's Unix time", default=0.0)
+    mode: ModeRequest = wire("enum", enum_type=ModeRequest, doc="requested mode")
+
+
+@message(type_id=13, topic="ack")
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Ack:
+    """Robot -> station answer to a ModeCommand."""
+
+    seq: int = wire("u32", doc="message counter", default=0)
+    t: float = wire("f64", unit="s", doc="robot clock", default=0.0)
+    command_seq: int = wire("u32", doc="seq of the ModeCommand answered", default=0)
+    accepted: bool = wire("bool", doc="the request was carried out", default=False)
+    mode: Mode = wire("enum", enum_type=Mode, doc="mode after the request", default=Mode.IDLE)
+    reason: str = wire("str", doc="why, when not accepted or when it matters", default="")

@@ -1,0 +1,123 @@
+"""Command handling and watchdogs of the brain (../shared/DESIGN.md, "Safety semantics").
+
+Pure code: every time is passed in (Unix seconds for command ages, as commands carry their
+sender's Unix time), nothing is read from a clock and nothing is sent. The process around it
+(simulator node, XBee adapter) feeds commands in and applies what :class:`Supervisor` decides.
+
+Rules:
+* a velocity command older than ``SafetyParams.command_budget_s`` on arrival is dropped, and so
+  is one sent before the newest accepted one (out of order);
+* no fresh velocity command for ``SafetyParams.hold_timeout_s`` means hop in place (v = 0,
+  nominal vz);
+* commands outside the robot's limits are clamped and the clamp is reported;
+* E-stop latches until an explicit CLEAR_ESTOP; while latched, every other mode request is
+  refused (with a reason in the Ack).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from robot_link.messages import Mode, ModeCommand, ModeRequest, VelocityCommand
+
+
+@dataclass(frozen=True)
+class SafetyParams:
+    """Watchdog budgets and command limits."""
+
+    command_budget_s: float = 0.3
+    """Oldest acceptable velocity command on arrival, s (DESIGN.md)."""
+    hold_timeout_s: float = 0.3
+    """Without a fresh command for this long the robot hops in place, s."""
+    vx_max: float = 1.5
+    """Largest commanded liftoff |vx|, m/s (thesis 3.3 joystick limits are tighter at low vz)."""
+    vz_min: float = 1.9
+    """Smallest takeoff vertical velocity, m/s (thesis 4.3: leg push-off span 1.9-4.4 m/s)."""
+    vz_max: float = 4.4
+    """Largest takeoff vertical velocity, m/s."""
+    vz_nominal: float = 3.0
+    """Hop-in-place takeoff vertical velocity, m/s (apex ~0.46 m)."""
+
+
+@dataclass(frozen=True)
+class VelocitySetpoint:
+    """The liftoff velocity in force after the watchdog and the clamp."""
+
+    vx: float
+    """m/s, world x."""
+    vz: float
+    """m/s, takeoff vertical velocity."""
+    clamped: bool
+    """The command that produced it was outside the limits."""
+    fresh: bool
+    """False when the watchdog replaced a missing or stale command with hop in place."""
+
+
+@dataclass(frozen=True)
+class ModeDecision:
+    """What the supervisor did with a ModeCommand: the Ack's content."""
+
+    accepted: bool
+    mode: Mode
+    reason: str
+
+
+@dataclass
+class Supervisor:
+    """Velocity gate, E-stop latch and mode requests. State lives here; times come in."""
+
+    params: SafetyParams = field(default_factory=SafetyParams)
+    mode: Mode = Mode.HOP
+    estop: bool = False
+    dropped_stale: int = 0
+    """Velocity commands dropped for being too old or out of order."""
+    _last_sent: float = -math.inf
+    _last_arrival: float = -math.inf
+    _vx: float = 0.0
+    _vz: float | None = None
+    _clamped: bool = False
+
+    def on_velocity(self, cmd: VelocityCommand, now: float) -> bool:
+        """Take a velocity command that arrived at Unix time ``now``; False if dropped."""
+        p = self.params
+        age = now - cmd.t_sent
+        if age > p.command_budget_s or cmd.t_sent < self._last_sent:
+            self.dropped_stale += 1
+            return False
+        vx = min(max(cmd.vx, -p.vx_max), p.vx_max)
+        vz = min(max(cmd.vz, p.vz_min), p.vz_max)
+        self._clamped = vx != cmd.vx or vz != cmd.vz
+        self._vx, self._vz = vx, vz
+        self._last_sent = cmd.t_sent
+        self._last_arrival = now
+        return True
+
+    def setpoint(self, now: float) -> VelocitySetpoint:
+        """The velocity in force at Unix time ``now`` (hop in place when commands stop)."""
+        p = self.params
+        if now - self._last_arrival > p.hold_timeout_s or self._vz is None:
+            return VelocitySetpoint(0.0, p.vz_nominal, self._clamped, fresh=False)
+        return VelocitySetpoint(self._vx, self._vz, self._clamped, fresh=True)
+
+    def on_mode(self, cmd: ModeCommand) -> ModeDecision:
+        """Apply a mode request; the result is what the Ack says."""
+        req = cmd.mode
+        if req is ModeRequest.ESTOP:
+            self.estop = True
+            self.mode = Mode.ESTOP
+            return ModeDecision(True, self.mode, "e-stop latched")
+        if req is ModeRequest.CLEAR_ESTOP:
+            if not self.estop:
+                return ModeDecision(True, self.mode, "no e-stop was latched")
+            self.estop = False
+            self.mode = Mode.IDLE
+            return ModeDecision(True, self.mode, "e-stop cleared; robot idle")
+        if self.estop:
+            return ModeDecision(False, self.mode, "e-stop latched: clear it first")
+        supported = {ModeRequest.HOP: Mode.HOP, ModeRequest.STAND: Mode.IDLE}
+        if req not in supported:
+            return ModeDecision(False, self.mode, f"{req.name.lower()} not available yet")
+        self.mode = supported[req]
+        reason = "" if req is ModeRequest.HOP else "stand: robot stops hopping (no balance yet)"
+        return ModeDecision(True, self.mode, reason)

@@ -1,0 +1,73 @@
+"""Zenoh key expressions of one robot (../shared/DESIGN.md, "Zenoh key expressions")."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from robot_link._schema import CATALOGUE, MessageError
+
+DEFAULT_ROBOT = "salto"
+
+
+@dataclass(frozen=True)
+class Topics:
+    """All keys of robot ``robot``: ``Topics("salto").state == "hopper/salto/state"``."""
+
+    robot: str = DEFAULT_ROBOT
+
+    def __post_init__(self) -> None:
+        if not self.robot or any(c in self.robot for c in "/*$?#"):
+            raise ValueError(f"robot id {self.robot!r} must be one key chunk (no / * $ ? #)")
+
+    def key(self, suffix: str) -> str:
+        return f"hopper/{self.robot}/{suffix}"
+
+    @property
+    def state(self) -> str:
+        return self.key("state")
+
+    @property
+    def hop(self) -> str:
+        return self.key("hop")
+
+    @property
+    def truth(self) -> str:
+        return self.key("truth")
+
+    @property
+    def cmd_velocity(self) -> str:
+        return self.key("cmd/velocity")
+
+    @property
+    def cmd_footholds(self) -> str:
+        return self.key("cmd/footholds")
+
+    @property
+    def cmd_mode(self) -> str:
+        return self.key("cmd/mode")
+
+    @property
+    def ack(self) -> str:
+        return self.key("ack")
+
+    @property
+    def info(self) -> str:
+        """Queryable: robot description as JSON (planar, limits, terrain geometry)."""
+        return self.key("info")
+
+    @property
+    def alive(self) -> str:
+        """Liveliness token of the robot-side process."""
+        return self.key("alive")
+
+
+def message_type_for_key(key: str) -> type:
+    """The message class that travels on ``key`` (``hopper/{robot}/{topic}``)."""
+    parts = key.split("/", 2)
+    if len(parts) != 3 or parts[0] != "hopper" or not parts[1]:
+        raise MessageError(f"{key!r} is not a hopper/ROBOT/TOPIC key")
+    for cls, spec in CATALOGUE.items():
+        if spec.topic == parts[2]:
+            return cls
+    known = ", ".join(sorted(s.topic for s in CATALOGUE.values()))
+    raise MessageError(f"no message travels on {parts[2]!r}; known topics: {known}")

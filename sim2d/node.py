@@ -1,0 +1,230 @@
+"""The simulator process: sim2d physics + onboard stack behind the robot's Zenoh API.
+
+Publishes RobotState and Truth every control tick (200 Hz by default), a HopEvent per
+touchdown and an Ack per ModeCommand; takes VelocityCommand and ModeCommand; answers
+``hopper/{robot}/info`` with the robot description and terrain geometry; holds the liveliness
+token ``hopper/{robot}/alive``. Subscriber callbacks only queue the raw bytes: decoding and the
+supervisor run on the simulation thread, so a slow callback never delays the session.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import sys
+import threading
+import time
+from dataclasses import dataclass
+
+import zenoh
+
+from robot_link import (
+    Ack,
+    DecodeError,
+    HopEvent,
+    Mode,
+    ModeCommand,
+    Phase,
+    RobotState,
+    Topics,
+    Truth,
+    VelocityCommand,
+    decode,
+    encode,
+)
+from robot_link.onboard.supervisor import SafetyParams, Supervisor
+from sim2d import Simulation, terrain_geometry
+
+_PHASES = {"flight": Phase.FLIGHT, "stance": Phase.STANCE, "fallen": Phase.FALLEN}
+
+
+@dataclass(frozen=True)
+class NodeOptions:
+    """How the simulator process runs."""
+
+    robot: str = "salto"
+    scenario: str = "flat"
+    seed: int = 0
+    rate_hz: float = 200.0
+    """State/Truth publish rate and command-handling rate, Hz."""
+    realtime: bool = True
+    """False (``--fast``): run as fast as the CPU allows."""
+
+
+class SimNode:
+    """One simulated robot on one Zenoh session. ``run()`` until ``stop()``."""
+
+    def __init__(self, session: zenoh.Session, options: NodeOptions) -> None:
+        self.options = options
+        self.topics = Topics(options.robot)
+        self.sim = Simulation(scenario=options.scenario, seed=options.seed)
+        self.supervisor = Supervisor(SafetyParams())
+        self.bad_messages = 0
+        self._inbox: collections.deque[tuple[str, bytes, float]] = collections.deque(maxlen=256)
+        self._stop = threading.Event()
+        self._seq = {"state": 0, "truth": 0, "hop": 0, "ack": 0}
+        t = self.topics
+        self._session = session
+        self._pub_state = session.declare_publisher(t.state)
+        self._pub_truth = session.declare_publisher(t.truth)
+        self._pub_hop = session.declare_publisher(t.hop)
+        self._pub_ack = session.declare_publisher(t.ack)
+        self._subs = [
+            session.declare_subscriber(t.cmd_velocity, self._enqueue),
+            session.declare_subscriber(t.cmd_mode, self._enqueue),
+        ]
+        self._info = session.declare_queryable(t.info, self._answer_info)
+        self._alive = session.liveliness().declare_token(t.alive)
+
+    # -- Zenoh callbacks: tiny, they only hand off ------------------------------------------
+
+    def _enqueue(self, sample: zenoh.Sample) -> None:
+        self._inbox.append((str(sample.key_expr), sample.payload.to_bytes(), time.time()))
+
+    def _answer_info(self, query: zenoh.Query) -> None:
+        query.reply(query.key_expr, json.dumps(self.describe()).encode())
+
+    def describe(self) -> dict:
+        """The robot description served on ``hopper/{robot}/info``."""
+        p = self.supervisor.params
+        return {
+            "robot": self.options.robot,
+            "kind": "simulator",
+            "planar": True,
+            "scenario": self.options.scenario,
+            "terrain": terrain_geometry(self.options.scenario),
+            "limits": {"vx_max": p.vx_max, "vz_min": p.vz_min, "vz_max": p.vz_max},
+            "vz_nominal": p.vz_nominal,
+            "rate_hz": self.options.rate_hz,
+            "has_truth": True,
+        }
+
+    # -- the simulation thread --------------------------------------------------------------
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def run(self, duration: float | None = None) -> None:
+        """Step, handle commands and publish until ``stop()`` (or ``duration`` sim seconds)."""
+        dt = 1.0 / self.options.rate_hz
+        start_wall = time.perf_counter()
+        start_sim = self.sim.t
+        while not self._stop.is_set():
+            if duration is not None and self.sim.t - start_sim >= duration:
+                break
+            self._handle_inbox()
+            self._apply_setpoint()
+            self.sim.step(dt)
+            self._publish()
+            if self.options.realtime:
+                lag = (self.sim.t - start_sim) - (time.perf_counter() - start_wall)
+                if lag > 0:
+                    self._stop.wait(lag)
+                elif lag < -0.5:  # fell far behind (machine busy): do not try to catch up
+                    start_wall = time.perf_counter() - (self.sim.t - start_sim)
+
+    def _handle_inbox(self) -> None:
+        t = self.topics
+        while self._inbox:
+            key, payload, arrived = self._inbox.popleft()
+            try:
+                if key == t.cmd_velocity:
+                    self.supervisor.on_velocity(decode(payload, VelocityCommand), arrived)
+                elif key == t.cmd_mode:
+                    self._on_mode(decode(payload, ModeCommand))
+            except DecodeError as exc:
+                self.bad_messages += 1
+                print(f"sim: dropped bad message on {key}: {exc}", file=sys.stderr, flush=True)
+
+    def _on_mode(self, cmd: ModeCommand) -> None:
+        decision = self.supervisor.on_mode(cmd)
+        if decision.accepted:
+            self.sim.set_estop(self.supervisor.estop)
+            hopping = self.supervisor.mode is Mode.HOP
+            if hopping and self.sim.truth().fallen:
+                # A simulator convenience, like a handler picking the robot up.
+                self.sim.reset(x=self.sim.truth().x)
+            self.sim.set_hopping(hopping)
+        ack = Ack(
+            seq=self._next("ack"),
+            t=self.sim.t,
+            command_seq=cmd.seq,
+            accepted=decision.accepted,
+            mode=decision.mode,
+            reason=decision.reason,
+        )
+        self._pub_ack.put(encode(ack))
+
+    def _apply_setpoint(self) -> None:
+        sp = self.supervisor.setpoint(time.time())
+        self._setpoint_clamped = sp.clamped or self.sim.set_command(vx=sp.vx, vz=sp.vz)[2]
+
+    def _next(self, name: str) -> int:
+        self._seq[name] += 1
+        return self._seq[name]
+
+    def _publish(self) -> None:
+        truth = self.sim.truth()
+        est = self.sim.estimate()
+        cmd_vx, cmd_vz = self.sim.command
+        sup = self.supervisor
+        state = RobotState(
+            seq=self._next("state"),
+            t=est.t,
+            mode=sup.mode,
+            phase=_PHASES.get(est.phase, Phase.IDLE),
+            x=est.x,
+            z=est.z,
+            pitch=est.pitch,
+            pitch_rate=truth.pitch_rate,
+            vx=est.vx,
+            vz=est.vz,
+            leg_length=est.leg_length,
+            tail_angle=truth.tail_angle,
+            cmd_vx=cmd_vx,
+            cmd_vz=cmd_vz,
+            clamped=self._setpoint_clamped,
+            estop=sup.estop,
+            hops=est.hops,
+        )
+        self._pub_state.put(encode(state))
+        self._pub_truth.put(
+            encode(
+                Truth(
+                    seq=self._next("truth"),
+                    t=truth.t,
+                    x=truth.x,
+                    z=truth.z,
+                    pitch=truth.pitch,
+                    pitch_rate=truth.pitch_rate,
+                    vx=truth.vx,
+                    vz=truth.vz,
+                    leg_length=truth.leg_length,
+                    tail_angle=truth.tail_angle,
+                    foot_x=truth.foot_x,
+                    foot_z=truth.foot_z,
+                    in_stance=truth.in_stance,
+                    fallen=truth.fallen,
+                )
+            )
+        )
+        for rec in self.sim.pop_hop_records():
+            event = HopEvent(
+                seq=self._next("hop"),
+                t=rec.t,
+                hop=rec.hop,
+                foot_x=rec.foot_x,
+                foot_z=rec.foot_z,
+                vx_lo=rec.vx_liftoff,
+                vz_lo=rec.vz_liftoff,
+                td_angle_cmd=rec.td_angle_cmd,
+                td_angle=rec.td_angle,
+            )
+            self._pub_hop.put(encode(event))
+
+    def close(self) -> None:
+        """Undeclare everything (the session itself is closed by its owner)."""
+        self._alive.undeclare()
+        self._info.undeclare()
+        for sub in self._subs:
+            sub.undeclare()

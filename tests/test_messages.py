@@ -1,0 +1,201 @@
+"""The message catalogue: codec round trips, JSON form, bad bytes, frames built by hand."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import struct
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from robot_link import (
+    CATALOGUE,
+    PROTOCOL_VERSION,
+    DecodeError,
+    Foothold,
+    FootholdPlan,
+    MessageError,
+    Mode,
+    ModeCommand,
+    ModeRequest,
+    RobotState,
+    VelocityCommand,
+    decode,
+    encode,
+    from_json_dict,
+    to_json_dict,
+)
+
+MESSAGES = sorted(CATALOGUE, key=lambda c: CATALOGUE[c].type_id)
+
+
+def _scalar_strategy(kind: str, enum_type):
+    if kind == "f32":
+        return st.floats(width=32, allow_nan=False, allow_infinity=False)
+    if kind == "f64":
+        return st.floats(allow_nan=False, allow_infinity=False)
+    if kind == "u8":
+        return st.integers(0, 0xFF)
+    if kind == "u16":
+        return st.integers(0, 0xFFFF)
+    if kind == "u32":
+        return st.integers(0, 0xFFFFFFFF)
+    if kind == "bool":
+        return st.booleans()
+    if kind == "enum":
+        return st.sampled_from(list(enum_type))
+    raise AssertionError(kind)
+
+
+def _strategy_for(cls):
+    """Any valid instance of a declared message, built from its own declaration."""
+    fields = {}
+    for f in CATALOGUE[cls].fields:
+        if f.kind == "str":
+            fields[f.name] = st.text(max_size=60)
+        elif f.kind == "list":
+            item_fields = {
+                g.name: _scalar_strategy(g.metadata["kind"], g.metadata["enum"])
+                for g in dataclasses.fields(f.item)
+            }
+            fields[f.name] = st.lists(st.builds(f.item, **item_fields), max_size=20).map(tuple)
+        else:
+            fields[f.name] = _scalar_strategy(f.kind, f.enum_type)
+    return st.builds(cls, **fields)
+
+
+def _sample(cls):
+    """A valid instance with defaults (ModeCommand's mode has none)."""
+    return cls(mode=ModeRequest.HOP) if cls is ModeCommand else cls()
+
+
+@pytest.mark.parametrize("cls", MESSAGES, ids=lambda c: c.__name__)
+@settings(max_examples=150, deadline=None)
+@given(data=st.data())
+def test_binary_round_trip(cls, data):
+    msg = data.draw(_strategy_for(cls))
+    assert decode(encode(msg)) == msg
+    assert decode(encode(msg), cls) == msg
+
+
+@pytest.mark.parametrize("cls", MESSAGES, ids=lambda c: c.__name__)
+@settings(max_examples=100, deadline=None)
+@given(data=st.data())
+def test_json_round_trip(cls, data):
+    msg = data.draw(_strategy_for(cls))
+    assert from_json_dict(cls, to_json_dict(msg)) == msg
+
+
+@pytest.mark.parametrize("cls", MESSAGES, ids=lambda c: c.__name__)
+def test_every_truncation_and_extension_is_a_decode_error(cls):
+    raw = encode(_sample(cls))
+    for n in range(len(raw)):
+        with pytest.raises(DecodeError):
+            decode(raw[:n])
+    with pytest.raises(DecodeError, match="trailing"):
+        decode(raw + b"\x00")
+
+
+@pytest.mark.parametrize("cls", MESSAGES, ids=lambda c: c.__name__)
+def test_bad_header_is_a_decode_error(cls):
+    raw = encode(_sample(cls))
+    with pytest.raises(DecodeError, match="version"):
+        decode(bytes([PROTOCOL_VERSION + 1]) + raw[1:])
+    with pytest.raises(DecodeError, match="unknown message type"):
+        decode(raw[:1] + bytes([250]) + raw[2:])
+    other = next(c for c in MESSAGES if c is not cls)
+    with pytest.raises(DecodeError, match="expected"):
+        decode(raw, other)
+
+
+@pytest.mark.parametrize("cls", MESSAGES, ids=lambda c: c.__name__)
+@settings(max_examples=300, deadline=None)
+@given(junk=st.binary(max_size=120))
+def test_random_bytes_raise_only_decode_error(cls, junk):
+    # Half the inputs get a valid header so the field decoders are exercised too.
+    header = bytes([PROTOCOL_VERSION, CATALOGUE[cls].type_id])
+    for payload in (junk, header + junk):
+        try:
+            decode(payload)
+        except DecodeError:
+            pass
+
+
+def test_velocity_command_frame_built_byte_by_byte():
+    frame = (
+        bytes([1, 10])  # version 1, VelocityCommand
+        + struct.pack("<I", 7)  # seq
+        + struct.pack("<d", 1700000000.25)  # t_sent, Unix s
+        + struct.pack("<ffff", 0.5, 0.0, 3.0, 0.0)  # vx, vy, vz, yaw_rate
+    )
+    msg = VelocityCommand(seq=7, t_sent=1700000000.25, vx=0.5, vz=3.0)
+    assert decode(frame) == msg
+    assert encode(msg) == frame
+
+
+def test_foothold_plan_frame_built_byte_by_byte():
+    frame = (
+        bytes([1, 11])
+        + struct.pack("<Id", 3, 2.0)
+        + bytes([2])  # two footholds
+        + struct.pack("<fffff", 0.5, 0.0, 0.0, 0.0, 3.0)
+        + struct.pack("<fffff", 1.0, 0.0, 0.43, 0.0, 3.5)
+    )
+    plan = decode(frame)
+    assert plan == FootholdPlan(
+        seq=3,
+        t_sent=2.0,
+        footholds=(
+            Foothold(x=0.5),
+            Foothold(x=1.0, z=struct.unpack("<f", struct.pack("<f", 0.43))[0], vz=3.5),
+        ),
+    )
+
+
+def test_nan_and_bad_enum_in_bytes_are_decode_errors():
+    good = encode(RobotState(mode=Mode.HOP))
+    # RobotState: header(2) seq(4) t(8) mode(1) phase(1) x(4)...
+    nan_x = good[:16] + struct.pack("<f", math.nan) + good[20:]
+    with pytest.raises(DecodeError, match="non-finite"):
+        decode(nan_x)
+    bad_mode = good[:14] + bytes([99]) + good[15:]
+    with pytest.raises(DecodeError, match="not a Mode"):
+        decode(bad_mode)
+
+
+def test_state_fits_one_xbee_frame():
+    # 100-byte XBee Series 1 payload (../shared/notes/salto_robot_facts.md).
+    assert len(encode(RobotState())) <= 100
+
+
+@pytest.mark.parametrize(
+    ("data", "match"),
+    [
+        ({"vx": 0.5, "speed": 1}, "unknown field"),
+        ({"vx": "fast"}, "expected a number"),
+        ({"vx": True}, "expected a number"),
+        ({"seq": -1}, "outside"),
+        ({"seq": 1.5}, "expected an integer"),
+    ],
+)
+def test_json_errors_name_the_field(data, match):
+    with pytest.raises(MessageError, match=match):
+        from_json_dict(VelocityCommand, data)
+
+
+def test_non_finite_values_are_refused_on_encode():
+    with pytest.raises(MessageError, match="finite"):
+        encode(VelocityCommand(vx=math.nan))
+    with pytest.raises(MessageError, match="finite"):
+        encode(VelocityCommand(vz=math.inf))
+
+
+def test_enum_json_uses_names():
+    assert to_json_dict(ModeCommand(mode=ModeRequest.ESTOP))["mode"] == "estop"
+    assert from_json_dict(ModeCommand, {"mode": "clear_estop"}).mode is ModeRequest.CLEAR_ESTOP
+    with pytest.raises(MessageError, match="one of"):
+        from_json_dict(ModeCommand, {"mode": "fly"})
+    with pytest.raises(MessageError, match="mode"):
+        from_json_dict(ModeCommand, {})
