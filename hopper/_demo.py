@@ -43,7 +43,8 @@ def _stop_all(children: list[subprocess.Popen], grace_s: float = 2.0) -> None:
 
 def run_demo(args: argparse.Namespace) -> int:
     """Start sim + station, open the page, wait for Ctrl-C/SIGTERM or a child's exit."""
-    sim_args = ["sim", "--robot", args.robot, "--scenario", args.scenario, "--seed", str(args.seed)]
+    sim_args = ["sim", "--robot", args.robot, "--scenario", args.scenario]
+    sim_args += ["--seed", str(args.seed), "--listen", args.listen]
     if args.fast:
         sim_args.append("--fast")
     children = [_child(*sim_args)]
@@ -54,6 +55,8 @@ def run_demo(args: argparse.Namespace) -> int:
             args.robot,
             "--port",
             str(args.port),
+            "--connect",
+            args.listen,
             stdout=subprocess.PIPE,
             text=True,
         )

@@ -50,6 +50,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", default="flat", help="simulator scenario (default flat)")
     p.add_argument("--seed", type=int, default=0, help="simulator random seed")
     p.add_argument("--headless", action="store_true", help="do not open a browser")
+    p.add_argument(
+        "--listen",
+        metavar="ENDPOINT",
+        default="tcp/127.0.0.1:7447",
+        help="Zenoh endpoint the simulator listens on and the station connects to "
+        "(default tcp/127.0.0.1:7447)",
+    )
     p.add_argument("--fast", action="store_true", help=argparse.SUPPRESS)
 
     p = sub.add_parser("sim", help="run the simulated robot (robot side)")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import collections
 import json
+import math
 import sys
 import threading
 import time
@@ -22,6 +23,7 @@ from robot_link import (
     Ack,
     DecodeError,
     HopEvent,
+    MessageError,
     Mode,
     ModeCommand,
     Phase,
@@ -34,6 +36,10 @@ from robot_link import (
 )
 from robot_link.onboard.supervisor import SafetyParams, Supervisor
 from sim2d import Simulation, terrain_geometry
+
+def _or_zero(value: float) -> float:
+    return value if math.isfinite(value) else 0.0
+
 
 _PHASES = {"flight": Phase.FLIGHT, "stance": Phase.STANCE, "fallen": Phase.FALLEN}
 
@@ -115,7 +121,11 @@ class SimNode:
             self._handle_inbox()
             self._apply_setpoint()
             self.sim.step(dt)
-            self._publish()
+            try:
+                self._publish()
+            except MessageError as exc:  # a bug upstream must not stop the robot
+                self.bad_messages += 1
+                print(f"sim: could not publish: {exc}", file=sys.stderr, flush=True)
             if self.options.realtime:
                 lag = (self.sim.t - start_sim) - (time.perf_counter() - start_wall)
                 if lag > 0:
@@ -215,8 +225,9 @@ class SimNode:
                 hop=rec.hop,
                 foot_x=rec.foot_x,
                 foot_z=rec.foot_z,
-                vx_lo=rec.vx_liftoff,
-                vz_lo=rec.vz_liftoff,
+                # The first touchdown has no previous liftoff: NaN there, 0 on the wire.
+                vx_lo=_or_zero(rec.vx_liftoff),
+                vz_lo=_or_zero(rec.vz_liftoff),
                 td_angle_cmd=rec.td_angle_cmd,
                 td_angle=rec.td_angle,
             )

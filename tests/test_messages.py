@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import struct
@@ -66,6 +67,10 @@ def _strategy_for(cls):
     return st.builds(cls, **fields)
 
 
+def _f32(value: float) -> float:
+    return struct.unpack("<f", struct.pack("<f", value))[0]
+
+
 def _sample(cls):
     """A valid instance with defaults (ModeCommand's mode has none)."""
     return cls(mode=ModeRequest.HOP) if cls is ModeCommand else cls()
@@ -117,10 +122,8 @@ def test_random_bytes_raise_only_decode_error(cls, junk):
     # Half the inputs get a valid header so the field decoders are exercised too.
     header = bytes([PROTOCOL_VERSION, CATALOGUE[cls].type_id])
     for payload in (junk, header + junk):
-        try:
+        with contextlib.suppress(DecodeError):  # anything else fails the test
             decode(payload)
-        except DecodeError:
-            pass
 
 
 def test_velocity_command_frame_built_byte_by_byte():

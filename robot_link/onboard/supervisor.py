@@ -115,9 +115,9 @@ class Supervisor:
             return ModeDecision(True, self.mode, "e-stop cleared; robot idle")
         if self.estop:
             return ModeDecision(False, self.mode, "e-stop latched: clear it first")
-        supported = {ModeRequest.HOP: Mode.HOP, ModeRequest.STAND: Mode.IDLE}
+        supported = {ModeRequest.HOP: Mode.HOP, ModeRequest.STAND: Mode.STAND}
         if req not in supported:
             return ModeDecision(False, self.mode, f"{req.name.lower()} not available yet")
         self.mode = supported[req]
-        reason = "" if req is ModeRequest.HOP else "stand: robot stops hopping (no balance yet)"
+        reason = "" if req is ModeRequest.HOP else "stops hopping, then balances on the leg"
         return ModeDecision(True, self.mode, reason)

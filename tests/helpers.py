@@ -1,0 +1,106 @@
+"""Test helpers: free loopback ports, `hopper` subprocesses, process-tree checks."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def hopper(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
+    """Run the `hopper` command to completion (as the console script would)."""
+    return subprocess.run(
+        [sys.executable, "-m", "hopper", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def child_pids(pid: int) -> list[int]:
+    """Direct children of ``pid`` (Linux /proc)."""
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            return [int(p) for p in f.read().split()]
+    except FileNotFoundError:
+        return []
+
+
+def pid_alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+@dataclass
+class Demo:
+    """A running `hopper demo --headless` on its own ports."""
+
+    proc: subprocess.Popen
+    endpoint: str
+    url: str
+
+    def hopper(self, *args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
+        return hopper(*args, "--connect", self.endpoint, timeout=timeout)
+
+
+def start_demo(extra: tuple[str, ...] = ()) -> Demo:
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    port = free_port()
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "hopper",
+            "demo",
+            "--headless",
+            "--port",
+            str(port),
+            "--listen",
+            endpoint,
+            *extra,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 60
+    url = None
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        if line.startswith("Ground station: "):
+            url = line.split(": ", 1)[1].strip()
+            break
+    if url is None:
+        proc.kill()
+        out, err = proc.communicate()
+        raise AssertionError(f"demo printed no URL; stderr:\n{err}")
+    return Demo(proc, endpoint, url)
+
+
+def stop_process_tree(proc: subprocess.Popen) -> None:
+    kids = child_pids(proc.pid)
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    for k in kids:
+        if pid_alive(k):
+            os.kill(k, signal.SIGKILL)

@@ -1,0 +1,55 @@
+"""The `hopper` command's contract that needs no robot: help, input errors, timeouts."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.helpers import free_port, hopper
+
+SUBCOMMANDS = ["demo", "sim", "station", "echo", "pub"]
+
+
+@pytest.mark.parametrize("sub", SUBCOMMANDS)
+def test_every_subcommand_has_help(sub):
+    result = hopper(sub, "--help")
+    assert result.returncode == 0
+    assert "usage: hopper " + sub in result.stdout
+
+
+@pytest.mark.parametrize(
+    ("payload", "message"),
+    [
+        ("{vx: 0.5}", "not valid JSON"),
+        ('{"vx": 0.5, "speed": 2}', "unknown field(s) speed"),
+        ('{"vx": "fast"}', "VelocityCommand.vx: expected a number"),
+        ('{"vx": NaN}', "NaN is not a finite number"),
+        ('{"vz": Infinity}', "Infinity is not a finite number"),
+        ('{"vx": 1e39}', "does not fit a 32-bit float"),
+        ("[1, 2]", "expected a JSON object"),
+    ],
+)
+def test_pub_bad_json_exits_2_with_a_message(payload, message):
+    result = hopper("pub", "hopper/salto/cmd/velocity", payload)
+    assert result.returncode == 2
+    assert message in result.stderr
+
+
+def test_pub_unknown_topic_exits_2():
+    result = hopper("pub", "hopper/salto/cmd/fly", "{}")
+    assert result.returncode == 2
+    assert "no message travels on 'cmd/fly'" in result.stderr
+
+
+def test_pub_mode_names_are_checked():
+    result = hopper("pub", "hopper/salto/cmd/mode", '{"mode": "fly"}')
+    assert result.returncode == 2
+    assert "is not one of" in result.stderr
+
+
+def test_echo_times_out_with_exit_1_when_no_robot():
+    endpoint = f"tcp/127.0.0.1:{free_port()}"  # nothing listens there
+    result = hopper(
+        "echo", "hopper/salto/state", "--count", "1", "--timeout", "1.5", "--connect", endpoint
+    )
+    assert result.returncode == 1
+    assert "timeout: 0 of 1 messages" in result.stderr
