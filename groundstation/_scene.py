@@ -14,7 +14,7 @@ BODY_COLOR = (60, 90, 160)
 LEG_COLOR = (40, 40, 40)
 FOOT_COLOR = (220, 120, 30)
 TAIL_COLOR = (200, 60, 60)
-TERRAIN_COLOR = (150, 160, 150)
+TERRAIN_COLOR = (120, 135, 120)
 
 
 def pitch_wxyz(pitch: float) -> tuple[float, float, float, float]:

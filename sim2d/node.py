@@ -37,6 +37,7 @@ from robot_link import (
 from robot_link.onboard.supervisor import SafetyParams, Supervisor
 from sim2d import Simulation, terrain_geometry
 
+
 def _or_zero(value: float) -> float:
     return value if math.isfinite(value) else 0.0
 
@@ -64,7 +65,11 @@ class SimNode:
         self.options = options
         self.topics = Topics(options.robot)
         self.sim = Simulation(scenario=options.scenario, seed=options.seed)
-        self.supervisor = Supervisor(SafetyParams())
+        limits = self.sim.controller.params  # one source for the robot's command limits
+        self.supervisor = Supervisor(
+            SafetyParams(vx_max=limits.vx_max, vz_min=limits.vz_min, vz_max=limits.vz_max)
+        )
+        self._setpoint_clamped = False
         self.bad_messages = 0
         self._inbox: collections.deque[tuple[str, bytes, float]] = collections.deque(maxlen=256)
         self._stop = threading.Event()

@@ -1,0 +1,81 @@
+"""The page in a real headless Chromium (Debian's /usr/bin/chromium, driven by Playwright)."""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+CHROMIUM = os.environ.get("HOPPER_CHROMIUM", "/usr/bin/chromium")
+# Flags for a closed network, as root (/work/.library/env notes): no sandbox, no background
+# connections that the machine would refuse.
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+
+@pytest.fixture
+def page() -> Iterator[object]:
+    from playwright.sync_api import sync_playwright
+
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"{CHROMIUM} not found: install Debian's chromium (apt-get install chromium)")
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+        try:
+            yield browser.new_page(viewport={"width": 1280, "height": 800})
+        finally:
+            browser.close()
+
+
+def _state(demo) -> dict:
+    out = demo.hopper("echo", "hopper/salto/state", "--count", "1", "--json")
+    return json.loads(out.stdout.splitlines()[0])
+
+
+def test_page_shows_live_link_and_estop_stops_the_robot(demo, page, tmp_path):
+    page.goto(demo.url)
+    estop = page.get_by_role("button", name="E-STOP", exact=True)
+    estop.wait_for(timeout=30_000)
+    # The HUD reports the live link from the robot's liveliness token and state stream.
+    page.get_by_text("Link: ALIVE").wait_for(timeout=15_000)
+    page.get_by_text("State rate:").wait_for()
+    page.screenshot(path=str(tmp_path / "station.png"))
+    assert _state(demo)["estop"] is False
+    estop.click()
+    page.get_by_text("E-stop: LATCHED").wait_for(timeout=10_000)
+    assert _state(demo)["estop"] is True
+    page.get_by_text("Last ack: accepted").wait_for(timeout=5_000)
+
+
+def test_on_screen_drive_moves_the_robot(demo, page):
+    page.goto(demo.url)
+    page.get_by_text("Link: ALIVE").wait_for(timeout=30_000)
+    x0 = json.loads(
+        demo.hopper("echo", "hopper/salto/truth", "--count", "1", "--json").stdout.splitlines()[0]
+    )["x"]
+    # Set vx with the slider's number input, then hold the Drive deadman.
+    vx_input = page.locator(
+        'xpath=//label[starts-with(normalize-space(.), "vx")]'
+        '/following::input[@inputmode="decimal"][1]'
+    )
+    vx_input.fill("0.8")
+    vx_input.press("Enter")
+    drive = page.get_by_label("Drive", exact=True)
+    drive.check()
+    page.wait_for_timeout(4000)
+    drive.uncheck()
+    truth = json.loads(
+        demo.hopper("echo", "hopper/salto/truth", "--count", "1", "--json").stdout.splitlines()[0]
+    )
+    assert truth["x"] - x0 > 1.0
+    assert not truth["fallen"]

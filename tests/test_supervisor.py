@@ -1,0 +1,53 @@
+"""The brain's command rules (DESIGN.md safety), with the times passed in."""
+
+from __future__ import annotations
+
+from robot_link import Mode, ModeCommand, ModeRequest, VelocityCommand
+from robot_link.onboard.supervisor import SafetyParams, Supervisor
+
+T0 = 1_700_000_000.0
+
+
+def test_fresh_command_is_followed_then_hop_in_place_after_timeout():
+    sup = Supervisor()
+    assert sup.on_velocity(VelocityCommand(t_sent=T0, vx=0.5, vz=3.2), now=T0 + 0.01)
+    sp = sup.setpoint(T0 + 0.1)
+    assert (sp.vx, sp.vz, sp.fresh) == (0.5, 3.2, True)
+    later = sup.setpoint(T0 + 0.01 + 0.31)
+    assert (later.vx, later.vz, later.fresh) == (0.0, 3.0, False)
+
+
+def test_stale_and_out_of_order_commands_are_dropped():
+    sup = Supervisor()
+    assert not sup.on_velocity(VelocityCommand(t_sent=T0, vx=1.0), now=T0 + 0.5)
+    assert sup.on_velocity(VelocityCommand(t_sent=T0 + 1.0, vx=0.2), now=T0 + 1.01)
+    assert not sup.on_velocity(VelocityCommand(t_sent=T0 + 0.9, vx=0.9), now=T0 + 1.02)
+    assert sup.dropped_stale == 2
+    assert sup.setpoint(T0 + 1.05).vx == 0.2
+
+
+def test_out_of_range_is_clamped_and_reported():
+    sup = Supervisor(SafetyParams(vx_max=1.5, vz_min=1.9, vz_max=4.4))
+    sup.on_velocity(VelocityCommand(t_sent=T0, vx=9.0, vz=0.5), now=T0)
+    sp = sup.setpoint(T0)
+    assert (sp.vx, sp.vz, sp.clamped) == (1.5, 1.9, True)
+    sup.on_velocity(VelocityCommand(t_sent=T0 + 0.1, vx=-0.3, vz=3.0), now=T0 + 0.1)
+    assert sup.setpoint(T0 + 0.1).clamped is False
+
+
+def test_estop_latches_until_cleared():
+    sup = Supervisor()
+    assert sup.on_mode(ModeCommand(mode=ModeRequest.ESTOP)).mode is Mode.ESTOP
+    refused = sup.on_mode(ModeCommand(mode=ModeRequest.HOP))
+    assert not refused.accepted and "clear it first" in refused.reason
+    assert sup.estop
+    cleared = sup.on_mode(ModeCommand(mode=ModeRequest.CLEAR_ESTOP))
+    assert cleared.accepted and not sup.estop and cleared.mode is Mode.IDLE
+    assert sup.on_mode(ModeCommand(mode=ModeRequest.HOP)).mode is Mode.HOP
+
+
+def test_modes_not_built_yet_are_refused_with_a_reason():
+    sup = Supervisor()
+    decision = sup.on_mode(ModeCommand(mode=ModeRequest.LEAP))
+    assert not decision.accepted and "not available" in decision.reason
+    assert sup.mode is Mode.HOP
