@@ -12,6 +12,7 @@ import time
 import viser
 import zenoh
 
+from groundstation._assets import run_page_script
 from groundstation._link import RobotLink
 from groundstation._scene import RobotPose, RobotScene
 from robot_link import ModeRequest
@@ -46,6 +47,8 @@ class GroundStation:
         self._stop = threading.Event()
         self._terrain_drawn = False
         self._build_gui()
+        run_page_script(self.server, "safety.js")
+        self.server.on_client_disconnect(lambda _: self._release_if_nobody_watches())
 
     @property
     def url(self) -> str:
@@ -87,6 +90,12 @@ class GroundStation:
             )
         with gui.add_folder("Status"):
             self.status_text = gui.add_markdown("Link: waiting")
+
+    def _release_if_nobody_watches(self) -> None:
+        # The drive loop runs here, not in the browser: with no page open, stop driving.
+        if not self.server.get_clients() and self.drive.value:
+            self.drive.value = False
+            self._drive_changed()
 
     def _estop(self) -> None:
         self.drive.value = False

@@ -7,6 +7,7 @@ connects to it). Ctrl-C or SIGTERM stops both: they get SIGTERM, then SIGKILL af
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import subprocess
 import sys
@@ -25,7 +26,16 @@ def _forward_station_output(station: subprocess.Popen, open_browser: bool) -> No
         sys.stdout.write(line)
         sys.stdout.flush()
         if open_browser and line.startswith("Ground station: "):
-            webbrowser.open(line.split(": ", 1)[1].strip())
+            url = line.split(": ", 1)[1].strip()
+            if not _has_display() or not webbrowser.open(url):
+                print(f"hopper demo: open {url} in a browser", flush=True)
+
+
+def _has_display() -> bool:
+    """False on a Linux machine without a screen, where a browser would fail to start."""
+    if not sys.platform.startswith("linux"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 def _stop_all(children: list[subprocess.Popen], grace_s: float = 2.0) -> None:

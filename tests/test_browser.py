@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
+from tests.helpers import free_port, stop_process_tree
 
 CHROMIUM = os.environ.get("HOPPER_CHROMIUM", "/usr/bin/chromium")
 # Flags for a closed network, as root (/work/.library/env notes): no sandbox, no background
@@ -79,3 +84,62 @@ def test_on_screen_drive_moves_the_robot(demo, page):
     )
     assert truth["x"] - x0 > 1.0
     assert not truth["fallen"]
+
+
+def test_escape_key_latches_the_estop(demo, page):
+    page.goto(demo.url)
+    page.get_by_text("Link: ALIVE").wait_for(timeout=30_000)
+    page.keyboard.press("Escape")
+    page.get_by_text("E-stop: LATCHED").wait_for(timeout=10_000)
+    assert _state(demo)["estop"] is True
+
+
+def test_hidden_tab_releases_the_drive_deadman(demo, page):
+    page.goto(demo.url)
+    page.get_by_text("Link: ALIVE").wait_for(timeout=30_000)
+    drive = page.get_by_label("Drive", exact=True)
+    drive.check()
+    page.get_by_text("Command: vx 0.00, vz 3.00 m/s").wait_for(timeout=5_000)
+    # Headless pages are never really hidden: report "hidden" and fire the browser's event.
+    page.evaluate(
+        """() => {
+            Object.defineProperty(document, "visibilityState", {value: "hidden",
+                                                                configurable: true});
+            document.dispatchEvent(new Event("visibilitychange"));
+        }"""
+    )
+    page.wait_for_timeout(500)
+    assert not drive.is_checked()
+
+
+def test_link_status_follows_the_robot_process(page):
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    sim_cmd = [sys.executable, "-m", "hopper", "sim", "--listen", endpoint]
+    station = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "hopper",
+            "station",
+            "--port",
+            str(free_port()),
+            "--connect",
+            endpoint,
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    sim = subprocess.Popen(sim_cmd)
+    try:
+        url = next(line for line in station.stdout if line.startswith("Ground station: "))
+        page.goto(url.split(": ", 1)[1].strip())
+        page.get_by_text("Link: ALIVE").wait_for(timeout=30_000)
+        sim.kill()  # a dead peer
+        sim.wait()
+        page.get_by_text("Link: LOST").wait_for(timeout=5_000)
+        sim = subprocess.Popen(sim_cmd)  # the robot comes back: no station restart
+        page.get_by_text("Link: ALIVE").wait_for(timeout=20_000)
+        page.get_by_text(re.compile(r"State rate: (1[5-9]\d|2\d\d) Hz")).wait_for(timeout=10_000)
+    finally:
+        for proc in (sim, station):
+            stop_process_tree(proc)
