@@ -91,6 +91,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, help="publish repeatedly at this rate, Hz")
     p.add_argument("--duration", type=float, help="with --rate: stop after S seconds")
     _add_zenoh_options(p, robot_side=False)
+    p = sub.add_parser("bench", help="print speed numbers beside same-run baselines")
+    p.add_argument("--seconds", type=float, default=10.0, help="simulated seconds to time")
+    p.add_argument("--port", type=int, default=7499, help="loopback port for the Zenoh bench")
+    p.add_argument("--json", action="store_true", help="one JSON object")
     return parser
 
 
@@ -120,6 +124,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from hopper._run import run_station
 
             return run_station(args)
+        if args.command == "bench":
+            from hopper._bench import run_bench
+
+            return run_bench(args)
         if args.command == "echo":
             from hopper._tools import run_echo
 

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from tests.helpers import free_port, hopper
 
-SUBCOMMANDS = ["demo", "sim", "station", "echo", "pub"]
+SUBCOMMANDS = ["demo", "sim", "station", "echo", "pub", "bench"]
 
 
 @pytest.mark.parametrize("sub", SUBCOMMANDS)
@@ -53,3 +55,13 @@ def test_echo_times_out_with_exit_1_when_no_robot():
     )
     assert result.returncode == 1
     assert "timeout: 0 of 1 messages" in result.stderr
+
+
+def test_bench_reports_each_number_beside_its_baseline():
+    port = free_port()
+    result = hopper("bench", "--seconds", "0.5", "--json", "--port", str(port))
+    assert result.returncode == 0, result.stderr
+    numbers = json.loads(result.stdout.splitlines()[-1])
+    assert numbers["sim_realtime_factor"] > 1.0  # the closed loop runs faster than real time
+    assert numbers["pymunk_only_realtime_factor"] > numbers["sim_realtime_factor"]
+    assert 0 < numbers["zenoh_same_session_p50_us"] < numbers["zenoh_cmd_latency_p50_us"]
