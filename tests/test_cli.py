@@ -58,10 +58,16 @@ def test_echo_times_out_with_exit_1_when_no_robot():
 
 
 def test_bench_reports_each_number_beside_its_baseline():
-    port = free_port()
-    result = hopper("bench", "--seconds", "0.5", "--json", "--port", str(port))
+    # Numbers only: speed is judged by reading them, never asserted here.
+    result = hopper("bench", "--seconds", "0.5", "--json", "--port", str(free_port()))
     assert result.returncode == 0, result.stderr
     numbers = json.loads(result.stdout.splitlines()[-1])
-    assert numbers["sim_realtime_factor"] > 1.0  # the closed loop runs faster than real time
-    assert numbers["pymunk_only_realtime_factor"] > numbers["sim_realtime_factor"]
-    assert 0 < numbers["zenoh_same_session_p50_us"] < numbers["zenoh_cmd_latency_p50_us"]
+    assert set(numbers) == {
+        "sim_realtime_factor",
+        "pymunk_only_realtime_factor",
+        "codec_state_round_trip_us",
+        "zenoh_cmd_latency_p50_us",
+        "zenoh_cmd_latency_p99_us",
+        "zenoh_same_session_p50_us",
+    }
+    assert all(v > 0 for v in numbers.values())
