@@ -105,6 +105,9 @@ def _install_sigterm_as_interrupt() -> None:
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, raise_interrupt)
+    # A shell starts background jobs with SIGINT ignored, and Python keeps that: restore
+    # Ctrl-C so `kill -INT` stops a backgrounded `hopper demo` too.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

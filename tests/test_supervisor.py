@@ -31,8 +31,9 @@ def test_out_of_range_is_clamped_and_reported():
     sup.on_velocity(VelocityCommand(t_sent=T0, vx=9.0, vz=0.5), now=T0)
     sp = sup.setpoint(T0)
     assert (sp.vx, sp.vz, sp.clamped) == (1.5, 1.9, True)
-    sup.on_velocity(VelocityCommand(t_sent=T0 + 0.1, vx=-0.3, vz=3.0), now=T0 + 0.1)
-    assert sup.setpoint(T0 + 0.1).clamped is False
+    assert sup.setpoint(T0 + 0.4).clamped is False  # expired: hop in place is within limits
+    sup.on_velocity(VelocityCommand(t_sent=T0 + 0.5, vx=-0.3, vz=3.0), now=T0 + 0.5)
+    assert sup.setpoint(T0 + 0.5).clamped is False
 
 
 def test_estop_latches_until_cleared():

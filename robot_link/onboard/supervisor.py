@@ -49,7 +49,7 @@ class VelocitySetpoint:
     vz: float
     """m/s, takeoff vertical velocity."""
     clamped: bool
-    """The command that produced it was outside the limits."""
+    """The command in force was outside the limits (False once the watchdog takes over)."""
     fresh: bool
     """False when the watchdog replaced a missing or stale command with hop in place."""
 
@@ -97,7 +97,7 @@ class Supervisor:
         """The velocity in force at Unix time ``now`` (hop in place when commands stop)."""
         p = self.params
         if now - self._last_arrival > p.hold_timeout_s or self._vz is None:
-            return VelocitySetpoint(0.0, p.vz_nominal, self._clamped, fresh=False)
+            return VelocitySetpoint(0.0, p.vz_nominal, clamped=False, fresh=False)
         return VelocitySetpoint(self._vx, self._vz, self._clamped, fresh=True)
 
     def on_mode(self, cmd: ModeCommand) -> ModeDecision:
