@@ -1,0 +1,82 @@
+"""The simulator process's Zenoh face, in-process with two real sessions on loopback."""
+
+from __future__ import annotations
+
+import struct
+import threading
+import time
+
+import pytest
+import zenoh
+
+from robot_link import (
+    Ack,
+    ModeCommand,
+    ModeRequest,
+    RobotState,
+    Topics,
+    VelocityCommand,
+    decode,
+    encode,
+    open_session,
+    operator_side_config,
+    robot_side_config,
+)
+from sim2d.node import NodeOptions, SimNode
+from tests.helpers import free_port
+
+
+@pytest.fixture
+def node_and_station():
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    with (
+        open_session(robot_side_config(listen=endpoint)) as robot,
+        open_session(operator_side_config(connect=endpoint)) as station,
+    ):
+        node = SimNode(robot, NodeOptions())
+        thread = threading.Thread(target=node.run, daemon=True)
+        thread.start()
+        try:
+            yield node, station
+        finally:
+            node.stop()
+            thread.join(timeout=5)
+            node.close()
+
+
+def _next_state(sub) -> RobotState:
+    return decode(sub.recv().payload.to_bytes(), RobotState)
+
+
+def test_bad_command_bytes_are_dropped_counted_and_survived(node_and_station, capfd):
+    node, station = node_and_station
+    topics = Topics("salto")
+    states = station.declare_subscriber(topics.state, zenoh.handlers.RingChannel(4))
+    _next_state(states)
+    nan_frame = bytearray(encode(VelocityCommand(t_sent=time.time(), vx=0.5)))
+    nan_frame[14:18] = struct.pack("<f", float("nan"))  # vx := NaN on the wire
+    for junk in (b"", b"\xff\x00garbage", encode(Ack()), bytes(nan_frame)):
+        station.put(topics.cmd_velocity, junk)
+    deadline = time.monotonic() + 3
+    while node.bad_messages < 4 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert node.bad_messages == 4
+    assert "dropped bad message on hopper/salto/cmd/velocity" in capfd.readouterr().err
+    # Still hopping in place, still publishing, command unchanged.
+    before = _next_state(states)
+    time.sleep(0.2)
+    after = _next_state(states)
+    assert after.seq > before.seq and after.cmd_vx == 0.0 and not after.estop
+
+
+def test_mode_command_is_acknowledged_with_its_seq(node_and_station):
+    node, station = node_and_station
+    topics = Topics("salto")
+    acks = station.declare_subscriber(topics.ack, zenoh.handlers.FifoChannel(8))
+    pub = station.declare_publisher(topics.cmd_mode)
+    deadline = time.monotonic() + 3
+    while not pub.matching_status.matching and time.monotonic() < deadline:
+        time.sleep(0.01)
+    pub.put(encode(ModeCommand(seq=77, t_sent=time.time(), mode=ModeRequest.LEAP)))
+    ack = decode(acks.recv().payload.to_bytes(), Ack)
+    assert ack.command_seq == 77 and not ack.accepted and "not available" in ack.reason
