@@ -13,7 +13,16 @@ def run_sim(args: argparse.Namespace) -> int:
     # The simulation thread is busy pure Python: switch the GIL more often so Zenoh's
     # receive threads are not held up (../shared/notes/library_facts.md).
     sys.setswitchinterval(0.0005)
+    from sim2d import SCENARIOS
     from sim2d.node import NodeOptions, SimNode
+
+    if args.scenario not in SCENARIOS:
+        known = ", ".join(sorted(SCENARIOS))
+        print(
+            f"hopper sim: error: unknown scenario {args.scenario!r}; known: {known}",
+            file=sys.stderr,
+        )
+        return 2
 
     options = NodeOptions(
         robot=args.robot,

@@ -11,7 +11,7 @@ import signal
 import sys
 from collections.abc import Sequence
 
-from robot_link import DEFAULT_ENDPOINT, DEFAULT_ROBOT
+from robot_link import DEFAULT_ENDPOINT, DEFAULT_ROBOT, SessionError
 
 
 def _add_zenoh_options(p: argparse.ArgumentParser, *, robot_side: bool) -> None:
@@ -141,6 +141,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return run_pub(args)
     except KeyboardInterrupt:
         return 130
+    except SessionError as exc:
+        print(f"hopper {args.command}: error: {exc}", file=sys.stderr)
+        return 1
     raise AssertionError(args.command)
 
 

@@ -31,6 +31,7 @@ from robot_link.messages import (
 from robot_link.topics import DEFAULT_ROBOT, Topics, message_type_for_key
 from robot_link.zenoh_link import (
     DEFAULT_ENDPOINT,
+    SessionError,
     open_session,
     operator_side_config,
     robot_side_config,
@@ -53,6 +54,7 @@ __all__ = [
     "ModeRequest",
     "Phase",
     "RobotState",
+    "SessionError",
     "Topics",
     "Truth",
     "VelocityCommand",

@@ -88,6 +88,10 @@ def operator_side_config(
     return zenoh_config(listen=[listen] if listen else None, connect=[connect or DEFAULT_ENDPOINT])
 
 
+class SessionError(RuntimeError):
+    """A Zenoh session could not be opened (endpoint busy, bad config...)."""
+
+
 @contextlib.contextmanager
 def open_session(cfg: zenoh.Config) -> Iterator[zenoh.Session]:
     """Open a session and close it however the block ends.
@@ -95,7 +99,14 @@ def open_session(cfg: zenoh.Config) -> Iterator[zenoh.Session]:
     A session left open at interpreter exit hangs the process (callback threads are not
     daemons), so every process in this project opens its sessions through here.
     """
-    session = zenoh.open(cfg)
+    try:
+        session = zenoh.open(cfg)
+    except zenoh.ZError as exc:
+        hint = ""
+        if "Address already in use" in str(exc):
+            hint = " (another hopper sim or demo is listening there: stop it or use --listen)"
+        reason = str(exc).split(" at /")[0]  # drop the Rust source location
+        raise SessionError(f"cannot open the Zenoh session: {reason}{hint}") from None
     try:
         yield session
     finally:

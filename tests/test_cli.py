@@ -71,3 +71,22 @@ def test_bench_reports_each_number_beside_its_baseline():
         "zenoh_same_session_p50_us",
     }
     assert all(v > 0 for v in numbers.values())
+
+
+def test_sim_unknown_scenario_exits_2_naming_the_known_ones():
+    result = hopper("sim", "--scenario", "moon", "--listen", f"tcp/127.0.0.1:{free_port()}")
+    assert result.returncode == 2
+    assert "unknown scenario 'moon'; known: flat" in result.stderr
+
+
+def test_sim_on_a_busy_endpoint_says_so():
+    import socket
+
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        result = hopper("sim", "--listen", f"tcp/127.0.0.1:{port}")
+    assert result.returncode == 1
+    assert "Address already in use" in result.stderr
+    assert "Traceback" not in result.stderr
