@@ -45,7 +45,7 @@ class RobotScene:
         self._server = server
         scene = server.scene
         scene.set_up_direction("+z")
-        scene.add_grid("/grid", width=8.0, height=2.0, plane="xy", cell_size=0.1, section_size=1.0)
+        scene.add_grid("/grid", width=40.0, height=2.0, plane="xy", cell_size=0.1, section_size=1.0)
         self._terrain: list[viser.SceneNodeHandle] = []
         self.robot = scene.add_frame("/robot", show_axes=False, position=(0.0, 0.0, 0.2))
         scene.add_box(

@@ -40,10 +40,9 @@ class GroundStation:
         )
         self.server.gui.configure_theme(control_width="large")
         self.scene = RobotScene(self.server)
-        # Side view of the sagittal plane, robot-sized: the hopper is 0.3 m tall.
-        self.server.initial_camera.position = (0.3, -2.2, 0.7)
-        self.server.initial_camera.look_at = (0.3, 0.0, 0.35)
-        self._follow_x = 0.0
+        # Side view of the sagittal plane: the 0.3 m robot and about 3 m of travel each way.
+        self.server.initial_camera.position = (0.5, -3.5, 1.0)
+        self.server.initial_camera.look_at = (0.5, 0.0, 0.35)
         self._stop = threading.Event()
         self._terrain_drawn = False
         self._build_gui()
@@ -84,10 +83,6 @@ class GroundStation:
             zero = gui.add_button("vx = 0")
             zero.on_click(lambda _: setattr(self.vx_slider, "value", 0.0))
             self.drive.on_update(lambda _: self._drive_changed())
-        with gui.add_folder("View"):
-            self.follow = gui.add_checkbox(
-                "Follow robot", True, hint="Slide the camera along x with the robot"
-            )
         with gui.add_folder("Status"):
             self.status_text = gui.add_markdown("Link: waiting")
 
@@ -139,19 +134,6 @@ class GroundStation:
         if src is None:
             return
         self.scene.update(RobotPose(src.x, src.z, src.pitch, src.leg_length, src.tail_angle))
-        self._follow(src.x)
-
-    def _follow(self, x: float) -> None:
-        """Slide every camera by the robot's x motion, keeping each user's own view angle."""
-        dx = x - self._follow_x
-        if not self.follow.value or abs(dx) < 0.05:
-            return
-        self._follow_x = x
-        for client in self.server.get_clients().values():
-            cam = client.camera
-            with client.atomic():
-                cam.position = cam.position + (dx, 0.0, 0.0)
-                cam.look_at = cam.look_at + (dx, 0.0, 0.0)
 
     def _update_status(self) -> None:
         st = self.link.status()
