@@ -62,30 +62,30 @@ def zenoh_config(
     return cfg
 
 
+def _endpoints(endpoint: str | None) -> list[str] | None:
+    return [endpoint] if endpoint else None
+
+
 def robot_side_config(
     *, listen: str | None = None, connect: str | None = None, config_file: str | None = None
 ) -> zenoh.Config:
     """Config of a robot-side process: listens on ``listen`` (default 127.0.0.1:7447)."""
-    if config_file is not None:
-        return zenoh_config(
-            listen=[listen] if listen else None,
-            connect=[connect] if connect else None,
-            config_file=config_file,
-        )
-    return zenoh_config(listen=[listen or DEFAULT_ENDPOINT], connect=[connect] if connect else [])
+    if config_file is None:
+        listen = listen or DEFAULT_ENDPOINT
+    return zenoh_config(
+        listen=_endpoints(listen), connect=_endpoints(connect), config_file=config_file
+    )
 
 
 def operator_side_config(
     *, connect: str | None = None, listen: str | None = None, config_file: str | None = None
 ) -> zenoh.Config:
     """Config of the station and the tools: connects to ``connect`` (default 127.0.0.1:7447)."""
-    if config_file is not None:
-        return zenoh_config(
-            listen=[listen] if listen else None,
-            connect=[connect] if connect else None,
-            config_file=config_file,
-        )
-    return zenoh_config(listen=[listen] if listen else None, connect=[connect or DEFAULT_ENDPOINT])
+    if config_file is None:
+        connect = connect or DEFAULT_ENDPOINT
+    return zenoh_config(
+        listen=_endpoints(listen), connect=_endpoints(connect), config_file=config_file
+    )
 
 
 class SessionError(RuntimeError):

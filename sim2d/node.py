@@ -156,9 +156,10 @@ class SimNode:
         if decision.accepted:
             self.sim.set_estop(self.supervisor.estop)
             hopping = self.supervisor.mode is Mode.HOP
-            if hopping and self.sim.truth().fallen:
+            truth = self.sim.truth()
+            if hopping and truth.fallen:
                 # A simulator convenience, like a handler picking the robot up.
-                self.sim.reset(x=self.sim.truth().x)
+                self.sim.reset(x=truth.x)
             self.sim.set_hopping(hopping)
         ack = Ack(
             seq=self._next("ack"),

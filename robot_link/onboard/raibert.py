@@ -37,18 +37,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = [
-    "PHASE_FALLEN",
-    "PHASE_FLIGHT",
-    "PHASE_IDLE",
-    "PHASE_STANCE",
-    "ControllerInput",
-    "ControllerOutput",
-    "RaibertController",
-    "RaibertParams",
-    "clamp_command",
-]
-
 PHASE_FLIGHT = "flight"
 PHASE_STANCE = "stance"
 PHASE_FALLEN = "fallen"
