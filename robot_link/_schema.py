@@ -80,6 +80,8 @@ class _FieldSpec:
     doc: str
     enum_type: type[enum.IntEnum] | None
     item: type | None
+    packer: struct.Struct | None = None
+    """Little-endian layout of a scalar field, built once at declaration."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,7 +109,11 @@ def _field_specs(cls: type) -> tuple[_FieldSpec, ...]:
         if "kind" not in f.metadata:
             raise TypeError(f"{cls.__name__}.{f.name} must be declared with wire()")
         m = f.metadata
-        specs.append(_FieldSpec(f.name, m["kind"], m["unit"], m["doc"], m["enum"], m["item"]))
+        fmt = _SCALAR_FORMATS.get(m["kind"])
+        packer = struct.Struct("<" + fmt) if fmt else None
+        specs.append(
+            _FieldSpec(f.name, m["kind"], m["unit"], m["doc"], m["enum"], m["item"], packer)
+        )
     return tuple(specs)
 
 
@@ -223,18 +229,19 @@ def encode(msg: Any) -> bytes:
             for it in value:
                 out.append(st.pack(*(getattr(it, s.name) for s in item_specs)))
         else:
-            out.append(struct.pack("<" + _SCALAR_FORMATS[f.kind], value))
+            out.append(f.packer.pack(value))
     return b"".join(out)
 
 
-def _decode_scalar(f: _FieldSpec, raw: Any, where: str) -> Any:
+def _decode_scalar(f: _FieldSpec, raw: Any, owner: str) -> Any:
+    """Check one unpacked scalar; ``owner`` names the message (or list item) for errors."""
     if f.kind in ("f32", "f64") and not math.isfinite(raw):
-        raise DecodeError(f"{where}: non-finite value")
+        raise DecodeError(f"{owner}.{f.name}: non-finite value")
     if f.kind == "enum":
         try:
             return f.enum_type(raw)
         except ValueError:
-            raise DecodeError(f"{where}: {raw} is not a {f.enum_type.__name__}") from None
+            raise DecodeError(f"{owner}.{f.name}: {raw} is not a {f.enum_type.__name__}") from None
     return raw
 
 
@@ -257,14 +264,14 @@ def decode(payload: bytes | bytearray | memoryview, expected: type[T] | None = N
         raise DecodeError(f"got {spec.cls.__name__}, expected {expected.__name__}")
     pos = _HEADER.size
     values: dict[str, Any] = {}
+    owner = spec.cls.__name__
     try:
         for f in spec.fields:
-            where = f"{spec.cls.__name__}.{f.name}"
             if f.kind == "str":
                 n = data[pos]
                 raw = data[pos + 1 : pos + 1 + n]
                 if len(raw) != n:
-                    raise DecodeError(f"{where}: truncated")
+                    raise DecodeError(f"{owner}.{f.name}: truncated")
                 values[f.name] = raw.decode()
                 pos += 1 + n
             elif f.kind == "list":
@@ -275,17 +282,17 @@ def decode(payload: bytes | bytearray | memoryview, expected: type[T] | None = N
                 for i in range(n):
                     raw_items = st.unpack_from(data, pos)
                     pos += st.size
+                    item_owner = f"{owner}.{f.name}[{i}]"
                     kw = {
-                        s.name: _decode_scalar(s, r, f"{where}[{i}].{s.name}")
+                        s.name: _decode_scalar(s, r, item_owner)
                         for s, r in zip(item_specs, raw_items, strict=True)
                     }
                     items.append(f.item(**kw))
                 values[f.name] = tuple(items)
             else:
-                fmt = "<" + _SCALAR_FORMATS[f.kind]
-                (raw,) = struct.unpack_from(fmt, data, pos)
-                pos += struct.calcsize(fmt)
-                values[f.name] = _decode_scalar(f, raw, where)
+                (raw,) = f.packer.unpack_from(data, pos)
+                pos += f.packer.size
+                values[f.name] = _decode_scalar(f, raw, owner)
     except (struct.error, IndexError):
         raise DecodeError(f"{spec.cls.__name__}: truncated at byte {pos}") from None
     except UnicodeDecodeError as exc:
