@@ -6,15 +6,29 @@ The planar robot lives in the world x-z plane (y = 0); viser's world is z-up lik
 from __future__ import annotations
 
 import math
+import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
 import viser
+
+from robot_link.terrain_path import platform_offset
 
 BODY_COLOR = (60, 90, 160)
 LEG_COLOR = (40, 40, 40)
 FOOT_COLOR = (220, 120, 30)
 TAIL_COLOR = (200, 60, 60)
 TERRAIN_COLOR = (120, 135, 120)
+FOAM_COLOR = (240, 190, 70)
+"""Soft yellow-orange: compliant ground."""
+PLATFORM_COLOR = (150, 105, 60)
+"""Wood brown: the hand-carried board."""
+TARGET_COLOR = (235, 30, 30)
+TERRAIN_DEPTH = 0.4
+"""m along world y given to the planar terrain pieces (the robot lives in y = 0)."""
+TARGET_HEIGHT = 0.003
+"""m: a target is a thin mark on the floor."""
 
 
 def pitch_wxyz(pitch: float) -> tuple[float, float, float, float]:
@@ -38,8 +52,87 @@ class RobotPose:
     """tail wheel angle relative to the body, rad."""
 
 
+# --- terrain drawers: (scene, node name, piece dict, floor z) -> node --------------------------
+
+
+def _draw_ground(scene: viser.SceneApi, name: str, p: dict, floor_z: float):
+    z = float(p.get("z", 0.0))
+    x0, x1 = float(p.get("x_min", -20.0)), float(p.get("x_max", 20.0))
+    return scene.add_box(
+        name,
+        color=TERRAIN_COLOR,
+        dimensions=(x1 - x0, 1.0, 0.02),
+        position=((x0 + x1) / 2, 0.0, z - 0.01),
+        opacity=0.6,
+    )
+
+
+def _prism(x0: float, x1: float, zb: float, z0: float, z1: float) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices and outward-wound faces of the side profile (x0, zb), (x1, zb), (x1, z1),
+    (x0, z0) extruded over y in +-TERRAIN_DEPTH / 2: a box whose top may slope."""
+    h = TERRAIN_DEPTH / 2
+    profile = [(x0, zb), (x1, zb), (x1, z1), (x0, z0)]  # counter-clockwise in x-z
+    vertices = np.array(
+        [(x, -h, z) for x, z in profile] + [(x, h, z) for x, z in profile], dtype=np.float32
+    )
+    faces = [(0, 1, 2), (0, 2, 3), (4, 6, 5), (4, 7, 6)]  # -y face, +y face
+    for i in range(4):  # the four sides, edge i -> j of the profile
+        j = (i + 1) % 4
+        faces += [(i, i + 4, j + 4), (i, j + 4, j)]
+    return vertices, np.array(faces, dtype=np.uint32)
+
+
+def _draw_box(scene: viser.SceneApi, name: str, p: dict, floor_z: float):
+    x0, x1 = float(p["x_min"]), float(p["x_max"])
+    z0 = float(p["z_top"])
+    z1 = float(p.get("z_top_at_x_max", z0))
+    zb = float(p.get("z_bottom", 0.0))
+    if not (x1 > x0 and min(z0, z1) > zb):
+        raise ValueError("empty box")
+    vertices, faces = _prism(x0, x1, zb, z0, z1)
+    return scene.add_mesh_simple(name, vertices, faces, color=TERRAIN_COLOR, flat_shading=True)
+
+
+def _draw_slab(scene, name: str, x0: float, x1: float, top: float, depth: float, color):
+    return scene.add_box(
+        name,
+        color=color,
+        dimensions=(x1 - x0, TERRAIN_DEPTH, depth),
+        position=((x0 + x1) / 2, 0.0, top - depth / 2),
+    )
+
+
+def _draw_foam(scene: viser.SceneApi, name: str, p: dict, floor_z: float):
+    # Drawn at rest: the station is not told the foam's live deflection.
+    x0, x1, top = float(p["x_min"]), float(p["x_max"]), float(p["z_top"])
+    return _draw_slab(scene, name, x0, x1, top, float(p.get("thickness", 0.06)), FOAM_COLOR)
+
+
+def _draw_platform(scene: viser.SceneApi, name: str, p: dict, floor_z: float):
+    platform_offset(p, 0.0)  # check now that it has its path fields, not on every frame
+    x0, x1, top = float(p["x_min"]), float(p["x_max"]), float(p["z_top"])
+    return _draw_slab(scene, name, x0, x1, top, float(p.get("thickness", 0.02)), PLATFORM_COLOR)
+
+
+def _draw_target(scene: viser.SceneApi, name: str, p: dict, floor_z: float):
+    x, w = float(p["x"]), float(p.get("width", 0.03))
+    return _draw_slab(
+        scene, name, x - w / 2, x + w / 2, floor_z + TARGET_HEIGHT, TARGET_HEIGHT, TARGET_COLOR
+    )
+
+
+_DRAWERS: dict[str, Callable[[viser.SceneApi, str, dict, float], viser.SceneNodeHandle]] = {
+    "ground": _draw_ground,
+    "box": _draw_box,
+    "foam": _draw_foam,
+    "platform": _draw_platform,
+    "target": _draw_target,
+}
+
+
 class RobotScene:
-    """Terrain and robot nodes; ``update(pose)`` moves the robot."""
+    """Terrain and robot nodes; ``update(pose)`` moves the robot, ``update_terrain(t)`` the
+    moving platforms."""
 
     def __init__(self, server: viser.ViserServer) -> None:
         self._server = server
@@ -47,6 +140,9 @@ class RobotScene:
         scene.set_up_direction("+z")
         scene.add_grid("/grid", width=40.0, height=2.0, plane="xy", cell_size=0.1, section_size=1.0)
         self._terrain: list[viser.SceneNodeHandle] = []
+        # (node, its t = 0 position, the piece dict) per moving platform.
+        self._platforms: list[tuple[viser.SceneNodeHandle, tuple[float, float, float], dict]] = []
+        self._warned_kinds: set[str] = set()
         self.robot = scene.add_frame("/robot", show_axes=False, position=(0.0, 0.0, 0.2))
         scene.add_box(
             "/robot/body",
@@ -81,37 +177,43 @@ class RobotScene:
         )
 
     def set_terrain(self, terrain: list[dict]) -> None:
-        """Draw the terrain pieces of an info description (ground, boxes)."""
+        """Draw the terrain pieces of an info description (see ``sim2d._terrain``): ground,
+        boxes (sloped tops too), foam, moving platforms and target marks. A piece of an unknown
+        kind, or one missing a field, is skipped with one warning per kind."""
         for node in self._terrain:
             node.remove()
         self._terrain = []
-        scene = self._server.scene
+        self._platforms = []
+        grounds = [p for p in terrain if isinstance(p, dict) and p.get("kind") == "ground"]
+        floor_z = float(grounds[0].get("z", 0.0)) if grounds else 0.0  # where targets lie
         for i, piece in enumerate(terrain):
-            kind = piece.get("kind")
-            if kind == "ground":
-                z = float(piece.get("z", 0.0))
-                x0 = float(piece.get("x_min", -20.0))
-                x1 = float(piece.get("x_max", 20.0))
-                node = scene.add_box(
-                    f"/terrain/{i}",
-                    color=TERRAIN_COLOR,
-                    dimensions=(x1 - x0, 1.0, 0.02),
-                    position=((x0 + x1) / 2, 0.0, z - 0.01),
-                    opacity=0.6,
-                )
-            elif kind == "box":
-                x0, x1 = float(piece["x_min"]), float(piece["x_max"])
-                top = float(piece["z_top"])
-                bottom = float(piece.get("z_bottom", 0.0))
-                node = scene.add_box(
-                    f"/terrain/{i}",
-                    color=TERRAIN_COLOR,
-                    dimensions=(x1 - x0, 1.0, top - bottom),
-                    position=((x0 + x1) / 2, 0.0, (top + bottom) / 2),
-                )
-            else:
+            kind = str(piece.get("kind")) if isinstance(piece, dict) else repr(piece)
+            draw = _DRAWERS.get(kind)
+            try:
+                if draw is None:
+                    raise ValueError(f"unknown terrain kind {kind!r}")
+                node = draw(self._server.scene, f"/terrain/{i}", piece, floor_z)
+            except (KeyError, TypeError, ValueError, ArithmeticError) as exc:
+                # A newer robot may send kinds this station does not know: draw the rest.
+                if kind not in self._warned_kinds:
+                    self._warned_kinds.add(kind)
+                    print(
+                        f"ground station: terrain piece {kind!r} skipped"
+                        f" ({type(exc).__name__}: {exc})",
+                        file=sys.stderr,
+                    )
                 continue
             self._terrain.append(node)
+            if kind == "platform":
+                # Placement at t = 0; update_terrain offsets it along the shared path.
+                x0, y0, z0 = (float(v) for v in node.position)
+                self._platforms.append((node, (x0, y0, z0), piece))
+
+    def update_terrain(self, t: float) -> None:
+        """Move the moving platforms to their pose at robot/simulation time ``t`` (s)."""
+        for node, (x0, y0, z0), piece in self._platforms:
+            dx, dz = platform_offset(piece, t)
+            node.position = (x0 + dx, y0, z0 + dz)
 
     def update(self, pose: RobotPose) -> None:
         """Move the robot; applied by the browser in one frame."""

@@ -133,7 +133,9 @@ class GroundStation:
         src = self.link.fresh_truth() or self.link.state
         if src is None:
             return
-        self.scene.update(RobotPose(src.x, src.z, src.pitch, src.leg_length, src.tail_angle))
+        with self.server.atomic():  # the robot and a board it stands on in the same frame
+            self.scene.update(RobotPose(src.x, src.z, src.pitch, src.leg_length, src.tail_angle))
+            self.scene.update_terrain(src.t)
 
     def _update_status(self) -> None:
         st = self.link.status()

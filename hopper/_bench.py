@@ -1,7 +1,8 @@
 """``hopper bench``: speed numbers against a baseline measured in the same run.
 
-* simulator: closed loop (physics + controller) vs pymunk stepping the same world alone,
-  as multiples of real time on one core;
+* ``sim``: the headless closed loop (physics 2 kHz, firmware 1 kHz with sensors and the
+  controller) vs pymunk stepping the same world alone (the floor), as multiples of real time
+  on one core, and their ratio;
 * codec: encode + decode of one RobotState;
 * Zenoh: command latency between two sessions over loopback TCP (the station -> robot path)
   vs the same put delivered within one session (the Zenoh floor).
@@ -37,7 +38,11 @@ def bench_sim(seconds: float) -> dict[str, float]:
     for _ in range(n):
         bare.space.step(dt)
     physics_only = seconds / (time.perf_counter() - t0)
-    return {"sim_realtime_factor": closed_loop, "pymunk_only_realtime_factor": physics_only}
+    return {
+        "realtime_factor": closed_loop,
+        "floor_realtime_factor": physics_only,
+        "ratio": closed_loop / physics_only,
+    }
 
 
 def bench_codec(n: int = 20000) -> dict[str, float]:
@@ -97,9 +102,12 @@ def bench_zenoh(n: int = 500, port: int = 7499) -> dict[str, float]:
 
 def run_bench(args: argparse.Namespace) -> int:
     results: dict[str, float] = {}
-    results |= bench_sim(args.seconds)
-    results |= bench_codec()
-    results |= bench_zenoh(port=args.port)
+    if args.what in ("all", "sim"):
+        results |= bench_sim(args.seconds)
+    if args.what in ("all", "codec"):
+        results |= bench_codec()
+    if args.what in ("all", "zenoh"):
+        results |= bench_zenoh(port=args.port)
     if args.json:
         print(json.dumps({k: round(v, 2) for k, v in results.items()}))
     else:

@@ -1,8 +1,11 @@
-"""``hopper sim`` and ``hopper station``: the two halves, each with its own Zenoh session."""
+"""``hopper sim``, ``hopper station`` (the two halves, each with its own Zenoh session) and
+``hopper experiment``."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
 
 from robot_link import open_session, operator_side_config, robot_side_config
@@ -58,4 +61,26 @@ def run_station(args: argparse.Namespace) -> int:
             station.run()
         finally:
             station.close()
+    return 0
+
+
+def _json_safe(value: object) -> object:
+    """NaN/inf are not JSON: report them as null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, float):
+        return round(value, 6)
+    return value
+
+
+def run_experiment(args: argparse.Namespace) -> int:
+    """Run one experiment; progress lines first, the result (JSON with --json) last."""
+    from hopper.experiments import EXPERIMENTS
+
+    result = EXPERIMENTS[args.experiment].run(args)
+    if args.json:
+        print(json.dumps({k: _json_safe(v) for k, v in result.items()}), flush=True)
+    else:
+        for key, value in result.items():
+            print(f"{key:24s} {_json_safe(value)}")
     return 0

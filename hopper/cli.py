@@ -1,4 +1,4 @@
-"""The ``hopper`` command: demo, sim, station, echo, pub.
+"""The ``hopper`` command: demo, sim, station, echo, pub, bench, experiment.
 
 Every subcommand defaults to the embedded loopback setup (robot side listening on
 ``tcp/127.0.0.1:7447``), so it works against a running ``hopper demo`` with no flags.
@@ -92,9 +92,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, help="with --rate: stop after S seconds")
     _add_zenoh_options(p, robot_side=False)
     p = sub.add_parser("bench", help="print speed numbers beside same-run baselines")
+    p.add_argument(
+        "what",
+        nargs="?",
+        default="all",
+        choices=["all", "sim", "codec", "zenoh"],
+        help="which benchmark (default all)",
+    )
     p.add_argument("--seconds", type=float, default=10.0, help="simulated seconds to time")
     p.add_argument("--port", type=int, default=7499, help="loopback port for the Zenoh bench")
     p.add_argument("--json", action="store_true", help="one JSON object")
+
+    from hopper.experiments import EXPERIMENTS  # light: no pymunk until an experiment runs
+
+    p = sub.add_parser("experiment", help="reproduce a thesis figure headless, print JSON")
+    esub = p.add_subparsers(dest="experiment", required=True, metavar="NAME")
+    for name, module in EXPERIMENTS.items():
+        e = esub.add_parser(name, help=(module.__doc__ or "").strip().splitlines()[0])
+        e.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+        e.add_argument("--json", action="store_true", help="last line: one JSON object")
+        module.add_arguments(e)
     return parser
 
 
@@ -131,6 +148,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from hopper._bench import run_bench
 
             return run_bench(args)
+        if args.command == "experiment":
+            from hopper._run import run_experiment
+
+            return run_experiment(args)
         if args.command == "echo":
             from hopper._tools import run_echo
 

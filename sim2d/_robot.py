@@ -91,8 +91,8 @@ def add_tail(space: pymunk.Space, chassis: pymunk.Body, params):
 
 def add_leg(space: pymunk.Space, chassis: pymunk.Body, params, leg_length: float):
     """Foot body on a GrooveJoint along the chassis leg axis plus a GearJoint locking its
-    rotation to the chassis. Groove ends = hard stops at ``params.leg_min`` (crouched) and
-    ``params.leg_max`` (extended) from the CG (Table 4.1 r_min, r_max). The foot carries a
+    rotation to the chassis. Groove ends = hard stops at ``params.leg.leg_min`` (crouched) and
+    ``params.leg.leg_max`` (extended) from the CG (Table 4.1 r_min, r_max). The foot carries a
     circle of radius ``params.foot_radius`` (the toe), friction ``params.foot_friction``."""
     foot = pymunk.Body(params.foot_mass, params.foot_inertia)
     foot.angle = chassis.angle
@@ -103,7 +103,7 @@ def add_leg(space: pymunk.Space, chassis: pymunk.Body, params, leg_length: float
     shape.collision_type = CT_FOOT
     shape.filter = pymunk.ShapeFilter(group=ROBOT_GROUP)
     groove = pymunk.GrooveJoint(
-        chassis, foot, (0.0, -params.leg_min), (0.0, -params.leg_max), (0.0, 0.0)
+        chassis, foot, (0.0, -params.leg.leg_min), (0.0, -params.leg.leg_max), (0.0, 0.0)
     )
     groove.collide_bodies = False
     gear = pymunk.GearJoint(chassis, foot, 0.0, 1.0)

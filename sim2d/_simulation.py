@@ -1,214 +1,51 @@
-"""Closed-loop planar hopping simulation: pymunk physics at 2 kHz, firmware at 1 kHz.
+"""Closed-loop planar Salto-1P simulation: pymunk physics at 2 kHz, firmware at 1 kHz.
 
-The physics step applies, between chassis and foot along the leg axis, a series-elastic leg
-force ``F = k (l_rest - l) - c l_dot`` where the leg motor's rest length ``l_rest`` follows the
-controller's command through a proportional servo with a rate limit, and the tail motor torque
-limited by a torque-speed line (Table 4.1: stall 0.045 N m, free speed 120 rad/s). The
-controller (:class:`robot_link.onboard.RaibertController`) runs every second physics step.
+Each physics step applies, between chassis and foot along the leg axis, the series-elastic
+leg force of :mod:`robot_link.onboard.leg_model` (motor through a 25:1 gearbox, quadratic
+torsional spring, variable mechanical advantage linkage, dry friction K_f, viscous damping),
+integrates the leg motor (rotor inertia I_3, a PD driver following the commanded motor angle,
+a torque-speed line and hard stops; its reaction torque acts on the chassis), and applies the
+tail motor torque limited by its own torque-speed line (Table 4.1: stall 0.045 N m, free speed
+120 rad/s), equal and opposite on chassis and wheel. The foot is a small mass on a prismatic
+GrooveJoint with hard stops at r_min and r_max; contact friction is Coulomb (pymunk), so the
+toe slips when the force leaves the friction cone. The chassis box touching terrain is a fall.
 
-Sizing of the leg spring (thesis section 1.4: stances ~70 ms, stance accelerations ~14 g):
-a linear SLIP of mass m = 0.111 kg bouncing vertically has stance time ``pi sqrt(m/k)``;
-k = 224 N/m gives 70 ms, peak compression ``v sqrt(m/k)`` = 67 mm at 3 m/s and peak
-acceleration ``v sqrt(k/m)`` = 135 m/s^2 (13.7 g).
-
-First version: the controller's velocity "estimate" is the simulator's TRUE CG velocity
-(SHOVE, chapter 3, is a later issue); pitch, pitch rate and leg encoders get small seeded noise.
+The firmware tick (every ``control_every`` steps) samples the sensors (:mod:`._sensors`) and
+runs the controller. Until the onboard estimator exists (SHOVE, the onboard-stack issue) the
+controller's attitude is the true pitch plus noise plus any injected error, and its velocity
+is the true CG velocity; the leg length, spring twist and gyro rate are sensor readings.
 """
 
 from __future__ import annotations
 
 import math
 import random
-from dataclasses import dataclass
 
 import pymunk
 
-from robot_link.onboard.raibert import (
-    ControllerInput,
-    RaibertController,
-    RaibertParams,
+from robot_link.onboard.leg_model import (
+    LegLookup,
+    crank_angle,
+    motor_angle_at_rest,
+    spring_energy,
 )
+from robot_link.onboard.raibert import ControllerInput, RaibertController, RaibertParams
 
+from ._params import SimParams
+from ._records import EstimateSample, HopRecord, Log, TruthSample
 from ._robot import CT_CHASSIS, CT_FOOT, CT_GROUND, build_robot
-from ._terrain import build_terrain, terrain_geometry
+from ._sensors import Sensors
+from ._terrain import build_terrain, scenario_start_x, terrain_geometry
 
-__all__ = ["EstimateSample", "HopRecord", "SimParams", "Simulation", "TruthSample"]
-
-
-@dataclass(frozen=True)
-class SimParams:
-    """Physical and numerical parameters of the simulated robot (SI units)."""
-
-    dt: float = 0.0005
-    """Physics step, s (2 kHz)."""
-    control_every: int = 2
-    """Physics steps per firmware tick (2 -> 1 kHz)."""
-    iterations: int = 10
-    """pymunk solver iterations."""
-    gravity: float = 9.81
-    """g, m/s^2."""
-    chassis_mass: float = 0.100
-    """Chassis mass, kg (chassis + wheel + foot = 0.111 kg, Table 4.1)."""
-    chassis_inertia: float = 1.2e-4
-    """Chassis moment of inertia about y, kg m^2 (Table 4.1 I_1)."""
-    wheel_mass: float = 0.006
-    """Reaction-wheel mass, kg (sits at the CG)."""
-    wheel_inertia: float = 3.3e-5
-    """Reaction-wheel inertia, kg m^2 (Table 4.1 I_2)."""
-    foot_mass: float = 0.005
-    """Foot (leg) point mass, kg."""
-    foot_inertia: float = 1.0e-6
-    """Foot body inertia, kg m^2 (rotation locked to the chassis by a GearJoint)."""
-    foot_radius: float = 0.005
-    """Toe circle radius, m."""
-    foot_friction: float = 1.0
-    """Toe friction coefficient (times the ground's)."""
-    body_friction: float = 0.8
-    """Chassis box friction coefficient."""
-    ground_friction: float = 1.0
-    """Terrain friction coefficient."""
-    body_half_width: float = 0.03
-    """Chassis box half width along body x, m."""
-    body_bottom: float = -0.04
-    """Chassis box bottom in body z (below the CG), m."""
-    body_top: float = 0.08
-    """Chassis box top in body z, m."""
-    leg_min: float = 0.090
-    """CG-to-foot distance crouched (hard stop), m (Table 4.1 r_min)."""
-    leg_max: float = 0.234
-    """CG-to-foot distance extended (hard stop), m (Table 4.1 r_max)."""
-    leg_k: float = 224.0
-    """Leg series-elastic stiffness along the leg axis, N/m (70 ms SLIP stance)."""
-    leg_c: float = 0.2
-    """Leg damping along the leg axis, N s/m."""
-    leg_limp_c: float = 0.3
-    """Back-drive damping of an unpowered (limp) leg, N s/m."""
-    leg_rest_min: float = 0.090
-    """Smallest leg-motor rest length, m."""
-    leg_rest_max: float = 0.300
-    """Largest leg-motor rest length (push-off preload), m."""
-    leg_motor_gain: float = 300.0
-    """Leg motor servo bandwidth: rest-length rate = gain * error, 1/s."""
-    leg_motor_rate_max: float = 2.5
-    """Leg motor rest-length rate limit, m/s."""
-    tail_stall_torque: float = 0.045
-    """Tail motor stall torque, N m (Table 4.1)."""
-    tail_free_speed: float = 120.0
-    """Tail motor free-running speed (wheel relative to chassis), rad/s (Table 4.1)."""
-    td_leg_length: float = 0.2275
-    """Leg length at start and after reset, m."""
-    drop_height: float = 0.15
-    """Foot clearance above the ground at start / reset, m."""
-    gyro_noise: float = 0.005
-    """Gyro noise std, rad/s."""
-    pitch_noise: float = 1.0e-4
-    """Attitude estimate noise std, rad."""
-    encoder_noise: float = 2.0e-5
-    """Leg encoder noise std, m."""
-
-    @property
-    def total_mass(self) -> float:
-        """Robot mass m, kg."""
-        return self.chassis_mass + self.wheel_mass + self.foot_mass
-
-    def controller_params(self, **overrides) -> RaibertParams:
-        """RaibertParams whose robot model matches these physical parameters."""
-        kw = dict(
-            mass=self.total_mass,
-            spring_k=self.leg_k,
-            gravity=self.gravity,
-            leg_min=self.leg_min,
-            leg_max=self.leg_max,
-            leg_rest_max=self.leg_rest_max,
-            td_leg_length=self.td_leg_length,
-            tail_torque_max=self.tail_stall_torque,
-        )
-        kw.update(overrides)
-        return RaibertParams(**kw)
-
-
-@dataclass(frozen=True)
-class TruthSample:
-    """Ground truth at time ``t`` (s).
-
-    ``x``, ``z``, ``vx``, ``vz``: position (m) and velocity (m/s) of the whole robot's CG
-    (chassis + wheel + foot), world x forward, z up. ``pitch`` (rad): chassis rotation about
-    world +y; positive tilts the body's foot-to-head axis toward +x, i.e. puts the foot BEHIND
-    the CG (foot_x ~ x - leg_length sin(pitch)); ``pitch_rate`` its derivative (rad/s).
-    ``leg_length``: chassis CG to foot centre along the leg axis (m). ``tail_angle``: wheel
-    angle relative to the chassis about +y (rad). ``foot_x``, ``foot_z``: toe contact point
-    (lowest point of the toe circle, m; foot_z = 0 on flat ground). ``in_stance``: toe touching
-    terrain. ``fallen``: the chassis touched the terrain (latched until reset).
-    """
-
-    t: float
-    x: float
-    z: float
-    pitch: float
-    pitch_rate: float
-    vx: float
-    vz: float
-    leg_length: float
-    tail_angle: float
-    foot_x: float
-    foot_z: float
-    in_stance: bool
-    fallen: bool
-
-
-@dataclass(frozen=True)
-class EstimateSample:
-    """What the robot believes at ``t`` (s). First version: truth plus sensor noise.
-
-    ``phase``: "flight", "stance", "fallen" or "idle" (e-stop). ``x``, ``z`` (m), ``vx``,
-    ``vz`` (m/s): CG estimate (currently the true CG). ``pitch`` (rad, convention of
-    :class:`TruthSample`). ``leg_length`` (m). ``hops``: touchdowns counted by the controller.
-    """
-
-    t: float
-    phase: str
-    x: float
-    z: float
-    pitch: float
-    vx: float
-    vz: float
-    leg_length: float
-    hops: int
-
-
-@dataclass(frozen=True)
-class HopRecord:
-    """One record per touchdown detected by the controller.
-
-    ``t`` (s): touchdown time; ``hop``: controller hop index (1 = first touchdown);
-    ``foot_x``, ``foot_z`` (m): toe contact point at touchdown; ``td_angle_cmd``, ``td_angle``
-    (rad): commanded and achieved touchdown pitch. The following describe the stance and the
-    flight that led to this touchdown (NaN for the first touchdown after start/reset):
-    ``vx_liftoff``, ``vz_liftoff`` (m/s): true CG velocity at the previous physical liftoff;
-    ``stance_duration`` (s): foot-ground contact time of the previous stance;
-    ``peak_accel`` (m/s^2): peak leg force over chassis+wheel mass in that stance (what an
-    accelerometer on the chassis reads along the leg; the hard-stop jolt at liftoff excluded);
-    ``apex_z`` (m): highest CG height in the flight that ended here.
-    """
-
-    t: float
-    hop: int
-    foot_x: float
-    foot_z: float
-    vx_liftoff: float
-    vz_liftoff: float
-    td_angle_cmd: float
-    td_angle: float
-    stance_duration: float
-    peak_accel: float
-    apex_z: float
+__all__ = ["Simulation"]
 
 
 class Simulation:
     """Planar Salto-1P-like hopper in a pymunk world, controller in the loop.
 
-    ``Simulation(SimParams(), scenario="flat", seed=0)`` drops the robot upright at x = 0; it
-    hops by default (command vx = 0, vz = 3 m/s). Same seed => bit-identical trajectory.
+    ``Simulation(SimParams(), scenario="flat", seed=0)`` drops the robot upright at the
+    scenario's start; it hops by default (command vx = 0, vz = 3 m/s). Same parameters,
+    scenario and seed => bit-identical trajectory.
     """
 
     def __init__(
@@ -222,20 +59,26 @@ class Simulation:
         p = self.params
         self.scenario = scenario
         self.terrain = terrain_geometry(scenario)
+        self.seed = seed
         self._rng = random.Random(seed)
+        self.sensors = Sensors(p.sensors, self._rng, p.leg.gear_ratio)
+        self._leg_lookup = LegLookup(p.leg)
         self.controller = RaibertController(
             controller_params if controller_params is not None else p.controller_params()
         )
         self.estop = False
         self._t = 0.0
         self._nstep = 0
+        self._log: Log | None = None
+        self.attitude_error = 0.0
+        """Injected error of the controller's attitude estimate, rad (see inject_...)."""
 
         space = pymunk.Space()
         space.gravity = (0.0, -p.gravity)
         space.iterations = p.iterations
         space.collision_slop = 1.0e-4
         self.space = space
-        build_terrain(space, scenario, p.ground_friction)
+        self._terrain = build_terrain(space, scenario, p.ground_friction)
         self.robot = build_robot(space, p, 0.0, 1.0, p.td_leg_length)
         space.on_collision(CT_CHASSIS, CT_GROUND, begin=self._on_chassis_hit)
         space.on_collision(
@@ -245,7 +88,7 @@ class Simulation:
         self._records: list[HopRecord] = []
         self._m_c = p.chassis_mass + p.wheel_mass
         self._m = p.total_mass
-        self.reset(0.0)
+        self.reset(scenario_start_x(scenario))
 
     # --- collision callbacks (events only, never per step) -------------------------------
     def _on_chassis_hit(self, arbiter, space, data) -> None:
@@ -283,13 +126,47 @@ class Simulation:
     def hopping(self) -> bool:
         return self.controller.hopping
 
-    def reset(self, x: float = 0.0) -> None:
-        """Put the robot back upright at horizontal position ``x`` (m), dropped from
-        ``drop_height`` with zero velocity; clears the fall flag and the controller phase
-        (the hop count restarts at 0; unpopped hop records are kept)."""
+    # --- disturbances -----------------------------------------------------------------------
+    def push(self, dvx: float = 0.0, dvz: float = 0.0) -> None:
+        """Shove the robot: add (dvx, dvz) m/s to every body's velocity (an impulse of
+        m * dv at the CG, N s). Raises ValueError on NaN/inf."""
+        if not (math.isfinite(dvx) and math.isfinite(dvz)):
+            raise ValueError(f"push must be finite, got dvx={dvx!r}, dvz={dvz!r}")
+        for b in (self.robot.chassis, self.robot.wheel, self.robot.foot):
+            v = b.velocity
+            b.velocity = (v.x + dvx, v.y + dvz)
+
+    def inject_attitude_error(self, pitch_error: float) -> None:
+        """Add ``pitch_error`` (rad) to the controller's attitude estimate from now on (the
+        disturbance SHOVE corrects, chapter 3). Cumulative; raises ValueError on NaN/inf."""
+        if not math.isfinite(pitch_error):
+            raise ValueError(f"attitude error must be finite, got {pitch_error!r}")
+        self.attitude_error += pitch_error
+
+    def tilt(self, dpitch: float) -> None:
+        """Rotate the robot's true attitude by ``dpitch`` (rad) about its CG, e.g. to test
+        flight attitude control. Raises ValueError on NaN/inf."""
+        if not math.isfinite(dpitch):
+            raise ValueError(f"tilt must be finite, got {dpitch!r}")
+        r = self.robot
+        x, z, _, _ = self._cg()
+        rot = pymunk.Transform.rotation(-dpitch)  # pymunk angles are about -y
+        for b in (r.chassis, r.wheel, r.foot):
+            rel = b.position - (x, z)
+            b.position = pymunk.Vec2d(x, z) + rot @ rel
+            b.angle -= dpitch
+            self.space.reindex_shapes_for_body(b)
+
+    def reset(self, x: float | None = None) -> None:
+        """Put the robot back upright at horizontal position ``x`` (m; default the scenario's
+        start), its foot ``drop_height`` above the terrain there, at rest; clears the fall flag
+        and the controller phase (the hop count restarts at 0; unpopped hop records are kept)."""
         p = self.params
         r = self.robot
-        z_cg = p.td_leg_length + p.foot_radius + p.drop_height
+        if x is None:
+            x = scenario_start_x(self.scenario)
+        ground = self._terrain.surface_height(x, self._t)
+        z_cg = ground + p.td_leg_length + p.foot_radius + p.drop_height
         for b in (r.chassis, r.wheel):
             b.position = (x, z_cg)
             b.angle = 0.0
@@ -301,8 +178,9 @@ class Simulation:
         r.foot.angular_velocity = 0.0
         for b in (r.chassis, r.wheel, r.foot):
             self.space.reindex_shapes_for_body(b)
-        self._leg_rest = p.td_leg_length
-        self._leg_rest_cmd = p.td_leg_length
+        self._q3 = motor_angle_at_rest(p.leg, p.td_leg_length)
+        self._q3_rate = 0.0
+        self._q3_cmd = self._q3
         self._leg_limp = False
         self._tail_cmd = 0.0
         self._fallen = False
@@ -310,11 +188,16 @@ class Simulation:
         self._in_contact = False
         self._t_contact = math.nan
         self._lo_v = (math.nan, math.nan)
+        self._lo_z = math.nan
         self._stance_dur = math.nan
         self._peak_force = 0.0
         self._last_peak_acc = math.nan
         self._apex = -math.inf
         self._first_td = True
+        self._leg_force = 0.0
+        self._prev_cv = (0.0, 0.0)
+        self._prev_leg_m = p.td_leg_length
+        self._leg_rate_f = 0.0
         self.controller.reset()
         self.controller.set_estop(self.estop)
 
@@ -333,19 +216,15 @@ class Simulation:
     def fallen(self) -> bool:
         return self._fallen
 
-    def _leg_state(self) -> tuple[float, float, float, float]:
+    def _leg_state(self) -> tuple[float, float]:
         c = self.robot.chassis
         f = self.robot.foot
-        a = c.angle
-        s = math.sin(a)
-        co = math.cos(a)
-        cp = c.position
-        fp = f.position
-        cv = c.velocity
-        fv = f.velocity
+        s = math.sin(c.angle)
+        co = math.cos(c.angle)
+        cp, fp, cv, fv = c.position, f.position, c.velocity, f.velocity
         leg = (fp.x - cp.x) * s - (fp.y - cp.y) * co
         leg_rate = (fv.x - cv.x) * s - (fv.y - cv.y) * co
-        return leg, leg_rate, s, co
+        return leg, leg_rate
 
     def _cg(self) -> tuple[float, float, float, float]:
         c = self.robot.chassis
@@ -353,10 +232,7 @@ class Simulation:
         mc = self._m_c
         mf = self.params.foot_mass
         m = self._m
-        cp = c.position
-        fp = f.position
-        cv = c.velocity
-        fv = f.velocity
+        cp, fp, cv, fv = c.position, f.position, c.velocity, f.velocity
         return (
             (mc * cp.x + mf * fp.x) / m,
             (mc * cp.y + mf * fp.y) / m,
@@ -368,8 +244,9 @@ class Simulation:
         """Ground-truth sample (see :class:`TruthSample`)."""
         r = self.robot
         x, z, vx, vz = self._cg()
-        leg, _, _, _ = self._leg_state()
+        leg, _ = self._leg_state()
         fp = r.foot.position
+        p = self.params
         return TruthSample(
             t=self._t,
             x=x,
@@ -380,14 +257,16 @@ class Simulation:
             vz=vz,
             leg_length=leg,
             tail_angle=-(r.wheel.angle - r.chassis.angle),
+            motor_angle=self._q3,
+            spring_twist=self._q3 / p.leg.gear_ratio - crank_angle(p.leg, leg),
             foot_x=fp.x,
-            foot_z=fp.y - self.params.foot_radius,
+            foot_z=fp.y - p.foot_radius,
             in_stance=self._contacts > 0,
             fallen=self._fallen,
         )
 
     def estimate(self) -> EstimateSample:
-        """The robot's belief (first version: truth CG, the controller's phase and sensors)."""
+        """The robot's belief (see :class:`EstimateSample`)."""
         x, z, vx, vz = self._cg()
         inp = self._inp
         return EstimateSample(
@@ -402,11 +281,57 @@ class Simulation:
             hops=self.controller.hops,
         )
 
+    def mechanical_energy(self) -> float:
+        """Kinetic + gravitational energy of the robot's bodies plus the leg spring's elastic
+        energy and the leg motor rotor's kinetic energy, J (zero height at z = 0)."""
+        p = self.params
+        g = p.gravity
+        e = 0.0
+        for b in (self.robot.chassis, self.robot.wheel, self.robot.foot):
+            v = b.velocity
+            e += 0.5 * b.mass * (v.x * v.x + v.y * v.y) + 0.5 * b.moment * b.angular_velocity**2
+            e += b.mass * g * b.position.y
+        leg, _ = self._leg_state()
+        twist = self._q3 / p.leg.gear_ratio - crank_angle(p.leg, leg)
+        e += spring_energy(p.leg, twist) + 0.5 * p.leg_motor_inertia * self._q3_rate**2
+        return e
+
     def pop_hop_records(self) -> list[HopRecord]:
         """Hop records (one per controller touchdown) since the last call."""
         out = self._records
         self._records = []
         return out
+
+    # --- scripting --------------------------------------------------------------------------
+    def start_log(self, rate_hz: float = 1000.0) -> Log:
+        """Record truth and estimate at ``rate_hz`` (at most the physics rate) from now on;
+        returns the :class:`Log` (read it with ``log.truth()`` / ``log.estimate()``)."""
+        if not (math.isfinite(rate_hz) and rate_hz > 0.0):
+            raise ValueError(f"log rate must be a positive number, got {rate_hz!r}")
+        every = max(1, int(round(1.0 / (rate_hz * self.params.dt))))
+        self._log = Log(every, self.params.dt)
+        return self._log
+
+    def stop_log(self) -> Log | None:
+        """Stop recording; returns the log that was running (or None)."""
+        log, self._log = self._log, None
+        return log
+
+    def run(
+        self, seconds: float | None = None, *, hops: int | None = None, timeout_s: float = 120.0
+    ) -> None:
+        """Advance ``seconds`` of simulated time, or until ``hops`` more touchdowns were
+        counted, or until the robot falls when waiting for hops; at most ``timeout_s``
+        simulated seconds when waiting for hops."""
+        if (seconds is None) == (hops is None):
+            raise ValueError("give exactly one of seconds or hops")
+        if seconds is not None:
+            self.step(seconds)
+            return
+        target = self.hop_count + int(hops)
+        t_end = self._t + timeout_s
+        while self.hop_count < target and self._t < t_end and not self._fallen:
+            self.step(0.01)
 
     # --- stepping ---------------------------------------------------------------------------
     def step(self, duration_s: float) -> None:
@@ -417,21 +342,28 @@ class Simulation:
         every = p.control_every
         space = self.space
         r = self.robot
-        chassis = r.chassis
-        foot = r.foot
-        wheel = r.wheel
-        k = p.leg_k
-        c_leg = p.leg_c
-        c_limp = p.leg_limp_c
-        gain = p.leg_motor_gain
-        rate_dt = p.leg_motor_rate_max * dt
-        rest_min = p.leg_rest_min
-        rest_max = p.leg_rest_max
+        chassis, foot, wheel = r.chassis, r.foot, r.wheel
+        terrain = self._terrain if self._terrain.has_moving else None
+        lp = p.leg
+        lmin, span = lp.leg_min, lp.leg_max - lp.leg_min
+        ma0, dma, ma_e = lp.ma_crouched, lp.ma_extended - lp.ma_crouched, lp.ma_exponent
+        k1, k2, kf = lp.spring_k1, lp.spring_k2, lp.friction
+        inv_gear = 1.0 / lp.gear_ratio
+        c_leg = p.leg_damping
+        v_fric = p.leg_friction_speed
+        i3 = p.leg_motor_inertia
+        m_stall = p.leg_motor_stall_torque
+        m_free = p.leg_motor_free_speed
+        kp, kd = p.leg_motor_kp, p.leg_motor_kd
+        q_lo, q_hi = p.leg_motor_angle_min, p.leg_motor_angle_max
+        unsat_den = i3 + dt * kd + dt * dt * kp
         stall = p.tail_stall_torque
         inv_free = 1.0 / p.tail_free_speed
-        sin = math.sin
-        cos = math.cos
+        sin, cos = math.sin, math.cos
+        log = self._log
         for _ in range(n):
+            if terrain is not None:
+                terrain.before_step(self._t)
             a = chassis.angle
             s = sin(a)
             co = cos(a)
@@ -445,44 +377,62 @@ class Simulation:
             w_rel = w_c - wheel.angular_velocity  # wheel rate relative to chassis about +y
             if self._nstep % every == 0:
                 self._control_tick(a, w_c, leg, leg_rate, w_rel, cp, cv)
-            # leg motor + series-elastic spring
-            if self._leg_limp:
-                self._leg_rest = leg
-                force = -c_limp * leg_rate
-            else:
-                rest = self._leg_rest
-                d = gain * (self._leg_rest_cmd - rest) * dt
-                if d > rate_dt:
-                    d = rate_dt
-                elif d < -rate_dt:
-                    d = -rate_dt
-                rest += d
-                if rest < rest_min:
-                    rest = rest_min
-                elif rest > rest_max:
-                    rest = rest_max
-                self._leg_rest = rest
-                force = k * (rest - leg) - c_leg * leg_rate
+            # --- series-elastic leg (leg_model.py, inlined: this loop runs 2000 times/s)
+            u = (leg - lmin) / span
+            u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+            ma = ma0 + dma * u**ma_e
+            th_c = span * (ma0 * u + dma * u ** (ma_e + 1.0) / (ma_e + 1.0))
+            q = self._q3
+            twist = q * inv_gear - th_c
+            tau_s = k1 * twist + k2 * twist * abs(twist)
+            f_spring = ma * tau_s
+            # dry friction ~ K_f |F| against the leg speed, viscous damping
+            force = f_spring - kf * abs(f_spring) * leg_rate / (abs(leg_rate) + v_fric)
+            force -= c_leg * leg_rate
+            self._leg_force = force
             fx = force * s
             fy = -force * co
             foot.force = (fx, fy)
-            chassis.force = (-fx, -fy)
-            # tail motor: u = torque on the chassis about +y; the wheel gets -u
-            u = self._tail_cmd
-            if u != 0.0:
-                # motor drives the wheel with -u; it fights back-EMF when -u and w_rel agree
-                if -u * w_rel > 0.0:
+            # --- leg motor: I3 q'' = u_m - tau_s / G, u_m = PD, torque-speed line; implicit
+            qd = self._q3_rate
+            load = tau_s * inv_gear
+            if self._leg_limp:
+                qd_new = (i3 * qd - dt * load) / i3
+            else:
+                qd_new = (i3 * qd + dt * (kp * (self._q3_cmd - q) - load)) / unsat_den
+                u_m = kp * (self._q3_cmd - q - qd_new * dt) - kd * qd_new
+                u_hi = m_stall * (1.0 - qd_new / m_free) if qd_new > 0.0 else m_stall
+                u_lo = -m_stall * (1.0 + qd_new / m_free) if qd_new < 0.0 else -m_stall
+                if u_m > u_hi:  # saturated forward: I3 (v1 - v0)/dt = stall (1 - v1/free) - L
+                    qd_new = (i3 * qd + dt * (m_stall - load)) / (i3 + dt * m_stall / m_free)
+                elif u_m < u_lo:
+                    qd_new = (i3 * qd + dt * (-m_stall - load)) / (i3 + dt * m_stall / m_free)
+            q += qd_new * dt
+            if q > q_hi:
+                q, qd_new = q_hi, 0.0
+            elif q < q_lo:
+                q, qd_new = q_lo, 0.0
+            # rotor reaction on the chassis (rotor spins about +y; pymunk torque is about -y)
+            m_react = -i3 * (qd_new - qd) / dt
+            self._q3 = q
+            self._q3_rate = qd_new
+            # --- tail motor: u = torque on the chassis about +y; the wheel gets -u
+            ut = self._tail_cmd
+            if ut != 0.0:
+                # the motor drives the wheel with -u; back-EMF limits it when -u and w_rel agree
+                if -ut * w_rel > 0.0:
                     lim = stall * (1.0 - abs(w_rel) * inv_free)
                     if lim < 0.0:
                         lim = 0.0
                 else:
                     lim = stall
-                if u > lim:
-                    u = lim
-                elif u < -lim:
-                    u = -lim
-                chassis.torque = -u  # pymunk torque is about -y
-                wheel.torque = u
+                if ut > lim:
+                    ut = lim
+                elif ut < -lim:
+                    ut = -lim
+            chassis.force = (-fx, -fy)
+            chassis.torque = -(ut + m_react)
+            wheel.torque = ut
             space.step(dt)
             self._nstep += 1
             self._t = self._nstep * dt
@@ -497,24 +447,49 @@ class Simulation:
                 self._in_contact = False
                 self._stance_dur = self._t - self._t_contact
                 self._last_peak_acc = self._peak_force / self._m_c
-                _, _, vx, vz = self._cg()
+                _, z, vx, vz = self._cg()
                 self._lo_v = (vx, vz)
+                self._lo_z = z
                 self._apex = -math.inf
+            if log is not None and self._nstep % log.every == 0:
+                log.append(self.truth(), self.estimate())
 
     def _control_tick(self, a, w_c, leg, leg_rate, w_rel, cp, cv) -> None:
         p = self.params
-        rng = self._rng
+        lp = p.leg
         ctl = self.controller
         inp = self._inp
-        inp.t = self._t
-        inp.pitch = -a + rng.gauss(0.0, p.pitch_noise)
-        inp.pitch_rate = -w_c + rng.gauss(0.0, p.gyro_noise)
-        leg_m = leg + rng.gauss(0.0, p.encoder_noise)
+        t = self._t
+        # chassis specific force (accelerometer) from the velocity change since the last tick
+        g = p.gravity
+        h = p.dt * p.control_every
+        ax = (cv.x - self._prev_cv[0]) / h
+        az = (cv.y - self._prev_cv[1]) / h + g
+        self._prev_cv = (cv.x, cv.y)
+        s, co = math.sin(a), math.cos(a)  # a = -pitch; body x = (cos p, -sin p) = (co, s)
+        rd = self.sensors.read(
+            t,
+            -w_c,
+            ax * co + az * s,
+            -ax * s + az * co,
+            crank_angle(lp, leg),
+            self._q3,
+            self.robot.chassis.angle - self.robot.wheel.angle,
+        )
+        inp.t = t
+        inp.pitch = -a + self.attitude_error + self._rng.gauss(0.0, p.attitude_noise)
+        inp.pitch_rate = rd.gyro_y
+        leg_m = self._leg_lookup.leg_length(rd.crank_angle)
+        # leg rate from encoder differences, lightly filtered (firmware does the same)
+        raw_rate = (leg_m - self._prev_leg_m) / h
+        self._prev_leg_m = leg_m
+        self._leg_rate_f += 0.5 * (raw_rate - self._leg_rate_f)
         inp.leg_length = leg_m
-        inp.leg_rate = leg_rate
-        inp.spring_deflection = self._leg_rest - leg_m
+        inp.leg_rate = self._leg_rate_f
+        inp.spring_twist = rd.spring_twist
+        inp.motor_angle = rd.motor_angle
         inp.tail_rate = w_rel
-        # TRUE CG velocity used as the "estimate" (first version; SHOVE comes later)
+        # TRUE CG velocity as the "estimate" until SHOVE (onboard-stack issue)
         mf = p.foot_mass
         fv = self.robot.foot.velocity
         m = self._m
@@ -526,7 +501,7 @@ class Simulation:
             self._apex = z
         out = ctl.step(inp)
         self._tail_cmd = out.tail_torque
-        self._leg_rest_cmd = out.leg_rest_cmd
+        self._q3_cmd = out.leg_motor_cmd
         self._leg_limp = out.leg_limp
         if out.touchdown:
             fp = self.robot.foot.position
@@ -535,7 +510,7 @@ class Simulation:
             nan = math.nan
             self._records.append(
                 HopRecord(
-                    t=self._t,
+                    t=t,
                     hop=ctl.hops,
                     foot_x=fp.x,
                     foot_z=fp.y - p.foot_radius,
@@ -546,5 +521,6 @@ class Simulation:
                     stance_duration=nan if first else self._stance_dur,
                     peak_accel=nan if first else self._last_peak_acc,
                     apex_z=self._apex,
+                    liftoff_z=nan if first else self._lo_z,
                 )
             )

@@ -63,8 +63,9 @@ def test_bench_reports_each_number_beside_its_baseline():
     assert result.returncode == 0, result.stderr
     numbers = json.loads(result.stdout.splitlines()[-1])
     assert set(numbers) == {
-        "sim_realtime_factor",
-        "pymunk_only_realtime_factor",
+        "realtime_factor",
+        "floor_realtime_factor",
+        "ratio",
         "codec_state_round_trip_us",
         "zenoh_cmd_latency_p50_us",
         "zenoh_cmd_latency_p99_us",
@@ -76,7 +77,10 @@ def test_bench_reports_each_number_beside_its_baseline():
 def test_sim_unknown_scenario_exits_2_naming_the_known_ones():
     result = hopper("sim", "--scenario", "moon", "--listen", f"tcp/127.0.0.1:{free_port()}")
     assert result.returncode == 2
-    assert "unknown scenario 'moon'; known: flat" in result.stderr
+    assert (
+        "unknown scenario 'moon'; known: chair-desk, flat, foam, moving-platform, step, targets"
+        in result.stderr
+    )
 
 
 def test_sim_on_a_busy_endpoint_says_so():

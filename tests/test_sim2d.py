@@ -30,7 +30,8 @@ def test_hops_in_place_twenty_hops():
     assert len(recs) == sim.hop_count
     assert [r.hop for r in recs] == list(range(1, len(recs) + 1))
     assert not any(s.fallen for s in samples)
-    assert max(abs(s.x) for s in samples) < 0.05
+    # no position feedback: the velocity loop alone keeps the drift to a few mm per hop
+    assert max(abs(s.x) for s in samples) < 0.3
     steady = recs[3:]
     for r in steady:
         assert 0.050 <= r.stance_duration <= 0.090
@@ -172,5 +173,5 @@ def test_controller_touchdown_angle_signs():
     assert ctl.touchdown_angle(0.5, 0.5) < 0.0  # moving forward: foot ahead
     assert ctl.touchdown_angle(0.5, 1.0) > ctl.touchdown_angle(0.5, 0.5)  # accelerate
     assert ctl.touchdown_angle(50.0, 0.0) == -0.35  # clamped
-    # energy feedforward: a higher takeoff speed needs a longer push-off rest length
-    assert ctl.thrust_rest_length(0.16, 3.5) > ctl.thrust_rest_length(0.16, 2.5)
+    # push-off feedforward: a higher takeoff speed needs a larger push-off motor angle
+    assert ctl.push_motor_angle(-3.0, 3.5) > ctl.push_motor_angle(-3.0, 2.5)

@@ -13,10 +13,12 @@ baseline controller of the thesis (``reference/salto1p_thesis.txt``):
   zero or the leg reaches full extension.
 * section 2.2 ("Simulation Model"): the tail (reaction wheel) is braked during stance so its
   angular momentum stays small.
-* Thrust (energy) control: the thesis looked up the push-off leg length from the commanded
-  takeoff vertical velocity ``v_tz`` (section 2.3). Here the push-off rest length comes from an
-  energy balance of a linear series-elastic leg (feedforward) plus a per-hop integral on the
-  measured liftoff vertical velocity error, so ``v_oz`` converges in a few hops.
+* Thrust control: at touchdown the leg motor is sent to a push-off angle (Salto-1P's
+  "leg retract/push-off" setpoints, ../shared/notes/salto_robot_facts.md). The push-off angle
+  above the touchdown angle is linear in the commanded takeoff ``v_tz`` (in the spirit of the
+  launch relation eq. 4.19, ``q3c = 17 r_c + 18.5``) plus a per-hop integral on the measured
+  liftoff vertical velocity error, so ``v_oz`` converges in a few hops. The leg itself is
+  modelled in :mod:`robot_link.onboard.leg_model`.
 
 Sign conventions (shared with ``sim2d``): world x forward, z up, y left. ``pitch`` (theta) is
 the rotation of the body about world +y (ZXY Euler pitch, thesis section 1.4). Positive pitch
@@ -35,7 +37,9 @@ simulator's true CG velocity (labelled as such by the caller).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+
+from .leg_model import LegParams, motor_angle_at_rest
 
 PHASE_FLIGHT = "flight"
 PHASE_STANCE = "stance"
@@ -82,47 +86,46 @@ class RaibertParams:
     """Pitch PD derivative gain when standing, N m s / rad."""
 
     # --- leg ------------------------------------------------------------------------------------
+    leg: LegParams = field(default_factory=LegParams)
+    """The controller's model of the leg transmission and spring."""
     td_leg_length: float = 0.2275
-    """Leg rest length commanded in flight (touchdown length), m (operating length 0.2275)."""
-    leg_min: float = 0.090
-    """CG-to-foot distance, crouched, m (Table 4.1 r_min)."""
-    leg_max: float = 0.234
-    """CG-to-foot distance, extended, m (Table 4.1 r_max)."""
+    """Leg length held in flight (touchdown length), m (operating length 0.2275)."""
     stand_leg_length: float = 0.170
-    """Leg rest length commanded when hopping stops (absorbs the bounce, then stands), m."""
+    """Rest leg length when hopping stops (absorbs the bounce, then stands), m."""
     stand_max_speed: float = 0.1
     """Stopping: the robot keeps hopping toward vx = 0 until |vx| at touchdown is below this,
     m/s."""
     stand_damping: float = 0.03
-    """Rest-length change per leg rate when standing, s (virtual damping k * this)."""
-    leg_rest_max: float = 0.300
-    """Largest leg-motor rest-length command (push-off preload), m."""
-    thrust_gain: float = 0.008
-    """Per-hop integral gain on the liftoff vz error, m of rest length per m/s."""
-    thrust_int_max: float = 0.05
-    """Clamp of the thrust integral, m."""
-    td_deflection: float = 0.004
-    """Spring deflection (rest minus actual length) that signals touchdown, m."""
-    lo_deflection: float = 0.001
-    """Deflection below which the leg is unloaded (liftoff), m."""
+    """Rest-length change per leg rate when standing, s (virtual leg damping)."""
+    motor_angle_max: float = 84.0
+    """Largest leg motor angle command, rad (motor side; the spring's safe twist)."""
+    push_gain: float = 22.0
+    """Push-off motor angle above the touchdown angle per m/s of commanded takeoff vz,
+    rad/(m/s)."""
+    push_loss_ratio: float = 0.68
+    """Takeoff speed over touchdown speed with no push-off (the leg's losses), 1."""
+    thrust_gain: float = 8.0
+    """Per-hop integral gain on the liftoff vz error, rad of motor angle per m/s."""
+    thrust_int_max: float = 30.0
+    """Clamp of the thrust integral, rad (motor side)."""
+    td_twist: float = 0.05
+    """Spring twist that signals touchdown, rad (firmware: deflection above a threshold)."""
+    lo_twist: float = 0.01
+    """Spring twist below which the leg is unloaded (liftoff), rad."""
     lo_extension_margin: float = 0.002
     """Leg within this of ``leg_max`` counts as fully extended (liftoff), m."""
     min_flight_time: float = 0.20
     """Touchdown is ignored for this long after liftoff, s (firmware used 0.3 s)."""
-    bottom_min_time: float = 0.005
-    """Maximum compression is not accepted before this time into stance, s."""
+    min_stance_time: float = 0.005
+    """Liftoff is not accepted before this time into stance, s."""
     lo_sample_delay: float = 0.005
     """Liftoff velocity is sampled this long after liftoff and propagated back, s."""
 
     # --- controller's model of the robot (thrust feedforward) ---------------------------------
     mass: float = 0.111
     """Total robot mass m, kg (Table 4.1)."""
-    spring_k: float = 224.0
-    """Leg stiffness along the leg axis, N/m (sim2d first-version linear spring)."""
     gravity: float = 9.81
     """g, m/s^2."""
-    thrust_loss: float = 0.08
-    """Fraction of the needed energy added for losses in the feedforward, 1."""
 
     # --- command limits and safety ---------------------------------------------------------
     vx_max: float = 1.5
@@ -159,7 +162,8 @@ class ControllerInput:
         pitch_rate: gyro pitch rate, rad/s.
         leg_length: CG-to-foot distance from the leg encoder, m.
         leg_rate: leg extension rate, m/s (positive extending).
-        spring_deflection: leg-motor rest length minus leg length, m (positive = loaded).
+        spring_twist: motor angle / G minus crank angle, rad (positive = loaded).
+        motor_angle: leg motor encoder, motor side, rad.
         tail_rate: wheel speed relative to the chassis about +y, rad/s.
         vx: horizontal CG velocity estimate, m/s.
         vz: vertical CG velocity estimate, m/s.
@@ -170,7 +174,8 @@ class ControllerInput:
     pitch_rate: float = 0.0
     leg_length: float = 0.2275
     leg_rate: float = 0.0
-    spring_deflection: float = 0.0
+    spring_twist: float = 0.0
+    motor_angle: float = 0.0
     tail_rate: float = 0.0
     vx: float = 0.0
     vz: float = 0.0
@@ -183,14 +188,14 @@ class ControllerOutput:
     Attributes:
         tail_torque: tail motor torque on the chassis about +y, N m (the wheel gets the
             opposite torque).
-        leg_rest_cmd: leg-motor rest-length (position) command, m.
-        leg_limp: True = leg motor unpowered (back-drivable, no spring force).
+        leg_motor_cmd: leg motor angle command, motor side, rad (the motor's PD follows it).
+        leg_limp: True = leg motor unpowered (back-drivable).
         touchdown: True on the tick a touchdown was detected.
         liftoff: True on the tick a liftoff was detected.
     """
 
     tail_torque: float = 0.0
-    leg_rest_cmd: float = 0.2275
+    leg_motor_cmd: float = 0.0
     leg_limp: bool = False
     touchdown: bool = False
     liftoff: bool = False
@@ -208,7 +213,8 @@ class RaibertController:
 
     def __init__(self, params: RaibertParams | None = None) -> None:
         self.params = params if params is not None else RaibertParams()
-        self.out = ControllerOutput(leg_rest_cmd=self.params.td_leg_length)
+        self._q_td = motor_angle_at_rest(self.params.leg, self.params.td_leg_length)
+        self.out = ControllerOutput(leg_motor_cmd=self._q_td)
         self.vx_cmd = 0.0
         self.vz_cmd = 3.0
         self.estop = False
@@ -248,39 +254,25 @@ class RaibertController:
         self.last_vz_lo = math.nan
         self.last_stance_time = math.nan
         self.stance_time_est = p.stance_time
-        self._thrusted = False
         self._standing = False
         self._lo_pending = False
-        self._rest_cmd = p.td_leg_length
+        self._motor_cmd = self._q_td
 
-    def _push(self, leg_length: float) -> None:
+    def _push(self, vz_td: float) -> None:
         p = self.params
         self._standing = False
-        rest = self.thrust_rest_length(leg_length, self.vz_cmd) + self.thrust_int
-        self._rest_cmd = min(max(rest, p.leg_min), p.leg_rest_max)
+        q = self.push_motor_angle(vz_td, self.vz_cmd) + self.thrust_int
+        self._motor_cmd = min(max(q, 0.0), p.motor_angle_max)
 
     # --- thrust -------------------------------------------------------------------------------
-    def thrust_rest_length(self, leg_bottom: float, vz_des: float) -> float:
-        """Feedforward push-off rest length from an energy balance, m.
+    def push_motor_angle(self, vz_td: float, vz_des: float) -> float:
+        """Feedforward push-off motor angle, rad (motor side).
 
-        Linear leg spring k, leg at maximum compression ``leg_bottom`` with (almost) zero CG
-        velocity along the leg. Energy needed from the bottom to liftoff:
-        ``E = (1 + loss) (m vz^2 / 2 + m g (l_max - l_b))``. If the rest length jumps to L at the
-        bottom the spring returns ``k (L - l_b)^2 / 2`` when it unloads before full extension
-        (L <= l_max), else ``k (l_max - l_b)(2L - l_b - l_max) / 2`` (leg hits its stop with
-        residual preload). Solved for L and clamped to the motor range.
+        ``q = q_td + push_gain (vz_des - push_loss_ratio |vz_td|)``: the touchdown angle plus
+        a term linear in the speed the push must add (cf. eq. 4.19's linear ``q3c(r_c)``).
         """
         p = self.params
-        lb = min(max(leg_bottom, p.leg_min), p.leg_max - 1e-3)
-        e = (1.0 + p.thrust_loss) * (
-            0.5 * p.mass * vz_des * vz_des + p.mass * p.gravity * (p.leg_max - lb)
-        )
-        span = p.leg_max - lb
-        if e <= 0.5 * p.spring_k * span * span:
-            rest = lb + math.sqrt(2.0 * e / p.spring_k)
-        else:
-            rest = 0.5 * (2.0 * e / (p.spring_k * span) + lb + p.leg_max)
-        return rest
+        return self._q_td + p.push_gain * (vz_des - p.push_loss_ratio * abs(vz_td))
 
     def touchdown_angle(self, vx: float, vx_des: float) -> float:
         """Raibert touchdown pitch for horizontal velocity ``vx`` (m/s), rad.
@@ -309,16 +301,15 @@ class RaibertController:
             self.phase = PHASE_FALLEN
             out.tail_torque = 0.0
             out.leg_limp = True
-            out.leg_rest_cmd = inp.leg_length
+            out.leg_motor_cmd = inp.motor_angle
             return out
         if self.estop:
             self.phase = PHASE_IDLE
-            self._thrusted = False
             self._lo_pending = False
             out.tail_torque = 0.0
             out.leg_limp = True
-            out.leg_rest_cmd = inp.leg_length
-            self._rest_cmd = p.td_leg_length
+            out.leg_motor_cmd = inp.motor_angle
+            self._motor_cmd = self._q_td
             return out
         out.leg_limp = False
         if self.phase == PHASE_IDLE:
@@ -332,45 +323,43 @@ class RaibertController:
                 dt = t - self.t_lo
                 self.last_vx_lo = inp.vx
                 self.last_vz_lo = inp.vz + p.gravity * dt
-                if self.hopping:
+                if self.hopping and self.hops >= 2:
+                    # (not after the first stance: it started from a drop, not a hop)
                     ti = self.thrust_int + p.thrust_gain * (self.vz_cmd - self.last_vz_lo)
                     self.thrust_int = min(max(ti, -p.thrust_int_max), p.thrust_int_max)
-            if t - self.t_lo >= p.min_flight_time and inp.spring_deflection > p.td_deflection:
+            if t - self.t_lo >= p.min_flight_time and inp.spring_twist > p.td_twist:
                 self.phase = PHASE_STANCE
                 self.t_td = t
                 self.hops += 1
                 self.td_angle = pitch
-                self._thrusted = False
                 self._standing = False
                 self._lo_pending = False
                 out.touchdown = True
-                self._rest_cmd = p.td_leg_length
+                if self.hopping or abs(inp.vx) > p.stand_max_speed:
+                    # (stopping: keep hopping toward vx = 0 until slow enough to stand)
+                    self._push(inp.vz)
+                else:
+                    self._standing = True
             else:
                 ang = self.touchdown_angle(inp.vx, self.vx_cmd if self.hopping else 0.0)
                 self.td_angle_cmd = ang
                 tau = p.kp_pitch * (ang - pitch) - p.kd_pitch * inp.pitch_rate
                 out.tail_torque = min(max(tau, -p.tail_torque_max), p.tail_torque_max)
-                out.leg_rest_cmd = p.td_leg_length
+                out.leg_motor_cmd = self._q_td
                 return out
 
         # stance
         ts = t - self.t_td
-        if not self._thrusted:
-            if ts >= p.bottom_min_time and inp.leg_rate >= 0.0:
-                # maximum compression: push off (hopping) or soak up the energy (stopping)
-                self._thrusted = True
-                if self.hopping or abs(inp.vx) > p.stand_max_speed:
-                    # (stopping: keep hopping toward vx = 0 until slow enough to stand)
-                    self._push(inp.leg_length)
-                else:
-                    self._standing = True
-                    self._rest_cmd = p.stand_leg_length
-        elif self._standing and self.hopping:
+        if self._standing and self.hopping:
             # standing and asked to hop again: push off from here
-            self._push(inp.leg_length)
-        elif not self._standing and (
-            inp.leg_length >= p.leg_max - p.lo_extension_margin
-            or (inp.spring_deflection < p.lo_deflection and inp.leg_rate > 0.0)
+            self._push(0.0)
+        elif (
+            not self._standing
+            and ts >= p.min_stance_time
+            and (
+                inp.leg_length >= p.leg.leg_max - p.lo_extension_margin
+                or (inp.spring_twist < p.lo_twist and inp.leg_rate > 0.0)
+            )
         ):
             self.phase = PHASE_FLIGHT
             self.t_lo = t
@@ -379,7 +368,7 @@ class RaibertController:
             b = p.stance_time_blend
             self.stance_time_est = (1.0 - b) * self.stance_time_est + b * ts
             out.liftoff = True
-            out.leg_rest_cmd = p.td_leg_length
+            out.leg_motor_cmd = self._q_td
             out.tail_torque = 0.0
             return out
 
@@ -391,7 +380,7 @@ class RaibertController:
         if self._standing:
             # impedance: lower the rest length while extending, raise it while compressing
             rest = p.stand_leg_length - p.stand_damping * inp.leg_rate
-            out.leg_rest_cmd = min(max(rest, p.leg_min), p.leg_rest_max)
+            out.leg_motor_cmd = motor_angle_at_rest(p.leg, rest)
         else:
-            out.leg_rest_cmd = self._rest_cmd
+            out.leg_motor_cmd = self._motor_cmd
         return out
