@@ -22,6 +22,7 @@ import math
 import random
 
 import pymunk
+from pymunk._chipmunk import lib as _cp
 
 from robot_link.onboard.leg_model import (
     LegLookup,
@@ -343,6 +344,13 @@ class Simulation:
         space = self.space
         r = self.robot
         chassis, foot, wheel = r.chassis, r.foot, r.wheel
+        # pymunk's Body properties cost ~0.5 us each (Vec2d, setattr hooks); its cffi functions
+        # ~0.15 us. This loop reads or writes bodies 12 times per step: call them directly
+        # (pymunk 7.x, pinned in pyproject.toml).
+        cb, fb, wb = chassis._body, foot._body, wheel._body
+        get_pos, get_vel = _cp.cpBodyGetPosition, _cp.cpBodyGetVelocity
+        get_angle, get_w = _cp.cpBodyGetAngle, _cp.cpBodyGetAngularVelocity
+        set_force, set_torque = _cp.cpBodySetForce, _cp.cpBodySetTorque
         terrain = self._terrain if self._terrain.has_moving else None
         lp = p.leg
         lmin, span = lp.leg_min, lp.leg_max - lp.leg_min
@@ -364,17 +372,17 @@ class Simulation:
         for _ in range(n):
             if terrain is not None:
                 terrain.before_step(self._t)
-            a = chassis.angle
+            a = get_angle(cb)
             s = sin(a)
             co = cos(a)
-            cp = chassis.position
-            fp = foot.position
-            cv = chassis.velocity
-            fv = foot.velocity
+            cp = get_pos(cb)
+            fp = get_pos(fb)
+            cv = get_vel(cb)
+            fv = get_vel(fb)
             leg = (fp.x - cp.x) * s - (fp.y - cp.y) * co
             leg_rate = (fv.x - cv.x) * s - (fv.y - cv.y) * co
-            w_c = chassis.angular_velocity
-            w_rel = w_c - wheel.angular_velocity  # wheel rate relative to chassis about +y
+            w_c = get_w(cb)
+            w_rel = w_c - get_w(wb)  # wheel rate relative to chassis about +y
             if self._nstep % every == 0:
                 self._control_tick(a, w_c, leg, leg_rate, w_rel, cp, cv)
             # --- series-elastic leg (leg_model.py, inlined: this loop runs 2000 times/s)
@@ -392,7 +400,7 @@ class Simulation:
             self._leg_force = force
             fx = force * s
             fy = -force * co
-            foot.force = (fx, fy)
+            set_force(fb, (fx, fy))
             # --- leg motor: I3 q'' = u_m - tau_s / G, u_m = PD, torque-speed line; implicit
             qd = self._q3_rate
             load = tau_s * inv_gear
@@ -430,9 +438,9 @@ class Simulation:
                     ut = lim
                 elif ut < -lim:
                     ut = -lim
-            chassis.force = (-fx, -fy)
-            chassis.torque = -(ut + m_react)
-            wheel.torque = ut
+            set_force(cb, (-fx, -fy))
+            set_torque(cb, -(ut + m_react))
+            set_torque(wb, ut)
             space.step(dt)
             self._nstep += 1
             self._t = self._nstep * dt

@@ -209,3 +209,15 @@ def test_an_attitude_estimate_error_drives_the_robot_away():
     # believing it leans back, it really leans forward at touchdown and accelerates backward
     assert not sim.fallen
     assert sim.truth().x - x0 < -0.2
+
+
+def test_readme_scripting_example_runs():
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    code = re.search(r"### Scripting API\n\n```python\n(.*?)```", readme, re.S).group(1)
+    namespace: dict = {}
+    exec(code, namespace)  # the documented API, verbatim
+    assert len(namespace["truth"]["t"]) == len(namespace["est"]["pitch"]) > 1000
+    assert namespace["hops"]
