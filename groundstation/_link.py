@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import collections
 import json
+import sys
 import threading
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import zenoh
@@ -13,6 +15,8 @@ import zenoh
 from robot_link import (
     Ack,
     DecodeError,
+    Foothold,
+    FootholdPlan,
     HopEvent,
     ModeCommand,
     ModeRequest,
@@ -63,9 +67,20 @@ class RobotLink:
         self._truth_arrival = 0.0
         self._arrivals: collections.deque[float] = collections.deque(maxlen=1000)
         self._lock = threading.Lock()
+        # Commands go out from several threads (viser's event loop for gamepad frames, the
+        # GUI thread pool, the station loop): one lock keeps seq in the order of the puts,
+        # since the robot drops a command older than the newest it accepted.
+        self._send_lock = threading.Lock()
         self._cmd_seq = 0
+        self.listeners: dict[str, list[Callable[[object], None]]] = {
+            "state": [],
+            "truth": [],
+            "hop": [],
+        }
+        """Called on the Zenoh callback thread with each decoded message: keep them tiny."""
         self._pub_velocity = session.declare_publisher(t.cmd_velocity)
         self._pub_mode = session.declare_publisher(t.cmd_mode)
+        self._pub_footholds = session.declare_publisher(t.cmd_footholds)
         self._subs = [
             session.declare_subscriber(t.state, self._on_state),
             session.declare_subscriber(t.truth, self._on_truth),
@@ -97,17 +112,27 @@ class RobotLink:
             self.state = msg
             self._state_arrival = now
             self._arrivals.append(now)
+        self._notify("state", msg)
+
+    def _notify(self, kind: str, msg: object) -> None:
+        for fn in self.listeners[kind]:
+            try:
+                fn(msg)
+            except Exception as exc:  # a plotting bug must not stop the link
+                print(f"ground station: {kind} listener failed: {exc!r}", file=sys.stderr)
 
     def _on_truth(self, sample: zenoh.Sample) -> None:
         msg = self._decode(sample, Truth)
         if msg is not None:
             self.truth = msg
             self._truth_arrival = time.monotonic()
+            self._notify("truth", msg)
 
     def _on_hop(self, sample: zenoh.Sample) -> None:
         msg = self._decode(sample, HopEvent)
         if msg is not None:
             self.last_hop = msg
+            self._notify("hop", msg)
 
     def _on_ack(self, sample: zenoh.Sample) -> None:
         msg = self._decode(sample, Ack)
@@ -152,15 +177,32 @@ class RobotLink:
         self._cmd_seq += 1
         return self._cmd_seq
 
-    def send_velocity(self, vx: float, vz: float) -> VelocityCommand:
-        cmd = VelocityCommand(seq=self._next_seq(), t_sent=time.time(), vx=vx, vz=vz)
-        self._pub_velocity.put(encode(cmd))
+    def send_velocity(
+        self, vx: float, vz: float, *, vy: float = 0.0, yaw_rate: float = 0.0
+    ) -> VelocityCommand:
+        """Publish a liftoff velocity command (m/s, yaw rate rad/s) with seq and send time."""
+        with self._send_lock:
+            cmd = VelocityCommand(
+                seq=self._next_seq(), t_sent=time.time(), vx=vx, vy=vy, vz=vz, yaw_rate=yaw_rate
+            )
+            self._pub_velocity.put(encode(cmd))
         return cmd
 
     def send_mode(self, mode: ModeRequest) -> ModeCommand:
-        cmd = ModeCommand(seq=self._next_seq(), t_sent=time.time(), mode=mode)
-        self._pub_mode.put(encode(cmd))
+        """Publish a mode request; the robot answers with an Ack (``last_ack``)."""
+        with self._send_lock:
+            cmd = ModeCommand(seq=self._next_seq(), t_sent=time.time(), mode=mode)
+            self._pub_mode.put(encode(cmd))
         return cmd
+
+    def send_footholds(self, footholds: Sequence[Foothold]) -> FootholdPlan:
+        """Publish the whole foothold queue (it replaces the robot's previous plan)."""
+        with self._send_lock:
+            plan = FootholdPlan(
+                seq=self._next_seq(), t_sent=time.time(), footholds=tuple(footholds)
+            )
+            self._pub_footholds.put(encode(plan))
+        return plan
 
     def close(self) -> None:
         self._alive_sub.undeclare()

@@ -138,6 +138,9 @@ class RobotScene:
         self._server = server
         scene = server.scene
         scene.set_up_direction("+z")
+        # Shadows cost the most per frame (cascaded shadow maps) and a side view gains little
+        # from them; a browser without a GPU renders several times faster without.
+        scene.configure_default_lights(cast_shadow=False)
         scene.add_grid("/grid", width=40.0, height=2.0, plane="xy", cell_size=0.1, section_size=1.0)
         self._terrain: list[viser.SceneNodeHandle] = []
         # (node, its t = 0 position, the piece dict) per moving platform.

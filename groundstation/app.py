@@ -1,26 +1,34 @@
 """The ground station: a viser page bound to loopback, fed by one robot's Zenoh topics.
 
-First version (foundation issue): terrain, the robot moving live, vx and takeoff-vz controls
-behind a "Drive" switch (the on-screen deadman), E-stop and its clear, and the link status.
+Wiring only: the scene (``_scene``), one control panel per browser (``_panel``), the pilot
+lease (``_lease``), gamepad/keyboard input (``_bridge`` -> ``_drive``), the HUD text
+(``_hud``), live plots (``_plots``) and the foothold planner (``_footholds``).
 """
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 
 import viser
 import zenoh
 
+from groundstation import _hud
 from groundstation._assets import run_page_script
+from groundstation._bridge import InputBridge
+from groundstation._drive import Driver
+from groundstation._lease import PilotLease
 from groundstation._link import RobotLink
+from groundstation._panel import ClientPanel
 from groundstation._scene import RobotPose, RobotScene
 from robot_link import ModeRequest
 
-DRIVE_RATE_HZ = 20.0
-"""Velocity commands per second while driving: well inside the robot's 0.3 s hold timeout."""
+DRIVE_TICK_HZ = 25.0
+"""Station-side staleness checks and command resends per second."""
 SCENE_RATE_HZ = 30.0
 STATUS_RATE_HZ = 5.0
+PLOT_RATE_HZ = 10.0
 
 
 class GroundStation:
@@ -33,6 +41,7 @@ class GroundStation:
         robot: str = "salto",
         host: str = "127.0.0.1",
         port: int = 8080,
+        plots: bool = True,
     ) -> None:
         self.link = RobotLink(session, robot)
         self.server = viser.ViserServer(
@@ -45,88 +54,125 @@ class GroundStation:
         self.server.initial_camera.look_at = (0.5, 0.0, 0.35)
         self._stop = threading.Event()
         self._terrain_drawn = False
-        self._build_gui()
+        self.lease = PilotLease()
+        self.driver = Driver(self.link, self.lease, on_action=self._after_action)
+        self.bridge = InputBridge(self.server, self.driver.on_frame)
+        self.plots = None
+        self.footholds = None
+        if plots:
+            from groundstation._plots import TelemetryPlots
+
+            self.plots = TelemetryPlots(self.link)
+        self._panels: dict[int, ClientPanel] = {}
+        self._panels_lock = threading.Lock()
+        self._mode_requests: dict[int, str] = {}
+        self.lease.on_change(self._lease_changed)
+        self.server.on_client_connect(self._on_connect)
+        self.server.on_client_disconnect(self._on_disconnect)
         run_page_script(self.server, "safety.js")
-        self.server.on_client_disconnect(lambda _: self._release_if_nobody_watches())
+        run_page_script(self.server, "gamepad.js")
 
     @property
     def url(self) -> str:
         # viser moves to the next port if the asked one is busy: report the real one.
         return f"http://{self.server.get_host()}:{self.server.get_port()}"
 
-    # -- GUI ----------------------------------------------------------------------------------
+    # -- browsers -------------------------------------------------------------------------
 
-    def _build_gui(self) -> None:
-        gui = self.server.gui
-        self.estop_button = gui.add_button(
-            "E-STOP", color="red", icon=None, hint="Latch the E-stop: all actuators off"
-        )
-        self.estop_button.on_click(lambda _: self._estop())
-        self.clear_button = gui.add_button("Clear E-stop", hint="Release the latched E-stop")
-        self.clear_button.on_click(lambda _: self.link.send_mode(ModeRequest.CLEAR_ESTOP))
-        with gui.add_folder("Mode"):
-            hop = gui.add_button("Hop", hint="Hop (in place unless driven)")
-            hop.on_click(lambda _: self.link.send_mode(ModeRequest.HOP))
-            stand = gui.add_button("Stop hopping", hint="Request stand: the robot stops hopping")
-            stand.on_click(lambda _: self.link.send_mode(ModeRequest.STAND))
-            self.ack_text = gui.add_markdown("Last ack: none")
-        with gui.add_folder("Drive"):
-            self.drive = gui.add_checkbox(
-                "Drive", False, hint="Deadman: commands are sent only while this is on"
+    def panels(self) -> list[ClientPanel]:
+        with self._panels_lock:
+            return list(self._panels.values())
+
+    def _on_connect(self, client: viser.ClientHandle) -> None:
+        panel = ClientPanel(client, self)
+        with self._panels_lock:
+            self._panels[client.client_id] = panel
+        if not self.lease.acquire_if_free(client.client_id):
+            panel.set_role(False, self.lease.holder)
+        else:
+            panel.set_role(True, client.client_id)
+
+    def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        with self._panels_lock:
+            self._panels.pop(client.client_id, None)
+        # The drive loop runs here, not in the browser: a pilot gone stops commanding now.
+        self.driver.forget(client.client_id)
+        self.lease.release(client.client_id)
+
+    def take_control(self, client_id: int) -> None:
+        """The explicit takeover of the pilot lease by browser ``client_id``."""
+        self.lease.take(client_id)
+
+    def _lease_changed(self, old: int | None, new: int | None) -> None:
+        with self._panels_lock:
+            panels = dict(self._panels)
+        for cid, panel in panels.items():
+            panel.set_role(cid == new, new)
+        if old is not None and old in panels and new is not None:
+            panels[old].client.add_notification(
+                "Control taken",
+                f"Browser {new} took the pilot lease: this page is now view only.",
+                color="orange",
+                auto_close_seconds=10.0,
             )
-            self.vx_slider = gui.add_slider(
-                "vx (m/s)", min=-1.5, max=1.5, step=0.05, initial_value=0.0
+        if old is not None and new is not None and new in panels:
+            panels[new].client.add_notification(
+                "You have control",
+                "This browser now commands the robot (deadman released).",
+                color="green",
+                auto_close_seconds=5.0,
             )
-            self.vz_slider = gui.add_slider(
-                "takeoff vz (m/s)", min=1.9, max=4.4, step=0.05, initial_value=3.0
-            )
-            zero = gui.add_button("vx = 0")
-            zero.on_click(lambda _: setattr(self.vx_slider, "value", 0.0))
-            self.drive.on_update(lambda _: self._drive_changed())
-        with gui.add_folder("Status"):
-            self.status_text = gui.add_markdown("Link: waiting")
 
-    def _release_if_nobody_watches(self) -> None:
-        # The drive loop runs here, not in the browser: with no page open, stop driving.
-        if not self.server.get_clients() and self.drive.value:
-            self.drive.value = False
-            self._drive_changed()
+    # -- commands -------------------------------------------------------------------------
 
-    def _estop(self) -> None:
-        self.drive.value = False
-        self.link.send_mode(ModeRequest.ESTOP)
+    def send_mode(self, client_id: int, request: ModeRequest) -> None:
+        """A mode request from a browser's panel; only the pilot's go out (E-stop: anyone)."""
+        if request is not ModeRequest.ESTOP and not self.lease.is_pilot(client_id):
+            return
+        cmd = self.link.send_mode(request)
+        self._mode_requests[cmd.seq] = request.name.lower()
+        if len(self._mode_requests) > 64:
+            self._mode_requests.pop(next(iter(self._mode_requests)))
 
-    def _drive_changed(self) -> None:
-        if not self.drive.value:
-            # Releasing the deadman commands zero at once, not after the robot's timeout.
-            self.link.send_velocity(0.0, float(self.vz_slider.value))
+    def _after_action(self, client_id: int, action: str) -> None:
+        if action == "estop":
+            for panel in self.panels():
+                panel.drop_drive()
 
-    # -- loops --------------------------------------------------------------------------------
+    # -- loops ----------------------------------------------------------------------------
 
     def run(self) -> None:
-        """Update scene, status and driving until ``close()``."""
-        next_drive = next_scene = next_status = time.monotonic()
+        """Update scene, status, plots and driving until ``close()``."""
+        now = time.monotonic()
+        next_drive = next_scene = next_status = next_plot = now
         while not self._stop.is_set():
             now = time.monotonic()
-            if now >= next_drive:
-                next_drive = now + 1.0 / DRIVE_RATE_HZ
-                if self.drive.value:
-                    self.link.send_velocity(
-                        float(self.vx_slider.value), float(self.vz_slider.value)
-                    )
-            if now >= next_scene:
-                next_scene = now + 1.0 / SCENE_RATE_HZ
-                self._update_scene()
-            if now >= next_status:
-                next_status = now + 1.0 / STATUS_RATE_HZ
-                self._update_status()
-            self._stop.wait(max(0.0, min(next_drive, next_scene, next_status) - time.monotonic()))
+            try:
+                if now >= next_drive:
+                    next_drive = now + 1.0 / DRIVE_TICK_HZ
+                    self.driver.tick()
+                if now >= next_scene:
+                    next_scene = now + 1.0 / SCENE_RATE_HZ
+                    self._update_scene()
+                if now >= next_status:
+                    next_status = now + 1.0 / STATUS_RATE_HZ
+                    self._update_status()
+                if now >= next_plot:
+                    next_plot = now + 1.0 / PLOT_RATE_HZ
+                    if self.plots is not None:
+                        self.plots.update([p.plots for p in self.panels() if p.plots])
+            except Exception as exc:  # one bad update must not stop driving and the HUD
+                print(f"ground station: update failed: {exc!r}", file=sys.stderr, flush=True)
+            wake = min(next_drive, next_scene, next_status, next_plot)
+            self._stop.wait(max(0.0, wake - time.monotonic()))
 
     def _update_scene(self) -> None:
         if not self._terrain_drawn and self.link.alive:
             info = self.link.fetch_info(timeout_s=0.5)
             if info is not None:
                 self.scene.set_terrain(info.get("terrain", []))
+                if self.footholds is not None:
+                    self.footholds.set_info(info)
                 self._terrain_drawn = True
         if self.link.info is None:
             self._terrain_drawn = False
@@ -138,33 +184,17 @@ class GroundStation:
             self.scene.update_terrain(src.t)
 
     def _update_status(self) -> None:
-        st = self.link.status()
         state = self.link.state
-        link = "**ALIVE**" if st.alive else "**LOST**"
-        age = "never" if st.state_age_s is None else f"{st.state_age_s * 1000:.0f} ms"
-        lines = [
-            f"Link: {link}",
-            f"State age: {age}",
-            f"State rate: {st.state_rate_hz:.0f} Hz",
-            f"Lost: {st.lost}, bad: {st.bad_messages}",
-        ]
-        if state is not None:
-            lines += [
-                f"Mode: {state.mode.name.lower()}, phase: {state.phase.name.lower()}",
-                f"E-stop: {'**LATCHED**' if state.estop else 'off'}",
-                f"Hops: {state.hops}, x: {state.x:.2f} m, vx: {state.vx:.2f} m/s",
-                f"Command: vx {state.cmd_vx:.2f}, vz {state.cmd_vz:.2f} m/s"
-                + (" (**clamped**)" if state.clamped else ""),
-            ]
         truth = self.link.fresh_truth()
-        if truth is not None and truth.fallen:
-            lines.append("Robot: **FALLEN** (press Hop to pick it up)")
-        self.status_text.content = "  \n".join(lines)
+        status = "  \n".join(_hud.link_lines(self.link.status(), state, truth))
         ack = self.link.last_ack
-        if ack is not None:
-            verdict = "accepted" if ack.accepted else "REFUSED"
-            self.ack_text.content = (
-                f"Last ack: {verdict}, mode {ack.mode.name.lower()}. {ack.reason}"
+        ack_text = _hud.ack_line(ack, self._mode_requests.get(ack.command_seq) if ack else None)
+        pilot = self.lease.holder
+        for panel in self.panels():
+            panel.status_text.content = status
+            panel.ack_text.content = ack_text
+            panel.input_text.content = _hud.input_line(
+                self.driver.client(panel.id), panel.id == pilot, pilot, self.driver.active
             )
 
     def close(self) -> None:

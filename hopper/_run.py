@@ -50,16 +50,45 @@ def run_sim(args: argparse.Namespace) -> int:
 
 
 def run_station(args: argparse.Namespace) -> int:
-    """Serve the ground station page until Ctrl-C or SIGTERM."""
-    from groundstation import GroundStation
+    """Serve the ground station page until Ctrl-C or SIGTERM.
 
-    cfg = operator_side_config(connect=args.connect, config_file=args.zenoh_config)
+    ``--host`` other than loopback prints a warning (the page commands the robot);
+    ``--cert/--key`` serve it over TLS through a relay in front of viser (viser has no TLS).
+    """
+    from groundstation import GroundStation
+    from groundstation._tls import TlsRelay, exposure_warning
+
+    if bool(args.cert) != bool(args.key):
+        print("hopper station: error: --cert and --key go together", file=sys.stderr)
+        return 2
+    tls = bool(args.cert)
+    warning = exposure_warning(args.host, tls)
+    if warning:
+        print(warning, file=sys.stderr, flush=True)
+    cfg = operator_side_config(
+        connect=args.connect, listen=args.listen, config_file=args.zenoh_config
+    )
     with open_session(cfg) as session:
-        station = GroundStation(session, robot=args.robot, host=args.host, port=args.port)
+        # With TLS viser itself stays on loopback (any free port); the relay is the door.
+        host, port = ("127.0.0.1", 0) if tls else (args.host, args.port)
+        station = GroundStation(session, robot=args.robot, host=host, port=port)
+        relay = None
         try:
-            print(f"Ground station: {station.url}", flush=True)
+            url = station.url
+            if tls:
+                try:
+                    relay = TlsRelay(
+                        args.host, args.port, station.server.get_port(), args.cert, args.key
+                    )
+                except (OSError, ValueError) as exc:
+                    print(f"hopper station: error: cannot serve TLS: {exc}", file=sys.stderr)
+                    return 2
+                url = f"https://{args.host}:{relay.port}"
+            print(f"Ground station: {url}", flush=True)
             station.run()
         finally:
+            if relay is not None:
+                relay.close()
             station.close()
     return 0
 

@@ -71,6 +71,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_robot_option(p)
     p.add_argument("--port", type=int, default=8080, help="web page port (default 8080)")
     p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
+    p.add_argument("--cert", metavar="PEM", help="TLS certificate: serve the page over https")
+    p.add_argument("--key", metavar="PEM", help="TLS private key (with --cert)")
+    p.add_argument(
+        "--listen",
+        metavar="ENDPOINT",
+        help="also listen on this Zenoh endpoint (tools that want to see the station's commands)",
+    )
     _add_zenoh_options(p, robot_side=False)
 
     p = sub.add_parser("echo", help="print decoded messages of a key, one per line")

@@ -1,0 +1,212 @@
+"""Who commands the robot and what: the pilot's gamepad, keyboard or on-screen controls.
+
+Every browser streams input frames (``_bridge``); only the pilot's (``_lease``) become
+velocity commands. Sources, first that is active wins: gamepad with the deadman held, a held
+W/S key, the on-screen Drive switch. Commands go out at once when they change (the latency
+the operator feels) and at ``RESEND_HZ`` while unchanged (the robot holds a command 0.3 s);
+when the active source goes away (deadman released, pad lost, tab hidden, key up, Drive off,
+lease lost, browser gone or silent for ``STALE_S``) one zero command goes out at once,
+instead of leaving the robot on the old command until its own timeout.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from groundstation._gamepad import (
+    DriveCommand,
+    InputError,
+    Limits,
+    PadInterpreter,
+    PadSettings,
+    parse_frame,
+)
+from groundstation._lease import PilotLease
+from groundstation._link import RobotLink
+from robot_link import ModeRequest
+
+RESEND_HZ = 20.0
+"""Unchanged commands per second: well inside the robot's 0.3 s hold timeout."""
+STALE_S = 0.25
+"""A browser whose last input frame is older than this no longer commands, s (gamepad.js
+sends at 60 Hz while a pad is connected; a throttled or frozen tab stops)."""
+CHANGE_EPS = 1e-3
+"""Command changes below this (m/s, rad/s) wait for the periodic resend."""
+
+
+@dataclass
+class ClientInput:
+    """One browser's input state, as the station last saw it."""
+
+    pad: PadInterpreter = field(default_factory=PadInterpreter)
+    frame_arrival: float = 0.0
+    """time.monotonic() of the last input frame."""
+    frame_command: DriveCommand | None = None
+    """What the last frame asked for (None: nothing)."""
+    onscreen: bool = False
+    """The on-screen Drive switch is on."""
+    onscreen_vx: float = 0.0
+    """On-screen vx slider, m/s."""
+    vz_nominal: float = 3.0
+    """Takeoff vz slider: the hop height when no trigger is pressed, m/s."""
+    frames: int = 0
+    bad_frames: int = 0
+    last_error: str | None = None
+
+
+class Driver:
+    """Turns the pilot's input into velocity commands on ``link``; thread-safe."""
+
+    def __init__(
+        self,
+        link: RobotLink,
+        lease: PilotLease,
+        *,
+        on_action: Callable[[int, str], None] | None = None,
+    ) -> None:
+        self.link = link
+        self.lease = lease
+        self._on_action = on_action
+        self._lock = threading.RLock()
+        self._clients: dict[int, ClientInput] = {}
+        self._active: DriveCommand | None = None
+        self._last_sent: DriveCommand | None = None
+        self._last_send_time = 0.0
+        self.commands_sent = 0
+        lease.on_change(lambda old, new: self._lease_changed(old))
+
+    # -- per-client state -----------------------------------------------------------------
+
+    def client(self, client_id: int) -> ClientInput:
+        with self._lock:
+            return self._clients.setdefault(client_id, ClientInput())
+
+    def forget(self, client_id: int) -> None:
+        """A browser went away: it stops commanding (zero at once if it was)."""
+        with self._lock:
+            self._clients.pop(client_id, None)
+            if self.lease.is_pilot(client_id):
+                self._apply(None)
+
+    def limits(self) -> Limits:
+        return Limits.from_info(self.link.info)
+
+    def set_settings(self, client_id: int, settings: PadSettings) -> None:
+        with self._lock:
+            self.client(client_id).pad.settings = settings
+
+    def set_onscreen(self, client_id: int, on: bool, vx: float, vz_nominal: float) -> None:
+        """The on-screen Drive switch and sliders of one browser changed."""
+        with self._lock:
+            c = self.client(client_id)
+            c.onscreen, c.onscreen_vx, c.vz_nominal = on, vx, vz_nominal
+            if self.lease.is_pilot(client_id):
+                self._apply(self._command_of(c, time.monotonic()))
+
+    # -- input ----------------------------------------------------------------------------
+
+    def on_frame(self, client_id: int, raw: str) -> None:
+        """One input frame (JSON) from a browser; raises InputError for a bad one (counted)."""
+        now = time.monotonic()
+        with self._lock:
+            c = self.client(client_id)
+            try:
+                frame = parse_frame(raw)
+            except InputError as exc:
+                c.bad_frames += 1
+                c.last_error = str(exc)
+                # A pad that reports garbage stops commanding now, not after STALE_S.
+                c.frame_command = None
+                if self.lease.is_pilot(client_id):
+                    self._apply(self._command_of(c, now))
+                raise
+            c.frames += 1
+            c.frame_arrival = now
+            c.frame_command, actions = c.pad.feed(frame, self.limits(), c.vz_nominal)
+            pilot = self.lease.is_pilot(client_id)
+            if pilot:
+                self._apply(self._command_of(c, now))
+        for action in actions:
+            # E-stop from anyone watching (one action, DESIGN.md safety); the rest pilot only.
+            if action == "estop" or pilot:
+                self.action(client_id, action)
+
+    def action(self, client_id: int, action: str) -> None:
+        """estop, clear_estop or hop (in place, without deadman) from a browser."""
+        if action == "estop":
+            with self._lock:
+                for c in self._clients.values():
+                    c.onscreen = False
+                self._apply(None)
+            self.link.send_mode(ModeRequest.ESTOP)
+        elif action == "clear_estop" and self.lease.is_pilot(client_id):
+            self.link.send_mode(ModeRequest.CLEAR_ESTOP)
+        elif action == "hop" and self.lease.is_pilot(client_id):
+            self.link.send_mode(ModeRequest.HOP)
+            with self._lock:
+                c = self.client(client_id)
+                self._send(DriveCommand(0.0, 0.0, c.vz_nominal, 0.0, "keyboard"))
+        if self._on_action is not None:
+            self._on_action(client_id, action)
+
+    def _command_of(self, c: ClientInput, now: float) -> DriveCommand | None:
+        if c.frame_command is not None and now - c.frame_arrival <= STALE_S:
+            return c.frame_command
+        if c.onscreen:
+            lim = self.limits()
+            vz = min(lim.vz_max, max(lim.vz_min, c.vz_nominal))
+            return DriveCommand(c.onscreen_vx, 0.0, vz, 0.0, "screen")
+        return None
+
+    # -- output ---------------------------------------------------------------------------
+
+    def tick(self) -> None:
+        """Called by the station loop at >= RESEND_HZ: staleness and periodic resend."""
+        now = time.monotonic()
+        with self._lock:
+            pilot = self.lease.holder
+            c = self._clients.get(pilot) if pilot is not None else None
+            self._apply(self._command_of(c, now) if c is not None else None)
+
+    @property
+    def active(self) -> DriveCommand | None:
+        """The command being held now (None: the robot hops in place on its own)."""
+        return self._active
+
+    def _lease_changed(self, old: int | None) -> None:
+        # The new pilot starts from nothing held: whatever the old one was doing stops.
+        with self._lock:
+            if old is not None and old in self._clients:
+                self._clients[old].onscreen = False
+            self._apply(None)
+
+    def _apply(self, cmd: DriveCommand | None) -> None:
+        now = time.monotonic()
+        if cmd is None:
+            if self._active is not None:
+                prev = self._active
+                self._active = None
+                self._send(DriveCommand(0.0, 0.0, prev.vz, 0.0, prev.source))
+            return
+        self._active = cmd
+        last = self._last_sent
+        changed = last is None or any(
+            abs(a - b) > CHANGE_EPS
+            for a, b in (
+                (cmd.vx, last.vx),
+                (cmd.vy, last.vy),
+                (cmd.vz, last.vz),
+                (cmd.yaw_rate, last.yaw_rate),
+            )
+        )
+        if changed or now - self._last_send_time >= 1.0 / RESEND_HZ:
+            self._send(cmd)
+
+    def _send(self, cmd: DriveCommand) -> None:
+        self.link.send_velocity(cmd.vx, cmd.vz, vy=cmd.vy, yaw_rate=cmd.yaw_rate)
+        self._last_sent = cmd
+        self._last_send_time = time.monotonic()
+        self.commands_sent += 1

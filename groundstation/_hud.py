@@ -1,0 +1,66 @@
+"""Text of the heads-up display: link, robot, command, input (pure formatting)."""
+
+from __future__ import annotations
+
+from groundstation._gamepad import BUTTON_DEADMAN, PRESSED
+from groundstation._link import LinkStatus
+from robot_link import Ack, RobotState, Truth
+
+
+def link_lines(st: LinkStatus, state: RobotState | None, truth: Truth | None) -> list[str]:
+    """The link and robot lines (the same for every browser)."""
+    link = "**ALIVE**" if st.alive else "**LOST**"
+    age = "never" if st.state_age_s is None else f"{st.state_age_s * 1000:.0f} ms"
+    lines = [
+        f"Link: {link}",
+        f"State age: {age}",
+        f"State rate: {st.state_rate_hz:.0f} Hz",
+        f"Lost: {st.lost}, bad: {st.bad_messages}",
+    ]
+    if state is not None:
+        lines += [
+            f"Mode: {state.mode.name.lower()}, phase: {state.phase.name.lower()}",
+            f"E-stop: {'**LATCHED**' if state.estop else 'off'}",
+            f"Hops: {state.hops}, x: {state.x:.2f} m, vx: {state.vx:.2f} m/s",
+            f"Command: vx {state.cmd_vx:.2f}, vz {state.cmd_vz:.2f} m/s"
+            + (" (**clamped**)" if state.clamped else ""),
+        ]
+    if truth is not None and truth.fallen:
+        lines.append("Robot: **FALLEN** (press Hop to pick it up)")
+    return lines
+
+
+def ack_line(ack: Ack | None, request: str | None) -> str:
+    """The robot's answer to the last mode request."""
+    if ack is None:
+        return "Last ack: none"
+    verdict = "accepted" if ack.accepted else "REFUSED"
+    asked = f" to {request}" if request else ""
+    reason = f". {ack.reason}" if ack.reason else ""
+    return f"Last ack: {verdict}{asked}, mode {ack.mode.name.lower()}{reason}"
+
+
+def input_line(client_input, is_pilot: bool, pilot_id: int | None, active) -> str:
+    """This browser's gamepad / keyboard state and whether it commands."""
+    frame = client_input.pad.last
+    if frame is None:
+        pad = "no input yet"
+    elif frame.pad_id is None:
+        pad = "no gamepad (keyboard: W/S, space = hop in place)"
+    else:
+        held = frame.button(BUTTON_DEADMAN) > PRESSED
+        pad = f"{frame.pad_id[:40]}, deadman {'**HELD**' if held else 'released'}"
+    lines = [f"Pad: {pad}"]
+    if client_input.bad_frames:
+        lines.append(f"Bad input frames: {client_input.bad_frames} ({client_input.last_error})")
+    if is_pilot:
+        if active is None:
+            lines.append("Commanding: nothing (robot hops in place)")
+        else:
+            lines.append(
+                f"Commanding ({active.source}): vx {active.vx:.2f}, vz {active.vz:.2f} m/s"
+            )
+    else:
+        who = "nobody" if pilot_id is None else f"browser {pilot_id}"
+        lines.append(f"View only: the pilot is {who}")
+    return "  \n".join(lines)

@@ -1,0 +1,212 @@
+"""Live plots (viser uPlot): bounded ring buffers fed by the link, drawn at 10 Hz per browser.
+
+- height (CG z) and leg length, m;
+- pitch estimate (RobotState) vs truth (Truth, simulator only), degrees;
+- commanded vs estimated vx, m/s;
+- foot-placement error per hop, cm, and the SHOVE correction per hop, degrees (HopEvent).
+
+The Zenoh callbacks only write one column of a preallocated array (no allocation, a few
+microseconds). Each browser has its own pause switch and time window; the arrays sent are
+decimated to at most ``MAX_POINTS`` per series, so the bytes per update stay bounded
+whatever the window (``../shared/notes/library_facts.md``: viser has no append API, the whole
+series is sent each update).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+import viser
+
+from groundstation._link import RobotLink
+from robot_link import HopEvent, RobotState, Truth
+
+STATE_CAPACITY = 200 * 120
+"""Samples kept: two minutes of RobotState at 200 Hz."""
+HOP_CAPACITY = 500
+"""Hops kept."""
+MAX_POINTS = 400
+"""Points per series per update (stride decimation)."""
+WINDOWS = ("10 s", "30 s", "60 s", "120 s")
+TRUTH_MAX_AGE = 0.05
+"""A Truth older than this (robot clock, s) is not paired with a state: the plot shows a gap."""
+
+# Columns of the state buffer.
+T, Z, LEG, PITCH, PITCH_TRUE, VX, VX_CMD = range(7)
+
+
+class Ring:
+    """A fixed-capacity ring of float64 rows ``(columns, capacity)``; newest last on read."""
+
+    def __init__(self, columns: int, capacity: int) -> None:
+        self._a = np.full((columns, capacity), np.nan)
+        self._n = 0
+        self._lock = threading.Lock()
+
+    def __len__(self) -> int:
+        return min(self._n, self._a.shape[1])
+
+    def append(self, row: tuple[float, ...]) -> None:
+        with self._lock:
+            self._a[:, self._n % self._a.shape[1]] = row
+            self._n += 1
+
+    def clear(self) -> None:
+        with self._lock:
+            self._n = 0
+
+    def last(self, k: int | None = None) -> np.ndarray:
+        """A copy of the newest ``k`` rows (all by default), oldest first."""
+        with self._lock:
+            cap = self._a.shape[1]
+            n = min(self._n, cap)
+            k = n if k is None else min(k, n)
+            end = self._n % cap
+            idx = (np.arange(end - k, end)) % cap
+            return self._a[:, idx]
+
+
+def decimate(cols: np.ndarray, max_points: int) -> np.ndarray:
+    """Every s-th column so that at most ``max_points`` remain, always keeping the newest."""
+    n = cols.shape[1]
+    if n <= max_points:
+        return cols
+    stride = math.ceil(n / max_points)
+    return cols[:, (n - 1) % stride :: stride]
+
+
+def window_seconds(label: str) -> float:
+    """ "30 s" -> 30.0."""
+    return float(label.split()[0])
+
+
+class PlotPanel:
+    """One browser's plots and their controls."""
+
+    def __init__(self, gui: viser.GuiApi) -> None:
+        with gui.add_folder("Plots", expand_by_default=False):
+            self.pause = gui.add_checkbox("Pause plots", False, hint="Freeze the plots")
+            self.window = gui.add_dropdown("Window", WINDOWS, initial_value="30 s")
+            empty = np.zeros(2)
+            common = {
+                "scales": {"x": {"time": False, "auto": True}},
+                "legend": {"show": True},
+                "aspect": 2.0,
+            }
+            self.height = gui.add_uplot(
+                (empty, empty, empty),
+                (
+                    {"label": "t (s)"},
+                    {"label": "CG height (m)", "stroke": "#2b6cb0", "width": 1.5},
+                    {"label": "leg length (m)", "stroke": "#dd6b20", "width": 1.5},
+                ),
+                title="Height and leg",
+                **common,
+            )
+            self.pitch = gui.add_uplot(
+                (empty, empty, empty),
+                (
+                    {"label": "t (s)"},
+                    {"label": "pitch estimate (deg)", "stroke": "#2b6cb0", "width": 1.5},
+                    {"label": "pitch truth (deg)", "stroke": "#38a169", "width": 1.5},
+                ),
+                title="Pitch: estimate vs truth",
+                **common,
+            )
+            self.vx = gui.add_uplot(
+                (empty, empty, empty),
+                (
+                    {"label": "t (s)"},
+                    {"label": "vx command (m/s)", "stroke": "#e53e3e", "width": 1.5},
+                    {"label": "vx estimate (m/s)", "stroke": "#2b6cb0", "width": 1.5},
+                ),
+                title="Velocity: command vs estimate",
+                **common,
+            )
+            self.hops = gui.add_uplot(
+                (empty, empty, empty),
+                (
+                    {"label": "hop"},
+                    {"label": "foot error (cm)", "stroke": "#805ad5", "width": 1.5},
+                    {"label": "SHOVE correction (deg)", "stroke": "#d69e2e", "width": 1.5},
+                ),
+                title="Per hop: foot-placement error, SHOVE correction",
+                **common,
+            )
+        self.updates = 0
+        """Plot updates sent to this browser (tests, bench)."""
+
+
+class TelemetryPlots:
+    """Ring buffers fed by the link's listeners, and the per-browser plot updates."""
+
+    def __init__(self, link: RobotLink) -> None:
+        self.states = Ring(7, STATE_CAPACITY)
+        self.hop_ring = Ring(3, HOP_CAPACITY)
+        self._truth: Truth | None = None
+        link.listeners["state"].append(self._on_state)
+        link.listeners["truth"].append(self._on_truth)
+        link.listeners["hop"].append(self._on_hop)
+
+    # -- Zenoh callback thread: one column write each ---------------------------------------
+
+    def _on_truth(self, msg: Truth) -> None:
+        self._truth = msg
+
+    def _on_state(self, s: RobotState) -> None:
+        tr = self._truth
+        # State and Truth of one tick share the robot clock; pair them, else a gap (NaN).
+        truth_pitch = (
+            math.degrees(tr.pitch)
+            if tr is not None and abs(tr.t - s.t) <= TRUTH_MAX_AGE
+            else math.nan
+        )
+        if len(self.states) and s.t < self.states.last(1)[T, 0]:
+            self.states.clear()  # the robot restarted: its clock began again
+        self.states.append(
+            (s.t, s.z, s.leg_length, math.degrees(s.pitch), truth_pitch, s.vx, s.cmd_vx)
+        )
+
+    def _on_hop(self, h: HopEvent) -> None:
+        self.hop_ring.append((float(h.hop), h.error_x * 100.0, math.degrees(h.shove_correction)))
+
+    # -- station loop ---------------------------------------------------------------------
+
+    def build(self, gui: viser.GuiApi) -> PlotPanel:
+        return PlotPanel(gui)
+
+    def series(self, window_s: float) -> dict[str, tuple[np.ndarray, ...]]:
+        """The data of every plot for a time window (s), decimated."""
+        cols = self.states.last()
+        if cols.shape[1]:
+            cols = cols[:, cols[T] >= cols[T, -1] - window_s]
+        cols = decimate(cols, MAX_POINTS)
+        hops = decimate(self.hop_ring.last(), MAX_POINTS)
+        t = cols[T]
+        return {
+            "height": (t, cols[Z], cols[LEG]),
+            "pitch": (t, cols[PITCH], cols[PITCH_TRUE]),
+            "vx": (t, cols[VX_CMD], cols[VX]),
+            "hops": (hops[0], hops[1], hops[2]),
+        }
+
+    def update(self, panels: list[PlotPanel]) -> None:
+        """Send the newest data to every browser that is not paused (one build per window)."""
+        cache: dict[str, dict] = {}
+        for panel in panels:
+            if panel.pause.value:
+                continue
+            label = str(panel.window.value)
+            if label not in cache:
+                cache[label] = self.series(window_seconds(label))
+            data = cache[label]
+            if data["height"][0].size < 2:
+                continue  # uPlot needs two points
+            panel.height.data = data["height"]
+            panel.pitch.data = data["pitch"]
+            panel.vx.data = data["vx"]
+            if data["hops"][0].size >= 2:
+                panel.hops.data = data["hops"]
+            panel.updates += 1

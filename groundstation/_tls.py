@@ -1,0 +1,104 @@
+"""TLS in front of viser: ``hopper station --cert --key`` serves the page over https/wss.
+
+viser 1.1 has no TLS option (its websockets server is created without an SSL context), and
+browsers give the Gamepad API only to secure contexts (https, or http on localhost). So the
+station binds viser to loopback and runs this small TLS-terminating TCP relay on the public
+address: every byte is passed through unchanged, HTTP and the websocket alike.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import ipaddress
+import ssl
+import threading
+
+
+def is_loopback(host: str) -> bool:
+    """True for 127.0.0.0/8, ::1 and "localhost"."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def exposure_warning(host: str, tls: bool) -> str | None:
+    """The warning printed when the page is served beyond this machine (None on loopback)."""
+    if is_loopback(host):
+        return None
+    text = (
+        f"WARNING: the ground station page is served on {host}: anyone who can reach this "
+        "address can watch the robot, and take control of it."
+    )
+    if not tls:
+        text += (
+            " Browsers give gamepads only to secure contexts (https or localhost): over plain"
+            " http from another machine the gamepad may not work. Serve TLS with --cert/--key,"
+            " or use localhost (e.g. an SSH tunnel: ssh -L 8080:127.0.0.1:8080 this-machine)."
+        )
+    return text
+
+
+class TlsRelay:
+    """Accepts TLS on ``host:port`` and relays each connection to ``127.0.0.1:target_port``."""
+
+    def __init__(self, host: str, port: int, target_port: int, cert: str, key: str) -> None:
+        self._ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
+        self._ctx.load_cert_chain(cert, key)  # raises here, before anything is served
+        self._target = target_port
+        self._loop = asyncio.new_event_loop()
+        self._server: asyncio.Server | None = None
+        started = threading.Event()
+        errors: list[BaseException] = []
+
+        def run() -> None:
+            asyncio.set_event_loop(self._loop)
+            try:
+                self._server = self._loop.run_until_complete(
+                    asyncio.start_server(self._handle, host, port, ssl=self._ctx)
+                )
+            except OSError as exc:
+                errors.append(exc)
+                started.set()
+                return
+            started.set()
+            self._loop.run_forever()
+
+        self._thread = threading.Thread(target=run, name="tls-relay", daemon=True)
+        self._thread.start()
+        started.wait()
+        if errors:
+            raise errors[0]
+        self.port = self._server.sockets[0].getsockname()[1]
+
+    async def _handle(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        try:
+            up_r, up_w = await asyncio.open_connection("127.0.0.1", self._target)
+        except OSError:
+            writer.close()
+            return
+
+        async def pipe(src: asyncio.StreamReader, dst: asyncio.StreamWriter) -> None:
+            try:
+                while data := await src.read(65536):
+                    dst.write(data)
+                    await dst.drain()
+            except (ConnectionError, ssl.SSLError, OSError):
+                pass
+            finally:
+                with contextlib.suppress(Exception):
+                    dst.close()
+
+        await asyncio.gather(pipe(reader, up_w), pipe(up_r, writer))
+
+    def close(self) -> None:
+        def stop() -> None:
+            if self._server is not None:
+                self._server.close()
+            self._loop.stop()
+
+        self._loop.call_soon_threadsafe(stop)
+        self._thread.join(timeout=2.0)

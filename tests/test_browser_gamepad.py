@@ -1,0 +1,286 @@
+"""Gamepad driving and the pilot lease in real headless Chromium, against a real `hopper sim`
+and a real `hopper station` (two processes, as `hopper demo` runs them).
+
+The gamepad is faked by an init script overriding ``navigator.getGamepads``; the page's own
+gamepad.js polls it. Commands are watched as a robot would receive them: a Zenoh subscriber
+on ``hopper/salto/cmd/velocity`` in a session connected to the station's own listen endpoint
+(Zenoh peers do not relay for each other with gossip off, so a session connected to the
+simulator only would never see the station's commands).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from robot_link import (
+    Topics,
+    Truth,
+    VelocityCommand,
+    decode,
+    open_session,
+    zenoh_config,
+)
+from tests.helpers import free_port, stop_process_tree
+from tests.test_browser import CHROMIUM, CHROMIUM_ARGS
+
+FAKE_PAD = """
+(() => {
+  const pad = {
+    id: "Fake pad (STANDARD GAMEPAD Vendor: 0000 Product: 0000)", index: 0, connected: true,
+    mapping: "standard", timestamp: 0, axes: [0, 0, 0, 0],
+    buttons: Array.from({length: 17}, () => ({pressed: false, touched: false, value: 0})),
+  };
+  window.__fakePad = pad;
+  // Set axes / buttons; returns the browser's Date.now() of the change (the latency origin).
+  window.__setPad = (axes, pressed) => {
+    if (axes) pad.axes = axes.slice();
+    if (pressed) pad.buttons = pad.buttons.map((_, i) => {
+      const v = pressed.includes(i) ? 1 : 0;
+      return {pressed: v > 0, touched: v > 0, value: v};
+    });
+    pad.timestamp = performance.now();
+    return Date.now();
+  };
+  Object.defineProperty(navigator, "getGamepads", {value: () => [pad, null, null, null],
+                                                  configurable: true});
+})();
+"""
+
+DEADMAN, B = 4, 1
+
+
+class Watch:
+    """Velocity commands and truth as the robot side receives them (arrival Unix time)."""
+
+    def __init__(self, session: zenoh.Session) -> None:
+        t = Topics("salto")
+        self.commands: list[tuple[float, VelocityCommand]] = []
+        self.truth: Truth | None = None
+        self._lock = threading.Lock()
+        self._subs = [
+            session.declare_subscriber(t.cmd_velocity, self._on_cmd),
+            session.declare_subscriber(t.truth, self._on_truth),
+        ]
+
+    def _on_cmd(self, sample: zenoh.Sample) -> None:
+        arrived = time.time()
+        with self._lock:
+            self.commands.append((arrived, decode(sample.payload.to_bytes(), VelocityCommand)))
+
+    def _on_truth(self, sample: zenoh.Sample) -> None:
+        self.truth = decode(sample.payload.to_bytes(), Truth)
+
+    def since(self, t: float) -> list[tuple[float, VelocityCommand]]:
+        with self._lock:
+            return [(a, c) for a, c in self.commands if a >= t]
+
+    def wait_for(self, cond, timeout: float = 10.0) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if cond():
+                return True
+            time.sleep(0.01)
+        return cond()
+
+    def close(self) -> None:
+        for s in self._subs:
+            s.undeclare()
+
+
+@dataclass
+class Rig:
+    """`hopper sim` + `hopper station` on their own ports."""
+
+    url: str
+    sim_endpoint: str
+    station_endpoint: str
+    station: subprocess.Popen
+
+
+def start_rig(scenario: str = "flat", station_args: tuple[str, ...] = ()) -> tuple[Rig, list]:
+    sim_ep = f"tcp/127.0.0.1:{free_port()}"
+    st_ep = f"tcp/127.0.0.1:{free_port()}"
+    hopper = [sys.executable, "-m", "hopper"]
+    sim = subprocess.Popen([*hopper, "sim", "--listen", sim_ep, "--scenario", scenario])
+    station = subprocess.Popen(
+        [*hopper, "station", "--port", str(free_port()), "--connect", sim_ep]
+        + ["--listen", st_ep, *station_args],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    procs = [sim, station]
+    line = ""
+    for line in station.stdout:
+        if line.startswith("Ground station: "):
+            break
+    if not line.startswith("Ground station: "):
+        for p in procs:
+            stop_process_tree(p)
+        raise AssertionError("station printed no URL")
+    return Rig(line.split(": ", 1)[1].strip(), sim_ep, st_ep, station), procs
+
+
+@pytest.fixture
+def rig() -> Iterator[Rig]:
+    r, procs = start_rig()
+    try:
+        yield r
+    finally:
+        for p in reversed(procs):
+            stop_process_tree(p)
+
+
+@pytest.fixture
+def watch(rig) -> Iterator[Watch]:
+    cfg = zenoh_config(connect=[rig.sim_endpoint, rig.station_endpoint])
+    with open_session(cfg) as session:
+        w = Watch(session)
+        try:
+            yield w
+        finally:
+            w.close()
+
+
+@pytest.fixture
+def browser() -> Iterator[object]:
+    from playwright.sync_api import sync_playwright
+
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"{CHROMIUM} not found: install Debian's chromium (apt-get install chromium)")
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+        try:
+            yield b
+        finally:
+            b.close()
+
+
+def open_page(browser, url: str, *, pad: bool = True):
+    """A page in its own context (its own viser client), with the fake pad installed."""
+    # Small: headless Chromium renders WebGL in software (SwiftShader), and a big canvas
+    # starves the page's main thread, where gamepad.js polls.
+    page = browser.new_context(viewport={"width": 900, "height": 640}).new_page()
+    if pad:
+        page.add_init_script(FAKE_PAD)
+    page.goto(url)
+    page.get_by_text("Link: ALIVE").wait_for(timeout=30_000)
+    return page
+
+
+def test_deadman_and_stick_drive_forward_and_release_commands_zero_at_once(rig, browser, watch):
+    page = open_page(browser, rig.url)
+    page.get_by_text("You are the pilot").wait_for(timeout=15_000)
+    assert watch.wait_for(lambda: watch.truth is not None)
+    x0 = watch.truth.x
+    # Stick up without the deadman: nothing is commanded.
+    t_stick = time.time()
+    page.evaluate("window.__setPad([0, -1, 0, 0], [])")
+    page.wait_for_timeout(600)
+    assert watch.since(t_stick) == []
+    # Deadman held: full forward (default max vx 1.0 m/s).
+    page.evaluate(f"window.__setPad([0, -1, 0, 0], [{DEADMAN}])")
+    assert watch.wait_for(lambda: any(c.vx > 0.9 for _, c in watch.since(t_stick)), 15.0)
+    page.get_by_text("deadman HELD").wait_for(timeout=15_000)
+    page.wait_for_timeout(3000)
+    x1 = watch.truth.x
+    assert x1 - x0 > 1.0, f"robot moved {x1 - x0:.2f} m in 3 s at vx 1 m/s"
+    assert not watch.truth.fallen
+    # Release the deadman (stick still up): a zero command arrives within 0.3 s.
+    t_release = page.evaluate("window.__setPad(null, [])") / 1000.0
+    assert watch.wait_for(lambda: any(c.vx == 0.0 for _, c in watch.since(t_release)), 2.0)
+    arrival = next(a for a, c in watch.since(t_release) if c.vx == 0.0)
+    assert arrival - t_release < 0.3, f"zero command {1000 * (arrival - t_release):.0f} ms late"
+    # ... and nothing but zero after it, though the stick is still up.
+    page.wait_for_timeout(500)
+    later = [c for a, c in watch.since(arrival + 0.001)]
+    assert all(c.vx == 0.0 for c in later), later
+    seqs = [c.seq for _, c in watch.since(t_stick)]
+    assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
+    assert all(abs(c.t_sent - a) < 0.2 for a, c in watch.since(t_stick))
+
+
+def test_a_hidden_tab_and_a_lost_pad_stop_commanding_at_once(rig, browser, watch):
+    page = open_page(browser, rig.url)
+    page.get_by_text("You are the pilot").wait_for(timeout=15_000)
+    t0 = page.evaluate(f"window.__setPad([0, -0.6, 0, 0], [{DEADMAN}])") / 1000.0
+    assert watch.wait_for(lambda: any(c.vx > 0.2 for _, c in watch.since(t0)), 15.0)
+    t_hidden = page.evaluate(
+        """() => {
+            Object.defineProperty(document, "visibilityState", {value: "hidden",
+                                                                configurable: true});
+            document.dispatchEvent(new Event("visibilitychange"));
+            return Date.now();
+        }"""
+    )
+    t_hidden /= 1000.0
+    assert watch.wait_for(lambda: any(c.vx == 0.0 for _, c in watch.since(t_hidden)), 2.0)
+    assert next(a for a, c in watch.since(t_hidden) if c.vx == 0.0) - t_hidden < 0.3
+    # Visible again, then the pad disappears (unplugged) while the deadman is held.
+    page.evaluate(
+        """() => {
+            Object.defineProperty(document, "visibilityState", {value: "visible",
+                                                                configurable: true});
+            document.dispatchEvent(new Event("visibilitychange"));
+        }"""
+    )
+    t1 = time.time()
+    assert watch.wait_for(lambda: any(c.vx > 0.2 for _, c in watch.since(t1)), 15.0)
+    t_lost = page.evaluate(
+        """() => {
+            Object.defineProperty(navigator, "getGamepads", {value: () => [null, null],
+                                                              configurable: true});
+            return Date.now();
+        }"""
+    )
+    t_lost /= 1000.0
+    assert watch.wait_for(lambda: any(c.vx == 0.0 for _, c in watch.since(t_lost)), 2.0)
+    assert next(a for a, c in watch.since(t_lost) if c.vx == 0.0) - t_lost < 0.3
+    page.get_by_text("Pad: no gamepad").wait_for(timeout=15_000)
+
+
+def test_second_browser_cannot_command_until_it_takes_the_lease(rig, browser, watch):
+    pilot = open_page(browser, rig.url)
+    pilot.get_by_text("You are the pilot").wait_for(timeout=15_000)
+    viewer = open_page(browser, rig.url)
+    viewer.get_by_text("View only").first.wait_for(timeout=15_000)
+    # The viewer holds its deadman and pushes forward: nothing reaches the robot.
+    t0 = viewer.evaluate(f"window.__setPad([0, -1, 0, 0], [{DEADMAN}])") / 1000.0
+    viewer.get_by_text("deadman HELD").wait_for(timeout=15_000)
+    viewer.wait_for_timeout(1000)
+    assert watch.since(t0) == []
+    # Its on-screen controls are disabled too.
+    assert viewer.get_by_label("Drive", exact=True).is_disabled()
+    # A malformed frame and a NaN stick from the viewer: counted, the station carries on.
+    viewer.evaluate(
+        """() => window.__viserMutable.sendMessage(
+               {type: "HopperInputMessage", data: "{not json"})"""
+    )
+    viewer.get_by_text("Bad input frames: 1").wait_for(timeout=15_000)
+    # Take control: the viewer's held pad now drives, and the old pilot is told.
+    t_take = time.time()
+    viewer.get_by_role("button", name="Take control").click()
+    viewer.get_by_text("You are the pilot").wait_for(timeout=15_000)
+    pilot.get_by_text("Control taken").wait_for(timeout=15_000)
+    pilot.get_by_text("View only").first.wait_for(timeout=15_000)
+    # The new pilot starts with its deadman already held: it commands on the next frames.
+    assert watch.wait_for(lambda: any(c.vx > 0.9 for _, c in watch.since(t_take)), 15.0)
+    # The old pilot's pad no longer commands: a NaN stick from it changes nothing.
+    pilot.evaluate(f"window.__setPad([0, NaN, 0, 0], [{DEADMAN}])")
+    pilot.get_by_text("Bad input frames:").wait_for(timeout=15_000)
+    t_after = time.time()
+    viewer.wait_for_timeout(300)
+    assert all(c.vx > 0.9 for _, c in watch.since(t_after))
+    # The new pilot closes its page: the lease frees and zero goes out at once.
+    t_close = time.time()
+    viewer.context.close()
+    assert watch.wait_for(lambda: any(c.vx == 0.0 for _, c in watch.since(t_close)), 3.0)
+    pilot.get_by_text("the pilot is nobody").wait_for(timeout=15_000)
