@@ -55,6 +55,7 @@ def run_demo(args: argparse.Namespace) -> int:
     """Start sim + station, open the page, wait for Ctrl-C/SIGTERM or a child's exit."""
     sim_args = ["sim", "--robot", args.robot, "--scenario", args.scenario]
     sim_args += ["--seed", str(args.seed), "--listen", args.listen]
+    sim_args += ["--controller", args.controller, "--estimation", args.estimation]
     if args.fast:
         sim_args.append("--fast")
     children = [_child(*sim_args)]

@@ -33,6 +33,8 @@ def run_sim(args: argparse.Namespace) -> int:
         seed=args.seed,
         rate_hz=args.rate,
         realtime=not args.fast,
+        controller=args.controller,
+        estimation=args.estimation,
     )
     cfg = robot_side_config(listen=args.listen, connect=args.connect, config_file=args.zenoh_config)
     with open_session(cfg) as session:

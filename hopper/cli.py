@@ -34,6 +34,23 @@ def _add_zenoh_options(p: argparse.ArgumentParser, *, robot_side: bool) -> None:
     )
 
 
+def _add_sim_control_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--controller",
+        choices=["dfphc", "raibert", "reference"],
+        default="dfphc",
+        help="velocity controller of the onboard stack; reference = the truth-fed Raibert "
+        "controller (default dfphc)",
+    )
+    p.add_argument(
+        "--estimation",
+        choices=["mocap", "onboard"],
+        default="mocap",
+        help="mocap: motion capture streams the state (thesis ch. 2); onboard: SHOVE from "
+        "the robot's own sensors (ch. 3) (default mocap)",
+    )
+
+
 def _add_robot_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", default=DEFAULT_ROBOT, help="robot id in the keys (default salto)")
 
@@ -58,6 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(default tcp/127.0.0.1:7447)",
     )
     p.add_argument("--fast", action="store_true", help=argparse.SUPPRESS)
+    _add_sim_control_options(p)
 
     p = sub.add_parser("sim", help="run the simulated robot (robot side)")
     _add_robot_option(p)
@@ -65,6 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same run)")
     p.add_argument("--rate", type=float, default=200.0, help="state publish rate, Hz")
     p.add_argument("--fast", action="store_true", help="run as fast as possible, not real time")
+    _add_sim_control_options(p)
     _add_zenoh_options(p, robot_side=True)
 
     p = sub.add_parser("station", help="run the ground station web page (operator side)")
@@ -109,6 +128,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seconds", type=float, default=10.0, help="simulated seconds to time")
     p.add_argument("--port", type=int, default=7499, help="loopback port for the Zenoh bench")
     p.add_argument("--json", action="store_true", help="one JSON object")
+
+    p = sub.add_parser("fit-dfphc", help="fit the deadbeat controller to simulated stances")
+    p.add_argument("--out", metavar="FILE", help="coefficient file (default: the committed one)")
+    p.add_argument("--processes", type=int, help="worker processes (default: one per core)")
 
     from hopper.experiments import EXPERIMENTS  # light: no pymunk until an experiment runs
 
@@ -155,6 +178,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from hopper._bench import run_bench
 
             return run_bench(args)
+        if args.command == "fit-dfphc":
+            from hopper._fit_dfphc import run_fit_dfphc
+
+            return run_fit_dfphc(args)
         if args.command == "experiment":
             from hopper._run import run_experiment
 

@@ -76,7 +76,9 @@ class HopRecord:
     ``stance_duration`` (s): foot-ground contact time of the previous stance;
     ``peak_accel`` (m/s^2): peak leg force over chassis+wheel mass in that stance (what the
     chassis accelerometer reads along the leg); ``apex_z`` (m): highest CG height in the flight
-    that ended here; ``liftoff_z`` (m): CG height at that flight's liftoff.
+    that ended here; ``liftoff_z`` (m): CG height at that flight's liftoff. With the onboard
+    stack: ``target_x``, ``target_z`` (m): the foothold that flight aimed at (NaN in velocity
+    mode); ``shove_correction`` (rad): SHOVE's correction after the previous liftoff.
     """
 
     t: float
@@ -91,6 +93,9 @@ class HopRecord:
     peak_accel: float
     apex_z: float
     liftoff_z: float
+    target_x: float = float("nan")
+    target_z: float = float("nan")
+    shove_correction: float = 0.0
 
 
 _TRUTH_FIELDS = tuple(f.name for f in fields(TruthSample))

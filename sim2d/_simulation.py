@@ -55,6 +55,7 @@ class Simulation:
         scenario: str = "flat",
         seed: int = 0,
         controller_params: RaibertParams | None = None,
+        controller=None,
     ) -> None:
         self.params = params if params is not None else SimParams()
         p = self.params
@@ -64,9 +65,15 @@ class Simulation:
         self._rng = random.Random(seed)
         self.sensors = Sensors(p.sensors, self._rng, p.leg.gear_ratio)
         self._leg_lookup = LegLookup(p.leg)
-        self.controller = RaibertController(
-            controller_params if controller_params is not None else p.controller_params()
-        )
+        if controller is None:
+            controller = RaibertController(
+                controller_params if controller_params is not None else p.controller_params()
+            )
+        self.controller = controller
+        # "sensors": the onboard stack (robot_link.onboard.OnboardController) reads sensors
+        # and estimates for itself; otherwise the truth-fed reference controller
+        self._onboard = getattr(controller, "input_kind", "truth") == "sensors"
+        self._mocap_every = max(1, int(round(0.01 / p.dt)))  # 100 Hz
         self.estop = False
         self._t = 0.0
         self._nstep = 0
@@ -86,6 +93,7 @@ class Simulation:
             CT_FOOT, CT_GROUND, begin=self._on_foot_begin, separate=self._on_foot_sep
         )
         self._inp = ControllerInput()
+        self._contacts = 0
         self._records: list[HopRecord] = []
         self._m_c = p.chassis_mass + p.wheel_mass
         self._m = p.total_mass
@@ -142,7 +150,10 @@ class Simulation:
         disturbance SHOVE corrects, chapter 3). Cumulative; raises ValueError on NaN/inf."""
         if not math.isfinite(pitch_error):
             raise ValueError(f"attitude error must be finite, got {pitch_error!r}")
-        self.attitude_error += pitch_error
+        if self._onboard:
+            self.controller.pitch += pitch_error  # the onboard estimator's own state
+        else:
+            self.attitude_error += pitch_error
 
     def tilt(self, dpitch: float) -> None:
         """Rotate the robot's true attitude by ``dpitch`` (rad) about its CG, e.g. to test
@@ -163,29 +174,58 @@ class Simulation:
         start), its foot ``drop_height`` above the terrain there, at rest; clears the fall flag
         and the controller phase (the hop count restarts at 0; unpopped hop records are kept)."""
         p = self.params
-        r = self.robot
         if x is None:
             x = scenario_start_x(self.scenario)
         ground = self._terrain.surface_height(x, self._t)
-        z_cg = ground + p.td_leg_length + p.foot_radius + p.drop_height
-        for b in (r.chassis, r.wheel):
-            b.position = (x, z_cg)
-            b.angle = 0.0
-            b.velocity = (0.0, 0.0)
+        self.place(x, ground + p.drop_height)
+        ctl = self.controller
+        ctl.reset()
+        ctl.set_estop(self.estop)
+        if self._onboard:
+            # held at rest before release: the firmware reads gravity from the accelerometer
+            # (section 3.2, initial attitude) and starts dead reckoning where it was put down
+            g = p.gravity
+            rd = self.sensors.read(self._t, 0.0, 0.0, g, 0.0, 0.0, 0.0)
+            ctl.initialize_attitude(rd.accel_x, rd.accel_z)
+            cx, cz, _, _ = self._cg()
+            ctl.set_position(cx, cz)
+
+    def place(
+        self,
+        x: float,
+        foot_z: float,
+        *,
+        pitch: float = 0.0,
+        leg_length: float | None = None,
+        vx: float = 0.0,
+        vz: float = 0.0,
+        motor_angle: float | None = None,
+    ) -> None:
+        """Put the robot's toe contact point at (``x``, ``foot_z``) (m) with the body pitched
+        ``pitch`` (rad), the leg ``leg_length`` long (m; default the touchdown length), every
+        body moving at (``vx``, ``vz``) (m/s) without rotation, the leg motor at
+        ``motor_angle`` (rad; default: spring relaxed). Clears the fall flag and the per-stance
+        bookkeeping; the controller is left alone (see :meth:`reset`)."""
+        p = self.params
+        r = self.robot
+        leg = p.td_leg_length if leg_length is None else leg_length
+        foot = (x, foot_z + p.foot_radius)
+        s, c = math.sin(pitch), math.cos(pitch)
+        cg = (foot[0] + leg * s, foot[1] + leg * c)  # body z axis = (sin pitch, cos pitch)
+        for b, pos in ((r.chassis, cg), (r.wheel, cg), (r.foot, foot)):
+            b.position = pos
+            b.angle = -pitch  # pymunk angles are about -y
+            b.velocity = (vx, vz)
             b.angular_velocity = 0.0
-        r.foot.position = (x, z_cg - p.td_leg_length)
-        r.foot.angle = 0.0
-        r.foot.velocity = (0.0, 0.0)
-        r.foot.angular_velocity = 0.0
-        for b in (r.chassis, r.wheel, r.foot):
             self.space.reindex_shapes_for_body(b)
-        self._q3 = motor_angle_at_rest(p.leg, p.td_leg_length)
+        self._q3 = motor_angle_at_rest(p.leg, leg) if motor_angle is None else motor_angle
         self._q3_rate = 0.0
         self._q3_cmd = self._q3
         self._leg_limp = False
         self._tail_cmd = 0.0
         self._fallen = False
-        self._contacts = 0
+        # _contacts is left alone: it mirrors pymunk's arbiters, which outlive a teleport
+        # (pymunk reports the separation, or nothing if the toe still touches)
         self._in_contact = False
         self._t_contact = math.nan
         self._lo_v = (math.nan, math.nan)
@@ -196,11 +236,9 @@ class Simulation:
         self._apex = -math.inf
         self._first_td = True
         self._leg_force = 0.0
-        self._prev_cv = (0.0, 0.0)
-        self._prev_leg_m = p.td_leg_length
+        self._prev_cv = (vx, vz)
+        self._prev_leg_m = leg
         self._leg_rate_f = 0.0
-        self.controller.reset()
-        self.controller.set_estop(self.estop)
 
     # --- state ------------------------------------------------------------------------------
     @property
@@ -268,6 +306,19 @@ class Simulation:
 
     def estimate(self) -> EstimateSample:
         """The robot's belief (see :class:`EstimateSample`)."""
+        if self._onboard:
+            c = self.controller
+            return EstimateSample(
+                t=self._t,
+                phase=c.phase,
+                x=c.x,
+                z=c.z,
+                pitch=c.pitch,
+                vx=c.vx,
+                vz=c.vz,
+                leg_length=c.leg_length,
+                hops=c.hops,
+            )
         x, z, vx, vz = self._cg()
         inp = self._inp
         return EstimateSample(
@@ -462,11 +513,33 @@ class Simulation:
             if log is not None and self._nstep % log.every == 0:
                 log.append(self.truth(), self.estimate())
 
+    def _reference_input(self, rd, a, leg_rate, w_rel, cv, fv, h):
+        """Tick of the truth-fed reference controller: sensors for the leg and gyro, true
+        pitch (plus noise and any injected error) and true CG velocity."""
+        p = self.params
+        inp = self._inp
+        inp.t = self._t
+        inp.pitch = -a + self.attitude_error + self._rng.gauss(0.0, p.attitude_noise)
+        inp.pitch_rate = rd.gyro_y
+        leg_m = self._leg_lookup.leg_length(rd.crank_angle)
+        # leg rate from encoder differences, lightly filtered (firmware does the same)
+        raw_rate = (leg_m - self._prev_leg_m) / h
+        self._prev_leg_m = leg_m
+        self._leg_rate_f += 0.5 * (raw_rate - self._leg_rate_f)
+        inp.leg_length = leg_m
+        inp.leg_rate = self._leg_rate_f
+        inp.spring_twist = rd.spring_twist
+        inp.motor_angle = rd.motor_angle
+        inp.tail_rate = w_rel
+        m, mc, mf = self._m, self._m_c, p.foot_mass
+        inp.vx = (mc * cv.x + mf * fv.x) / m
+        inp.vz = (mc * cv.y + mf * fv.y) / m
+        return self.controller.step(inp)
+
     def _control_tick(self, a, w_c, leg, leg_rate, w_rel, cp, cv) -> None:
         p = self.params
         lp = p.leg
         ctl = self.controller
-        inp = self._inp
         t = self._t
         # chassis specific force (accelerometer) from the velocity change since the last tick
         g = p.gravity
@@ -484,30 +557,26 @@ class Simulation:
             self._q3,
             self.robot.chassis.angle - self.robot.wheel.angle,
         )
-        inp.t = t
-        inp.pitch = -a + self.attitude_error + self._rng.gauss(0.0, p.attitude_noise)
-        inp.pitch_rate = rd.gyro_y
-        leg_m = self._leg_lookup.leg_length(rd.crank_angle)
-        # leg rate from encoder differences, lightly filtered (firmware does the same)
-        raw_rate = (leg_m - self._prev_leg_m) / h
-        self._prev_leg_m = leg_m
-        self._leg_rate_f += 0.5 * (raw_rate - self._leg_rate_f)
-        inp.leg_length = leg_m
-        inp.leg_rate = self._leg_rate_f
-        inp.spring_twist = rd.spring_twist
-        inp.motor_angle = rd.motor_angle
-        inp.tail_rate = w_rel
-        # TRUE CG velocity as the "estimate" until SHOVE (onboard-stack issue)
         mf = p.foot_mass
         fv = self.robot.foot.velocity
         m = self._m
         mc = self._m_c
-        inp.vx = (mc * cv.x + mf * fv.x) / m
-        inp.vz = (mc * cv.y + mf * fv.y) / m
         z = (mc * cp.y + mf * self.robot.foot.position.y) / m
         if z > self._apex and not self._in_contact:
             self._apex = z
-        out = ctl.step(inp)
+        if self._onboard:
+            if ctl.fw.mocap and self._nstep % self._mocap_every == 0:
+                # chapter 2's motion capture at 100 Hz (the lab's Kalman filter; exact here)
+                ctl.on_mocap(
+                    (mc * cp.x + mf * self.robot.foot.position.x) / m,
+                    z,
+                    (mc * cv.x + mf * fv.x) / m,
+                    (mc * cv.y + mf * fv.y) / m,
+                    -a,
+                )
+            out = ctl.step(rd)
+        else:
+            out = self._reference_input(rd, a, leg_rate, w_rel, cv, fv, h)
         self._tail_cmd = out.tail_torque
         self._q3_cmd = out.leg_motor_cmd
         self._leg_limp = out.leg_limp
@@ -530,5 +599,25 @@ class Simulation:
                     peak_accel=nan if first else self._last_peak_acc,
                     apex_z=self._apex,
                     liftoff_z=nan if first else self._lo_z,
+                    **self._onboard_hop_fields(),
                 )
             )
+
+    def _onboard_hop_fields(self) -> dict:
+        """Target and SHOVE correction of the touchdown just detected (onboard stack only)."""
+        nan = math.nan
+        if not self._onboard:
+            return {"target_x": nan, "target_z": nan, "shove_correction": 0.0}
+        infos = self.controller.pop_hop_infos()
+        info = infos[-1] if infos else None
+        if info is None or info.target is None:
+            return {
+                "target_x": nan,
+                "target_z": nan,
+                "shove_correction": info.shove_correction if info else 0.0,
+            }
+        return {
+            "target_x": info.target.x,
+            "target_z": info.target.z,
+            "shove_correction": info.shove_correction,
+        }

@@ -22,10 +22,12 @@ import zenoh
 from robot_link import (
     Ack,
     DecodeError,
+    FootholdPlan,
     HopEvent,
     MessageError,
     Mode,
     ModeCommand,
+    ModeRequest,
     Phase,
     RobotState,
     Topics,
@@ -34,8 +36,16 @@ from robot_link import (
     decode,
     encode,
 )
+from robot_link.onboard import BrainParams, FirmwareParams, OnboardController, Target
 from robot_link.onboard.supervisor import SafetyParams, Supervisor
 from sim2d import Simulation, terrain_geometry
+
+CONTROLLERS = ("dfphc", "raibert", "reference")
+"""dfphc / raibert: the onboard stack with that velocity controller; reference: the
+truth-fed Raibert controller the fidelity figures use (no footholds)."""
+ESTIMATION = ("mocap", "onboard")
+"""mocap: chapter 2's lab (motion capture streams position, velocity, attitude); onboard:
+chapter 3's SHOVE from the robot's own sensors."""
 
 
 def _or_zero(value: float) -> float:
@@ -56,6 +66,10 @@ class NodeOptions:
     """State/Truth publish rate and command-handling rate, Hz."""
     realtime: bool = True
     """False (``--fast``): run as fast as the CPU allows."""
+    controller: str = "dfphc"
+    """One of CONTROLLERS."""
+    estimation: str = "mocap"
+    """One of ESTIMATION."""
 
 
 class SimNode:
@@ -64,7 +78,18 @@ class SimNode:
     def __init__(self, session: zenoh.Session, options: NodeOptions) -> None:
         self.options = options
         self.topics = Topics(options.robot)
-        self.sim = Simulation(scenario=options.scenario, seed=options.seed)
+        if options.controller not in CONTROLLERS or options.estimation not in ESTIMATION:
+            raise ValueError(
+                f"controller must be one of {CONTROLLERS} and estimation one of {ESTIMATION}"
+            )
+        controller = None
+        if options.controller != "reference":
+            controller = OnboardController(
+                FirmwareParams(mocap=options.estimation == "mocap"),
+                BrainParams(controller=options.controller),
+            )
+        self.sim = Simulation(scenario=options.scenario, seed=options.seed, controller=controller)
+        self._footholds: list[Target] = []
         limits = self.sim.controller.params  # one source for the robot's command limits
         self.supervisor = Supervisor(
             SafetyParams(vx_max=limits.vx_max, vz_min=limits.vz_min, vz_max=limits.vz_max)
@@ -83,6 +108,7 @@ class SimNode:
         self._subs = [
             session.declare_subscriber(t.cmd_velocity, self._enqueue),
             session.declare_subscriber(t.cmd_mode, self._enqueue),
+            session.declare_subscriber(t.cmd_footholds, self._enqueue),
         ]
         self._info = session.declare_queryable(t.info, self._answer_info)
         self._alive = session.liveliness().declare_token(t.alive)
@@ -108,6 +134,9 @@ class SimNode:
             "vz_nominal": p.vz_nominal,
             "rate_hz": self.options.rate_hz,
             "has_truth": True,
+            "controller": self.options.controller,
+            "estimation": self.options.estimation,
+            "footholds": self.options.controller != "reference",
         }
 
     # -- the simulation thread --------------------------------------------------------------
@@ -147,15 +176,37 @@ class SimNode:
                     self.supervisor.on_velocity(decode(payload, VelocityCommand), arrived)
                 elif key == t.cmd_mode:
                     self._on_mode(decode(payload, ModeCommand))
+                elif key == t.cmd_footholds:
+                    self._on_footholds(decode(payload, FootholdPlan))
             except DecodeError as exc:
                 self.bad_messages += 1
                 print(f"sim: dropped bad message on {key}: {exc}", file=sys.stderr, flush=True)
 
+    def _on_footholds(self, plan: FootholdPlan) -> None:
+        """Keep the latest plan; follow it at once when already in foothold mode."""
+        self._footholds = [Target(f.x, f.z, f.vz) for f in plan.footholds]
+        if self.supervisor.mode is Mode.FOOTHOLDS and self._onboard:
+            self.sim.controller.set_footholds(self._footholds)
+
+    @property
+    def _onboard(self) -> bool:
+        return self.options.controller != "reference"
+
     def _on_mode(self, cmd: ModeCommand) -> None:
-        decision = self.supervisor.on_mode(cmd)
+        n = len(self._footholds) if self._onboard else 0
+        decision = self.supervisor.on_mode(cmd, footholds=n)
+        if cmd.mode is ModeRequest.FOOTHOLDS and not self._onboard and not self.supervisor.estop:
+            decision = type(decision)(
+                False,
+                self.supervisor.mode,
+                "the reference controller follows no footholds (run with --controller dfphc)",
+            )
         if decision.accepted:
             self.sim.set_estop(self.supervisor.estop)
-            hopping = self.supervisor.mode is Mode.HOP
+            following = self.supervisor.mode is Mode.FOOTHOLDS
+            if self._onboard:
+                self.sim.controller.set_footholds(self._footholds if following else [])
+            hopping = self.supervisor.mode in (Mode.HOP, Mode.FOOTHOLDS)
             truth = self.sim.truth()
             if hopping and truth.fallen:
                 # A simulator convenience, like a handler picking the robot up.
@@ -172,6 +223,8 @@ class SimNode:
         self._pub_ack.put(encode(ack))
 
     def _apply_setpoint(self) -> None:
+        if self.supervisor.mode is Mode.FOOTHOLDS:
+            return  # the footholds set the velocity
         sp = self.supervisor.setpoint(time.time())
         self._setpoint_clamped = sp.clamped or self.sim.set_command(vx=sp.vx, vz=sp.vz)[2]
 
@@ -225,10 +278,16 @@ class SimNode:
             )
         )
         for rec in self.sim.pop_hop_records():
+            has_target = math.isfinite(rec.target_x)
             event = HopEvent(
                 seq=self._next("hop"),
                 t=rec.t,
                 hop=rec.hop,
+                has_target=has_target,
+                target_x=rec.target_x if has_target else 0.0,
+                target_z=rec.target_z if has_target else 0.0,
+                error_x=rec.foot_x - rec.target_x if has_target else 0.0,
+                shove_correction=rec.shove_correction,
                 foot_x=rec.foot_x,
                 foot_z=rec.foot_z,
                 # The first touchdown has no previous liftoff: NaN there, 0 on the wire.

@@ -7,10 +7,11 @@ experiment by adding a module and an entry to ``EXPERIMENTS``.
 
 from __future__ import annotations
 
-from . import hop_in_place
+from . import hop_in_place, random_walk
 
 EXPERIMENTS = {
     "hop-in-place": hop_in_place,
+    "random-walk": random_walk,
 }
 """Experiment name -> module with ``add_arguments`` and ``run``."""
 

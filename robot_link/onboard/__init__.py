@@ -1,5 +1,16 @@
-"""On-board algorithms (firmware and brain layers): pure code, no I/O."""
+"""On-board algorithms (firmware and brain layers): pure code, no I/O.
 
+* :class:`OnboardController` (``firmware.py``): the onboard stack, sensors in, actuators out,
+  with the :class:`Brain` (``brain.py``: planner, DFPHC or Raibert, SHOVE, footholds) inside.
+* ``attitude.py``, ``observer.py``, ``shove.py``, ``dfphc.py``, ``leg_model.py``: one algorithm
+  each, named after the thesis' equations.
+* :class:`RaibertController` (``raibert.py``): the truth-fed reference controller the simulator
+  uses by default for its fidelity figures.
+"""
+
+from .brain import Brain, BrainParams, Target, horizontal_speed_limit
+from .dfphc import DfphcModel, flight_time, load_default_model, planned_takeoff_velocity
+from .firmware import FirmwareParams, HopInfo, OnboardController
 from .raibert import (
     PHASE_FALLEN,
     PHASE_FLIGHT,
@@ -11,15 +22,29 @@ from .raibert import (
     RaibertParams,
     clamp_command,
 )
+from .shove import ShoveParams, pitch_correction
 
 __all__ = [
     "PHASE_FALLEN",
     "PHASE_FLIGHT",
     "PHASE_IDLE",
     "PHASE_STANCE",
+    "Brain",
+    "BrainParams",
     "ControllerInput",
     "ControllerOutput",
+    "DfphcModel",
+    "FirmwareParams",
+    "HopInfo",
+    "OnboardController",
     "RaibertController",
     "RaibertParams",
+    "ShoveParams",
+    "Target",
     "clamp_command",
+    "flight_time",
+    "horizontal_speed_limit",
+    "load_default_model",
+    "pitch_correction",
+    "planned_takeoff_velocity",
 ]

@@ -100,8 +100,9 @@ class Supervisor:
             return VelocitySetpoint(0.0, p.vz_nominal, clamped=False, fresh=False)
         return VelocitySetpoint(self._vx, self._vz, self._clamped, fresh=True)
 
-    def on_mode(self, cmd: ModeCommand) -> ModeDecision:
-        """Apply a mode request; the result is what the Ack says."""
+    def on_mode(self, cmd: ModeCommand, *, footholds: int = 0) -> ModeDecision:
+        """Apply a mode request; the result is what the Ack says. ``footholds``: how many
+        footholds the latest FootholdPlan holds (FOOTHOLDS mode needs at least one)."""
         req = cmd.mode
         if req is ModeRequest.ESTOP:
             self.estop = True
@@ -115,6 +116,11 @@ class Supervisor:
             return ModeDecision(True, self.mode, "e-stop cleared; robot idle")
         if self.estop:
             return ModeDecision(False, self.mode, "e-stop latched: clear it first")
+        if req is ModeRequest.FOOTHOLDS:
+            if footholds <= 0:
+                return ModeDecision(False, self.mode, "no foothold plan received")
+            self.mode = Mode.FOOTHOLDS
+            return ModeDecision(True, self.mode, f"following {footholds} footholds")
         supported = {ModeRequest.HOP: Mode.HOP, ModeRequest.STAND: Mode.STAND}
         if req not in supported:
             return ModeDecision(False, self.mode, f"{req.name.lower()} not available yet")

@@ -1,0 +1,73 @@
+"""Shared pieces of the experiments: building a simulated robot with the onboard stack, and
+following footholds while counting falls."""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass
+
+
+def make_sim(
+    *,
+    controller: str = "dfphc",
+    mocap: bool = False,
+    seed: int = 0,
+    scenario: str = "flat",
+    attitude_noise_deg: float = 0.0,
+    shove: bool = True,
+    raibert_k: float | None = None,
+):
+    """A Simulation driven by the onboard stack (robot_link.onboard.OnboardController)."""
+    from robot_link.onboard import BrainParams, FirmwareParams, OnboardController
+    from sim2d import Simulation
+
+    bkw = {"controller": controller, "shove_enabled": shove}
+    if raibert_k is not None:
+        bkw["raibert_k"] = raibert_k
+    ctl = OnboardController(
+        FirmwareParams(mocap=mocap, mocap_attitude_noise=math.radians(attitude_noise_deg)),
+        BrainParams(**bkw),
+        rng=random.Random(seed + 1000),
+    )
+    return Simulation(scenario=scenario, seed=seed, controller=ctl)
+
+
+@dataclass
+class FootholdRun:
+    """Outcome of following a foothold list: per-touchdown (target_x, target_z, foot_x,
+    foot_z) in m, and the number of falls (each followed by a reset where the robot lay)."""
+
+    touchdowns: list[tuple[float, float, float, float]]
+    falls: int
+    hops: int
+
+
+def follow_footholds(sim, targets, *, timeout_s: float = 600.0) -> FootholdRun:
+    """Send ``targets`` (robot_link.onboard.Target) and hop until every one was aimed at and
+    landed on. A fall costs a reset at the robot's position and the rest of the list."""
+    ctl = sim.controller
+    ctl.set_footholds(list(targets))
+    sim.pop_hop_records()
+    touchdowns = []
+    falls = 0
+    hops = 0
+    t_end = sim.t + timeout_s
+    remaining = len(targets)
+    while remaining > 0 and sim.t < t_end:
+        sim.step(0.01)
+        for r in sim.pop_hop_records():
+            hops += 1
+            if not math.isnan(r.target_x):
+                touchdowns.append((r.target_x, r.target_z, r.foot_x, r.foot_z))
+                remaining -= 1
+        if sim.fallen:
+            falls += 1
+            rest = list(ctl.brain.queue)
+            x = sim.truth().x
+            sim.reset(x=x)
+            sim.run(hops=2)
+            sim.pop_hop_records()
+            remaining = len(rest)
+            ctl.set_footholds(rest)
+    return FootholdRun(touchdowns, falls, hops)

@@ -1,0 +1,224 @@
+"""The per-hop layer ("brain") of the onboard stack: what to aim for, and which touchdown
+conditions get there (thesis chapters 2-3). Pure code: the firmware calls it at touchdown, at
+liftoff and during flight, with its estimates.
+
+* Velocity-command mode: the commanded liftoff velocity, with the joystick limits of section 3.3
+  (horizontal speed limited when the commanded vz is low, so the robot does not stumble).
+* Foothold mode: a queue of targets; at each touchdown the next one becomes the target of the
+  flight after this stance (section 2.2, "Physical experiments"); the velocity planner
+  (:func:`robot_link.onboard.dfphc.planned_takeoff_velocity`) turns it into a takeoff velocity.
+* Velocity controller: DFPHC (the fitted polynomials, re-evaluated through flight as the
+  estimated vz changes, section 3.2 "Velocity Control") or the Raibert baseline (section 2.3:
+  foot offset ``v Ts/2 + K (v - v_des)``, thrust from a linear push map plus a per-hop
+  integral in place of the thesis' lookup tables).
+* SHOVE attitude correction at liftoff (:mod:`robot_link.onboard.shove`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+from .dfphc import DfphcModel, flight_time, load_default_model
+from .shove import ShoveParams, pitch_correction
+
+__all__ = ["Brain", "BrainParams", "Target", "horizontal_speed_limit"]
+
+
+@dataclass(frozen=True)
+class Target:
+    """A foothold: position (m, world x and z of the terrain top) and the takeoff vz toward it
+    (m/s)."""
+
+    x: float
+    z: float
+    vz: float = 3.0
+
+
+@dataclass(frozen=True)
+class BrainParams:
+    """Per-hop planning and control parameters (SI)."""
+
+    controller: str = "dfphc"
+    """"dfphc" or "raibert"."""
+    gravity: float = 9.81
+    """g, m/s^2."""
+    vx_max: float = 1.5
+    """Largest commanded |vx| in velocity mode, m/s (DESIGN.md limit)."""
+    vx_per_vz: float = 0.5
+    """Section 3.3 joystick limit: |vx| <= vx_per_vz * vz, 1 (low hops, slow hops)."""
+    vz_min: float = 1.9
+    """Smallest takeoff vz, m/s."""
+    vz_max: float = 4.4
+    """Largest takeoff vz, m/s."""
+    td_pitch_max: float = math.radians(25.0)
+    """Clamp of the commanded touchdown pitch, rad (the fit's range; the lab clamped at 45)."""
+    td_leg_length: float = 0.2275
+    """Leg length at touchdown, m (operating length)."""
+    # --- Raibert baseline (section 2.3) -------------------------------------------------------
+    raibert_k: float = 0.018
+    """K, s: foot offset per m/s of velocity error (tuned by a sweep in the random walk)."""
+    raibert_stance_time: float = 0.061
+    """Ts, s, for the neutral point (an effective value, see RaibertParams.stance_time)."""
+    push_gain: float = 22.0
+    """Raibert thrust: push-off motor angle per m/s of needed takeoff speed, rad/(m/s)."""
+    push_loss_ratio: float = 0.68
+    """Raibert thrust: takeoff over touchdown speed with no push-off, 1."""
+    thrust_gain: float = 8.0
+    """Raibert thrust: per-hop integral gain on the liftoff vz error, rad per m/s."""
+    thrust_int_max: float = 30.0
+    """Clamp of the thrust integral, rad."""
+    push_max: float = 36.0
+    """Largest push-off motor angle above the touchdown angle, rad (motor range)."""
+    shove: ShoveParams = field(default_factory=ShoveParams)
+    """SHOVE gains and clamps."""
+    shove_enabled: bool = True
+    """False: no attitude correction (gyro integration alone; Fig. 3.6's control run)."""
+    plan_stance_time: float = 0.068
+    """Stance duration the planner accounts for, s; 0 gives the thesis' planner, which treats
+    the foot placements as the CG's flight end points (see :meth:`Brain.takeoff_velocity`)."""
+
+
+def horizontal_speed_limit(p: BrainParams, vz: float) -> float:
+    """Largest commanded |vx| (m/s) at takeoff vz (m/s): ``min(vx_max, vx_per_vz * vz)``
+    (section 3.3: "limited when the commanded vertical velocity is low")."""
+    return max(0.0, min(p.vx_max, p.vx_per_vz * vz))
+
+
+class Brain:
+    """Per-hop decisions. State in, commands out; the caller owns time and I/O."""
+
+    def __init__(self, params: BrainParams | None = None, model: DfphcModel | None = None):
+        self.params = params if params is not None else BrainParams()
+        if self.params.controller not in ("dfphc", "raibert"):
+            raise ValueError(f"unknown controller {self.params.controller!r}")
+        self.model = model if model is not None else load_default_model()
+        self.vx_cmd = 0.0
+        self.vz_cmd = 3.0
+        self.queue: deque[Target] = deque()
+        self.launched_toward: Target | None = None
+        """The foothold the current flight (or the coming one) was launched toward."""
+        self.last_target: Target | None = None
+        self.thrust_int = 0.0
+        self.planned = (0.0, 3.0)
+        """The takeoff velocity (vx, vz) the coming stance aims for, m/s."""
+        self.td_pitch_cmd = 0.0
+        self.predicted_vi = (0.0, -3.0)
+        """Touchdown velocity (vx, vz) the last flight plan predicted, m/s."""
+        self.last_correction = 0.0
+        """SHOVE correction of the last liftoff, rad."""
+
+    # --- commands ---------------------------------------------------------------------------
+    def set_velocity(self, vx: float, vz: float) -> tuple[float, float, bool]:
+        """Velocity-command mode (m/s); returns the limited (vx, vz, clamped). NaN raises."""
+        if not (math.isfinite(vx) and math.isfinite(vz)):
+            raise ValueError(f"velocity command must be finite numbers, got vx={vx!r}, vz={vz!r}")
+        p = self.params
+        cvz = min(max(vz, p.vz_min), p.vz_max)
+        lim = horizontal_speed_limit(p, cvz)
+        cvx = min(max(vx, -lim), lim)
+        self.vx_cmd, self.vz_cmd = cvx, cvz
+        return cvx, cvz, (cvx != vx or cvz != vz)
+
+    def set_footholds(self, targets: list[Target]) -> None:
+        """Replace the foothold queue (empty: back to velocity mode)."""
+        self.queue = deque(targets)
+        if not targets:
+            self.launched_toward = None
+
+    @property
+    def following_footholds(self) -> bool:
+        return bool(self.queue) or self.launched_toward is not None
+
+    # --- planning ----------------------------------------------------------------------------
+    def takeoff_velocity(
+        self, foot_x: float, foot_z: float, x: float, vx: float, vz: float
+    ) -> tuple[float, float]:
+        """The takeoff velocity (m/s) the stance at the coming touchdown should produce.
+
+        ``foot_x, foot_z``: predicted foot placement p_l (m); ``x``, ``vx``, ``vz``: CG
+        estimate now (m, m/s). Foothold mode aims at the queue's head (or holds the last
+        foothold once the queue is empty); velocity mode returns the command.
+
+        The thesis' planner (``plan_stance_time = 0``) sets ``v_tx = (p_tx - p_lx) / t_f``. The
+        CG is not over the foot at either end of the flight, though: it touches down
+        ``l sin(theta_c)`` from the foot and moves ~``(v_ix + v_tx) Ts / 2`` during the stance,
+        and the next touchdown has it ~``v_tx Ts / 2`` behind that foot. Balancing the CG's
+        path gives ``v_tx = (p_tx - p_lx - l sin(theta_c) - v_ix Ts / 2) / (t_f + Ts)``, with
+        ``theta_c`` the latest touchdown command (the plan is re-evaluated through flight).
+        """
+        p = self.params
+        target = self.queue[0] if self.queue else self.launched_toward
+        if target is None:
+            return self.vx_cmd, self.vz_cmd
+        vz_t = min(max(target.vz, p.vz_min), p.vz_max)
+        need = math.sqrt(max(0.0, 2.0 * p.gravity * (target.z - foot_z))) + 0.3
+        vz_t = min(max(vz_t, need), p.vz_max)
+        try:
+            t_f = flight_time(vz_t, target.z, foot_z, p.gravity)
+        except ValueError:
+            t_f = vz_t / p.gravity
+        ts = p.plan_stance_time
+        dx = target.x - foot_x
+        if ts > 0.0:
+            dx -= p.td_leg_length * math.sin(self.td_pitch_cmd) + vx * ts / 2.0
+        vx_t = dx / (t_f + ts)
+        lim = self.model.vx_max
+        return min(max(vx_t, -lim), lim), vz_t
+
+    def touchdown_pitch(self, vx: float, vz: float, v_t: tuple[float, float]) -> float:
+        """Commanded touchdown pitch (rad) for flight velocity estimate (vx, vz) (m/s) and
+        planned takeoff velocity ``v_t``; vz is the current estimate (the command follows it
+        through flight)."""
+        p = self.params
+        self.planned = v_t
+        self.predicted_vi = (vx, vz)
+        if p.controller == "dfphc":
+            th = self.model.touchdown_pitch(vx, min(vz, -p.vz_min), v_t[0], v_t[1])
+        else:
+            xf = vx * 0.5 * p.raibert_stance_time + p.raibert_k * (vx - v_t[0])
+            th = -math.asin(min(max(xf / p.td_leg_length, -1.0), 1.0))
+        th = min(max(th, -p.td_pitch_max), p.td_pitch_max)
+        self.td_pitch_cmd = th
+        return th
+
+    def push_angle(self, vx_td: float, vz_td: float) -> float:
+        """Push-off motor angle above the touchdown angle (rad) for the stance starting now
+        with touchdown velocity (vx_td, vz_td) (m/s), aiming at :attr:`planned`."""
+        p = self.params
+        vx_t, vz_t = self.planned
+        if p.controller == "dfphc":
+            q = self.model.push_angle(vx_td, vz_td, vx_t, vz_t)
+        else:
+            q = p.push_gain * (vz_t - p.push_loss_ratio * abs(vz_td)) + self.thrust_int
+        return min(max(q, -10.0), p.push_max)
+
+    # --- events ---------------------------------------------------------------------------------
+    def on_touchdown(self) -> Target | None:
+        """Touchdown: returns the foothold the ending flight was aimed at; the queue's head
+        becomes the target of the flight after this stance."""
+        arrived = self.launched_toward
+        if self.queue:
+            self.launched_toward = self.queue.popleft()
+        self.last_target = arrived
+        return arrived
+
+    def on_liftoff(
+        self, v_lo: tuple[float, float], theta_td: float, *, first: bool = False
+    ) -> float:
+        """Liftoff with estimated velocity ``v_lo`` (m/s) and estimated touchdown pitch
+        (rad): updates the Raibert thrust integral and returns the SHOVE pitch correction
+        (rad) to add to the estimate (0 when disabled, or on the first liftoff)."""
+        p = self.params
+        if first:
+            self.last_correction = 0.0
+            return 0.0
+        if p.controller == "raibert":
+            ti = self.thrust_int + p.thrust_gain * (self.planned[1] - v_lo[1])
+            self.thrust_int = min(max(ti, -p.thrust_int_max), p.thrust_int_max)
+        corr = 0.0
+        if p.shove_enabled:
+            corr = pitch_correction(p.shove, v_lo[0], self.planned[0], theta_td, self.td_pitch_cmd)
+        self.last_correction = corr
+        return corr

@@ -1,0 +1,181 @@
+"""Deadbeat foot placement hopping controller (DFPHC), thesis chapter 2, pure code.
+
+Two parts (section 2.2):
+
+* the velocity planner: the takeoff velocity that carries the robot from its upcoming foot
+  placement ``p_l`` to the target ``p_t`` (:func:`flight_time`, :func:`planned_takeoff_velocity`);
+* the velocity controller: touchdown conditions that turn the touchdown velocity ``v_i`` into the
+  planned takeoff velocity ``v_t``, as third-order Taylor polynomials fitted to simulated stances
+  (eq. 2.1 gives the thesis' f_theta) and centred at hopping in place with ``-v_iz = v_oz = 3.3``
+  m/s (0.55 m apex).
+
+Planar subset (the simulator is planar): variables ``a = v_ix``, ``c = v_iz + 3.3``,
+``b = v_tx``, ``d = v_tz - 3.3``. ``f_theta`` is odd in (a, b) jointly (section 2.2 symmetry:
+``f_theta(-v_ix, v_iz, -v_tx, v_tz) = -f_theta(...)``), so only monomials of odd total degree
+in a and b appear; the thrust function is even in (a, b). The thesis' third output is the
+touchdown leg length; on this robot the push-off is a leg motor angle sent at touchdown, so the
+second fitted function is ``f_push``: motor angle above the relaxed touchdown angle, rad.
+
+Sign convention (as everywhere here): pitch is about +y, positive puts the foot behind the CG.
+Eq. 2.1's linear terms, ``-0.2071 v_ix + 0.078 v_tx``, are in the same convention (moving
+forward needs a negative pitch: the foot ahead).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from dataclasses import dataclass
+from importlib import resources
+
+__all__ = [
+    "CENTER_VZ",
+    "DfphcModel",
+    "flight_time",
+    "load_default_model",
+    "planned_takeoff_velocity",
+    "push_monomials",
+    "theta_monomials",
+]
+
+CENTER_VZ = 3.3
+"""Taylor expansion point: -v_iz = v_oz = 3.3 m/s (hopping in place, 0.55 m apex)."""
+
+_Exps = tuple[int, int, int, int]  # exponents of (a, c, b, d)
+
+
+def _monomials(odd: bool) -> tuple[_Exps, ...]:
+    out = []
+    for degree in range(0, 4):
+        for e in itertools.product(range(degree + 1), repeat=4):
+            if sum(e) != degree:
+                continue
+            ab = e[0] + e[2]
+            if (ab % 2 == 1) == odd:
+                out.append(e)
+    return tuple(out)
+
+
+def theta_monomials() -> tuple[_Exps, ...]:
+    """Exponents (a, c, b, d) of f_theta's monomials: odd in (v_ix, v_tx), degree <= 3 (16)."""
+    return _monomials(odd=True)
+
+
+def push_monomials() -> tuple[_Exps, ...]:
+    """Exponents (a, c, b, d) of f_push's monomials: even in (v_ix, v_tx), degree <= 3 (19)."""
+    return _monomials(odd=False)
+
+
+def _features(exps: tuple[_Exps, ...], a: float, c: float, b: float, d: float) -> list[float]:
+    pa = (1.0, a, a * a, a * a * a)
+    pc = (1.0, c, c * c, c * c * c)
+    pb = (1.0, b, b * b, b * b * b)
+    pd = (1.0, d, d * d, d * d * d)
+    return [pa[i] * pc[j] * pb[k] * pd[m] for i, j, k, m in exps]
+
+
+@dataclass(frozen=True)
+class DfphcModel:
+    """Fitted velocity-controller polynomials (see module docstring).
+
+    ``theta``: coefficients of :func:`theta_monomials` (rad per (m/s)^degree); ``push``:
+    coefficients of :func:`push_monomials` (rad of motor angle per (m/s)^degree). The fit's
+    validity box: |v_ix|, |v_tx| <= ``vx_max`` and touchdown / takeoff vz within
+    ``vz_range`` (m/s); inputs are clamped to it.
+    """
+
+    theta: tuple[float, ...]
+    push: tuple[float, ...]
+    vx_max: float = 2.2
+    vz_range: tuple[float, float] = (2.0, 4.4)
+    source: str = ""
+    """How the coefficients were made (command, grid, residuals)."""
+
+    def __post_init__(self) -> None:
+        if len(self.theta) != len(theta_monomials()) or len(self.push) != len(push_monomials()):
+            raise ValueError(
+                f"DFPHC model needs {len(theta_monomials())} theta and "
+                f"{len(push_monomials())} push coefficients, got {len(self.theta)} and "
+                f"{len(self.push)}"
+            )
+        if not all(math.isfinite(v) for v in self.theta + self.push):
+            raise ValueError("DFPHC coefficients must be finite")
+
+    def _vars(self, v_ix: float, v_iz: float, v_tx: float, v_tz: float):
+        lo, hi = self.vz_range
+        m = self.vx_max
+        a = min(max(v_ix, -m), m)
+        b = min(max(v_tx, -m), m)
+        c = min(max(v_iz, -hi), -lo) + CENTER_VZ
+        d = min(max(v_tz, lo), hi) - CENTER_VZ
+        return a, c, b, d
+
+    def touchdown_pitch(self, v_ix: float, v_iz: float, v_tx: float, v_tz: float) -> float:
+        """f_theta: touchdown pitch (rad) that turns touchdown velocity (v_ix, v_iz) into
+        takeoff velocity (v_tx, v_tz) (m/s; v_iz < 0 falling)."""
+        f = _features(theta_monomials(), *self._vars(v_ix, v_iz, v_tx, v_tz))
+        return sum(k * x for k, x in zip(self.theta, f, strict=True))
+
+    def push_angle(self, v_ix: float, v_iz: float, v_tx: float, v_tz: float) -> float:
+        """f_push: push-off motor angle above the relaxed touchdown angle, rad."""
+        f = _features(push_monomials(), *self._vars(v_ix, v_iz, v_tx, v_tz))
+        return sum(k * x for k, x in zip(self.push, f, strict=True))
+
+    def to_json(self) -> str:
+        return json.dumps(
+            {
+                "center_vz": CENTER_VZ,
+                "variables": ["v_ix", "v_iz + 3.3", "v_tx", "v_tz - 3.3"],
+                "theta_monomials": [list(e) for e in theta_monomials()],
+                "theta": list(self.theta),
+                "push_monomials": [list(e) for e in push_monomials()],
+                "push": list(self.push),
+                "vx_max": self.vx_max,
+                "vz_range": list(self.vz_range),
+                "source": self.source,
+            },
+            indent=1,
+        )
+
+    @classmethod
+    def from_json(cls, text: str) -> DfphcModel:
+        """Parse :meth:`to_json` output; raises ValueError on a mismatched file."""
+        d = json.loads(text)
+        if [tuple(e) for e in d["theta_monomials"]] != list(theta_monomials()) or [
+            tuple(e) for e in d["push_monomials"]
+        ] != list(push_monomials()):
+            raise ValueError("DFPHC file's monomials do not match this code's")
+        return cls(
+            theta=tuple(d["theta"]),
+            push=tuple(d["push"]),
+            vx_max=d["vx_max"],
+            vz_range=tuple(d["vz_range"]),
+            source=d.get("source", ""),
+        )
+
+
+def load_default_model() -> DfphcModel:
+    """The committed fit, ``robot_link/onboard/dfphc_planar.json`` (``hopper fit-dfphc``)."""
+    text = resources.files("robot_link.onboard").joinpath("dfphc_planar.json").read_text()
+    return DfphcModel.from_json(text)
+
+
+def flight_time(v_tz: float, p_tz: float, p_lz: float, g: float = 9.81) -> float:
+    """Section 2.2: ``t_f = v_tz / g + sqrt(v_tz^2 - 2 g (p_tz - p_lz)) / g`` (s): the time from
+    takeoff at height ``p_lz`` with vertical speed ``v_tz`` to landing at ``p_tz`` (m).
+    Raises ValueError when the target is out of reach at this v_tz."""
+    disc = v_tz * v_tz - 2.0 * g * (p_tz - p_lz)
+    if v_tz <= 0.0 or disc < 0.0:
+        raise ValueError(f"a takeoff at {v_tz:.2f} m/s cannot reach {p_tz - p_lz:.2f} m higher")
+    return (v_tz + math.sqrt(disc)) / g
+
+
+def planned_takeoff_velocity(
+    p_l: tuple[float, float], p_t: tuple[float, float], v_tz: float, g: float = 9.81
+) -> tuple[float, float]:
+    """Velocity planner (section 2.2): takeoff velocity (v_tx, v_tz) (m/s) from foot placement
+    ``p_l = (x, z)`` to target ``p_t = (x, z)`` (m) at the given vertical speed:
+    ``v_tx = (p_tx - p_lx) / t_f``."""
+    t_f = flight_time(v_tz, p_t[1], p_l[1], g)
+    return (p_t[0] - p_l[0]) / t_f, v_tz

@@ -1,0 +1,388 @@
+"""The onboard stack's fast layer ("firmware") with the brain inside: sensors in, actuator
+commands and estimates out, one :meth:`OnboardController.step` per 1 kHz tick. Pure code.
+
+What Salto-1P's microcontroller does (thesis sections 2.2 "Physical experiments" and 3.2;
+../shared/notes/salto_robot_facts.md "Onboard loop"):
+
+* attitude: gyro integration at 500 Hz (:mod:`.attitude`), initial roll/pitch from the
+  accelerometer at rest; SHOVE adds its correction right after liftoff;
+* 1 kHz PD attitude control on the tail in flight toward the brain's touchdown pitch, tail
+  brake in stance, balance PD when standing; e-stop (actuators off) beyond 60 degrees;
+* leg control: the motor holds the touchdown leg length in flight and goes to the brain's
+  push-off angle at touchdown;
+* touchdown when the spring twist exceeds a threshold at least ``lockout`` after liftoff;
+  liftoff when the twist returns to ~0 while extending or the leg is fully extended;
+* velocity: the stance observer (:mod:`.observer`) and the liftoff velocity; ballistic in flight;
+  dead reckoning of the CG position (stance: from the foot position and the leg);
+* ``mocap``: chapter 2's setup, where a ground station streams motion-capture position,
+  velocity and attitude (:meth:`OnboardController.on_mocap`) in place of onboard estimation.
+
+The roll and yaw channels of the 3D robot are not modelled here: the simulator is planar.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass, field
+
+from .attitude import attitude_from_accelerometer
+from .brain import Brain, BrainParams, Target
+from .leg_model import LegParams, motor_angle_at_rest
+from .observer import ObserverParams, StanceObserver, cg_velocity_from_leg
+from .raibert import ControllerOutput
+
+__all__ = ["FirmwareParams", "HopInfo", "OnboardController"]
+
+PHASE_FLIGHT = "flight"
+PHASE_STANCE = "stance"
+PHASE_FALLEN = "fallen"
+PHASE_IDLE = "idle"
+
+
+@dataclass(frozen=True)
+class FirmwareParams:
+    """Fast-loop parameters (SI)."""
+
+    leg: LegParams = field(default_factory=LegParams)
+    """The firmware's model of the leg (lookup tables, spring)."""
+    observer: ObserverParams = field(default_factory=ObserverParams)
+    """Stance observer gains and model."""
+    gravity: float = 9.81
+    """g, m/s^2."""
+    tick: float = 0.001
+    """Control period, s (1 kHz)."""
+    attitude_every: int = 2
+    """Ticks per attitude integration step (2 -> 500 Hz)."""
+    td_leg_length: float = 0.2275
+    """Leg length held in flight, m."""
+    kp_pitch: float = 0.25
+    """Flight pitch PD proportional gain, N m/rad."""
+    kd_pitch: float = 0.016
+    """Flight pitch PD derivative gain, N m s/rad."""
+    kd_tail_brake: float = 1.5e-3
+    """Stance tail brake on the wheel speed, N m s/rad (section 2.2)."""
+    kp_stand: float = 0.6
+    """Balance PD gain when standing, N m/rad."""
+    kd_stand: float = 0.06
+    """Balance PD derivative gain when standing, N m s/rad."""
+    tail_torque_max: float = 0.045
+    """Tail torque command limit, N m (stall torque)."""
+    td_twist: float = 0.05
+    """Spring twist that signals touchdown, rad."""
+    lo_twist: float = 0.01
+    """Spring twist below which the leg is unloaded, rad."""
+    lo_extension_margin: float = 0.002
+    """Leg within this of full extension counts as extended (liftoff), m."""
+    lockout: float = 0.25
+    """No touchdown for this long after liftoff, s (the lab firmware used 0.3 s)."""
+    min_stance: float = 0.005
+    """No liftoff before this time into stance, s."""
+    estop_angle: float = math.radians(60.0)
+    """|pitch| beyond which the firmware cuts the actuators, rad."""
+    stand_leg_length: float = 0.170
+    """Rest leg length when hopping stops, m."""
+    stand_damping: float = 0.03
+    """Rest-length change per leg rate when standing, s."""
+    stand_max_speed: float = 0.1
+    """Stopping: keep hopping toward vx = 0 until |vx| at touchdown is below this, m/s."""
+    stand_push: float = 36.0
+    """Push-off motor angle above the standing angle to hop again from standing, rad."""
+    motor_angle_max: float = 84.0
+    """Largest leg motor command, rad."""
+    plan_every: int = 5
+    """Ticks between brain evaluations in flight (5 -> 200 Hz)."""
+    mocap: bool = False
+    """True: position, velocity and attitude come from :meth:`OnboardController.on_mocap`."""
+    mocap_attitude_noise: float = 0.0
+    """With mocap: std of an attitude error drawn anew at each liftoff, rad (chapter 2's
+    random walk saw touchdown-angle errors of ~0.58 degrees std)."""
+
+
+@dataclass(frozen=True)
+class HopInfo:
+    """What the onboard stack knows about one touchdown (for HopEvent).
+
+    ``target``: the foothold the ending flight aimed at (None in velocity mode);
+    ``td_pitch_cmd``, ``td_pitch_est`` (rad): commanded and estimated touchdown pitch;
+    ``v_lo`` (m/s): estimated velocity at the previous liftoff; ``shove_correction`` (rad):
+    the correction applied after that liftoff; ``foot_x``, ``foot_z`` (m): dead-reckoned foot.
+    """
+
+    hop: int
+    target: Target | None
+    td_pitch_cmd: float
+    td_pitch_est: float
+    v_lo: tuple[float, float]
+    shove_correction: float
+    foot_x: float
+    foot_z: float
+
+
+class OnboardController:
+    """Firmware + brain. ``step(reading)`` each tick with a sensor reading that has the fields
+    of ``sim2d.SensorReading`` (t, gyro_y, accel_x, accel_z, crank_angle, motor_angle,
+    spring_twist, tail_angle)."""
+
+    input_kind = "sensors"
+    """Tells the simulator to feed sensor readings, not true state."""
+
+    def __init__(
+        self,
+        params: FirmwareParams | None = None,
+        brain: Brain | BrainParams | None = None,
+        *,
+        rng: random.Random | None = None,
+    ) -> None:
+        self.fw = params if params is not None else FirmwareParams()
+        self._rng = rng if rng is not None else random.Random(0)
+        self.brain = brain if isinstance(brain, Brain) else Brain(brain)
+        self.out = ControllerOutput()
+        self._q_td = motor_angle_at_rest(self.fw.leg, self.fw.td_leg_length)
+        self.observer = StanceObserver(self.fw.observer)
+        self.estop = False
+        self.hopping = True
+        self.attitude_offset = 0.0
+        """Added to mocap attitude (chapter 2 experiments: touchdown-angle noise), rad."""
+        self.hop_infos: list[HopInfo] = []
+        self.reset()
+
+    # --- the controller interface the simulator and node use -----------------------------
+    @property
+    def params(self) -> BrainParams:
+        """Command limits live in the brain's parameters (vx_max, vz_min, vz_max)."""
+        return self.brain.params
+
+    @property
+    def vx_cmd(self) -> float:
+        return self.brain.vx_cmd
+
+    @property
+    def vz_cmd(self) -> float:
+        return self.brain.vz_cmd
+
+    @property
+    def td_angle_cmd(self) -> float:
+        return self.brain.td_pitch_cmd
+
+    def set_command(self, vx: float, vz: float) -> tuple[float, float, bool]:
+        """Velocity-command mode, m/s; returns the limited (vx, vz, clamped)."""
+        return self.brain.set_velocity(vx, vz)
+
+    def set_footholds(self, targets: list[Target]) -> None:
+        """Follow these footholds (empty list: velocity mode)."""
+        self.brain.set_footholds(targets)
+
+    def set_estop(self, on: bool) -> None:
+        self.estop = bool(on)
+
+    def set_hopping(self, on: bool) -> None:
+        self.hopping = bool(on)
+
+    def reset(self) -> None:
+        """Forget phase and estimates (the robot was put back): flight, at rest, x = 0."""
+        self.phase = PHASE_FLIGHT
+        self.hops = 0
+        self.t = 0.0
+        self.t_lo = -math.inf
+        self.t_td = -math.inf
+        self.pitch = 0.0
+        self.pitch_rate = 0.0
+        self.x = 0.0
+        self.z = 0.0
+        self.vx = 0.0
+        self.vz = 0.0
+        self.leg_length = self.fw.td_leg_length
+        self.foot = (0.0, 0.0)
+        self.pitch_td = 0.0
+        self.v_lo = (math.nan, math.nan)
+        self._gyro_sum = 0.0
+        self._ticks = 0
+        self._standing = False
+        self._motor_cmd = self._q_td
+        self._first_stance = True
+        self._tail_prev: float | None = None
+
+    def initialize_attitude(self, accel_x: float, accel_z: float) -> None:
+        """Initial pitch from an accelerometer sample taken at rest (section 3.2)."""
+        _, self.pitch = attitude_from_accelerometer(accel_x, 0.0, accel_z)
+
+    def set_position(self, x: float, z: float) -> None:
+        """Dead-reckoning origin (m), e.g. where the robot was put down."""
+        self.x, self.z = x, z
+
+    def on_mocap(self, x: float, z: float, vx: float, vz: float, pitch: float) -> None:
+        """Motion capture (chapter 2): CG position (m), velocity (m/s), pitch (rad). Used in
+        flight only (the lab's Kalman filter was off in stance)."""
+        if not self.fw.mocap or self.phase != PHASE_FLIGHT:
+            return
+        self.x, self.z, self.vx, self.vz = x, z, vx, vz
+        self.pitch = pitch + self.attitude_offset
+
+    def pop_hop_infos(self) -> list[HopInfo]:
+        out, self.hop_infos = self.hop_infos, []
+        return out
+
+    # --- the tick --------------------------------------------------------------------------
+    def step(self, r) -> ControllerOutput:  # noqa: C901 - one phase machine, read top-down
+        """One firmware tick with sensor reading ``r``; returns the (reused) output."""
+        fw = self.fw
+        out = self.out
+        out.touchdown = out.liftoff = False
+        dt = fw.tick
+        self.t = r.t
+        # attitude: integrate the gyro at 500 Hz (samples summed between updates)
+        self._gyro_sum += r.gyro_y
+        self._ticks += 1
+        if self._ticks % fw.attitude_every == 0:
+            self.pitch += self._gyro_sum * dt
+            self._gyro_sum = 0.0
+        self.pitch_rate = r.gyro_y
+        pitch = self.pitch
+        if self.phase == PHASE_FALLEN or abs(pitch) > fw.estop_angle:
+            self.phase = PHASE_FALLEN
+            return self._limp(r)
+        if self.estop:
+            self.phase = PHASE_IDLE
+            self._motor_cmd = self._q_td
+            return self._limp(r)
+        out.leg_limp = False
+        if self.phase == PHASE_IDLE:  # leaving e-stop: wait in flight for a load
+            self.phase = PHASE_FLIGHT
+            self.t_lo = r.t - fw.lockout
+        twist = r.spring_twist
+        l_enc = self.observer.leg_length_from_encoder(r.crank_angle)
+        self.leg_length = l_enc
+        s, c = math.sin(pitch), math.cos(pitch)
+
+        if self.phase == PHASE_FLIGHT:
+            self.vz -= fw.gravity * dt
+            self.x += self.vx * dt
+            self.z += self.vz * dt
+            if r.t - self.t_lo >= fw.lockout and twist > fw.td_twist:
+                self._touchdown(r, l_enc, s, c)
+            else:
+                if self._ticks % fw.plan_every == 0:
+                    self._plan()
+                tau = fw.kp_pitch * (self.brain.td_pitch_cmd - pitch) - fw.kd_pitch * r.gyro_y
+                out.tail_torque = min(max(tau, -fw.tail_torque_max), fw.tail_torque_max)
+                out.leg_motor_cmd = self._q_td
+                return out
+
+        # stance
+        obs = self.observer
+        obs.update(r.crank_angle, twist, pitch, dt)
+        self.vx, self.vz = cg_velocity_from_leg(obs.leg_length, obs.leg_rate, pitch, r.gyro_y)
+        self.x = self.foot[0] + obs.leg_length * s
+        self.z = self.foot[1] + obs.leg_length * c
+        ts = r.t - self.t_td
+        if self._standing and self.hopping:
+            self._standing = False
+            q0 = motor_angle_at_rest(fw.leg, l_enc)
+            self._motor_cmd = min(q0 + fw.stand_push, fw.motor_angle_max)
+        elif (
+            not self._standing
+            and ts >= fw.min_stance
+            and (
+                l_enc >= fw.leg.leg_max - fw.lo_extension_margin
+                or (twist < fw.lo_twist and obs.leg_rate > 0.0)
+            )
+        ):
+            self._liftoff(r)
+            return out
+        if self._standing:
+            tau = fw.kp_stand * (0.0 - pitch) - fw.kd_stand * r.gyro_y
+            rest = fw.stand_leg_length - fw.stand_damping * obs.leg_rate
+            out.leg_motor_cmd = motor_angle_at_rest(fw.leg, rest)
+        else:
+            tau = fw.kd_tail_brake * self._tail_rate(r)
+            out.leg_motor_cmd = self._motor_cmd
+        out.tail_torque = min(max(tau, -fw.tail_torque_max), fw.tail_torque_max)
+        return out
+
+    # --- helpers --------------------------------------------------------------------------------
+    def _tail_rate(self, r) -> float:
+        """Wheel speed relative to the chassis from the tail encoder, rad/s."""
+        prev = self._tail_prev
+        self._tail_prev = r.tail_angle
+        if prev is None:
+            return 0.0
+        return (r.tail_angle - prev) / self.fw.tick
+
+    def _limp(self, r) -> ControllerOutput:
+        out = self.out
+        out.tail_torque = 0.0
+        out.leg_limp = True
+        out.leg_motor_cmd = r.motor_angle
+        return out
+
+    def _predicted_touchdown(self) -> tuple[float, float, float]:
+        """The coming touchdown, from the ballistic flight path reaching the height of the
+        foothold it was launched toward (or of the last foot placement): foot x and z (m) and
+        the vertical velocity then (m/s)."""
+        fw = self.fw
+        target = self.brain.launched_toward
+        z_ground = target.z if target is not None else self.foot[1]
+        th = self.brain.td_pitch_cmd  # the leg will be at this angle: foot = CG - l b_z
+        h = self.z - (z_ground + fw.td_leg_length * math.cos(th))
+        disc = self.vz * self.vz + 2.0 * fw.gravity * h
+        t_land = (self.vz + math.sqrt(disc)) / fw.gravity if disc > 0.0 else 0.0
+        foot_x = self.x + self.vx * t_land - fw.td_leg_length * math.sin(th)
+        return foot_x, z_ground, self.vz - fw.gravity * t_land
+
+    def _plan(self) -> None:
+        foot_x, foot_z, vz_td = self._predicted_touchdown()
+        v_t = self.brain.takeoff_velocity(foot_x, foot_z, self.x, self.vx, self.vz)
+        if not self.hopping:
+            v_t = (0.0, v_t[1])
+        # the predicted touchdown vz, not the current one: the command then holds still
+        # through the flight instead of ramping (which the tail's PD would lag)
+        self.brain.touchdown_pitch(self.vx, vz_td, v_t)
+
+    def _touchdown(self, r, l_enc: float, s: float, c: float) -> None:
+        fw = self.fw
+        self.phase = PHASE_STANCE
+        self.t_td = r.t
+        self.hops += 1
+        self.pitch_td = self.pitch
+        self.foot = (self.x - l_enc * s, self.z - l_enc * c)
+        self.observer.start(r.crank_angle, self.vx * s + self.vz * c)
+        arrived = self.brain.on_touchdown()
+        if self.hopping or abs(self.vx) > fw.stand_max_speed:
+            # the velocity the flight plan predicted for the impact: the estimate at detection
+            # is already 1-2 ms into the stance
+            push = self.brain.push_angle(*self.brain.predicted_vi)
+            self._motor_cmd = min(max(self._q_td + push, 0.0), fw.motor_angle_max)
+            self._standing = False
+        else:
+            self._standing = True
+        self.hop_infos.append(
+            HopInfo(
+                hop=self.hops,
+                target=arrived,
+                td_pitch_cmd=self.brain.td_pitch_cmd,
+                td_pitch_est=self.pitch,
+                v_lo=self.v_lo,
+                shove_correction=self.brain.last_correction,
+                foot_x=self.foot[0],
+                foot_z=self.foot[1],
+            )
+        )
+        self.out.touchdown = True
+
+    def _liftoff(self, r) -> None:
+        out = self.out
+        self.v_lo = self.observer.liftoff_velocity(self.pitch, r.gyro_y)
+        if not self.fw.mocap:
+            self.vx, self.vz = self.v_lo
+        corr = self.brain.on_liftoff(self.v_lo, self.pitch_td, first=self._first_stance)
+        self._first_stance = False
+        if not self.fw.mocap:
+            self.pitch += corr
+        elif self.fw.mocap_attitude_noise > 0.0:
+            self.attitude_offset = self._rng.gauss(0.0, self.fw.mocap_attitude_noise)
+        self.phase = PHASE_FLIGHT
+        self.t_lo = r.t
+        out.liftoff = True
+        out.leg_motor_cmd = self._q_td
+        out.tail_torque = 0.0
