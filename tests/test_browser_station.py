@@ -1,0 +1,104 @@
+"""Station features in real headless Chromium: live plots, HUD modes with acks, TLS."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+import pytest
+
+from groundstation._tls import exposure_warning
+from tests.helpers import free_port, stop_process_tree
+from tests.test_browser_gamepad import browser, open_page, rig  # noqa: F401 (fixtures)
+
+
+def test_plots_receive_data_and_pause(rig, browser):  # noqa: F811
+    page = open_page(browser, rig.url, pad=False)
+    page.get_by_text("Plots", exact=True).click()  # the folder starts collapsed
+    plots = page.locator(".uplot")
+    plots.first.wait_for(timeout=15_000)
+    assert plots.count() == 4
+    height = plots.nth(0)
+    height.scroll_into_view_if_needed()
+    box = height.locator("canvas").bounding_box()
+
+    def legend() -> str:
+        # Hovering makes uPlot's legend show the values under the cursor: numbers only
+        # once data has arrived in the browser. The legend follows mouse moves only.
+        page.mouse.move(box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.5)
+        page.mouse.move(box["x"] + box["width"] * 0.9, box["y"] + box["height"] * 0.5)
+        return height.locator(".u-legend").inner_text()
+
+    def t_under_cursor() -> float | None:
+        m = re.search(r"t \(s\):?\s*(-?\d+(?:\.\d+)?)", legend())
+        return float(m.group(1)) if m else None
+
+    text = ""
+    for _ in range(100):
+        text = legend()
+        if re.search(r"CG height \(m\):?\s*0\.\d+", text):
+            break
+        page.wait_for_timeout(150)
+    assert re.search(r"CG height \(m\):?\s*0\.\d+", text), text
+    # Live: the time under a fixed cursor moves on; paused: it stays.
+    t0 = t_under_cursor()
+    page.wait_for_timeout(1000)
+    assert t_under_cursor() > t0
+    page.get_by_label("Pause plots").check()
+    page.wait_for_timeout(500)  # an update already on its way may still land
+    t1 = t_under_cursor()
+    page.wait_for_timeout(1000)
+    assert t_under_cursor() == t1
+
+
+def test_mode_buttons_show_the_robots_ack(rig, browser):  # noqa: F811
+    page = open_page(browser, rig.url, pad=False)
+    page.get_by_role("button", name="Stand", exact=True).click()
+    page.get_by_text("Last ack: accepted to stand").wait_for(timeout=15_000)
+    page.get_by_text("Mode: stand").wait_for(timeout=15_000)
+    page.get_by_role("button", name="Hop", exact=True).click()
+    page.get_by_text("Last ack: accepted to hop").wait_for(timeout=15_000)
+
+
+def test_exposure_warning_names_the_gamepad_secure_context_rule():
+    assert exposure_warning("127.0.0.1", tls=False) is None
+    assert exposure_warning("localhost", tls=False) is None
+    text = exposure_warning("0.0.0.0", tls=False)
+    assert "0.0.0.0" in text and "secure contexts" in text and "--cert/--key" in text
+    assert "secure contexts" not in exposure_warning("192.168.1.5", tls=True)
+
+
+@pytest.fixture
+def cert(tmp_path):
+    key, crt = tmp_path / "key.pem", tmp_path / "cert.pem"
+    subprocess.run(
+        ["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "1"]
+        + ["-keyout", str(key), "-out", str(crt), "-subj", "/CN=127.0.0.1"],
+        check=True,
+        capture_output=True,
+    )
+    return crt, key
+
+
+def test_tls_serves_the_page_as_a_secure_context(browser, cert):  # noqa: F811
+    crt, key = cert
+    station = subprocess.Popen(
+        [sys.executable, "-m", "hopper", "station", "--port", str(free_port())]
+        + ["--connect", f"tcp/127.0.0.1:{free_port()}", "--cert", str(crt), "--key", str(key)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        line = next(x for x in station.stdout if x.startswith("Ground station: "))
+        url = line.split(": ", 1)[1].strip()
+        assert url.startswith("https://127.0.0.1:")
+        context = browser.new_context(ignore_https_errors=True)
+        page = context.new_page()
+        page.goto(url)
+        # The websocket (wss through the relay) works: the panel arrives from the server.
+        page.get_by_role("button", name="E-STOP", exact=True).wait_for(timeout=30_000)
+        assert page.evaluate("window.isSecureContext") is True
+        assert page.evaluate("typeof navigator.getGamepads") == "function"
+    finally:
+        stop_process_tree(station)
