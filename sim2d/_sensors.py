@@ -32,8 +32,10 @@ class SensorParams:
     """Gyro converter resolution, bits."""
     gyro_noise: float = math.radians(0.1)
     """Gyro white noise std per sample, rad/s (~0.1 deg/s at 1 kHz, MPU-6000 class)."""
-    gyro_bias_std: float = math.radians(0.2)
-    """Std of the constant per-run gyro bias left after calibration, rad/s."""
+    gyro_bias_std: float = math.radians(0.02)
+    """Std of the constant per-run gyro bias left after the at-rest calibration (the lab's
+    0xA4 gyro-bias command), rad/s: 0.02 deg/s, so that without SHOVE a 5 degree error stays
+    put for tens of seconds, as in Fig. 3.6."""
     accel_range: float = 16.0 * 9.81
     """Accelerometer full scale, m/s^2 (+-16 g)."""
     accel_bits: int = 16

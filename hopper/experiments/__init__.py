@@ -7,11 +7,14 @@ experiment by adding a module and an entry to ``EXPERIMENTS``.
 
 from __future__ import annotations
 
-from . import hop_in_place, random_walk
+from . import chair_desk, dead_reckoning, hop_in_place, pitch_disturbance, random_walk
 
 EXPERIMENTS = {
     "hop-in-place": hop_in_place,
     "random-walk": random_walk,
+    "pitch-disturbance": pitch_disturbance,
+    "dead-reckoning": dead_reckoning,
+    "chair-desk": chair_desk,
 }
 """Experiment name -> module with ``add_arguments`` and ``run``."""
 

@@ -43,9 +43,10 @@ class FootholdRun:
     hops: int
 
 
-def follow_footholds(sim, targets, *, timeout_s: float = 600.0) -> FootholdRun:
+def follow_footholds(sim, targets, *, timeout_s: float = 600.0, max_falls: int = 10) -> FootholdRun:
     """Send ``targets`` (robot_link.onboard.Target) and hop until every one was aimed at and
-    landed on. A fall costs a reset at the robot's position and the rest of the list."""
+    landed on. A fall costs a reset at the robot's position and the rest of the list; after
+    ``max_falls`` falls the run stops."""
     ctl = sim.controller
     ctl.set_footholds(list(targets))
     sim.pop_hop_records()
@@ -63,6 +64,8 @@ def follow_footholds(sim, targets, *, timeout_s: float = 600.0) -> FootholdRun:
                 remaining -= 1
         if sim.fallen:
             falls += 1
+            if falls >= max_falls:
+                break
             rest = list(ctl.brain.queue)
             x = sim.truth().x
             sim.reset(x=x)
@@ -71,3 +74,15 @@ def follow_footholds(sim, targets, *, timeout_s: float = 600.0) -> FootholdRun:
             remaining = len(rest)
             ctl.set_footholds(rest)
     return FootholdRun(touchdowns, falls, hops)
+
+
+def run_policy(sim, policy, duration_s: float, *, period_s: float = 0.01, on_step=None) -> None:
+    """Step ``duration_s``, calling ``policy(sim) -> (vx, vz)`` every ``period_s`` (the
+    operator or ground-station loop) and ``on_step(sim)`` after each period."""
+    t_end = sim.t + duration_s
+    while sim.t < t_end - 1e-9:
+        vx, vz = policy(sim)
+        sim.set_command(vx, vz)
+        sim.step(period_s)
+        if on_step is not None:
+            on_step(sim)

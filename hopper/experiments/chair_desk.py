@@ -1,0 +1,69 @@
+"""``hopper experiment chair-desk``: up onto a chair and a desk and back down (thesis section
+2.3, Figs. 2.8-2.9).
+
+The ``chair-desk`` scenario: a chair seat 0.44 m high at the front and 0.40 m at the back,
+0.37 m deep, then a desk 0.71 m high and 0.70 m deep. As in chapter 2 the state comes from
+motion capture and the touchdown angle carries 0.58 degree errors. The footholds: two hops on
+the ground, the seat (takeoff vz 3.5 m/s; the thesis used 3.9), the desk, back to the seat, down
+to the ground. Success: no fall and every touchdown on the surface it aimed at (foot height
+within 2 cm of the target's). Keys: ``success, footholds, max_error_m``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from ._common import follow_footholds, make_sim
+
+__all__ = ["add_arguments", "chair_desk_targets", "run"]
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--angle-noise-deg", type=float, default=0.58, help="touchdown angle error std, degrees"
+    )
+
+
+def chair_desk_targets():
+    """The foothold list (x, z of the surface there, takeoff vz toward it)."""
+    from robot_link.onboard import Target
+
+    seat_x = 0.585
+    seat_z = 0.44 - 0.04 * (seat_x - 0.40) / 0.37  # the sloped seat's height there
+    return [
+        Target(0.0, 0.0, 3.0),
+        Target(0.0, 0.0, 3.0),
+        Target(seat_x, seat_z, 3.5),
+        Target(seat_x, seat_z, 2.6),
+        Target(1.15, 0.71, 3.2),
+        Target(1.15, 0.71, 2.6),
+        Target(seat_x, seat_z, 2.6),
+        Target(seat_x, seat_z, 2.6),
+        Target(-0.2, 0.0, 2.6),
+        Target(-0.2, 0.0, 2.6),
+    ]
+
+
+def run(args: argparse.Namespace) -> dict:
+    sim = make_sim(
+        controller="dfphc",
+        mocap=True,
+        seed=args.seed,
+        scenario="chair-desk",
+        attitude_noise_deg=args.angle_noise_deg,
+    )
+    sim.run(hops=3)
+    targets = chair_desk_targets()
+    result = follow_footholds(sim, targets)
+    errors = [fx - tx for tx, _, fx, _ in result.touchdowns]
+    on_surface = [abs(fz - tz) < 0.02 for _, tz, _, fz in result.touchdowns]
+    success = result.falls == 0 and len(result.touchdowns) == len(targets) and all(on_surface)
+    return {
+        "experiment": "chair-desk",
+        "seed": args.seed,
+        "success": success,
+        "footholds": len(result.touchdowns),
+        "falls": result.falls,
+        "max_error_m": max((abs(e) for e in errors), default=None),
+        "errors_m": [round(e, 3) for e in errors],
+    }
