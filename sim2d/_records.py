@@ -78,7 +78,8 @@ class HopRecord:
     chassis accelerometer reads along the leg); ``apex_z`` (m): highest CG height in the flight
     that ended here; ``liftoff_z`` (m): CG height at that flight's liftoff. With the onboard
     stack: ``target_x``, ``target_z`` (m): the foothold that flight aimed at (NaN in velocity
-    mode); ``shove_correction`` (rad): SHOVE's correction after the previous liftoff.
+    mode); ``shove_correction`` (rad): SHOVE's correction after the previous liftoff;
+    ``vx_liftoff_est``, ``vz_liftoff_est`` (m/s): the stack's estimate of that liftoff velocity.
     """
 
     t: float
@@ -96,6 +97,8 @@ class HopRecord:
     target_x: float = float("nan")
     target_z: float = float("nan")
     shove_correction: float = 0.0
+    vx_liftoff_est: float = float("nan")
+    vz_liftoff_est: float = float("nan")
 
 
 _TRUTH_FIELDS = tuple(f.name for f in fields(TruthSample))

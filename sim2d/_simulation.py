@@ -610,14 +610,12 @@ class Simulation:
             return {"target_x": nan, "target_z": nan, "shove_correction": 0.0}
         infos = self.controller.pop_hop_infos()
         info = infos[-1] if infos else None
-        if info is None or info.target is None:
-            return {
-                "target_x": nan,
-                "target_z": nan,
-                "shove_correction": info.shove_correction if info else 0.0,
-            }
+        if info is None:
+            return {"target_x": nan, "target_z": nan, "shove_correction": 0.0}
         return {
-            "target_x": info.target.x,
-            "target_z": info.target.z,
+            "target_x": info.target.x if info.target is not None else nan,
+            "target_z": info.target.z if info.target is not None else nan,
             "shove_correction": info.shove_correction,
+            "vx_liftoff_est": info.v_lo[0],
+            "vz_liftoff_est": info.v_lo[1],
         }

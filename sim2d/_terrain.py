@@ -217,8 +217,8 @@ SCENARIOS: dict[str, Scenario] = {
         description="a 0.06 m foam patch on the floor, robot starts on it (thesis Fig. 3.8)",
     ),
     "moving-platform": Scenario(
-        (Ground(), MovingPlatform(0.45, 0.75, 0.10)),
-        description="floor and a swaying 0.30 m board centred at x = 0.6 m (thesis Fig. 2.10)",
+        (Ground(), MovingPlatform(0.40, 0.80, 0.10)),
+        description="floor and a swaying 0.40 m board centred at x = 0.6 m (thesis Fig. 2.10)",
     ),
     "targets": Scenario(
         (Ground(), Target(0.0), Target(0.10), Target(0.40)),

@@ -7,7 +7,17 @@ experiment by adding a module and an entry to ``EXPERIMENTS``.
 
 from __future__ import annotations
 
-from . import chair_desk, dead_reckoning, hop_in_place, pitch_disturbance, random_walk
+from . import (
+    chair_desk,
+    dead_reckoning,
+    foam,
+    hop_in_place,
+    moving_platform,
+    pitch_disturbance,
+    random_walk,
+    step_teleop,
+    summary,
+)
 
 EXPERIMENTS = {
     "hop-in-place": hop_in_place,
@@ -15,6 +25,10 @@ EXPERIMENTS = {
     "pitch-disturbance": pitch_disturbance,
     "dead-reckoning": dead_reckoning,
     "chair-desk": chair_desk,
+    "moving-platform": moving_platform,
+    "foam": foam,
+    "step-teleop": step_teleop,
+    "all": summary,
 }
 """Experiment name -> module with ``add_arguments`` and ``run``."""
 

@@ -1,0 +1,122 @@
+"""``hopper experiment all [--markdown]``: run every experiment with its defaults and print
+the thesis-vs-ours table (the README carries its output)."""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["ROWS", "add_arguments", "run"]
+
+# (experiment, extra CLI args, [(figure, thesis value, result key, format)])
+ROWS = (
+    (
+        "hop-in-place",
+        [],
+        [
+            ("stance duration at vz 3 m/s", "~70 ms (1.4)", "stance_ms", "{:.1f} ms"),
+            ("peak stance acceleration", "~14 g (1.4)", "peak_accel_g", "{:.1f} g"),
+            ("duty factor at vz 3 m/s", "0.077 (1.4)", "duty_factor", "{:.3f}"),
+            ("lowest steady takeoff vz", "1.9 m/s", "takeoff_vz_min", "{:.2f} m/s"),
+            ("highest steady takeoff vz", "4.4 m/s", "takeoff_vz_max", "{:.2f} m/s"),
+            ("highest hop (CG rise)", "~0.9 m", "apex_max_m", "{:.2f} m"),
+            ("10 degree pitch error settled to 1 degree", "-", "pitch_settle_ms", "{:.0f} ms"),
+        ],
+    ),
+    (
+        "random-walk",
+        [],
+        [
+            ("random walk, DFPHC: foot error std", "0.097 m (Table 2.1)", "std_m", "{:.3f} m"),
+            ("random walk, DFPHC: 95th percentile", "0.3 m", "p95_m", "{:.2f} m"),
+        ],
+    ),
+    (
+        "random-walk",
+        ["--controller", "raibert"],
+        [
+            ("random walk, Raibert: foot error std", "0.306 m (Table 2.1)", "std_m", "{:.3f} m"),
+            ("random walk, Raibert: 95th percentile", "0.6 m", "p95_m", "{:.2f} m"),
+        ],
+    ),
+    (
+        "chair-desk",
+        [],
+        [
+            ("chair and desk: success", "done (Fig. 2.8-2.9)", "success", "{}"),
+            ("chair and desk: largest foot error", "-", "max_error_m", "{:.2f} m"),
+        ],
+    ),
+    (
+        "moving-platform",
+        [],
+        [("moving board: captures", "done (Fig. 2.10)", "captures", "{} of 6")],
+    ),
+    (
+        "pitch-disturbance",
+        [],
+        [
+            (
+                "-5 deg estimate error, SHOVE: jumps to recover",
+                "10 (Fig. 3.6)",
+                "jumps_to_recover",
+                "{}",
+            ),
+            ("-5 deg estimate error, SHOVE: max excursion", "< 2 m", "max_excursion_m", "{:.2f} m"),
+        ],
+    ),
+    (
+        "pitch-disturbance",
+        ["--no-shove"],
+        [("-5 deg estimate error, no SHOVE: recovered", "no", "recovered", "{}")],
+    ),
+    (
+        "dead-reckoning",
+        [],
+        [
+            ("200 s onboard only: fell", "no (Fig. 3.7)", "fell", "{}"),
+            ("200 s onboard only: position drift", "< 2 m", "drift_m", "{:.2f} m"),
+            ("200 s onboard only: pitch error std", "1.1 deg", "pitch_err_std_deg", "{:.2f} deg"),
+        ],
+    ),
+    (
+        "foam",
+        [],
+        [
+            ("foam: stable", "yes (Fig. 3.8)", "stable", "{}"),
+            ("foam: liftoff vz estimate bias", "-0.33 m/s", "vlo_bias_mps_foam", "{:+.2f} m/s"),
+            ("rigid: liftoff vz estimate bias", "~0", "vlo_bias_mps_rigid", "{:+.2f} m/s"),
+        ],
+    ),
+    (
+        "step-teleop",
+        [],
+        [("joystick onto the 0.43 m step and back", "done (Fig. 3.9)", "success", "{}")],
+    ),
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
+
+
+def run(args: argparse.Namespace) -> dict:
+    from hopper.cli import build_parser
+
+    from . import EXPERIMENTS
+
+    parser = build_parser()
+    lines = ["| figure | thesis | ours | command |", "|---|---|---|---|"]
+    results = {}
+    for name, extra, rows in ROWS:
+        sub = parser.parse_args(["experiment", name, "--seed", str(args.seed), *extra])
+        print(f"running {name} {' '.join(extra)}", flush=True)
+        res = EXPERIMENTS[name].run(sub)
+        results[" ".join([name, *extra])] = res
+        cmd = f"`hopper experiment {' '.join([name, *extra])} --json`"
+        for figure, thesis, key, fmt in rows:
+            value = res.get(key)
+            ours = "n/a" if value is None else fmt.format(value)
+            lines.append(f"| {figure} | {thesis} | {ours} | {cmd} |")
+    if args.markdown:
+        print("\n".join(lines))
+    return {"experiment": "all", "seed": args.seed, "results": results}
