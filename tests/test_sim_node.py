@@ -80,3 +80,46 @@ def test_mode_command_is_acknowledged_with_its_seq(node_and_station):
     pub.put(encode(ModeCommand(seq=77, t_sent=time.time(), mode=ModeRequest.LEAP)))
     ack = decode(acks.recv().payload.to_bytes(), Ack)
     assert ack.command_seq == 77 and not ack.accepted and "not available" in ack.reason
+
+
+def test_foothold_plan_is_followed_and_reported_in_hop_events(node_and_station):
+    from robot_link import Foothold, FootholdPlan, HopEvent
+
+    node, station = node_and_station
+    topics = Topics("salto")
+    acks = station.declare_subscriber(topics.ack, zenoh.handlers.FifoChannel(8))
+    hops = station.declare_subscriber(topics.hop, zenoh.handlers.FifoChannel(64))
+    mode_pub = station.declare_publisher(topics.cmd_mode)
+    plan_pub = station.declare_publisher(topics.cmd_footholds)
+    deadline = time.monotonic() + 3
+    while not (mode_pub.matching_status.matching and plan_pub.matching_status.matching):
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    # no plan yet: refused with a reason
+    mode_pub.put(encode(ModeCommand(seq=1, t_sent=time.time(), mode=ModeRequest.FOOTHOLDS)))
+    ack = decode(acks.recv().payload.to_bytes(), Ack)
+    assert not ack.accepted and "no foothold plan" in ack.reason
+    while node.sim.hop_count < 3:  # hopping steadily after the initial drop
+        assert time.monotonic() < deadline + 5
+        time.sleep(0.05)
+    plan = FootholdPlan(seq=1, t_sent=time.time(), footholds=(Foothold(x=0.4), Foothold(x=0.4)))
+    plan_pub.put(encode(plan))
+    time.sleep(0.1)
+    mode_pub.put(encode(ModeCommand(seq=2, t_sent=time.time(), mode=ModeRequest.FOOTHOLDS)))
+    ack = decode(acks.recv().payload.to_bytes(), Ack)
+    assert ack.accepted and ack.mode.name == "FOOTHOLDS"
+    # within a few hops, touchdowns report the target and land near it
+    deadline = time.monotonic() + 8
+    targeted = []
+    while len(targeted) < 2 and time.monotonic() < deadline:
+        sample = hops.try_recv()
+        if sample is None:
+            time.sleep(0.02)
+            continue
+        ev = decode(sample.payload.to_bytes(), HopEvent)
+        if ev.has_target:
+            targeted.append(ev)
+    assert len(targeted) == 2
+    assert all(ev.target_x == pytest.approx(0.4) for ev in targeted)
+    assert all(abs(ev.error_x) < 0.25 for ev in targeted), targeted
+    assert targeted[-1].error_x == pytest.approx(targeted[-1].foot_x - 0.4, abs=1e-5)

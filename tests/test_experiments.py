@@ -1,0 +1,67 @@
+"""The thesis' chapter 2-3 experiments, run from the command line as a user would, judged on
+the simulator's truth (numbers: README's thesis-vs-ours table)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from tests.helpers import hopper
+
+
+def _experiment(*args: str) -> dict:
+    result = hopper("experiment", *args, "--json", timeout=300)
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout.splitlines()[-1])
+
+
+def test_random_walk_dfphc_beats_raibert():
+    dfphc = _experiment("random-walk")
+    raibert = _experiment("random-walk", "--controller", "raibert")
+    assert dfphc["footholds"] == raibert["footholds"] == 95
+    assert dfphc["falls"] == 0
+    assert dfphc["std_m"] <= 0.15  # thesis 0.097 m
+    assert raibert["std_m"] >= 2.0 * dfphc["std_m"]  # thesis: 3.2 times
+    assert dfphc["p95_m"] < raibert["p95_m"]
+
+
+@pytest.mark.parametrize("shove", [True, False])
+def test_pitch_disturbance_needs_shove(shove):
+    res = _experiment("pitch-disturbance", *([] if shove else ["--no-shove"]))
+    if shove:
+        assert res["recovered"] and res["jumps_to_recover"] <= 10
+        assert res["max_excursion_m"] < 2.0 and not res["fell"]
+    else:
+        assert not res["recovered"]
+        assert abs(res["final_error_deg"]) > 3.0
+
+
+def test_dead_reckoning_200_s_onboard():
+    res = _experiment("dead-reckoning")
+    assert res["duration_s"] >= 199.9 and not res["fell"]
+    assert res["drift_m"] < 1.0
+    assert res["hops"] > 250
+
+
+def test_chair_desk_succeeds_on_most_seeds():
+    from hopper.cli import build_parser
+    from hopper.experiments import chair_desk
+
+    wins = 0
+    for seed in range(10):
+        args = build_parser().parse_args(["experiment", "chair-desk", "--seed", str(seed)])
+        wins += chair_desk.run(args)["success"]
+    assert wins >= 8
+    assert _experiment("chair-desk")["success"]  # and from the command line
+
+
+def test_moving_platform_foam_and_step_teleop():
+    board = _experiment("moving-platform")
+    assert board["captures"] >= 5 and not board["fell"]
+    foam = _experiment("foam")
+    assert foam["stable"]
+    # the sinking foot makes the estimate read low on foam compared with rigid ground
+    assert foam["vlo_bias_mps_foam"] < foam["vlo_bias_mps_rigid"] - 0.05
+    step = _experiment("step-teleop")
+    assert step["success"] and step["touchdowns_on_top"] >= 3

@@ -1,0 +1,175 @@
+"""The onboard algorithms against hand-worked numbers from the thesis' equations."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from robot_link.onboard import (
+    Brain,
+    BrainParams,
+    OnboardController,
+    ShoveParams,
+    Target,
+    flight_time,
+    horizontal_speed_limit,
+    load_default_model,
+    pitch_correction,
+    planned_takeoff_velocity,
+)
+from robot_link.onboard.attitude import attitude_from_accelerometer, euler_zxy_rates
+from robot_link.onboard.dfphc import push_monomials, theta_monomials
+from robot_link.onboard.leg_model import LegParams, crank_angle
+from robot_link.onboard.observer import ObserverParams, StanceObserver, cg_velocity_from_leg
+from robot_link.onboard.shove import roll_correction
+
+G = 9.81
+
+
+def _rot(axis: str, a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return {
+        "x": np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
+        "y": np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
+        "z": np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]),
+    }[axis]
+
+
+def test_zxy_euler_rates_match_the_rotation_matrices():
+    phi, theta, psi = 0.2, 0.3, -0.4
+    w = np.array([0.5, -1.2, 0.7])  # body rates, rad/s
+
+    def R(ph, th, ps):  # ZXY: R = Rz(psi) Rx(phi) Ry(theta)
+        return _rot("z", ps) @ _rot("x", ph) @ _rot("y", th)
+
+    dphi, dtheta, dpsi = euler_zxy_rates(phi, theta, *w)
+    h = 1e-6
+    dR = (R(phi + dphi * h, theta + dtheta * h, psi + dpsi * h) - R(phi, theta, psi)) / h
+    skew = R(phi, theta, psi).T @ dR  # = [w]x
+    assert skew[2, 1] == pytest.approx(w[0], abs=1e-5)
+    assert skew[0, 2] == pytest.approx(w[1], abs=1e-5)
+    assert skew[1, 0] == pytest.approx(w[2], abs=1e-5)
+    assert euler_zxy_rates(0.0, 0.0, 0.1, 0.2, 0.3) == pytest.approx((0.1, 0.2, 0.3))
+
+
+def test_initial_attitude_from_gravity():
+    roll, pitch = attitude_from_accelerometer(-G * math.sin(0.1), 0.0, G * math.cos(0.1))
+    assert (roll, pitch) == pytest.approx((0.0, 0.1))
+    with pytest.raises(ValueError, match="no gravity"):
+        attitude_from_accelerometer(0.0, 0.0, 0.0)
+
+
+def test_velocity_planner_flight_time_and_takeoff_velocity():
+    # section 2.2: t_f = v_tz/g + sqrt(v_tz^2 - 2 g (p_tz - p_lz))/g
+    assert flight_time(3.0, 0.0, 0.0) == pytest.approx(2 * 3.0 / G)
+    assert flight_time(4.0, 0.43, 0.0) == pytest.approx((4.0 + math.sqrt(16 - 2 * G * 0.43)) / G)
+    vx, vz = planned_takeoff_velocity((0.0, 0.0), (0.6, 0.0), 3.0)
+    assert (vx, vz) == pytest.approx((0.6 / (6.0 / G), 3.0))
+    with pytest.raises(ValueError, match="cannot reach"):
+        flight_time(2.0, 0.43, 0.0)
+
+
+def test_shove_corrector_is_the_thesis_formula_with_its_clamps():
+    p = ShoveParams()
+    # theta_s = K_x v_ex - K_e (theta_TD - theta_c); K_x = 1.5 deg/(m/s), K_e = 0.5
+    got = pitch_correction(p, 0.3, 0.1, math.radians(0.4), math.radians(0.2))
+    assert math.degrees(got) == pytest.approx(1.5 * 0.2 - 0.5 * 0.2)
+    # |v_e| clamped to 0.5 m/s, the correction to 0.92 degrees
+    assert math.degrees(pitch_correction(p, 2.0, 0.0, 0.0, 0.0)) == pytest.approx(0.75)
+    assert math.degrees(pitch_correction(p, 0.5, 0.0, -0.2, 0.0)) == pytest.approx(0.92)
+    assert math.degrees(roll_correction(p, 0.2, 0.0, 0.0, 0.0)) == pytest.approx(-0.2)
+
+
+def test_joystick_speed_limit_tightens_at_low_vz():
+    p = BrainParams()
+    assert horizontal_speed_limit(p, 1.9) == pytest.approx(0.95)
+    assert horizontal_speed_limit(p, 4.0) == pytest.approx(1.5)
+    brain = Brain(p)
+    assert brain.set_velocity(1.4, 2.0) == (1.0, 2.0, True)
+    with pytest.raises(ValueError, match="finite"):
+        brain.set_velocity(math.nan, 3.0)
+
+
+def test_stance_observer_integrates_the_leg_model():
+    leg = LegParams()
+    obs = StanceObserver(ObserverParams(leg=leg))
+    obs.start(crank_angle(leg, leg.leg_max), 1.0)  # extending at 1 m/s, no encoder error
+    obs.update(crank_angle(leg, leg.leg_max), 1.0, 0.0, 0.001)
+    # F = MA (1 - K_f) f_spring(1 rad) - c l_dot = 30 * 0.8 * 0.4133 - 0.5 = 9.419 N
+    accel = (30 * 0.8 * (0.384 + 0.0293) - 0.5) / 0.106 - G
+    assert obs.leg_rate == pytest.approx(1.0 + accel * 0.001, rel=1e-3)
+    # v_LO = l_dot b_z + l omega b_x
+    assert cg_velocity_from_leg(0.2, 2.0, 0.0, 0.0) == pytest.approx((0.0, 2.0))
+    assert cg_velocity_from_leg(0.2, 0.0, 0.0, 1.0) == pytest.approx((0.2, 0.0))
+
+
+def test_dfphc_polynomials_have_the_thesis_symmetries_and_linear_terms():
+    assert len(theta_monomials()) == 16 and len(push_monomials()) == 19
+    m = load_default_model()
+    for args in [(0.5, -3.0, 1.0, 3.5), (-1.2, -2.4, 0.3, 2.8)]:
+        a, c, b, d = args
+        # f_theta odd in (v_ix, v_tx); f_push even
+        assert m.touchdown_pitch(-a, c, -b, d) == pytest.approx(-m.touchdown_pitch(a, c, b, d))
+        assert m.push_angle(-a, c, -b, d) == pytest.approx(m.push_angle(a, c, b, d))
+    lin = dict(zip(theta_monomials(), m.theta, strict=True))
+    # eq. 2.1: f_theta = -0.2071 v_ix + 0.078 v_tx + ...
+    assert lin[(1, 0, 0, 0)] == pytest.approx(-0.2071, rel=0.1)
+    assert lin[(0, 0, 1, 0)] == pytest.approx(0.078, rel=0.15)
+    assert m.touchdown_pitch(0.0, -3.3, 0.0, 3.3) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_dfphc_is_deadbeat_in_the_simulated_stance():
+    from sim2d._stance import StanceRunner
+
+    m = load_default_model()
+    runner = StanceRunner()
+    for vi, vt in [((0.0, -3.3), (0.0, 3.3)), ((1.0, -3.0), (0.5, 3.0)), ((0.0, -3.0), (1.0, 3.5))]:
+        o = runner.run(*vi, m.touchdown_pitch(*vi, *vt), m.push_angle(*vi, *vt))
+        assert o.valid
+        assert o.vx == pytest.approx(vt[0], abs=0.1)
+        assert o.vz == pytest.approx(vt[1], abs=0.15)
+
+
+def test_foothold_sequencing_targets_the_flight_after_the_stance():
+    brain = Brain()
+    a, b = Target(0.5, 0.0), Target(1.0, 0.0)
+    brain.set_footholds([a, b])
+    assert brain.takeoff_velocity(0.0, 0.0, 0.0, 0.0, 0.0)[0] > 0.0  # aims at a
+    assert brain.on_touchdown() is None  # that flight came from velocity mode
+    assert brain.launched_toward == a  # this stance launches toward a
+    assert brain.on_touchdown() == a  # landed (near) a
+    assert brain.on_touchdown() == b
+    # the queue is empty: hold the last foothold (hop in place on it)
+    assert brain.on_touchdown() == b
+    assert brain.takeoff_velocity(1.0, 0.0, 1.0, 0.0, 0.0)[0] == pytest.approx(0.0, abs=0.02)
+    brain.set_footholds([])
+    assert not brain.following_footholds
+
+
+class _Reading:
+    def __init__(self, t, gyro_y=0.0):
+        self.t = t
+        self.gyro_y = gyro_y
+        self.accel_x, self.accel_z = 0.0, G
+        self.crank_angle = crank_angle(LegParams(), 0.2275)
+        self.motor_angle = 25.0 * self.crank_angle
+        self.spring_twist = 0.0
+        self.tail_angle = 0.0
+
+
+def test_firmware_integrates_the_gyro_and_cuts_power_beyond_60_degrees():
+    ctl = OnboardController()
+    ctl.initialize_attitude(-G * math.sin(0.05), G * math.cos(0.05))
+    assert ctl.pitch == pytest.approx(0.05)
+    t = 0.0
+    for _ in range(100):  # 0.1 s at 2 rad/s
+        t += 0.001
+        out = ctl.step(_Reading(t, 2.0))
+    assert ctl.pitch == pytest.approx(0.05 + 0.2, abs=0.003)
+    assert not out.leg_limp and ctl.phase == "flight"
+    for _ in range(400):
+        t += 0.001
+        out = ctl.step(_Reading(t, 2.0))
+    assert ctl.phase == "fallen" and out.leg_limp and out.tail_torque == 0.0
