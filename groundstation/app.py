@@ -21,6 +21,7 @@ from groundstation._drive import Driver
 from groundstation._lease import PilotLease
 from groundstation._link import RobotLink
 from groundstation._panel import ClientPanel
+from groundstation._planner import FootholdPlanner
 from groundstation._scene import RobotPose, RobotScene
 from robot_link import ModeRequest
 
@@ -58,7 +59,13 @@ class GroundStation:
         self.driver = Driver(self.link, self.lease, on_action=self._after_action)
         self.bridge = InputBridge(self.server, self.driver.on_frame)
         self.plots = None
-        self.footholds = None
+        self.footholds = FootholdPlanner(
+            self.server,
+            self.link,
+            self.lease,
+            send_mode=self.send_mode,
+            notify=self._notify,
+        )
         if plots:
             from groundstation._plots import TelemetryPlots
 
@@ -97,6 +104,7 @@ class GroundStation:
             self._panels.pop(client.client_id, None)
         # The drive loop runs here, not in the browser: a pilot gone stops commanding now.
         self.driver.forget(client.client_id)
+        self.footholds.forget(client.client_id)
         self.lease.release(client.client_id)
 
     def take_control(self, client_id: int) -> None:
@@ -133,6 +141,12 @@ class GroundStation:
         self._mode_requests[cmd.seq] = request.name.lower()
         if len(self._mode_requests) > 64:
             self._mode_requests.pop(next(iter(self._mode_requests)))
+
+    def _notify(self, client_id: int, title: str, body: str) -> None:
+        with self._panels_lock:
+            panel = self._panels.get(client_id)
+        if panel is not None:
+            panel.client.add_notification(title, body, color="orange", auto_close_seconds=6.0)
 
     def _after_action(self, client_id: int, action: str) -> None:
         if action == "estop":

@@ -22,6 +22,7 @@ import pytest
 import zenoh
 
 from robot_link import (
+    FootholdPlan,
     Topics,
     Truth,
     VelocityCommand,
@@ -65,10 +66,15 @@ class Watch:
         t = Topics("salto")
         self.commands: list[tuple[float, VelocityCommand]] = []
         self.truth: Truth | None = None
+        self.plans: list[FootholdPlan] = []
         self._lock = threading.Lock()
         self._subs = [
             session.declare_subscriber(t.cmd_velocity, self._on_cmd),
             session.declare_subscriber(t.truth, self._on_truth),
+            session.declare_subscriber(
+                t.cmd_footholds,
+                lambda s: self.plans.append(decode(s.payload.to_bytes(), FootholdPlan)),
+            ),
         ]
 
     def _on_cmd(self, sample: zenoh.Sample) -> None:
@@ -130,8 +136,10 @@ def start_rig(scenario: str = "flat", station_args: tuple[str, ...] = ()) -> tup
 
 
 @pytest.fixture
-def rig() -> Iterator[Rig]:
-    r, procs = start_rig()
+def rig(request) -> Iterator[Rig]:
+    # A test picks the simulator's scenario with @pytest.mark.parametrize("rig", [...],
+    # indirect=True); flat by default.
+    r, procs = start_rig(getattr(request, "param", "flat"))
     try:
         yield r
     finally:
@@ -164,11 +172,11 @@ def browser() -> Iterator[object]:
             b.close()
 
 
-def open_page(browser, url: str, *, pad: bool = True):
+def open_page(browser, url: str, *, pad: bool = True, width: int = 900, height: int = 640):
     """A page in its own context (its own viser client), with the fake pad installed."""
     # Small: headless Chromium renders WebGL in software (SwiftShader), and a big canvas
     # starves the page's main thread, where gamepad.js polls.
-    page = browser.new_context(viewport={"width": 900, "height": 640}).new_page()
+    page = browser.new_context(viewport={"width": width, "height": height}).new_page()
     if pad:
         page.add_init_script(FAKE_PAD)
     page.goto(url)

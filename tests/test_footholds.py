@@ -1,0 +1,118 @@
+"""Foothold geometry and ballistics: click rays on the real terrain, hop checks, scatter."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from groundstation._footholds import (
+    G,
+    default_vz,
+    free_extent,
+    pick,
+    plan_hop,
+    sensitivity,
+)
+
+STEP = [
+    {"kind": "ground", "z": 0.0},
+    {"kind": "box", "x_min": 0.6, "x_max": 3.0, "z_top": 0.43, "z_top_at_x_max": 0.43},
+]
+CHAIR = [
+    {"kind": "ground", "z": 0.0},
+    {"kind": "box", "x_min": 0.4, "x_max": 0.77, "z_top": 0.44, "z_top_at_x_max": 0.4},
+    {"kind": "box", "x_min": 0.8, "x_max": 1.5, "z_top": 0.71, "z_top_at_x_max": 0.71},
+]
+CAMERA = (0.5, -3.5, 1.0)  # the station's initial side view
+
+
+def ray_to(point, origin=CAMERA):
+    return origin, tuple(p - o for p, o in zip(point, origin, strict=True))
+
+
+def test_a_click_on_the_box_top_lands_at_the_box_height_not_z0():
+    hit = pick(*ray_to((1.2, 0.0, 0.43)), STEP)
+    assert hit is not None and hit.surface.kind == "box"
+    assert hit.x == pytest.approx(1.2) and hit.z == pytest.approx(0.43) and hit.y == 0.0
+
+
+def test_a_click_on_the_ground_in_front_of_the_step():
+    hit = pick(*ray_to((0.2, 0.0, 0.0)), STEP)
+    assert hit.surface.kind == "ground" and hit.z == 0.0 and hit.x == pytest.approx(0.2)
+
+
+def test_the_sloped_chair_seat_gives_the_height_at_that_x():
+    hit = pick(*ray_to((0.6, 0.0, 0.44 - 0.04 * 0.2 / 0.37)), CHAIR)
+    assert hit.surface.index == 1
+    assert hit.z == pytest.approx(0.44 - 0.04 * (hit.x - 0.4) / 0.37)
+    assert hit.x == pytest.approx(0.6, abs=1e-6)
+
+
+def test_a_click_on_the_front_face_means_the_top_above_it():
+    # Aim at the side of the step facing the camera (y = -0.2), below its top.
+    hit = pick(*ray_to((1.5, -0.2, 0.2)), STEP)
+    assert hit.surface.kind == "box" and hit.z == pytest.approx(0.43)
+    assert hit.x == pytest.approx(1.5, abs=1e-6)
+
+
+def test_the_riser_of_a_step_is_not_a_foothold_and_the_sky_is_nothing():
+    # From the left, level with the riser (x = 0.6): the ray meets the wall x = 0.6.
+    assert pick((-1.0, 0.0, 0.2), (1.0, 0.0, 0.0), STEP) is None
+    assert pick(CAMERA, (0.0, 1.0, 0.3), STEP) is None  # looking up
+    assert pick(CAMERA, (math.nan, 1.0, 0.0), STEP) is None
+
+
+def test_a_3d_robot_keeps_the_y_of_the_click():
+    hit = pick(*ray_to((1.2, 0.1, 0.43)), STEP, planar=False)
+    assert hit.y == pytest.approx(0.1)
+
+
+def test_flat_hop_numbers():
+    # vz 3 m/s on flat ground: T = 2 vz / g; 0.5 m away needs vx = 0.5 / T.
+    p = plan_hop((0.0, 0.0), (0.5, 0.0), 3.0)
+    t = 2 * 3.0 / G
+    assert p.reachable and p.flight_time == pytest.approx(t)
+    assert p.vx == pytest.approx(0.5 / t)
+    # Scatter: sensitivity at 3 m/s (linear through 0.13 @ 2.4 and 0.35 @ 4.0) x 0.58 deg x T.
+    s = 0.13 + (0.35 - 0.13) * (3.0 - 2.4) / 1.6
+    assert sensitivity(3.0) == pytest.approx(s)
+    assert p.scatter == pytest.approx(s * 0.58 * t)
+    assert p.arc[0] == (0.0, 0.0) and p.arc[-1] == pytest.approx((0.5, 0.0))
+
+
+def test_step_up_onto_the_box():
+    # 0.43 m up with vz 3.5: lands on the way down at T = (vz + sqrt(vz^2 - 2 g dz)) / g.
+    p = plan_hop((0.3, 0.0), (1.0, 0.43), 3.5, landing_extent=(0.6, 3.0))
+    t = (3.5 + math.sqrt(3.5**2 - 2 * G * 0.43)) / G
+    assert p.ok and p.flight_time == pytest.approx(t) and p.vx == pytest.approx(0.7 / t)
+
+
+def test_unreachable_footholds_say_why():
+    too_high = plan_hop((0.0, 0.0), (0.5, 0.71), 3.0)
+    assert not too_high.reachable and "too high" in too_high.reason
+    too_far = plan_hop((0.0, 0.0), (1.5, 0.0), 2.0)  # T = 0.41 s: 3.7 m/s needed
+    assert not too_far.reachable and "|vx|" in too_far.reason
+    bad_vz = plan_hop((0.0, 0.0), (0.1, 0.0), 4.6)
+    assert not bad_vz.reachable and "outside 1.9..4.4" in bad_vz.reason
+    # Slippery ground (mu 0.1): starting and braking 1 m/s need more grip than that.
+    slip = plan_hop((0.0, 0.0), (0.6, 0.0), 3.0, mu=0.1)
+    assert not slip.reachable and "landing stance outside the friction cone" in slip.reason
+    # From a run at -1 m/s, reversing to +1.2 m/s at takeoff on mu 0.3 ground.
+    turn = plan_hop((0.0, 0.0), (0.6, 0.0), 2.0, mu=0.3, v_in=(-1.0, -2.0))
+    assert "takeoff stance outside the friction cone" in turn.reason
+
+
+def test_scatter_that_leaves_a_narrow_seat_is_marked():
+    # The 0.37 m chair seat from the floor at vz 4.0: sigma ~ 0.35 * 0.58 * T.
+    p = plan_hop((0.0, 0.0), (0.5, 0.43), 4.0, landing_extent=(0.4, 0.77))
+    assert p.reachable and not p.scatter_ok and "scatter" in p.reason
+    centred = plan_hop((0.0, 0.0), (0.585, 0.42), 3.2, landing_extent=(0.4, 0.77))
+    assert centred.ok, centred.reason
+
+
+def test_free_ground_stops_at_the_blocks_and_default_vz_clears_steps():
+    ground = pick(*ray_to((0.2, 0.0, 0.0)), STEP).surface
+    assert free_extent(ground, 0.2, STEP) == (-math.inf, 0.6)
+    assert default_vz(0.0, 0.0, 3.0, 4.4) == 3.0
+    assert default_vz(0.0, 0.71, 3.0, 4.4) == pytest.approx(math.sqrt(2 * G * 0.81), abs=0.01)
