@@ -20,6 +20,7 @@ from groundstation._bridge import InputBridge
 from groundstation._drive import Driver
 from groundstation._lease import PilotLease
 from groundstation._link import RobotLink
+from groundstation._overlays import Overlays
 from groundstation._panel import ClientPanel
 from groundstation._planner import FootholdPlanner
 from groundstation._scene import RobotPose, RobotScene
@@ -50,6 +51,7 @@ class GroundStation:
         )
         self.server.gui.configure_theme(control_width="large")
         self.scene = RobotScene(self.server)
+        self.overlays = Overlays(self.server, self.link)
         # Side view of the sagittal plane: the 0.3 m robot and about 3 m of travel each way.
         self.server.initial_camera.position = (0.5, -3.5, 1.0)
         self.server.initial_camera.look_at = (0.5, 0.0, 0.35)
@@ -196,6 +198,7 @@ class GroundStation:
         with self.server.atomic():  # the robot and a board it stands on in the same frame
             self.scene.update(RobotPose(src.x, src.z, src.pitch, src.leg_length, src.tail_angle))
             self.scene.update_terrain(src.t)
+            self.overlays.update(time.monotonic())
 
     def _update_status(self) -> None:
         state = self.link.state
