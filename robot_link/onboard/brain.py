@@ -194,6 +194,43 @@ class Brain:
             q = p.push_gain * (vz_t - p.push_loss_ratio * abs(vz_td)) + self.thrust_int
         return min(max(q, -10.0), p.push_max)
 
+    def predicted_touchdown(
+        self, x: float, z: float, vx: float, vz: float, last_foot_z: float
+    ) -> tuple[float, float, float]:
+        """The coming touchdown from the CG estimate (m, m/s) in flight: the ballistic path
+        reaching the height of the foothold it was launched toward (or of the last foot
+        placement, ``last_foot_z``) with the leg at the commanded angle. Returns foot x, foot
+        z (m) and the vertical velocity then (m/s)."""
+        p = self.params
+        target = self.launched_toward
+        z_ground = target.z if target is not None else last_foot_z
+        th = self.td_pitch_cmd  # the leg will be at this angle: foot = CG - l b_z
+        h = z - (z_ground + p.td_leg_length * math.cos(th))
+        disc = vz * vz + 2.0 * p.gravity * h
+        t_land = (vz + math.sqrt(disc)) / p.gravity if disc > 0.0 else 0.0
+        foot_x = x + vx * t_land - p.td_leg_length * math.sin(th)
+        return foot_x, z_ground, vz - p.gravity * t_land
+
+    def plan_flight(
+        self, x: float, z: float, vx: float, vz: float, last_foot_z: float, hopping: bool
+    ) -> float:
+        """One flight-phase evaluation (the firmware calls it at 200 Hz; a brain on the
+        ground at each telemetry frame): plans the takeoff velocity of the coming stance and
+        returns the touchdown pitch command (rad). Uses the predicted touchdown vz, not the
+        current one, so the command holds still through the flight instead of ramping (which
+        the tail's PD would lag); the thesis re-evaluated with the current vz (3.2)."""
+        foot_x, foot_z, vz_td = self.predicted_touchdown(x, z, vx, vz, last_foot_z)
+        v_t = self.takeoff_velocity(foot_x, foot_z, x, vx, vz)
+        if not hopping:
+            v_t = (0.0, v_t[1])
+        return self.touchdown_pitch(vx, vz_td, v_t)
+
+    def touchdown_push(self) -> float:
+        """Push-off motor angle (rad above the touchdown angle) for the touchdown now, from
+        the velocity the flight plan predicted for the impact (the estimate at detection is
+        already 1-2 ms into the stance)."""
+        return self.push_angle(*self.predicted_vi)
+
     # --- events ---------------------------------------------------------------------------------
     def on_touchdown(self) -> Target | None:
         """Touchdown: returns the foothold the ending flight was aimed at; the queue's head

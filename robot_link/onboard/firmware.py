@@ -219,6 +219,11 @@ class OnboardController:
         self.x, self.z, self.vx, self.vz = x, z, vx, vz
         self.pitch = pitch + self.attitude_offset
 
+    def apply_correction(self, pitch_correction: float) -> None:
+        """Add a SHOVE correction (rad) to the pitch estimate (at liftoff, or when it arrives
+        over the radio from a brain on the ground)."""
+        self.pitch += pitch_correction
+
     def pop_hop_infos(self) -> list[HopInfo]:
         out, self.hop_infos = self.hop_infos, []
         return out
@@ -316,28 +321,8 @@ class OnboardController:
         out.leg_motor_cmd = r.motor_angle
         return out
 
-    def _predicted_touchdown(self) -> tuple[float, float, float]:
-        """The coming touchdown, from the ballistic flight path reaching the height of the
-        foothold it was launched toward (or of the last foot placement): foot x and z (m) and
-        the vertical velocity then (m/s)."""
-        fw = self.fw
-        target = self.brain.launched_toward
-        z_ground = target.z if target is not None else self.foot[1]
-        th = self.brain.td_pitch_cmd  # the leg will be at this angle: foot = CG - l b_z
-        h = self.z - (z_ground + fw.td_leg_length * math.cos(th))
-        disc = self.vz * self.vz + 2.0 * fw.gravity * h
-        t_land = (self.vz + math.sqrt(disc)) / fw.gravity if disc > 0.0 else 0.0
-        foot_x = self.x + self.vx * t_land - fw.td_leg_length * math.sin(th)
-        return foot_x, z_ground, self.vz - fw.gravity * t_land
-
     def _plan(self) -> None:
-        foot_x, foot_z, vz_td = self._predicted_touchdown()
-        v_t = self.brain.takeoff_velocity(foot_x, foot_z, self.x, self.vx, self.vz)
-        if not self.hopping:
-            v_t = (0.0, v_t[1])
-        # the predicted touchdown vz, not the current one: the command then holds still
-        # through the flight instead of ramping (which the tail's PD would lag)
-        self.brain.touchdown_pitch(self.vx, vz_td, v_t)
+        self.brain.plan_flight(self.x, self.z, self.vx, self.vz, self.foot[1], self.hopping)
 
     def _touchdown(self, r, l_enc: float, s: float, c: float) -> None:
         fw = self.fw
@@ -349,9 +334,7 @@ class OnboardController:
         self.observer.start(r.crank_angle, self.vx * s + self.vz * c)
         arrived = self.brain.on_touchdown()
         if self.hopping or abs(self.vx) > fw.stand_max_speed:
-            # the velocity the flight plan predicted for the impact: the estimate at detection
-            # is already 1-2 ms into the stance
-            push = self.brain.push_angle(*self.brain.predicted_vi)
+            push = self.brain.touchdown_push()
             self._motor_cmd = min(max(self._q_td + push, 0.0), fw.motor_angle_max)
             self._standing = False
         else:
@@ -378,7 +361,7 @@ class OnboardController:
         corr = self.brain.on_liftoff(self.v_lo, self.pitch_td, first=self._first_stance)
         self._first_stance = False
         if not self.fw.mocap:
-            self.pitch += corr
+            self.apply_correction(corr)
         elif self.fw.mocap_attitude_noise > 0.0:
             self.attitude_offset = self._rng.gauss(0.0, self.fw.mocap_attitude_noise)
         self.phase = PHASE_FLIGHT

@@ -1,0 +1,1 @@
+"""The radio link to a real robot: XBee API frames, transparent-mode framing, the payloads."""
