@@ -122,12 +122,56 @@ def build_parser() -> argparse.ArgumentParser:
         "what",
         nargs="?",
         default="all",
-        choices=["all", "sim", "codec", "zenoh"],
-        help="which benchmark (default all)",
+        choices=["all", "sim", "codec", "zenoh", "station"],
+        help="which benchmark (default all: sim, codec, zenoh; station needs Chromium)",
     )
     p.add_argument("--seconds", type=float, default=10.0, help="simulated seconds to time")
     p.add_argument("--port", type=int, default=7499, help="loopback port for the Zenoh bench")
     p.add_argument("--json", action="store_true", help="one JSON object")
+
+    p = sub.add_parser("xbee", help="the real robot over a serial XBee radio (robot side)")
+    _add_robot_option(p)
+    p.add_argument("--serial", required=True, metavar="PORT", help="serial port, e.g. /dev/ttyUSB0")
+    p.add_argument("--baud", type=int, default=57600, help="line rate (default 57600)")
+    p.add_argument(
+        "--api-mode",
+        choices=["1", "2", "transparent"],
+        default="2",
+        help="XBee API mode 1, escaped mode 2, or transparent (COBS) (default 2)",
+    )
+    p.add_argument("--dest", default="0xFFFE", help="16-bit destination address (default 0xFFFE)")
+    p.add_argument(
+        "--frames",
+        choices=["16", "64"],
+        default="16",
+        help="16: legacy 802.15.4 0x01/0x81 frames (Series 1, least overhead); "
+        "64: 0x10/0x90 frames (default 16)",
+    )
+    p.add_argument(
+        "--protocol",
+        choices=["hopper", "salto1p"],
+        default="hopper",
+        help="hopper: this project's firmware; salto1p: the original lab firmware",
+    )
+    p.add_argument("--controller", choices=["dfphc", "raibert"], default="dfphc")
+    _add_zenoh_options(p, robot_side=True)
+
+    p = sub.add_parser("emulate", help="the simulated robot behind a serial line")
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument("--pty", action="store_true", help="create a pty; prints SERIAL PATH")
+    where.add_argument("--serial", metavar="PORT", help="use a real serial port")
+    _add_robot_option(p)
+    p.add_argument("--baud", type=int, default=57600, help="paced line rate (default 57600)")
+    p.add_argument("--api-mode", choices=["1", "2", "transparent"], default="2")
+    p.add_argument("--frames", choices=["16", "64"], default="16", help="as for hopper xbee")
+    p.add_argument("--scenario", default="flat", help="terrain scenario (default flat)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--loss", type=float, default=0.0, help="probability a frame is lost")
+    p.add_argument(
+        "--bitflip", type=float, default=0.0, help="probability a byte has a bit flipped"
+    )
+    p.add_argument("--latency", type=float, default=0.0, help="air latency, ms")
+    _add_zenoh_options(p, robot_side=False)
 
     p = sub.add_parser("fit-dfphc", help="fit the deadbeat controller to simulated stances")
     p.add_argument("--out", metavar="FILE", help="coefficient file (default: the committed one)")
@@ -178,6 +222,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             from hopper._bench import run_bench
 
             return run_bench(args)
+        if args.command == "xbee":
+            from hopper._xbee import run_xbee
+
+            return run_xbee(args)
+        if args.command == "emulate":
+            from hopper._emulate import run_emulate
+
+            return run_emulate(args)
         if args.command == "fit-dfphc":
             from hopper._fit_dfphc import run_fit_dfphc
 

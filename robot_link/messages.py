@@ -119,6 +119,27 @@ class Truth:
     fallen: bool = wire("bool", doc="chassis touched the terrain", default=False)
 
 
+@message(type_id=4, topic="link")
+@dataclass(frozen=True, kw_only=True, slots=True)
+class LinkStats:
+    """Radio link health, from the robot-side process (``hopper xbee``), 2 Hz."""
+
+    seq: int = wire("u32", doc="message counter", default=0)
+    t: float = wire("f64", unit="s", doc="adapter's Unix time", default=0.0)
+    connected: bool = wire("bool", doc="the serial port is open", default=False)
+    alive: bool = wire("bool", doc="telemetry arrived within 0.5 s", default=False)
+    frames_per_s: float = wire(
+        "f32", unit="1/s", doc="radio frames received per second", default=0.0
+    )
+    bytes_per_s: float = wire("f32", unit="B/s", doc="bytes received per second", default=0.0)
+    tx_bytes_per_s: float = wire("f32", unit="B/s", doc="bytes sent per second", default=0.0)
+    checksum_errors: int = wire("u32", doc="frames dropped for bad checksums (total)", default=0)
+    lost_frames: int = wire("u32", doc="telemetry frames missing from seq gaps (total)", default=0)
+    rssi_dbm: float = wire("f32", unit="dBm", doc="last RSSI (0: not reported)", default=0.0)
+    rtt_ms: float = wire("f32", unit="ms", doc="setpoints round trip, last", default=0.0)
+    reopens: int = wire("u32", doc="times the serial port was reopened", default=0)
+
+
 @message(type_id=10, topic="cmd/velocity")
 @dataclass(frozen=True, kw_only=True, slots=True)
 class VelocityCommand:

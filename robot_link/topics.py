@@ -51,6 +51,11 @@ class Topics:
         return self.key("ack")
 
     @property
+    def link(self) -> str:
+        """Radio link statistics (robot-side radio adapters only)."""
+        return self.key("link")
+
+    @property
     def info(self) -> str:
         """Queryable: robot description as JSON (planar, limits, terrain geometry)."""
         return self.key("info")

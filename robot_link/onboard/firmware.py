@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import random
+from collections import deque
 from dataclasses import dataclass, field
 
 from .attitude import attitude_from_accelerometer
@@ -130,13 +131,14 @@ class OnboardController:
     def __init__(
         self,
         params: FirmwareParams | None = None,
-        brain: Brain | BrainParams | None = None,
+        brain: Brain | BrainParams | object | None = None,
         *,
         rng: random.Random | None = None,
     ) -> None:
         self.fw = params if params is not None else FirmwareParams()
         self._rng = rng if rng is not None else random.Random(0)
-        self.brain = brain if isinstance(brain, Brain) else Brain(brain)
+        # a Brain, or anything with its interface (remote.SetpointBrain); else its params
+        self.brain = brain if hasattr(brain, "plan_flight") else Brain(brain)
         self.out = ControllerOutput()
         self._q_td = motor_angle_at_rest(self.fw.leg, self.fw.td_leg_length)
         self.observer = StanceObserver(self.fw.observer)
@@ -145,6 +147,9 @@ class OnboardController:
         self.attitude_offset = 0.0
         """Added to mocap attitude (chapter 2 experiments: touchdown-angle noise), rad."""
         self.hop_infos: list[HopInfo] = []
+        self.events: deque[tuple[str, float]] = deque(maxlen=64)
+        """("touchdown" | "liftoff", time) since the last pop_events(), for a radio link
+        (bounded: nobody pops them in the plain simulator)."""
         self.reset()
 
     # --- the controller interface the simulator and node use -----------------------------
@@ -223,6 +228,11 @@ class OnboardController:
         """Add a SHOVE correction (rad) to the pitch estimate (at liftoff, or when it arrives
         over the radio from a brain on the ground)."""
         self.pitch += pitch_correction
+
+    def pop_events(self) -> list[tuple[str, float]]:
+        out = list(self.events)
+        self.events.clear()
+        return out
 
     def pop_hop_infos(self) -> list[HopInfo]:
         out, self.hop_infos = self.hop_infos, []
@@ -352,6 +362,7 @@ class OnboardController:
             )
         )
         self.out.touchdown = True
+        self.events.append(("touchdown", r.t))
 
     def _liftoff(self, r) -> None:
         out = self.out
@@ -366,6 +377,7 @@ class OnboardController:
             self.attitude_offset = self._rng.gauss(0.0, self.fw.mocap_attitude_noise)
         self.phase = PHASE_FLIGHT
         self.t_lo = r.t
+        self.events.append(("liftoff", r.t))
         out.liftoff = True
         out.leg_motor_cmd = self._q_td
         out.tail_torque = 0.0

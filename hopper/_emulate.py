@@ -1,0 +1,320 @@
+"""``hopper emulate``: the simulated robot behind a serial line, as the real one would be.
+
+sim2d physics and the onboard firmware (its brain replaced by the radio's SETPOINTS, with the
+robot's own watchdog) run in real time; the serial side plays the ground's XBee module, the air
+and the robot's radio: it unwraps the ground's Transmit Requests, answers Transmit Status,
+and sends TELEMETRY (125 Hz), STANCE_EVENTs and MODE_ACKs in Receive Packets (or COBS packets
+in transparent mode). What it writes is paced to the line rate (baud / 10 bytes/s): a pty has
+no baud rate. ``--loss``, ``--bitflip`` and ``--latency`` make the air worse. It also
+publishes Truth on Zenoh so tests can judge the robot.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import math
+import os
+import random
+import sys
+import threading
+import time
+import tty
+
+from robot_link import Mode, ModeRequest, Topics, Truth, encode
+from robot_link.onboard import FirmwareParams, OnboardController
+from robot_link.onboard.remote import SetpointBrain
+from robot_link.radio._link import Framing, Pacer
+from robot_link.radio._payloads import (
+    MODE,
+    MODE_ACK,
+    SETPOINTS,
+    STANCE_EVENT,
+    TELEMETRY,
+    RadioError,
+    decode_radio,
+    encode_radio,
+)
+
+__all__ = ["Emulator", "run_emulate"]
+
+_PHASE = {"flight": 1, "stance": 2, "fallen": 3, "idle": 0}
+
+
+class _Air:
+    """Loss, bit flips and latency on what crosses the air, seeded."""
+
+    def __init__(self, loss: float, bitflip: float, latency_s: float, seed: int) -> None:
+        self.loss, self.bitflip, self.latency = loss, bitflip, latency_s
+        self.rng = random.Random(seed)
+
+    def damage(self, data: bytes) -> bytes | None:
+        if self.loss and self.rng.random() < self.loss:
+            return None
+        if self.bitflip:
+            b = bytearray(data)
+            for i in range(len(b)):
+                if self.rng.random() < self.bitflip:
+                    b[i] ^= 1 << self.rng.randrange(8)
+            data = bytes(b)
+        return data
+
+
+class Emulator:
+    """One emulated robot on a serial file descriptor (a pty master or a port)."""
+
+    def __init__(
+        self,
+        fd: int,
+        *,
+        baud: int = 57600,
+        api_mode: str = "2",
+        legacy: bool = True,
+        seed: int = 0,
+        scenario: str = "flat",
+        air: _Air | None = None,
+        truth_pub=None,
+    ) -> None:
+        from sim2d import Simulation
+
+        self.fd = fd
+        self.framing = Framing(api_mode, "module", legacy=legacy)
+        self.pacer = Pacer(baud)
+        self.air = air or _Air(0.0, 0.0, 0.0, seed)
+        self.brain = SetpointBrain()
+        self.ctl = OnboardController(FirmwareParams(mocap=False), self.brain)
+        self.sim = Simulation(scenario=scenario, seed=seed, controller=self.ctl)
+        self.truth_pub = truth_pub
+        # short: a full line drops the oldest telemetry instead of delaying all of it
+        self._out: collections.deque[bytes] = collections.deque(maxlen=8)
+        self._delayed: collections.deque[tuple[float, bytes]] = collections.deque()
+        self._stop = threading.Event()
+        self._seq = {"tel": 0, "ev": 0, "truth": 0}
+        self.mode = Mode.HOP
+        self.estop = False
+        self.bad_payloads = 0
+        self.dropped_out = 0
+        self.read_error: str | None = None
+
+    # --- serial I/O --------------------------------------------------------------------------
+    def _send(self, payload: bytes) -> None:
+        wire = self.framing.wrap(payload)
+        if len(self._out) == self._out.maxlen:
+            self.dropped_out += 1  # the paced line is full: the oldest waiting message goes
+        self._out.append(wire)
+
+    def _pump_out(self, now: float) -> None:
+        while self._out and self.pacer.allow(len(self._out[0]), now):
+            wire = self.air.damage(self._out.popleft())
+            if wire is None:
+                continue
+            if self.air.latency:
+                self._delayed.append((now + self.air.latency, wire))
+            else:
+                self._write(wire)
+        while self._delayed and self._delayed[0][0] <= now:
+            self._write(self._delayed.popleft()[1])
+
+    def _write(self, data: bytes) -> None:
+        try:
+            os.write(self.fd, data)
+        except OSError as exc:  # the other end went away: keep the robot running
+            self.read_error = str(exc)
+
+    def _pump_in(self) -> None:
+        try:
+            data = os.read(self.fd, 4096)
+        except BlockingIOError:
+            return
+        except OSError as exc:
+            self.read_error = str(exc)
+            return
+        data = self.air.damage(data) if data else data
+        if not data:
+            return
+        for payload, frame_id in self.framing.unwrap(data):
+            if frame_id is not None:
+                self._out.append(self.framing.transmit_status(frame_id, True))
+            try:
+                msg, fields = decode_radio(payload)
+            except RadioError as exc:
+                self.bad_payloads += 1
+                print(f"emulate: dropped a bad payload: {exc}", file=sys.stderr, flush=True)
+                continue
+            if msg is SETPOINTS:
+                self.brain.on_setpoints(fields, self.sim.t)
+            elif msg is MODE:
+                self._on_mode(fields)
+
+    def _on_mode(self, fields: dict) -> None:
+        req = int(fields["request"])
+        accepted = True
+        if req == ModeRequest.ESTOP:
+            self.estop = True
+            self.mode = Mode.ESTOP
+        elif req == ModeRequest.CLEAR_ESTOP:
+            self.estop = False
+            self.mode = Mode.IDLE
+        elif self.estop:
+            accepted = False
+        elif req == ModeRequest.STAND:
+            self.mode = Mode.STAND
+        elif req == ModeRequest.HOP:
+            self.mode = Mode.HOP
+            if self.sim.fallen:
+                self.sim.reset(x=self.sim.truth().x)  # the handler picks it up
+        else:
+            accepted = False
+        self.ctl.set_estop(self.estop)
+        ack = {"seq": fields["seq"], "accepted": int(accepted), "mode": int(self.mode)}
+        self._send(encode_radio(MODE_ACK, ack))
+
+    # --- the robot ---------------------------------------------------------------------------
+    def _apply_watchdog(self) -> None:
+        state = self.brain.state(self.sim.t)
+        if state == "fresh":
+            hopping = self.brain.mode_hop and self.mode is Mode.HOP
+        else:
+            hopping = state == "hold" and self.mode is Mode.HOP
+        self.ctl.set_hopping(hopping)
+        if self.brain.pending_correction:
+            self.ctl.apply_correction(self.brain.pending_correction)
+            self.brain.pending_correction = 0.0
+
+    def _telemetry(self) -> None:
+        c, t = self.ctl, self.sim.t
+        state = self.brain.state(t)
+        flags = int(self.estop) | (int(state == "fresh") << 1) | (int(state == "hold") << 2)
+        self._seq["tel"] += 1
+        tail = self.sim.truth().tail_angle
+        fields = {
+            "seq": self._seq["tel"] % 65536,
+            "t": t,
+            "mode": int(self.mode),
+            "phase": _PHASE.get(c.phase, 0),
+            "flags": flags,
+            "x": c.x,
+            "z": c.z,
+            "pitch": c.pitch,
+            "pitch_rate": c.pitch_rate,
+            "vx": c.vx,
+            "vz": c.vz,
+            "leg_length": c.leg_length,
+            "tail_angle": math.remainder(tail, 2 * math.pi),
+            "hops": c.hops % 65536,
+            "setpoint_seq": self.brain.seq,
+        }
+        self._send(encode_radio(TELEMETRY, fields, saturate=True))
+        for kind, t_ev in c.pop_events():
+            self._seq["ev"] += 1
+            ev = {
+                "seq": self._seq["ev"] % 65536,
+                "kind": 1 if kind == "touchdown" else 2,
+                "hop": c.hops % 65536,
+                "t": t_ev,
+                "foot_x": c.foot[0],
+                "foot_z": c.foot[1],
+                "vx_lo": c.v_lo[0] if kind == "liftoff" else 0.0,
+                "vz_lo": c.v_lo[1] if kind == "liftoff" else 0.0,
+                "pitch_td": c.pitch_td,
+                "td_pitch_cmd": c.brain.td_pitch_cmd,
+            }
+            self._send(encode_radio(STANCE_EVENT, ev, saturate=True))
+        c.pop_hop_infos()
+
+    def _publish_truth(self) -> None:
+        if self.truth_pub is None:
+            return
+        tr = self.sim.truth()
+        self._seq["truth"] += 1
+        self.truth_pub.put(
+            encode(
+                Truth(
+                    seq=self._seq["truth"],
+                    t=tr.t,
+                    x=tr.x,
+                    z=tr.z,
+                    pitch=tr.pitch,
+                    pitch_rate=tr.pitch_rate,
+                    vx=tr.vx,
+                    vz=tr.vz,
+                    leg_length=tr.leg_length,
+                    tail_angle=tr.tail_angle,
+                    foot_x=tr.foot_x,
+                    foot_z=tr.foot_z,
+                    in_stance=tr.in_stance,
+                    fallen=tr.fallen,
+                )
+            )
+        )
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def run(self, duration: float | None = None) -> None:
+        """Real time: 8 ms steps, telemetry every step (125 Hz), truth every other."""
+        os.set_blocking(self.fd, False)
+        period = 0.008
+        start_wall = time.perf_counter()
+        start_sim = self.sim.t
+        n = 0
+        while not self._stop.is_set():
+            if duration is not None and self.sim.t - start_sim >= duration:
+                break
+            self._pump_in()
+            self._apply_watchdog()
+            self.sim.step(period)
+            n += 1
+            self._telemetry()
+            if n % 2 == 0:
+                self._publish_truth()
+            self._pump_out(time.perf_counter())
+            lag = (self.sim.t - start_sim) - (time.perf_counter() - start_wall)
+            if lag > 0:
+                # keep writing while we wait: the paced line drains in between
+                end = time.perf_counter() + lag
+                while time.perf_counter() < end:
+                    self._pump_out(time.perf_counter())
+                    self._stop.wait(min(0.002, max(0.0, end - time.perf_counter())))
+            elif lag < -0.5:
+                start_wall = time.perf_counter() - (self.sim.t - start_sim)
+
+
+def run_emulate(args: argparse.Namespace) -> int:
+    from robot_link import open_session, operator_side_config
+
+    sys.setswitchinterval(0.0005)
+    if args.pty:
+        master, slave = os.openpty()
+        tty.setraw(slave)  # no line discipline: bytes pass as they are
+        print(f"SERIAL {os.ttyname(slave)}", flush=True)
+        fd = master
+    else:
+        import serial
+
+        port = serial.Serial(args.serial, args.baud, timeout=0)
+        fd = port.fileno()
+    air = _Air(args.loss, args.bitflip, args.latency / 1000.0, args.seed + 99)
+    # a connector: the adapter (`hopper xbee`) is the robot's Zenoh face and listens
+    cfg = operator_side_config(connect=args.connect, config_file=args.zenoh_config)
+    with open_session(cfg) as session:
+        truth_pub = session.declare_publisher(Topics(args.robot).truth)
+        emu = Emulator(
+            fd,
+            baud=args.baud,
+            api_mode=args.api_mode,
+            seed=args.seed,
+            scenario=args.scenario,
+            air=air,
+            truth_pub=truth_pub,
+        )
+        print(
+            f"Emulated robot {args.robot!r}: {args.baud} baud, api mode {args.api_mode}, "
+            f"loss {args.loss}, bit flips {args.bitflip}, latency {args.latency} ms",
+            flush=True,
+        )
+        try:
+            emu.run()
+        finally:
+            truth_pub.undeclare()
+    return 0

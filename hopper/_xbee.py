@@ -1,0 +1,519 @@
+"""``hopper xbee``: the real robot's Zenoh face, over a serial XBee radio.
+
+It exposes exactly the simulator's Zenoh API (state, hop, ack, info, alive; cmd/velocity,
+cmd/mode, cmd/footholds) plus ``link`` statistics, and runs the brain (per-hop planning, DFPHC,
+SHOVE, footholds) on this side of the radio: TELEMETRY and STANCE_EVENTs come in, SETPOINTS go
+out at 50 Hz, MODE commands are acknowledged and retried. The serial port disappearing (USB
+unplugged) is survived: link lost is reported, the port is reopened, nothing restarts.
+
+``--protocol salto1p`` speaks the original lab firmware instead: velocity mode as 0xA6 at
+50 Hz, start 0x9A, stop 0xA0 sent three times, legacy 0x01 frames to ``--dest``; that firmware
+streams no telemetry, and ``info`` says so.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import sys
+import threading
+import time
+
+import serial
+
+from robot_link import (
+    Ack,
+    DecodeError,
+    FootholdPlan,
+    HopEvent,
+    LinkStats,
+    Mode,
+    ModeCommand,
+    ModeRequest,
+    Phase,
+    RobotState,
+    Topics,
+    VelocityCommand,
+    decode,
+    encode,
+)
+from robot_link.onboard import Brain, BrainParams, Target
+from robot_link.onboard.remote import GroundPlanner
+from robot_link.onboard.supervisor import SafetyParams, Supervisor
+from robot_link.radio import _salto1p
+from robot_link.radio._link import Framing
+from robot_link.radio._payloads import (
+    MODE,
+    MODE_ACK,
+    SETPOINTS,
+    STANCE_EVENT,
+    TELEMETRY,
+    RadioError,
+    decode_radio,
+    encode_radio,
+)
+
+__all__ = ["SerialLink", "XBeeAdapter", "run_xbee"]
+
+
+class SerialLink:
+    """A serial port that survives being unplugged: a reader thread reopens it every
+    ``retry_s`` while it is gone; payloads go to a queue, writes fail softly."""
+
+    def __init__(self, port: str, baud: int, framing: Framing, *, retry_s: float = 0.3):
+        self.port, self.baud, self.framing, self.retry_s = port, baud, framing, retry_s
+        self.inbox: collections.deque[bytes] = collections.deque(maxlen=512)
+        self.connected = False
+        self.reopens = 0
+        self.last_error = ""
+        self._ser: serial.Serial | None = None
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="serial", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def _open(self) -> None:
+        self._ser = serial.Serial(self.port, self.baud, timeout=0.02)
+        self.connected = True
+
+    def _close(self, why: str) -> None:
+        with self._lock:
+            if self._ser is not None:
+                try:
+                    self._ser.close()
+                except (OSError, serial.SerialException):
+                    pass
+            self._ser = None
+        if self.connected:
+            print(
+                f"xbee: serial link lost ({why}); reopening {self.port}",
+                file=sys.stderr,
+                flush=True,
+            )
+        self.connected = False
+        self.last_error = why
+
+    def _run(self) -> None:
+        first = True
+        while not self._stop.is_set():
+            if self._ser is None:
+                try:
+                    self._open()
+                    if not first:
+                        self.reopens += 1
+                        print(
+                            f"xbee: serial port {self.port} reopened", file=sys.stderr, flush=True
+                        )
+                    first = False
+                except (OSError, serial.SerialException) as exc:
+                    self.last_error = str(exc)
+                    self._stop.wait(self.retry_s)
+                    continue
+            try:
+                data = self._ser.read(4096)
+            except (OSError, serial.SerialException, TypeError, AttributeError) as exc:
+                self._close(str(exc))
+                continue
+            if data:
+                for payload, _ in self.framing.unwrap(data):
+                    self.inbox.append(payload)
+
+    def write(self, payload: bytes) -> bool:
+        wire = self.framing.wrap(payload)
+        with self._lock:
+            ser = self._ser
+            if ser is None:
+                return False
+            try:
+                ser.write(wire)
+                return True
+            except (OSError, serial.SerialException) as exc:
+                err = str(exc)
+        self._close(err)
+        return False
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+        self._close("closed")
+
+
+class XBeeAdapter:
+    """The bridge: Zenoh on one side, the serial link on the other, the brain between."""
+
+    def __init__(
+        self,
+        session,
+        link: SerialLink,
+        *,
+        robot: str = "salto",
+        protocol: str = "hopper",
+        controller: str = "dfphc",
+    ) -> None:
+        self.topics = t = Topics(robot)
+        self.link = link
+        self.protocol = protocol
+        self.robot = robot
+        self.supervisor = Supervisor(SafetyParams())
+        self.planner = GroundPlanner(Brain(BrainParams(controller=controller)))
+        self._session = session
+        self._pub = {
+            name: session.declare_publisher(getattr(t, name))
+            for name in ("state", "hop", "ack", "link")
+        }
+        self._inbox: collections.deque[tuple[str, bytes, float]] = collections.deque(maxlen=256)
+        self._subs = [
+            session.declare_subscriber(k, self._enqueue)
+            for k in (t.cmd_velocity, t.cmd_mode, t.cmd_footholds)
+        ]
+        self._info = session.declare_queryable(t.info, self._answer_info)
+        self._alive = session.liveliness().declare_token(t.alive)
+        self._stop = threading.Event()
+        self._seq = collections.Counter()
+        self._footholds: list[Target] = []
+        self._pending_modes: dict[int, tuple[ModeCommand, float, int]] = {}
+        """MODE commands awaiting the robot's MODE_ACK: seq -> (command, sent, tries)."""
+        self._pending_req: dict[int, ModeRequest] = {}
+        self._mode_seq = 0
+        self._sent_at: dict[int, float] = {}
+        self.last_telemetry = -1e9
+        self.last_tel_seq: int | None = None
+        self.lost_frames = 0
+        self.rtt_ms = 0.0
+        self.bad_messages = 0
+        self._rate = {"t": time.monotonic(), "frames": 0, "bytes_in": 0, "bytes_out": 0}
+        self._rates = (0.0, 0.0, 0.0)
+        self.robot_estop = False
+        self.robot_mode = Mode.HOP
+
+    # --- Zenoh ---------------------------------------------------------------------------------
+    def _enqueue(self, sample) -> None:
+        self._inbox.append((str(sample.key_expr), sample.payload.to_bytes(), time.time()))
+
+    def _answer_info(self, query) -> None:
+        p = self.supervisor.params
+        info = {
+            "robot": self.robot,
+            "kind": "xbee",
+            "protocol": self.protocol,
+            "planar": True,
+            "terrain": [{"kind": "ground", "z": 0.0}],
+            "limits": {"vx_max": p.vx_max, "vz_min": p.vz_min, "vz_max": p.vz_max},
+            "vz_nominal": p.vz_nominal,
+            "has_truth": False,
+            "telemetry": self.protocol == "hopper",
+            "footholds": self.protocol == "hopper",
+            "notes": (
+                ""
+                if self.protocol == "hopper"
+                else "salto1p firmware streams no telemetry: only commands go out"
+            ),
+        }
+        query.reply(query.key_expr, json.dumps(info).encode())
+
+    def _next(self, name: str) -> int:
+        self._seq[name] += 1
+        return self._seq[name]
+
+    def _handle_inbox(self) -> None:
+        t = self.topics
+        while self._inbox:
+            key, payload, arrived = self._inbox.popleft()
+            try:
+                if key == t.cmd_velocity:
+                    self.supervisor.on_velocity(decode(payload, VelocityCommand), arrived)
+                elif key == t.cmd_mode:
+                    self._on_mode(decode(payload, ModeCommand))
+                elif key == t.cmd_footholds:
+                    plan = decode(payload, FootholdPlan)
+                    self._footholds = [Target(f.x, f.z, f.vz) for f in plan.footholds]
+                    if self.supervisor.mode is Mode.FOOTHOLDS:
+                        self.planner.brain.set_footholds(self._footholds)
+            except DecodeError as exc:
+                self.bad_messages += 1
+                print(f"xbee: dropped bad message on {key}: {exc}", file=sys.stderr, flush=True)
+
+    def _ack(self, cmd: ModeCommand, accepted: bool, mode: Mode, reason: str) -> None:
+        self._pub["ack"].put(
+            encode(
+                Ack(
+                    seq=self._next("ack"),
+                    t=time.time(),
+                    command_seq=cmd.seq,
+                    accepted=accepted,
+                    mode=mode,
+                    reason=reason,
+                )
+            )
+        )
+
+    def _on_mode(self, cmd: ModeCommand) -> None:
+        n = len(self._footholds) if self.protocol == "hopper" else 0
+        decision = self.supervisor.on_mode(cmd, footholds=n)
+        if not decision.accepted:
+            self._ack(cmd, False, decision.mode, decision.reason)
+            return
+        following = self.supervisor.mode is Mode.FOOTHOLDS
+        self.planner.brain.set_footholds(self._footholds if following else [])
+        self.planner.hopping = self.supervisor.mode in (Mode.HOP, Mode.FOOTHOLDS)
+        if self.protocol == "salto1p":
+            self._salto1p_mode(cmd.mode)
+            self._ack(cmd, True, decision.mode, decision.reason + " (salto1p: not acknowledged)")
+            return
+        # the robot's firmware holds the e-stop and the mode: ask it, acknowledge its answer
+        radio_req = {ModeRequest.FOOTHOLDS: ModeRequest.HOP}.get(cmd.mode, cmd.mode)
+        self._mode_seq = (self._mode_seq + 1) % 65536
+        self._pending_modes[self._mode_seq] = (cmd, 0.0, 0)
+        self._pending_req[self._mode_seq] = radio_req
+        self._radio_mode(self._mode_seq, radio_req)
+
+    def _radio_mode(self, seq: int, req: ModeRequest) -> None:
+        cmd, _, tries = self._pending_modes[seq]
+        self._pending_modes[seq] = (cmd, time.monotonic(), tries + 1)
+        self.link.write(encode_radio(MODE, {"seq": seq, "request": int(req)}))
+
+    def _retry_modes(self) -> None:
+        now = time.monotonic()
+        for seq, (cmd, sent, tries) in list(self._pending_modes.items()):
+            if now - sent < 0.1:
+                continue
+            if tries >= 5:
+                del self._pending_modes[seq]
+                self._pending_req.pop(seq, None)
+                self._ack(
+                    cmd,
+                    False,
+                    self.supervisor.mode,
+                    "the robot did not acknowledge (radio link down?)",
+                )
+                continue
+            self._radio_mode(seq, self._pending_req[seq])
+
+    # --- radio -----------------------------------------------------------------------------
+    def _handle_radio(self) -> None:
+        while self.link.inbox:
+            payload = self.link.inbox.popleft()
+            try:
+                msg, f = decode_radio(payload)
+            except RadioError as exc:
+                self.bad_messages += 1
+                print(f"xbee: dropped a bad radio payload: {exc}", file=sys.stderr, flush=True)
+                continue
+            if msg is TELEMETRY:
+                self._on_telemetry(f)
+            elif msg is STANCE_EVENT:
+                self._on_stance_event(f)
+            elif msg is MODE_ACK:
+                pending = self._pending_modes.pop(int(f["seq"]), None)
+                self._pending_req.pop(int(f["seq"]), None)
+                self.robot_mode = Mode(int(f["mode"]))
+                if pending is not None:
+                    reason = "" if f["accepted"] else "refused by the robot"
+                    self._ack(pending[0], bool(f["accepted"]), Mode(int(f["mode"])), reason)
+
+    def _on_telemetry(self, f: dict) -> None:
+        now = time.monotonic()
+        self.last_telemetry = now
+        seq = int(f["seq"])
+        if self.last_tel_seq is not None:
+            gap = (seq - self.last_tel_seq) % 65536 - 1
+            if 0 < gap < 1000:
+                self.lost_frames += gap
+        self.last_tel_seq = seq
+        sent = self._sent_at.get(int(f["setpoint_seq"]))
+        if sent is not None:
+            self.rtt_ms = (now - sent) * 1e3
+        self.robot_estop = bool(int(f["flags"]) & 1)
+        self.planner.on_telemetry(f)
+        brain = self.planner.brain
+        sp = self.supervisor
+        self._pub["state"].put(
+            encode(
+                RobotState(
+                    seq=self._next("state"),
+                    t=f["t"],
+                    mode=sp.mode if not self.robot_estop else Mode.ESTOP,
+                    phase=Phase(int(f["phase"])),
+                    x=f["x"],
+                    z=f["z"],
+                    pitch=f["pitch"],
+                    pitch_rate=f["pitch_rate"],
+                    vx=f["vx"],
+                    vz=f["vz"],
+                    leg_length=f["leg_length"],
+                    tail_angle=f["tail_angle"],
+                    cmd_vx=brain.vx_cmd,
+                    cmd_vz=brain.vz_cmd,
+                    clamped=self._clamped,
+                    estop=self.robot_estop,
+                    hops=int(f["hops"]),
+                )
+            )
+        )
+
+    def _on_stance_event(self, f: dict) -> None:
+        self.planner.on_stance_event(f)
+        if int(f["kind"]) != 1:
+            return
+        target = self.planner.arrived
+        self._pub["hop"].put(
+            encode(
+                HopEvent(
+                    seq=self._next("hop"),
+                    t=f["t"],
+                    hop=int(f["hop"]),
+                    has_target=target is not None,
+                    target_x=target.x if target else 0.0,
+                    target_z=target.z if target else 0.0,
+                    foot_x=f["foot_x"],
+                    foot_z=f["foot_z"],
+                    error_x=f["foot_x"] - target.x if target else 0.0,
+                    td_angle_cmd=f["td_pitch_cmd"],
+                    td_angle=f["pitch_td"],
+                    shove_correction=self.planner.correction,
+                )
+            )
+        )
+
+    # --- salto1p ---------------------------------------------------------------------------
+    def _salto1p_mode(self, req: ModeRequest) -> None:
+        if req in (ModeRequest.HOP, ModeRequest.FOOTHOLDS, ModeRequest.CLEAR_ESTOP):
+            if req is not ModeRequest.CLEAR_ESTOP:
+                self.link.write(_salto1p.start_payload())
+        else:  # stop: never acknowledged by that firmware, so it is sent three times
+            for _ in range(3):
+                self.link.write(_salto1p.stop_payload())
+
+    # --- the loop ------------------------------------------------------------------------------
+    _clamped = False
+
+    def _send_setpoints(self) -> None:
+        sp = self.supervisor.setpoint(time.time())
+        if self.supervisor.mode is not Mode.FOOTHOLDS:
+            _, _, clamped = self.planner.brain.set_velocity(sp.vx, sp.vz)
+            self._clamped = sp.clamped or clamped
+        if self.protocol == "salto1p":
+            vx, vz = self.planner.brain.vx_cmd, self.planner.brain.vz_cmd
+            self.link.write(_salto1p.velocity_payload(vx, 0.0, vz, 0.0))
+            return
+        mode = Mode.HOP if self.planner.hopping else Mode.STAND
+        seq = self._next("setpoints") % 65536
+        self._sent_at[seq] = time.monotonic()
+        if len(self._sent_at) > 200:
+            for k in sorted(self._sent_at)[:100]:
+                self._sent_at.pop(k, None)
+        self.link.write(
+            encode_radio(SETPOINTS, self.planner.setpoints(seq, int(mode)), saturate=True)
+        )
+
+    def _publish_link(self) -> None:
+        c = self.link.framing.counters
+        now = time.monotonic()
+        r = self._rate
+        dt = max(now - r["t"], 1e-6)
+        rates = (
+            (c.frames_in - r["frames"]) / dt,
+            (c.bytes_in - r["bytes_in"]) / dt,
+            (c.bytes_out - r["bytes_out"]) / dt,
+        )
+        self._rate = {
+            "t": now,
+            "frames": c.frames_in,
+            "bytes_in": c.bytes_in,
+            "bytes_out": c.bytes_out,
+        }
+        self._rates = rates
+        self._pub["link"].put(
+            encode(
+                LinkStats(
+                    seq=self._next("link"),
+                    t=time.time(),
+                    connected=self.link.connected,
+                    alive=now - self.last_telemetry < 0.5,
+                    frames_per_s=rates[0],
+                    bytes_per_s=rates[1],
+                    tx_bytes_per_s=rates[2],
+                    checksum_errors=c.checksum_errors,
+                    lost_frames=self.lost_frames,
+                    rssi_dbm=c.rssi_dbm or 0.0,
+                    rtt_ms=self.rtt_ms,
+                    reopens=self.link.reopens,
+                )
+            )
+        )
+
+    @property
+    def alive(self) -> bool:
+        return time.monotonic() - self.last_telemetry < 0.5
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def run(self, duration: float | None = None) -> None:
+        t0 = time.monotonic()
+        n = 0
+        was_alive = False
+        while not self._stop.is_set():
+            if duration is not None and time.monotonic() - t0 >= duration:
+                break
+            self._handle_inbox()
+            self._handle_radio()
+            self._retry_modes()
+            if n % 2 == 0:
+                self._send_setpoints()
+            if n % 50 == 0:
+                self._publish_link()
+            alive = self.alive
+            if alive != was_alive and self.protocol == "hopper":
+                print(
+                    f"xbee: robot telemetry {'ALIVE' if alive else 'LOST'}",
+                    file=sys.stderr,
+                    flush=True,
+                )
+                was_alive = alive
+            n += 1
+            self._stop.wait(0.01)
+
+    def close(self) -> None:
+        self._alive.undeclare()
+        self._info.undeclare()
+        for s in self._subs:
+            s.undeclare()
+        for p in self._pub.values():
+            p.undeclare()
+
+
+def run_xbee(args: argparse.Namespace) -> int:
+    from robot_link import open_session, robot_side_config
+
+    sys.setswitchinterval(0.0005)
+    legacy = args.protocol == "salto1p" or args.frames == "16"
+    if args.protocol == "salto1p" and args.api_mode == "transparent":
+        print(
+            "hopper xbee: error: --protocol salto1p needs API frames (--api-mode 1 or 2)",
+            file=sys.stderr,
+        )
+        return 2
+    framing = Framing(args.api_mode, "ground", dest16=int(args.dest, 0), legacy=legacy)
+    link = SerialLink(args.serial, args.baud, framing)
+    cfg = robot_side_config(listen=args.listen, connect=args.connect, config_file=args.zenoh_config)
+    with open_session(cfg) as session:
+        adapter = XBeeAdapter(
+            session, link, robot=args.robot, protocol=args.protocol, controller=args.controller
+        )
+        link.start()
+        print(
+            f"XBee adapter: robot {args.robot!r} on {args.serial} at {args.baud} baud, "
+            f"api mode {args.api_mode}, protocol {args.protocol}, listening on "
+            f"{args.listen or 'tcp/127.0.0.1:7447'}",
+            flush=True,
+        )
+        try:
+            adapter.run()
+        finally:
+            link.close()
+            adapter.close()
+    return 0
