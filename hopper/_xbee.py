@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import contextlib
 import json
 import sys
 import threading
@@ -82,10 +83,8 @@ class SerialLink:
     def _close(self, why: str) -> None:
         with self._lock:
             if self._ser is not None:
-                try:
+                with contextlib.suppress(OSError, serial.SerialException):
                     self._ser.close()
-                except (OSError, serial.SerialException):
-                    pass
             self._ser = None
         if self.connected:
             print(
