@@ -281,7 +281,7 @@ class Emulator:
 
 
 def run_emulate(args: argparse.Namespace) -> int:
-    from robot_link import open_session, operator_side_config
+    from robot_link import open_session, robot_side_config
 
     sys.setswitchinterval(0.0005)
     if args.pty:
@@ -295,8 +295,13 @@ def run_emulate(args: argparse.Namespace) -> int:
         port = serial.Serial(args.serial, args.baud, timeout=0)
         fd = port.fileno()
     air = _Air(args.loss, args.bitflip, args.latency / 1000.0, args.seed + 99)
-    # a connector: the adapter (`hopper xbee`) is the robot's Zenoh face and listens
-    cfg = operator_side_config(connect=args.connect, config_file=args.zenoh_config)
+    # the adapter (`hopper xbee`) is the robot's Zenoh face; the emulator only adds Truth,
+    # on its own endpoint (peers do not forward for each other: connect to both)
+    cfg = robot_side_config(
+        listen=args.listen or "tcp/127.0.0.1:7448",
+        connect=args.connect,
+        config_file=args.zenoh_config,
+    )
     with open_session(cfg) as session:
         truth_pub = session.declare_publisher(Topics(args.robot).truth)
         emu = Emulator(

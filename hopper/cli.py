@@ -171,7 +171,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--bitflip", type=float, default=0.0, help="probability a byte has a bit flipped"
     )
     p.add_argument("--latency", type=float, default=0.0, help="air latency, ms")
-    _add_zenoh_options(p, robot_side=False)
+    p.add_argument(
+        "--listen",
+        metavar="ENDPOINT",
+        help="Zenoh endpoint for its Truth (default tcp/127.0.0.1:7448)",
+    )
+    p.add_argument("--connect", metavar="ENDPOINT", help="also connect to this endpoint")
+    p.add_argument("--zenoh-config", metavar="FILE", help="a full Zenoh JSON5 config")
 
     p = sub.add_parser("fit-dfphc", help="fit the deadbeat controller to simulated stances")
     p.add_argument("--out", metavar="FILE", help="coefficient file (default: the committed one)")

@@ -63,7 +63,11 @@ def zenoh_config(
 
 
 def _endpoints(endpoint: str | None) -> list[str] | None:
-    return [endpoint] if endpoint else None
+    """``"A"`` or ``"A,B"`` (several endpoints, e.g. a station connecting to a radio adapter
+    and to the emulator's Truth) -> a list; None/empty -> None."""
+    if not endpoint:
+        return None
+    return [e.strip() for e in endpoint.split(",") if e.strip()]
 
 
 def robot_side_config(

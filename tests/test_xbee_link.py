@@ -1,0 +1,216 @@
+"""The XBee link end to end over real ptys: station (a Zenoh session) -> ``hopper xbee`` ->
+serial -> ``hopper emulate`` (sim2d physics + firmware), judged on the emulator's Truth."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import select
+import subprocess
+import sys
+import threading
+import time
+import tty
+from pathlib import Path
+
+import pytest
+
+from robot_link import (
+    LinkStats,
+    RobotState,
+    Topics,
+    Truth,
+    VelocityCommand,
+    decode,
+    encode,
+    open_session,
+    operator_side_config,
+)
+from tests.helpers import free_port
+
+TOPICS = Topics("salto")
+
+
+class PtyRelay:
+    """A cable between the emulator's pty and a pty the adapter opens through a symlink, that
+    can be unplugged (the adapter's device disappears, as a USB radio does) and plugged back."""
+
+    def __init__(self, emulator_tty: str, link: Path) -> None:
+        self.link = link
+        self.emu = os.open(emulator_tty, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        tty.setraw(self.emu)
+        self.master: int | None = None
+        self._slave: int | None = None
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self.plug()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def plug(self) -> None:
+        m, s = os.openpty()
+        tty.setraw(s)
+        os.set_blocking(m, False)
+        with self._lock:
+            self.master, self._slave = m, s
+        os.symlink(os.ttyname(s), self.link)
+
+    def unplug(self) -> None:
+        self.link.unlink()
+        with self._lock:
+            os.close(self.master)
+            os.close(self._slave)
+            self.master = self._slave = None
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            with self._lock:
+                m = self.master
+            fds = [self.emu] + ([m] if m is not None else [])
+            ready, _, _ = select.select(fds, [], [], 0.01)
+            for fd in ready:
+                try:
+                    data = os.read(fd, 4096)
+                except OSError:
+                    continue
+                with self._lock:
+                    dst = self.master if fd == self.emu else self.emu
+                    if dst is None:
+                        continue  # unplugged: bytes fall on the floor
+                    with contextlib.suppress(OSError):
+                        os.write(dst, data)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2)
+        if self.master is not None:
+            self.unplug()
+        os.close(self.emu)
+
+
+def _start(args: list[str]) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "hopper", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+class Link:
+    def __init__(self, endpoint, relay, emulator, adapter, session):
+        self.endpoint, self.relay = endpoint, relay
+        self.emulator, self.adapter, self.session = emulator, adapter, session
+        self.states: list[tuple[float, RobotState]] = []
+        self.truths: list[Truth] = []
+        self.links: list[LinkStats] = []
+        self._subs = [
+            session.declare_subscriber(TOPICS.state, self._on(self.states, RobotState, True)),
+            session.declare_subscriber(TOPICS.truth, self._on(self.truths, Truth)),
+            session.declare_subscriber(TOPICS.link, self._on(self.links, LinkStats)),
+        ]
+
+    @staticmethod
+    def _on(store, cls, stamp=False):
+        def cb(sample):
+            msg = decode(sample.payload.to_bytes(), cls)
+            store.append((time.monotonic(), msg) if stamp else msg)
+
+        return cb
+
+    def wait(self, cond, timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not cond():
+            assert time.monotonic() < deadline, f"timed out waiting for {what}"
+            time.sleep(0.05)
+
+
+@pytest.fixture
+def link(tmp_path, request):
+    extra = getattr(request, "param", [])
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    truth_endpoint = f"tcp/127.0.0.1:{free_port()}"
+    emulator = _start(["emulate", "--pty", "--listen", truth_endpoint, *extra])
+    line = emulator.stdout.readline()
+    assert line.startswith("SERIAL "), line + emulator.stderr.read()
+    relay = PtyRelay(line.split()[1], tmp_path / "ttyXBEE")
+    adapter = _start(["xbee", "--serial", str(tmp_path / "ttyXBEE"), "--listen", endpoint])
+    try:
+        connect = f"{endpoint},{truth_endpoint}"
+        with open_session(operator_side_config(connect=connect)) as session:
+            lk = Link(endpoint, relay, emulator, adapter, session)
+            lk.wait(lambda: len(lk.states) > 20, 15, "state from the robot over the radio")
+            yield lk
+    finally:
+        for p in (adapter, emulator):
+            p.terminate()
+        for p in (adapter, emulator):
+            try:
+                p.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        relay.close()
+
+
+def test_state_at_100_hz_and_the_robot_follows_vx(link):
+    # state rate over 3 s at 57600 baud
+    n0, t0 = len(link.states), time.monotonic()
+    time.sleep(3.0)
+    rate = (len(link.states) - n0) / (time.monotonic() - t0)
+    assert rate >= 100.0, f"state at {rate:.1f} Hz"
+    # it hops: flights and stances alternate in the emulator's truth
+    stances = [t.in_stance for t in link.truths[-150:]]
+    assert any(stances) and not all(stances)
+    assert not any(t.fallen for t in link.truths)
+    # drive forward through the radio: vx 0.5 m/s for 4 s
+    x0 = link.truths[-1].x
+    pub = link.session.declare_publisher(TOPICS.cmd_velocity)
+    for i in range(80):
+        pub.put(encode(VelocityCommand(seq=i + 1, t_sent=time.time(), vx=0.5, vz=3.0)))
+        time.sleep(0.05)
+    assert link.truths[-1].x - x0 > 0.8
+    assert link.states[-1][1].cmd_vx == pytest.approx(0.5)
+    stats = link.links[-1]
+    assert stats.connected and stats.alive and stats.rtt_ms < 150
+    assert stats.bytes_per_s > 3000  # the downlink carries the 125 Hz telemetry
+
+
+def test_unplugged_radio_is_reported_the_robot_holds_then_stops_and_replug_recovers(link):
+    link.relay.unplug()
+    link.wait(lambda: link.links and not link.links[-1].alive, 3, "link reported lost")
+    t_unplug = time.monotonic()
+    # the robot's own watchdog: hop in place for a while ...
+    time.sleep(1.5)
+    assert any(not t.in_stance for t in link.truths[-25:]), "should still hop (watchdog hold)"
+    # ... then stop: after 3 s without setpoints it stands (no more flights)
+    time.sleep(max(0.0, 4.5 - (time.monotonic() - t_unplug)))
+    n = len(link.truths)
+    time.sleep(1.5)
+    recent = link.truths[n:]
+    assert recent and all(t.in_stance for t in recent), "should stand after the stop timeout"
+    assert link.adapter.poll() is None and link.emulator.poll() is None  # nothing restarted
+    link.relay.plug()
+    link.wait(lambda: link.links[-1].alive and link.links[-1].reopens >= 1, 5, "reopen")
+    time.sleep(2.0)
+    assert any(not t.in_stance for t in link.truths[-50:]), "hops again once setpoints return"
+
+
+@pytest.mark.parametrize("link", [["--bitflip", "0.0005", "--loss", "0.02"]], indirect=True)
+def test_bit_flips_and_losses_are_counted_and_survived(link):
+    time.sleep(3.0)
+    stats = link.links[-1]
+    assert stats.checksum_errors > 0 and stats.lost_frames > 0
+    assert stats.alive and link.adapter.poll() is None
+    n0 = len(link.states)
+    time.sleep(1.0)
+    assert len(link.states) - n0 > 60  # still streaming
+    assert not any(t.fallen for t in link.truths)
+
+
+def test_nothing_but_the_decoders_error_escapes_on_garbage(link):
+    # raw garbage and truncated frames straight into the adapter's line
+    for chunk in (b"\x7e\x00\x05\x81\x00", os.urandom(300), b"\x7e\xff\xff", os.urandom(50)):
+        os.write(link.relay.master, chunk)
+    time.sleep(1.0)
+    assert link.adapter.poll() is None
+    assert link.links[-1].alive
