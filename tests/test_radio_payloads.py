@@ -1,0 +1,200 @@
+"""Radio payload tables: byte-exact round trips, clear errors, the line budget, the generated
+protocol document, and the salto1p profile from the adapter's side of a real pty."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+import tty
+from pathlib import Path
+
+import pytest
+
+from robot_link.radio._link import Framing, Pacer
+from robot_link.radio._payloads import (
+    RADIO_MESSAGES,
+    SETPOINTS,
+    TELEMETRY,
+    RadioError,
+    decode_radio,
+    encode_radio,
+    protocol_markdown,
+)
+from tests.helpers import free_port
+
+
+def _example(msg) -> dict:
+    return {f.name: (3 if f.scale == 1 else 0.25) for f in msg.fields}
+
+
+def test_every_payload_round_trips_and_fits_the_line():
+    for msg in RADIO_MESSAGES.values():
+        raw = encode_radio(msg, _example(msg))
+        assert raw[:2] == bytes([1, msg.type_id]) and len(raw) == msg.size
+        back, fields = decode_radio(raw)
+        assert back is msg
+        for f in msg.fields:
+            assert fields[f.name] == pytest.approx(_example(msg)[f.name], abs=f.scale)
+    # 125 Hz telemetry in legacy 0x81 frames fits 57600 baud (5760 bytes/s) with room
+    framed = len(
+        Framing("1", "module", legacy=True).wrap(encode_radio(TELEMETRY, _example(TELEMETRY)))
+    )
+    assert framed == TELEMETRY.size + 9 <= 50
+    assert 125 * framed < 0.9 * 57600 / 10
+
+
+def test_fixed_point_bytes_are_as_declared():
+    sp = {
+        "seq": 258,
+        "mode": 2,
+        "td_pitch": -0.1,
+        "push": 20.0,
+        "correction": 0.001,
+        "correction_seq": 7,
+    }
+    raw = encode_radio(SETPOINTS, sp)
+    # seq 258 = 02 01; mode 2; td_pitch -1000 (1e-4 rad) = 18 fc; push 2000 (1e-2 rad) = d0 07;
+    # correction 100 (1e-5 rad) = 64 00; correction_seq 7
+    assert raw == bytes([1, 0x10, 0x02, 0x01, 2, 0x18, 0xFC, 0xD0, 0x07, 0x64, 0x00, 7])
+
+
+def test_bad_values_raise_naming_the_field():
+    sp = {
+        "seq": 1,
+        "mode": 2,
+        "td_pitch": 0.0,
+        "push": 20.0,
+        "correction": 0.0,
+        "correction_seq": 0,
+    }
+    with pytest.raises(RadioError, match="setpoints.td_pitch: must be a finite"):
+        encode_radio(SETPOINTS, sp | {"td_pitch": math.nan})
+    with pytest.raises(RadioError, match=r"setpoints.push: 400.0 rad is outside"):
+        encode_radio(SETPOINTS, sp | {"push": 400.0})
+    with pytest.raises(RadioError, match="missing"):
+        encode_radio(SETPOINTS, {k: v for k, v in sp.items() if k != "mode"})
+    with pytest.raises(RadioError, match="unknown field"):
+        encode_radio(SETPOINTS, sp | {"yaw": 1.0})
+    # telemetry saturates instead (a robot 40 m away still reports, at the edge)
+    tel = _example(TELEMETRY) | {"x": 40.0}
+    assert decode_radio(encode_radio(TELEMETRY, tel, saturate=True))[1]["x"] == pytest.approx(
+        32.767
+    )
+    for bad, why in [
+        (b"", "too short"),
+        (b"\x02\x01", "version"),
+        (b"\x01\x77", "unknown"),
+        (b"\x01\x10\x00", "expected"),
+    ]:
+        with pytest.raises(RadioError, match=why):
+            decode_radio(bad)
+
+
+def test_protocol_document_is_current():
+    doc = Path(__file__).resolve().parent.parent / "docs" / "protocol.md"
+    assert doc.read_text() == protocol_markdown() + "\n", (
+        "docs/protocol.md is stale: run python -m robot_link.radio.protocol_doc"
+    )
+
+
+def test_pacer_holds_the_line_rate():
+    pacer = Pacer(57600)
+    sent, t = 0, 0.0
+    while t < 2.0:
+        if pacer.allow(40, t):
+            sent += 40
+        t += 0.001
+    assert sent / 2.0 == pytest.approx(5760, rel=0.05)
+
+
+def _query_info(session, timeout: float = 5.0) -> dict:
+    from robot_link import Topics
+
+    deadline = time.monotonic() + timeout
+    while True:
+        for reply in session.get(Topics("salto").info, timeout=1.0):
+            if reply.ok is not None:
+                return json.loads(reply.ok.payload.to_bytes())
+        assert time.monotonic() < deadline, "no answer on info"
+        time.sleep(0.1)
+
+
+def test_salto1p_profile_sends_velocity_at_50_hz_and_stop_three_times(tmp_path):
+    from robot_link import (
+        ModeCommand,
+        ModeRequest,
+        Topics,
+        encode,
+        open_session,
+        operator_side_config,
+    )
+    from robot_link.radio._salto1p import decode_salto1p_payload
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    os.set_blocking(master, False)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    adapter = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "hopper",
+            "xbee",
+            "--serial",
+            os.ttyname(slave),
+            "--protocol",
+            "salto1p",
+            "--api-mode",
+            "1",
+            "--dest",
+            "0x0042",
+            "--listen",
+            endpoint,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    framing = Framing("1", "module", legacy=True)
+    got: list[tuple[float, str]] = []
+    try:
+        with open_session(operator_side_config(connect=endpoint)) as s:
+            deadline = time.monotonic() + 10
+            while time.monotonic() < deadline and len(got) < 30:
+                try:
+                    data = os.read(master, 4096)
+                except BlockingIOError:
+                    time.sleep(0.005)
+                    continue
+                for payload, _ in framing.unwrap(data):
+                    got.append((time.monotonic(), decode_salto1p_payload(payload)[0]))
+            info = _query_info(s)
+            assert info["telemetry"] is False and "no telemetry" in info["notes"]
+            pub = s.declare_publisher(Topics("salto").cmd_mode)
+            time.sleep(0.3)
+            pub.put(encode(ModeCommand(seq=1, t_sent=time.time(), mode=ModeRequest.STAND)))
+            deadline = time.monotonic() + 3
+            stops = 0
+            while time.monotonic() < deadline and stops < 3:
+                try:
+                    data = os.read(master, 4096)
+                except BlockingIOError:
+                    time.sleep(0.005)
+                    continue
+                stops += sum(
+                    decode_salto1p_payload(p)[0] == "stop" for p, _ in framing.unwrap(data)
+                )
+            assert stops == 3
+    finally:
+        adapter.terminate()
+        adapter.wait(timeout=5)
+        os.close(master)
+        os.close(slave)
+    velocity = [t for t, name in got if name == "velocity"]
+    assert len(velocity) >= 20
+    rate = (len(velocity) - 1) / (velocity[-1] - velocity[0])
+    assert 40 <= rate <= 60
