@@ -74,6 +74,7 @@ class Emulator:
         scenario: str = "flat",
         air: _Air | None = None,
         truth_pub=None,
+        telemetry_hz: float = 125.0,
     ) -> None:
         from sim2d import Simulation
 
@@ -85,6 +86,7 @@ class Emulator:
         self.ctl = OnboardController(FirmwareParams(mocap=False), self.brain)
         self.sim = Simulation(scenario=scenario, seed=seed, controller=self.ctl)
         self.truth_pub = truth_pub
+        self.telemetry_hz = telemetry_hz
         # short: a full line drops the oldest telemetry instead of delaying all of it
         self._out: collections.deque[bytes] = collections.deque(maxlen=8)
         self._delayed: collections.deque[tuple[float, bytes]] = collections.deque()
@@ -265,7 +267,8 @@ class Emulator:
             self._apply_watchdog()
             self.sim.step(period)
             n += 1
-            self._telemetry()
+            for _ in range(max(1, round(self.telemetry_hz * period))):
+                self._telemetry()
             if n % 2 == 0:
                 self._publish_truth()
             self._pump_out(time.perf_counter())

@@ -122,7 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
         "what",
         nargs="?",
         default="all",
-        choices=["all", "sim", "codec", "zenoh", "station"],
+        choices=["all", "sim", "codec", "zenoh", "station", "link"],
         help="which benchmark (default all: sim, codec, zenoh; station needs Chromium)",
     )
     p.add_argument("--seconds", type=float, default=10.0, help="simulated seconds to time")
@@ -171,6 +171,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--bitflip", type=float, default=0.0, help="probability a byte has a bit flipped"
     )
     p.add_argument("--latency", type=float, default=0.0, help="air latency, ms")
+    p.add_argument(
+        "--telemetry-hz",
+        type=float,
+        default=125.0,
+        help="telemetry rate asked of the line (default 125; more saturates it)",
+    )
     p.add_argument(
         "--listen",
         metavar="ENDPOINT",
