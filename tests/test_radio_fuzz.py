@@ -232,7 +232,8 @@ def test_fuzz_decode_packet() -> None:
                 payload = decode_packet(raw)
             except FramingError:
                 continue
-            assert encode_packet(payload, max_payload=None)[:-1] == raw or b"\x00" not in raw
+            # Non-canonical stuffing may decode too; the canonical form must give the same.
+            assert decode_packet(encode_packet(payload, max_payload=None)[:-1]) == payload
 
     run()
     print("inputs", count)
