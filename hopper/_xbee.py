@@ -77,7 +77,8 @@ class SerialLink:
         self._thread.start()
 
     def _open(self) -> None:
-        self._ser = serial.Serial(self.port, self.baud, timeout=0.02)
+        # a write that cannot drain within 50 ms is dropped (counted), never a hang
+        self._ser = serial.Serial(self.port, self.baud, timeout=0.02, write_timeout=0.05)
         self.connected = True
 
     def _close(self, why: str) -> None:
@@ -129,6 +130,9 @@ class SerialLink:
             try:
                 ser.write(wire)
                 return True
+            except serial.SerialTimeoutException:
+                self.framing.counters.dropped_out += 1
+                return False
             except (OSError, serial.SerialException) as exc:
                 err = str(exc)
         self._close(err)

@@ -160,19 +160,25 @@ def test_salto1p_profile_sends_velocity_at_50_hz_and_stop_three_times(tmp_path):
         text=True,
     )
     framing = Framing("1", "module", legacy=True)
-    got: list[tuple[float, str]] = []
+    got: list[str] = []
     try:
         with open_session(operator_side_config(connect=endpoint)) as s:
-            deadline = time.monotonic() + 10
-            while time.monotonic() < deadline and len(got) < 30:
+            info = _query_info(s)  # the adapter is up
+            time.sleep(0.3)
+            while True:  # drain what queued up before we listened
+                try:
+                    framing.unwrap(os.read(master, 4096))
+                except BlockingIOError:
+                    break
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 2.0:
                 try:
                     data = os.read(master, 4096)
                 except BlockingIOError:
                     time.sleep(0.005)
                     continue
-                for payload, _ in framing.unwrap(data):
-                    got.append((time.monotonic(), decode_salto1p_payload(payload)[0]))
-            info = _query_info(s)
+                got += [decode_salto1p_payload(p)[0] for p, _ in framing.unwrap(data)]
+            rate = got.count("velocity") / (time.monotonic() - t0)
             assert info["telemetry"] is False and "no telemetry" in info["notes"]
             pub = s.declare_publisher(Topics("salto").cmd_mode)
             time.sleep(0.3)
@@ -194,7 +200,4 @@ def test_salto1p_profile_sends_velocity_at_50_hz_and_stop_three_times(tmp_path):
         adapter.wait(timeout=5)
         os.close(master)
         os.close(slave)
-    velocity = [t for t, name in got if name == "velocity"]
-    assert len(velocity) >= 20
-    rate = (len(velocity) - 1) / (velocity[-1] - velocity[0])
-    assert 40 <= rate <= 60
+    assert 40 <= rate <= 55, f"velocity commands at {rate:.1f} Hz"
