@@ -128,13 +128,21 @@ class Link:
 @pytest.fixture
 def link(tmp_path, request):
     extra = getattr(request, "param", [])
+    # framing options go to both ends; the air's damage only to the emulator
+    framing = [
+        a
+        for i, a in enumerate(extra)
+        if a in ("--api-mode", "--frames") or (i > 0 and extra[i - 1] in ("--api-mode", "--frames"))
+    ]
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     truth_endpoint = f"tcp/127.0.0.1:{free_port()}"
     emulator = _start(["emulate", "--pty", "--listen", truth_endpoint, *extra])
     line = emulator.stdout.readline()
     assert line.startswith("SERIAL "), line + emulator.stderr.read()
     relay = PtyRelay(line.split()[1], tmp_path / "ttyXBEE")
-    adapter = _start(["xbee", "--serial", str(tmp_path / "ttyXBEE"), "--listen", endpoint])
+    adapter = _start(
+        ["xbee", "--serial", str(tmp_path / "ttyXBEE"), "--listen", endpoint, *framing]
+    )
     try:
         connect = f"{endpoint},{truth_endpoint}"
         with open_session(operator_side_config(connect=connect)) as session:
@@ -214,3 +222,24 @@ def test_nothing_but_the_decoders_error_escapes_on_garbage(link):
     time.sleep(1.0)
     assert link.adapter.poll() is None
     assert link.links[-1].alive
+
+
+@pytest.mark.parametrize(
+    "link",
+    [["--api-mode", "transparent"], ["--api-mode", "1", "--frames", "64"]],
+    indirect=True,
+    ids=["transparent-cobs", "api1-64bit-frames"],
+)
+def test_other_framings_carry_the_same_link(link):
+    n0, t0 = len(link.states), time.monotonic()
+    time.sleep(2.0)
+    rate = (len(link.states) - n0) / (time.monotonic() - t0)
+    if "--frames" in link.emulator.args:
+        # 0x90 frames carry 16 bytes of overhead: 125 Hz no longer fits 57600 baud, and the
+        # robot drops the oldest telemetry rather than delaying it
+        assert rate >= 80.0
+    else:
+        assert rate >= 100.0
+    stances = [t.in_stance for t in link.truths[-100:]]
+    assert any(stances) and not all(stances)
+    assert link.links[-1].alive and link.links[-1].checksum_errors == 0
