@@ -65,10 +65,12 @@ class Driver:
         link: RobotLink,
         lease: PilotLease,
         *,
+        send_mode: Callable[[int, ModeRequest], None] | None = None,
         on_action: Callable[[int, str], None] | None = None,
     ) -> None:
         self.link = link
         self.lease = lease
+        self._send_mode = send_mode or (lambda _cid, request: link.send_mode(request))
         self._on_action = on_action
         self._lock = threading.RLock()
         self._clients: dict[int, ClientInput] = {}
@@ -141,11 +143,11 @@ class Driver:
                 for c in self._clients.values():
                     c.onscreen = False
                 self._apply(None)
-            self.link.send_mode(ModeRequest.ESTOP)
+            self._send_mode(client_id, ModeRequest.ESTOP)
         elif action == "clear_estop" and self.lease.is_pilot(client_id):
-            self.link.send_mode(ModeRequest.CLEAR_ESTOP)
+            self._send_mode(client_id, ModeRequest.CLEAR_ESTOP)
         elif action == "hop" and self.lease.is_pilot(client_id):
-            self.link.send_mode(ModeRequest.HOP)
+            self._send_mode(client_id, ModeRequest.HOP)
             with self._lock:
                 c = self.client(client_id)
                 self._send(DriveCommand(0.0, 0.0, c.vz_nominal, 0.0, "keyboard"))

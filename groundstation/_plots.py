@@ -27,8 +27,9 @@ STATE_CAPACITY = 200 * 120
 """Samples kept: two minutes of RobotState at 200 Hz."""
 HOP_CAPACITY = 500
 """Hops kept."""
-MAX_POINTS = 400
-"""Points per series per update (stride decimation)."""
+MAX_POINTS = 200
+"""Points per series per update (stride decimation): 3 time plots x 3 series x 200 x 8 bytes
+= 14 KB per update per browser (the per-hop plot goes only when a hop arrived)."""
 WINDOWS = ("10 s", "30 s", "60 s", "120 s")
 TRUTH_MAX_AGE = 0.05
 """A Truth older than this (robot clock, s) is not paired with a state: the plot shows a gap."""
@@ -47,6 +48,11 @@ class Ring:
 
     def __len__(self) -> int:
         return min(self._n, self._a.shape[1])
+
+    @property
+    def count(self) -> int:
+        """Rows appended since the last clear (keeps growing past the capacity)."""
+        return self._n
 
     def append(self, row: tuple[float, ...]) -> None:
         with self._lock:
@@ -137,6 +143,8 @@ class PlotPanel:
             )
         self.updates = 0
         """Plot updates sent to this browser (tests, bench)."""
+        self.hops_sent = -1
+        """Hop count of the per-hop data last sent."""
 
 
 class TelemetryPlots:
@@ -207,6 +215,8 @@ class TelemetryPlots:
             panel.height.data = data["height"]
             panel.pitch.data = data["pitch"]
             panel.vx.data = data["vx"]
-            if data["hops"][0].size >= 2:
+            hops = self.hop_ring.count
+            if data["hops"][0].size >= 2 and hops != panel.hops_sent:
                 panel.hops.data = data["hops"]
+                panel.hops_sent = hops
             panel.updates += 1

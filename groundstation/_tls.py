@@ -43,12 +43,20 @@ def exposure_warning(host: str, tls: bool) -> str | None:
 
 
 class TlsRelay:
-    """Accepts TLS on ``host:port`` and relays each connection to ``127.0.0.1:target_port``."""
+    """Accepts TLS on ``host:port`` and relays each connection to ``127.0.0.1:target_port``.
 
-    def __init__(self, host: str, port: int, target_port: int, cert: str, key: str) -> None:
-        self._ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
-        self._ctx.load_cert_chain(cert, key)  # raises here, before anything is served
+    Without ``cert`` it relays plain TCP (``hopper bench station`` counts each browser's
+    bytes this way: ``bytes_to_client``)."""
+
+    def __init__(
+        self, host: str, port: int, target_port: int, cert: str | None, key: str | None
+    ) -> None:
+        self._ctx = None
+        if cert is not None:
+            self._ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
+            self._ctx.load_cert_chain(cert, key)  # raises here, before anything is served
         self._target = target_port
+        self.bytes_to_client = 0
         self._loop = asyncio.new_event_loop()
         self._server: asyncio.Server | None = None
         started = threading.Event()
@@ -81,9 +89,11 @@ class TlsRelay:
             writer.close()
             return
 
-        async def pipe(src: asyncio.StreamReader, dst: asyncio.StreamWriter) -> None:
+        async def pipe(src: asyncio.StreamReader, dst: asyncio.StreamWriter, down: bool) -> None:
             try:
                 while data := await src.read(65536):
+                    if down:
+                        self.bytes_to_client += len(data)
                     dst.write(data)
                     await dst.drain()
             except (ConnectionError, ssl.SSLError, OSError):
@@ -92,7 +102,7 @@ class TlsRelay:
                 with contextlib.suppress(Exception):
                     dst.close()
 
-        await asyncio.gather(pipe(reader, up_w), pipe(up_r, writer))
+        await asyncio.gather(pipe(reader, up_w, False), pipe(up_r, writer, True))
 
     def close(self) -> None:
         def stop() -> None:

@@ -58,7 +58,9 @@ class GroundStation:
         self._stop = threading.Event()
         self._terrain_drawn = False
         self.lease = PilotLease()
-        self.driver = Driver(self.link, self.lease, on_action=self._after_action)
+        self.driver = Driver(
+            self.link, self.lease, send_mode=self.send_mode, on_action=self._after_action
+        )
         self.bridge = InputBridge(self.server, self.driver.on_frame)
         self.plots = None
         self.footholds = FootholdPlanner(

@@ -5,20 +5,27 @@
   on one core, and their ratio;
 * codec: encode + decode of one RobotState;
 * Zenoh: command latency between two sessions over loopback TCP (the station -> robot path)
-  vs the same put delivered within one session (the Zenoh floor).
+  vs the same put delivered within one session (the Zenoh floor);
+* station (only when asked: it drives headless Chromium): the station's CPU share at full
+  telemetry with 1 and 3 browsers, bytes/s per browser, gamepad-to-robot latency.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
+import socket
 import statistics
+import subprocess
+import sys
 import threading
 import time
 
 import zenoh
 
-from robot_link import RobotState, decode, encode, open_session, zenoh_config
+from robot_link import RobotState, VelocityCommand, decode, encode, open_session, zenoh_config
 from sim2d import Simulation
 
 
@@ -108,9 +115,168 @@ def run_bench(args: argparse.Namespace) -> int:
         results |= bench_codec()
     if args.what in ("all", "zenoh"):
         results |= bench_zenoh(port=args.port)
+    if args.what == "station":  # not in "all": it needs Chromium and takes ~40 s
+        results |= bench_station(min(args.seconds, 5.0))
     if args.json:
         print(json.dumps({k: round(v, 2) for k, v in results.items()}))
     else:
         for key, value in results.items():
             print(f"{key:32s} {value:10.1f}")
     return 0
+
+
+HIDE_CANVAS = """(() => {
+  const add = () => {
+    const s = document.createElement("style");
+    s.textContent = "canvas { display: none !important; }";
+    (document.head || document.documentElement).appendChild(s);
+  };
+  if (document.documentElement) add();
+  else document.addEventListener("DOMContentLoaded", add);
+})();"""
+"""Hides viser's 3D canvas (viser stops rendering a canvas out of view)."""
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far, s (Linux /proc)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _percentile(values: list[float], q: int) -> float:
+    return statistics.quantiles(values, n=100)[q - 1] if len(values) >= 2 else values[0]
+
+
+def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> dict[str, float]:
+    """The station under full telemetry (a real `hopper sim` at 200 Hz) with real headless
+    Chromium clients: its CPU share with 1 and 3 browsers, websocket bytes/s per browser, and
+    the gamepad-to-robot latency with the faked pad (change in the browser -> VelocityCommand
+    received by a Zenoh subscriber on cmd/velocity; both clocks are this machine's).
+
+    Chromium renders WebGL in software here (no GPU), which loads the page's main thread
+    where gamepad.js polls; the latency is also measured with the 3D canvas hidden (viser
+    stops rendering it) to separate the station's path from that load."""
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        msg = "hopper bench station needs playwright: pip install -e '.[test]'"
+        raise RuntimeError(msg) from None
+    from groundstation._assets import read_asset
+    from groundstation._gamepad import PadSettings, shape_axis
+    from groundstation._tls import TlsRelay
+
+    def port() -> int:
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            return s.getsockname()[1]
+
+    sim_ep, st_ep = f"tcp/127.0.0.1:{port()}", f"tcp/127.0.0.1:{port()}"
+    hopper = [sys.executable, "-m", "hopper"]
+    sim = subprocess.Popen([*hopper, "sim", "--listen", sim_ep], stdout=subprocess.DEVNULL)
+    station = subprocess.Popen(
+        [*hopper, "station", "--port", str(port()), "--connect", sim_ep, "--listen", st_ep],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    arrivals: list[tuple[float, float]] = []  # (arrival Unix time, vx)
+    out: dict[str, float] = {}
+    try:
+        url = next(x for x in station.stdout if x.startswith("Ground station: "))
+        url = url.split(": ", 1)[1].strip()
+        with (
+            open_session(zenoh_config(connect=[st_ep])) as session,
+            sync_playwright() as pw,
+        ):
+            sub = session.declare_subscriber(
+                "hopper/salto/cmd/velocity",
+                lambda s: arrivals.append(
+                    (time.time(), decode(s.payload.to_bytes(), VelocityCommand).vx)
+                ),
+            )
+            args = ["--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-sync"]
+            browser = pw.chromium.launch(executable_path=chromium, headless=True, args=args)
+            pages, relays = [], []
+
+            def open_client(render: bool = True) -> None:
+                page = browser.new_context(viewport={"width": 900, "height": 640}).new_page()
+                page.add_init_script(read_asset("fake_gamepad.js"))
+                if not render:
+                    # Extra watchers: software WebGL for three pages would starve this
+                    # 2-core machine; the station sends them the same bytes either way.
+                    page.add_init_script(HIDE_CANVAS)
+                # Each browser through its own counting relay: its bytes, exactly.
+                relay = TlsRelay("127.0.0.1", 0, int(url.rsplit(":", 1)[1]), None, None)
+                relays.append(relay)
+                page.goto(f"http://127.0.0.1:{relay.port}")
+                page.get_by_text("Link: ALIVE").wait_for(timeout=120_000)
+                pages.append(page)
+
+            def window(n_clients: int) -> None:
+                time.sleep(1.0)  # settle after a page load
+                c0, t0 = _cpu_seconds(station.pid), time.time()
+                b0 = [r.bytes_to_client for r in relays]
+                time.sleep(seconds)
+                dt = time.time() - t0
+                cpu = (_cpu_seconds(station.pid) - c0) / dt
+                out[f"station_cpu_pct_{n_clients}_clients"] = 100.0 * cpu
+                rates = [(r.bytes_to_client - b) / dt for r, b in zip(relays, b0, strict=True)]
+                out[f"bytes_per_s_per_client_{n_clients}_clients"] = statistics.mean(rates)
+
+            open_client()
+            window(1)
+
+            def latencies(page, n: int = 40) -> list[float]:
+                s = PadSettings()
+                levels = [-0.3 - 0.6 * i / 9 for i in range(10)]
+                page.evaluate("window.__setPad([0, 0, 0, 0], [4])")
+                time.sleep(0.5)
+                lat = []
+                for i in range(n):
+                    a = levels[i % len(levels)]
+                    want = -shape_axis(a, s.deadzone, s.expo) * s.vx_max
+                    t_change = page.evaluate(f"window.__setPad([0, {a}, 0, 0], null)") / 1000
+                    deadline = time.monotonic() + 2.0
+                    hit = None
+                    while hit is None and time.monotonic() < deadline:
+                        hit = next(
+                            (
+                                t
+                                for t, vx in list(arrivals)
+                                if t >= t_change - 0.001 and abs(vx - want) < 1e-4
+                            ),
+                            None,
+                        )
+                        time.sleep(0.002)
+                    if hit is not None:
+                        lat.append((hit - t_change) * 1000.0)
+                    time.sleep(0.12)
+                page.evaluate("window.__setPad([0, 0, 0, 0], [])")
+                return lat
+
+            lat = latencies(pages[0])
+            if lat:
+                out["pad_to_robot_latency_p50_ms"] = statistics.median(lat)
+                out["pad_to_robot_latency_p99_ms"] = _percentile(lat, 99)
+            pages[0].evaluate(HIDE_CANVAS)
+            lat = latencies(pages[0])
+            if lat:
+                out["pad_to_robot_latency_canvas_hidden_p50_ms"] = statistics.median(lat)
+                out["pad_to_robot_latency_canvas_hidden_p99_ms"] = _percentile(lat, 99)
+            open_client(render=False)
+            open_client(render=False)
+            window(3)
+            sub.undeclare()
+            browser.close()
+            for r in relays:
+                r.close()
+    finally:
+        for proc in (station, sim):
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+                try:
+                    proc.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+    return out

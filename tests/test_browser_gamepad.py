@@ -21,6 +21,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from groundstation._assets import read_asset
 from robot_link import (
     FootholdPlan,
     Topics,
@@ -33,28 +34,7 @@ from robot_link import (
 from tests.helpers import free_port, stop_process_tree
 from tests.test_browser import CHROMIUM, CHROMIUM_ARGS
 
-FAKE_PAD = """
-(() => {
-  const pad = {
-    id: "Fake pad (STANDARD GAMEPAD Vendor: 0000 Product: 0000)", index: 0, connected: true,
-    mapping: "standard", timestamp: 0, axes: [0, 0, 0, 0],
-    buttons: Array.from({length: 17}, () => ({pressed: false, touched: false, value: 0})),
-  };
-  window.__fakePad = pad;
-  // Set axes / buttons; returns the browser's Date.now() of the change (the latency origin).
-  window.__setPad = (axes, pressed) => {
-    if (axes) pad.axes = axes.slice();
-    if (pressed) pad.buttons = pad.buttons.map((_, i) => {
-      const v = pressed.includes(i) ? 1 : 0;
-      return {pressed: v > 0, touched: v > 0, value: v};
-    });
-    pad.timestamp = performance.now();
-    return Date.now();
-  };
-  Object.defineProperty(navigator, "getGamepads", {value: () => [pad, null, null, null],
-                                                  configurable: true});
-})();
-"""
+FAKE_PAD = read_asset("fake_gamepad.js")
 
 DEADMAN, B = 4, 1
 
@@ -292,3 +272,25 @@ def test_second_browser_cannot_command_until_it_takes_the_lease(rig, browser, wa
     viewer.context.close()
     assert watch.wait_for(lambda: any(c.vx == 0.0 for _, c in watch.since(t_close)), 3.0)
     pilot.get_by_text("the pilot is nobody").wait_for(timeout=15_000)
+
+
+def test_pad_b_held_estops_start_held_clears_and_keyboard_drives(rig, browser, watch):
+    page = open_page(browser, rig.url)
+    page.get_by_text("You are the pilot").wait_for(timeout=15_000)
+    page.evaluate(f"window.__setPad([0, 0, 0, 0], [{B}])")  # B held: E-stop after 0.5 s
+    page.get_by_text("E-stop: LATCHED").wait_for(timeout=15_000)
+    page.evaluate("window.__setPad(null, [])")
+    page.get_by_text("Last ack: accepted to estop").wait_for(timeout=15_000)
+    page.evaluate("window.__setPad(null, [9])")  # Start held 1 s: clear
+    page.get_by_text("E-stop: off").wait_for(timeout=15_000)
+    page.evaluate("window.__setPad(null, [])")
+    page.get_by_role("button", name="Hop", exact=True).click()
+    page.get_by_text("Mode: hop").wait_for(timeout=15_000)
+    # Keyboard: W held drives forward at half the max speed; releasing gives zero at once.
+    t0 = time.time()
+    page.keyboard.down("w")
+    assert watch.wait_for(lambda: any(c.vx == 0.5 for _, c in watch.since(t0)), 15.0)
+    t_up = time.time()
+    page.keyboard.up("w")
+    assert watch.wait_for(lambda: any(c.vx == 0.0 for _, c in watch.since(t_up)), 2.0)
+    assert next(a for a, c in watch.since(t_up) if c.vx == 0.0) - t_up < 0.3

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -102,3 +104,36 @@ def test_tls_serves_the_page_as_a_secure_context(browser, cert):  # noqa: F811
         assert page.evaluate("typeof navigator.getGamepads") == "function"
     finally:
         stop_process_tree(station)
+
+
+@pytest.mark.parametrize("rig", ["step"], indirect=True)
+def test_screenshot_for_the_readme(rig, browser, tmp_path):  # noqa: F811
+    """The README's picture: driven a little, two footholds queued (one unreachable, red).
+    Saved to docs/station.png with HOPPER_UPDATE_DOCS=1, else under the test's tmp dir."""
+    from tests.test_browser_footholds import click_world
+
+    page = open_page(browser, rig.url, width=1280, height=720)
+    page.wait_for_function(
+        """() => window.__viserPointer && window.__viserPointer.hasSceneClickFilter()
+                 && "/terrain/1" in window.__viserSceneTree.getState()""",
+        timeout=15_000,
+    )
+    page.evaluate("window.__setPad([0, 0.4, 0, 0], [4])")  # back a little: a trail
+    page.wait_for_timeout(1500)
+    page.evaluate("window.__setPad([0, 0, 0, 0], [])")
+    click_world(page, (0.35, 0.0, 0.0))
+    page.get_by_text("(1) x 0.35").wait_for(timeout=15_000)
+    click_world(page, (0.95, 0.0, 0.43))
+    page.get_by_text("(2) x 0.95").wait_for(timeout=15_000)
+    click_world(page, (2.2, 0.0, 0.43))
+    page.get_by_text("UNREACHABLE").wait_for(timeout=15_000)
+    # Close the browser's own notices (e.g. "Software WebGL rendering detected").
+    for close in page.locator(".mantine-Notification-root button").all():
+        close.click()
+    page.wait_for_timeout(1000)
+    out = tmp_path / "station.png"
+    if os.environ.get("HOPPER_UPDATE_DOCS") == "1":
+        out = Path(__file__).resolve().parent.parent / "docs" / "station.png"
+        out.parent.mkdir(exist_ok=True)
+    page.screenshot(path=str(out))
+    assert out.stat().st_size > 10_000
