@@ -25,7 +25,6 @@ import serial
 
 from robot_link import (
     Ack,
-    DecodeError,
     FootholdPlan,
     HopEvent,
     LinkStats,
@@ -35,10 +34,9 @@ from robot_link import (
     Phase,
     RobotState,
     Topics,
-    VelocityCommand,
-    decode,
     encode,
 )
+from robot_link.command_inbox import CommandInbox
 from robot_link.onboard import Brain, BrainParams, Target
 from robot_link.onboard.remote import GroundPlanner
 from robot_link.onboard.supervisor import SafetyParams, Supervisor
@@ -167,11 +165,14 @@ class XBeeAdapter:
             name: session.declare_publisher(getattr(t, name))
             for name in ("state", "hop", "ack", "link")
         }
-        self._inbox: collections.deque[tuple[str, bytes, float]] = collections.deque(maxlen=256)
-        self._subs = [
-            session.declare_subscriber(k, self._enqueue)
-            for k in (t.cmd_velocity, t.cmd_mode, t.cmd_footholds)
-        ]
+        self._commands = CommandInbox(
+            session,
+            t,
+            on_velocity=self.supervisor.on_velocity,
+            on_mode=self._on_mode,
+            on_footholds=self._on_footholds,
+            name="xbee",
+        )
         self._info = session.declare_queryable(t.info, self._answer_info)
         self._alive = session.liveliness().declare_token(t.alive)
         self._stop = threading.Event()
@@ -193,8 +194,6 @@ class XBeeAdapter:
         self.robot_mode = Mode.HOP
 
     # --- Zenoh ---------------------------------------------------------------------------------
-    def _enqueue(self, sample) -> None:
-        self._inbox.append((str(sample.key_expr), sample.payload.to_bytes(), time.time()))
 
     def _answer_info(self, query) -> None:
         p = self.supervisor.params
@@ -221,23 +220,10 @@ class XBeeAdapter:
         self._seq[name] += 1
         return self._seq[name]
 
-    def _handle_inbox(self) -> None:
-        t = self.topics
-        while self._inbox:
-            key, payload, arrived = self._inbox.popleft()
-            try:
-                if key == t.cmd_velocity:
-                    self.supervisor.on_velocity(decode(payload, VelocityCommand), arrived)
-                elif key == t.cmd_mode:
-                    self._on_mode(decode(payload, ModeCommand))
-                elif key == t.cmd_footholds:
-                    plan = decode(payload, FootholdPlan)
-                    self._footholds = [Target(f.x, f.z, f.vz) for f in plan.footholds]
-                    if self.supervisor.mode is Mode.FOOTHOLDS:
-                        self.planner.brain.set_footholds(self._footholds)
-            except DecodeError as exc:
-                self.bad_messages += 1
-                print(f"xbee: dropped bad message on {key}: {exc}", file=sys.stderr, flush=True)
+    def _on_footholds(self, plan: FootholdPlan) -> None:
+        self._footholds = [Target(f.x, f.z, f.vz) for f in plan.footholds]
+        if self.supervisor.mode is Mode.FOOTHOLDS:
+            self.planner.brain.set_footholds(self._footholds)
 
     def _ack(self, cmd: ModeCommand, accepted: bool, mode: Mode, reason: str) -> None:
         self._pub["ack"].put(
@@ -462,7 +448,7 @@ class XBeeAdapter:
         while not self._stop.is_set():
             if duration is not None and time.monotonic() - t0 >= duration:
                 break
-            self._handle_inbox()
+            self._commands.drain()
             self._handle_radio()
             self._retry_modes()
             if n % 2 == 0:
@@ -483,8 +469,7 @@ class XBeeAdapter:
     def close(self) -> None:
         self._alive.undeclare()
         self._info.undeclare()
-        for s in self._subs:
-            s.undeclare()
+        self._commands.close()
         for p in self._pub.values():
             p.undeclare()
 

@@ -9,7 +9,6 @@ supervisor run on the simulation thread, so a slow callback never delays the ses
 
 from __future__ import annotations
 
-import collections
 import json
 import math
 import sys
@@ -21,7 +20,6 @@ import zenoh
 
 from robot_link import (
     Ack,
-    DecodeError,
     FootholdPlan,
     HopEvent,
     MessageError,
@@ -32,10 +30,9 @@ from robot_link import (
     RobotState,
     Topics,
     Truth,
-    VelocityCommand,
-    decode,
     encode,
 )
+from robot_link.command_inbox import CommandInbox
 from robot_link.onboard import BrainParams, FirmwareParams, OnboardController, Target
 from robot_link.onboard.supervisor import SafetyParams, Supervisor
 from sim2d import Simulation, terrain_geometry
@@ -95,8 +92,7 @@ class SimNode:
             SafetyParams(vx_max=limits.vx_max, vz_min=limits.vz_min, vz_max=limits.vz_max)
         )
         self._setpoint_clamped = False
-        self.bad_messages = 0
-        self._inbox: collections.deque[tuple[str, bytes, float]] = collections.deque(maxlen=256)
+        self._publish_errors = 0
         self._stop = threading.Event()
         self._seq = {"state": 0, "truth": 0, "hop": 0, "ack": 0}
         t = self.topics
@@ -105,18 +101,23 @@ class SimNode:
         self._pub_truth = session.declare_publisher(t.truth)
         self._pub_hop = session.declare_publisher(t.hop)
         self._pub_ack = session.declare_publisher(t.ack)
-        self._subs = [
-            session.declare_subscriber(t.cmd_velocity, self._enqueue),
-            session.declare_subscriber(t.cmd_mode, self._enqueue),
-            session.declare_subscriber(t.cmd_footholds, self._enqueue),
-        ]
+        self._commands = CommandInbox(
+            session,
+            t,
+            on_velocity=self.supervisor.on_velocity,
+            on_mode=self._on_mode,
+            on_footholds=self._on_footholds,
+            name="sim",
+        )
         self._info = session.declare_queryable(t.info, self._answer_info)
         self._alive = session.liveliness().declare_token(t.alive)
 
     # -- Zenoh callbacks: tiny, they only hand off ------------------------------------------
 
-    def _enqueue(self, sample: zenoh.Sample) -> None:
-        self._inbox.append((str(sample.key_expr), sample.payload.to_bytes(), time.time()))
+    @property
+    def bad_messages(self) -> int:
+        """Commands that did not decode plus messages that could not be published."""
+        return self._commands.bad_messages + self._publish_errors
 
     def _answer_info(self, query: zenoh.Query) -> None:
         query.reply(query.key_expr, json.dumps(self.describe()).encode())
@@ -152,13 +153,13 @@ class SimNode:
         while not self._stop.is_set():
             if duration is not None and self.sim.t - start_sim >= duration:
                 break
-            self._handle_inbox()
+            self._commands.drain()
             self._apply_setpoint()
             self.sim.step(dt)
             try:
                 self._publish()
             except MessageError as exc:  # a bug upstream must not stop the robot
-                self.bad_messages += 1
+                self._publish_errors += 1
                 print(f"sim: could not publish: {exc}", file=sys.stderr, flush=True)
             if self.options.realtime:
                 lag = (self.sim.t - start_sim) - (time.perf_counter() - start_wall)
@@ -166,21 +167,6 @@ class SimNode:
                     self._stop.wait(lag)
                 elif lag < -0.5:  # fell far behind (machine busy): do not try to catch up
                     start_wall = time.perf_counter() - (self.sim.t - start_sim)
-
-    def _handle_inbox(self) -> None:
-        t = self.topics
-        while self._inbox:
-            key, payload, arrived = self._inbox.popleft()
-            try:
-                if key == t.cmd_velocity:
-                    self.supervisor.on_velocity(decode(payload, VelocityCommand), arrived)
-                elif key == t.cmd_mode:
-                    self._on_mode(decode(payload, ModeCommand))
-                elif key == t.cmd_footholds:
-                    self._on_footholds(decode(payload, FootholdPlan))
-            except DecodeError as exc:
-                self.bad_messages += 1
-                print(f"sim: dropped bad message on {key}: {exc}", file=sys.stderr, flush=True)
 
     def _on_footholds(self, plan: FootholdPlan) -> None:
         """Keep the latest plan; follow it at once when already in foothold mode."""
@@ -302,5 +288,4 @@ class SimNode:
         """Undeclare everything (the session itself is closed by its owner)."""
         self._alive.undeclare()
         self._info.undeclare()
-        for sub in self._subs:
-            sub.undeclare()
+        self._commands.close()
