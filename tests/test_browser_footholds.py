@@ -57,3 +57,33 @@ def test_a_click_on_the_box_top_adds_a_foothold_at_its_height_that_reaches_the_r
     assert top.y == 0.0  # snapped to the planar robot's plane
     assert plan.footholds[0].z == 0.0
     page.get_by_text("sent (plan").wait_for(timeout=10_000)
+
+
+def test_the_robot_follows_the_sent_queue_in_foothold_mode(rig, browser, watch):  # noqa: F811
+    page = open_page(browser, rig.url, pad=False, width=1280, height=700)
+    page.wait_for_function(
+        """() => window.__viserPointer && window.__viserPointer.hasSceneClickFilter()
+                 && window.__viserSceneTree
+                 && "/terrain/0" in window.__viserSceneTree.getState()""",
+        timeout=15_000,
+    )
+    click_world(page, (0.3, 0.0, 0.0))
+    page.get_by_text("(1) x 0.30 z 0.00").wait_for(timeout=15_000)
+    # Foothold mode without a plan is refused by the robot, and the page shows why.
+    page.get_by_role("button", name="Start foothold mode").click()
+    page.get_by_text("Last ack: REFUSED to footholds").wait_for(timeout=15_000)
+    page.get_by_role("button", name="Send footholds").click()
+    page.get_by_text("sent (plan").wait_for(timeout=15_000)
+    t0 = max(h.t for h in watch.hops) if watch.hops else 0.0
+    page.get_by_role("button", name="Start foothold mode").click()
+    page.get_by_text("Last ack: accepted to footholds").wait_for(timeout=15_000)
+    assert watch.wait_for(lambda: any(h.has_target and h.t > t0 for h in watch.hops), 15.0), (
+        "no touchdown reported a target"
+    )
+    hop = next(h for h in watch.hops if h.has_target and h.t > t0)
+    assert hop.target_x == pytest.approx(0.3, abs=0.01)
+    assert abs(hop.foot_x - hop.target_x) < 0.2
+    # The achieved footfall is drawn (coloured by its error).
+    page.wait_for_function(
+        """() => "/footfalls" in window.__viserSceneTree.getState()""", timeout=15_000
+    )

@@ -24,6 +24,7 @@ import zenoh
 from groundstation._assets import read_asset
 from robot_link import (
     FootholdPlan,
+    HopEvent,
     Topics,
     Truth,
     VelocityCommand,
@@ -47,6 +48,7 @@ class Watch:
         self.commands: list[tuple[float, VelocityCommand]] = []
         self.truth: Truth | None = None
         self.plans: list[FootholdPlan] = []
+        self.hops: list[HopEvent] = []
         self._lock = threading.Lock()
         self._subs = [
             session.declare_subscriber(t.cmd_velocity, self._on_cmd),
@@ -54,6 +56,9 @@ class Watch:
             session.declare_subscriber(
                 t.cmd_footholds,
                 lambda s: self.plans.append(decode(s.payload.to_bytes(), FootholdPlan)),
+            ),
+            session.declare_subscriber(
+                t.hop, lambda s: self.hops.append(decode(s.payload.to_bytes(), HopEvent))
             ),
         ]
 
