@@ -1,0 +1,103 @@
+"""Chapter 4's algebra against the thesis' own numbers (Table 4.1, Fig. 4.4, eqs. 4.1-4.22)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from robot_link.onboard.launch_landing import (
+    balance_angle_limit,
+    balance_velocity_limit,
+    coupling_correction,
+    jump_plan,
+    launch_lean,
+    launch_liftoff_time,
+    leg_angle_after_apex,
+    push_off_motor_angle,
+    touchdown_angle,
+)
+from robot_link.onboard.leaning import (
+    LeaningGains,
+    LeaningParams,
+    feedforward_gains,
+    leaning_control,
+    leaning_states,
+    pole_placement_gains,
+    tail_torque,
+    toppling_time_constant,
+    wheel_velocity_gain,
+)
+
+P = LeaningParams()
+
+
+def test_plant_constants_match_table_4_1():
+    assert toppling_time_constant(P, P.r_min) == pytest.approx(0.10, abs=0.005)
+    assert wheel_velocity_gain(P, P.r_min) == pytest.approx(-0.032, abs=0.001)
+
+
+def test_pole_placement_gives_the_gains_salto_ran():
+    # triple pole at -12 crouched: k0 = -1728, k1 = -432, k2 = -36 (salto_robot_facts.md)
+    assert pole_placement_gains(-12, -12, -12) == (-36, -432, -1728)
+    k_dd, k_d, k_m = pole_placement_gains(-9, -9, -9)
+    assert (k_dd, k_d, k_m) == (-27, -243, -729)
+    # the closed loop of eq. 4.4 has exactly those poles
+    A = np.array([[k_dd, k_d, k_m], [1, 0, 0], [0, 1, 0]], dtype=float)
+    assert np.allclose(np.sort(np.linalg.eigvals(A).real), [-9, -9, -9], atol=1e-3)
+    a1, a2, a3 = feedforward_gains(-12, -12, -12)
+    assert (a1, a2, a3) == pytest.approx((432 / -1728, -36 / -1728, 1 / -1728))
+
+
+def test_leaning_controller_and_torque():
+    t_t, g_w = toppling_time_constant(P, P.r_min), wheel_velocity_gain(P, P.r_min)
+    states = leaning_states(0.05, 0.0, 0.0, t_t, g_w)
+    assert states == (0.0, 0.05, 0.0)
+    gains = LeaningGains(*pole_placement_gains(-12, -12, -12))
+    # leaning forward at rest: the commanded theta'' pushes it back (k_d theta < 0)
+    acc = leaning_control(states, gains)
+    assert acc == pytest.approx(-432 * 0.05)
+    # eq. 4.1 (tau on the wheel; the chassis feels -tau): upright and still needs none;
+    # holding a forward lean takes exactly the gravity torque; tipping back spins the wheel
+    # forward
+    assert tail_torque(P, P.r_min, 0.0, 0.0) == pytest.approx(0.0)
+    assert tail_torque(P, P.r_min, 0.1, 0.0) == pytest.approx(0.111 * 0.09 * 9.81 * math.sin(0.1))
+    assert tail_torque(P, P.r_min, 0.0, -1.0) > 0.0
+
+
+def test_launch_trajectory_dwells_and_lifts_off_where_the_thesis_says():
+    a, T = 30.0, 0.07
+    theta, rate, acc = launch_lean(8.5 * T, a, T)
+    assert theta == pytest.approx(9 * a * T * T / 8) == pytest.approx(0.165, abs=1e-3)
+    assert rate == pytest.approx(0.0, abs=1e-12) and acc == 0.0
+    assert launch_lean(12 * T, a, T)[0] == pytest.approx(theta)  # the dwell
+    # M = integral of theta returns to 0 at 317 T / 36
+    ts = np.linspace(0.0, 10 * T, 200001)
+    m = np.cumsum([launch_lean(t, a, T)[0] for t in ts]) * (ts[1] - ts[0])
+    crossing = ts[np.where((m[:-1] < 0) & (m[1:] >= 0))[0][0]]
+    assert crossing == pytest.approx(launch_liftoff_time(T), abs=2e-4)
+
+
+def test_jump_planner_push_off_and_coupling():
+    v_xc, theta_c, a = jump_plan(0.0, 0.0, 0.351, 0.0, 3.38, 0.07)
+    # hand-worked eq. 4.6: 0.351 g 3.38 / (2 0.234 g + 3.38^2 + 3.38 * 3.38)
+    expect = 0.351 * 9.81 * 3.38 / (2 * 0.234 * 9.81 + 2 * 3.38**2)
+    assert v_xc == pytest.approx(expect)
+    assert theta_c == pytest.approx(math.atan(expect / 3.38))
+    assert a == pytest.approx(8 * theta_c / (9 * 0.07**2))
+    with pytest.raises(ValueError, match="cannot reach"):
+        jump_plan(0.0, 0.0, 0.1, 1.0, 2.0, 0.07)
+    assert push_off_motor_angle(3.38) == pytest.approx(17 * 3.38 + 18.5)
+    assert leg_angle_after_apex(-4.0) == pytest.approx(65.0)
+    # eq. 4.22: G_omega3 ~ -5e-4, so 60 rad of leg motor adds ~0.014 rad of lean forward
+    assert coupling_correction(1.0, 60.0) == pytest.approx(0.0143, abs=5e-4)
+    assert coupling_correction(-1.0, 60.0) == pytest.approx(-coupling_correction(1.0, 60.0))
+
+
+def test_touchdown_angle_and_balance_limits():
+    t_t = toppling_time_constant(P, P.r_min)
+    assert touchdown_angle(0.5, -4.0, offset=0.0) == pytest.approx(-t_t * 0.5 / (0.09 + t_t * 4.0))
+    assert touchdown_angle(0.0, -4.0) == pytest.approx(math.radians(-1.0))
+    assert balance_angle_limit(-4.0) == pytest.approx(0.040, abs=0.002)  # thesis: +-0.040 rad
+    assert balance_velocity_limit() == pytest.approx(0.20, abs=0.015)  # thesis: ~0.20 m/s
