@@ -46,6 +46,9 @@ class ClientInput:
     """time.monotonic() of the last input frame."""
     frame_command: DriveCommand | None = None
     """What the last frame asked for (None: nothing)."""
+    armed: bool = True
+    """False after this browser became the pilot until its input has been idle once (deadman
+    and drive keys released): a pad held while taking control does not drive off at once."""
     onscreen: bool = False
     """The on-screen Drive switch is on."""
     onscreen_vx: float = 0.0
@@ -78,7 +81,7 @@ class Driver:
         self._last_sent: DriveCommand | None = None
         self._last_send_time = 0.0
         self.commands_sent = 0
-        lease.on_change(lambda old, new: self._lease_changed(old))
+        lease.on_change(self._lease_changed)
 
     # -- per-client state -----------------------------------------------------------------
 
@@ -128,6 +131,10 @@ class Driver:
             c.frames += 1
             c.frame_arrival = now
             c.frame_command, actions = c.pad.feed(frame, self.limits(), c.vz_nominal)
+            if c.frame_command is None:
+                c.armed = True
+            elif not c.armed:
+                c.frame_command = None
             pilot = self.lease.is_pilot(client_id)
             if pilot:
                 self._apply(self._command_of(c, now))
@@ -178,11 +185,16 @@ class Driver:
         """The command being held now (None: the robot hops in place on its own)."""
         return self._active
 
-    def _lease_changed(self, old: int | None) -> None:
-        # The new pilot starts from nothing held: whatever the old one was doing stops.
+    def _lease_changed(self, old: int | None, new: int | None) -> None:
+        # The new pilot starts from nothing held: whatever the old one was doing stops, and
+        # its own pad or keys count only after they have been released once.
         with self._lock:
             if old is not None and old in self._clients:
                 self._clients[old].onscreen = False
+            if new is not None:
+                c = self.client(new)
+                c.armed = c.frame_command is None
+                c.frame_command = None
             self._apply(None)
 
     def _apply(self, cmd: DriveCommand | None) -> None:

@@ -264,7 +264,13 @@ def test_second_browser_cannot_command_until_it_takes_the_lease(rig, browser, wa
     viewer.get_by_text("You are the pilot").wait_for(timeout=15_000)
     pilot.get_by_text("Control taken").wait_for(timeout=15_000)
     pilot.get_by_text("View only").first.wait_for(timeout=15_000)
-    # The new pilot starts with its deadman already held: it commands on the next frames.
+    # Its deadman was already held when it took control: that does not drive off at once;
+    # the deadman must be released and pressed again.
+    viewer.wait_for_timeout(600)
+    assert all(c.vx == 0.0 for _, c in watch.since(t_take))
+    viewer.evaluate("window.__setPad(null, [])")
+    viewer.get_by_text("deadman released").wait_for(timeout=15_000)
+    viewer.evaluate(f"window.__setPad(null, [{DEADMAN}])")
     assert watch.wait_for(lambda: any(c.vx > 0.9 for _, c in watch.since(t_take)), 15.0)
     # The old pilot's pad no longer commands: a NaN stick from it changes nothing.
     pilot.evaluate(f"window.__setPad([0, NaN, 0, 0], [{DEADMAN}])")
@@ -276,7 +282,7 @@ def test_second_browser_cannot_command_until_it_takes_the_lease(rig, browser, wa
     t_close = time.time()
     viewer.context.close()
     assert watch.wait_for(lambda: any(c.vx == 0.0 for _, c in watch.since(t_close)), 3.0)
-    pilot.get_by_text("the pilot is nobody").wait_for(timeout=15_000)
+    pilot.get_by_text("the pilot is nobody").first.wait_for(timeout=15_000)
 
 
 def test_pad_b_held_estops_start_held_clears_and_keyboard_drives(rig, browser, watch):
@@ -299,3 +305,9 @@ def test_pad_b_held_estops_start_held_clears_and_keyboard_drives(rig, browser, w
     page.keyboard.up("w")
     assert watch.wait_for(lambda: any(c.vx == 0.0 for _, c in watch.since(t_up)), 2.0)
     assert next(a for a, c in watch.since(t_up) if c.vx == 0.0) - t_up < 0.3
+    # Space: hop in place, no deadman needed (a Stand first, so the Hop request shows).
+    page.get_by_role("button", name="Stand", exact=True).click()
+    page.get_by_text("Mode: stand").wait_for(timeout=15_000)
+    page.keyboard.press(" ")
+    page.get_by_text("Last ack: accepted to hop").wait_for(timeout=15_000)
+    page.get_by_text("Mode: hop").wait_for(timeout=15_000)
