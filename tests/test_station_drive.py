@@ -1,0 +1,127 @@
+"""The station's drive arbitration with a recording link: who commands, zero at once,
+staleness, re-arming after a takeover, E-stop from anyone."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+
+from groundstation._drive import STALE_S, Driver
+from groundstation._gamepad import InputError
+from groundstation._lease import PilotLease
+from robot_link import ModeRequest
+
+
+class RecordingLink:
+    info = {"planar": True, "limits": {"vx_max": 1.5, "vz_min": 1.9, "vz_max": 4.4}}
+
+    def __init__(self) -> None:
+        self.velocity: list[tuple[float, float]] = []
+        self.modes: list[ModeRequest] = []
+
+    def send_velocity(self, vx, vz, *, vy=0.0, yaw_rate=0.0):
+        self.velocity.append((vx, vz))
+
+    def send_mode(self, mode):
+        self.modes.append(mode)
+
+
+def pad(vx_axis=0.0, held=(), t_ms=None):
+    buttons = [1.0 if i in held else 0.0 for i in range(17)]
+    return json.dumps(
+        {
+            "t_ms": time.time() * 1000 if t_ms is None else t_ms,
+            "pad": {"id": "p", "axes": [0.0, vx_axis, 0.0, 0.0], "buttons": buttons},
+        }
+    )
+
+
+@pytest.fixture
+def rig():
+    link, lease = RecordingLink(), PilotLease()
+    return link, lease, Driver(link, lease)
+
+
+def test_only_the_pilot_commands_and_release_sends_zero_once(rig):
+    link, lease, drv = rig
+    lease.acquire_if_free(1)
+    drv.on_frame(2, pad(-1.0, held=[4]))  # a watcher: nothing
+    assert link.velocity == []
+    drv.on_frame(1, pad(-1.0, held=[4]))
+    assert link.velocity == [(1.0, 3.0)]
+    drv.on_frame(1, pad(-1.0, held=[4]))  # unchanged and within 1/20 s: not resent
+    assert len(link.velocity) == 1
+    drv.on_frame(1, pad(-1.0))  # deadman released
+    drv.on_frame(1, pad(-1.0))
+    assert link.velocity[1:] == [(0.0, 3.0)]
+
+
+def test_a_silent_browser_stops_commanding_after_the_stale_time(rig):
+    link, lease, drv = rig
+    lease.acquire_if_free(1)
+    drv.on_frame(1, pad(-0.5, held=[4]))
+    time.sleep(STALE_S + 0.05)
+    drv.tick()
+    assert link.velocity[-1] == (0.0, 3.0) and drv.active is None
+
+
+def test_a_bad_frame_stops_commanding_and_is_reported(rig):
+    link, lease, drv = rig
+    lease.acquire_if_free(1)
+    drv.on_frame(1, pad(-1.0, held=[4]))
+    with pytest.raises(InputError):
+        drv.on_frame(1, '{"t_ms": 1, "pad": {"id": "p", "axes": [null], "buttons": []}}')
+    assert link.velocity[-1] == (0.0, 3.0)
+    assert drv.client(1).bad_frames == 1
+
+
+def test_takeover_with_the_deadman_held_needs_a_release_first(rig):
+    link, lease, drv = rig
+    lease.acquire_if_free(1)
+    drv.on_frame(2, pad(-1.0, held=[4]))
+    lease.take(2)
+    drv.on_frame(2, pad(-1.0, held=[4]))
+    assert link.velocity == []
+    drv.on_frame(2, pad(-1.0))
+    drv.on_frame(2, pad(-1.0, held=[4]))
+    assert link.velocity == [(1.0, 3.0)]
+
+
+def test_losing_the_lease_or_leaving_stops_the_command(rig):
+    link, lease, drv = rig
+    lease.acquire_if_free(1)
+    drv.on_frame(1, pad(-1.0, held=[4]))
+    lease.take(2)
+    assert link.velocity[-1] == (0.0, 3.0)
+    drv.on_frame(2, pad(-1.0))
+    drv.on_frame(2, pad(-0.5, held=[4]))
+    n = len(link.velocity)
+    drv.forget(2)
+    assert len(link.velocity) == n + 1 and link.velocity[-1] == (0.0, 3.0)
+
+
+def test_estop_from_a_watcher_clear_only_from_the_pilot(rig):
+    link, lease, drv = rig
+    lease.acquire_if_free(1)
+    for t in (0, 600):  # B held 0.6 s by a watcher
+        drv.on_frame(2, pad(held=[1], t_ms=t))
+    assert link.modes == [ModeRequest.ESTOP]
+    for t in (0, 1100):  # Start held 1.1 s by the watcher: ignored
+        drv.on_frame(2, pad(held=[9], t_ms=t))
+    for t in (0, 1100):  # ... and by the pilot: cleared
+        drv.on_frame(1, pad(held=[9], t_ms=t))
+    assert link.modes == [ModeRequest.ESTOP, ModeRequest.CLEAR_ESTOP]
+
+
+def test_on_screen_drive_is_the_fallback(rig):
+    link, lease, drv = rig
+    lease.acquire_if_free(1)
+    drv.set_onscreen(1, True, 0.4, 3.5)
+    assert link.velocity == [(0.4, 3.5)]
+    drv.on_frame(1, pad(-1.0, held=[4]))  # the pad takes over while its deadman is held
+    assert link.velocity[-1] == (1.0, 3.5)
+    drv.set_onscreen(1, False, 0.4, 3.5)
+    drv.on_frame(1, pad(0.0))
+    assert link.velocity[-1] == (0.0, 3.5)
