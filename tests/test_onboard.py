@@ -173,3 +173,26 @@ def test_firmware_integrates_the_gyro_and_cuts_power_beyond_60_degrees():
         t += 0.001
         out = ctl.step(_Reading(t, 2.0))
     assert ctl.phase == "fallen" and out.leg_limp and out.tail_torque == 0.0
+
+
+def test_onboard_stack_stands_balanced_then_hops_again():
+    from sim2d import Simulation
+
+    ctl = OnboardController()  # onboard estimation: gyro, encoders, no truth
+    sim = Simulation(seed=0, controller=ctl)
+    sim.run(hops=4)
+    ctl.set_hopping(False)
+    sim.step(3.0)
+    hops = ctl.hops
+    samples = []
+    for _ in range(30):  # 30 s standing on the point foot, balanced by the leaning controller
+        sim.step(1.0)
+        samples.append(sim.truth())
+    assert ctl.hops == hops
+    assert all(s.in_stance and not s.fallen for s in samples)
+    assert max(abs(s.pitch) for s in samples[5:]) < math.radians(2.0)
+    wheel = sim.robot.chassis.angular_velocity - sim.robot.wheel.angular_velocity
+    assert abs(wheel) < 100.0  # the wheel's speed is regulated, short of its 120 rad/s
+    ctl.set_hopping(True)
+    sim.run(hops=4)
+    assert not sim.fallen and ctl.hops == hops + 4

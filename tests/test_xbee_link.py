@@ -192,10 +192,10 @@ def test_unplugged_radio_is_reported_the_robot_holds_then_stops_and_replug_recov
     assert any(not t.in_stance for t in link.truths[-25:]), "should still hop (watchdog hold)"
 
     # ... then stop: after 3 s without setpoints it stops pushing off and, once slow enough
-    # (a hop or two), comes down: a 1.5 s stretch without flight within 10 s of the unplug
+    # (a hop or two), stands balanced: 1.5 s standing within 10 s of the unplug
     def stopped() -> bool:
         recent = [t for t in link.truths[-75:] if t.t >= link.truths[-1].t - 1.5]
-        return len(recent) > 40 and all(t.in_stance or t.fallen for t in recent)
+        return len(recent) > 40 and all(t.in_stance and not t.fallen for t in recent)
 
     link.wait(stopped, max(0.5, 10.0 - (time.monotonic() - t_unplug)), "the robot to stop")
     assert link.adapter.poll() is None and link.emulator.poll() is None  # nothing restarted

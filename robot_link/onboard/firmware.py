@@ -7,7 +7,8 @@ What Salto-1P's microcontroller does (thesis sections 2.2 "Physical experiments"
 * attitude: gyro integration at 500 Hz (:mod:`.attitude`), initial roll/pitch from the
   accelerometer at rest; SHOVE adds its correction right after liftoff;
 * 1 kHz PD attitude control on the tail in flight toward the brain's touchdown pitch, tail
-  brake in stance, balance PD when standing; e-stop (actuators off) beyond 60 degrees;
+  brake in stance, the leaning controller of section 4.2 when standing; e-stop (actuators
+  off) beyond 60 degrees;
 * leg control: the motor holds the touchdown leg length in flight and goes to the brain's
   push-off angle at touchdown;
 * touchdown when the spring twist exceeds a threshold at least ``lockout`` after liftoff;
@@ -29,6 +30,16 @@ from dataclasses import dataclass, field
 
 from .attitude import attitude_from_accelerometer
 from .brain import Brain, BrainParams, Target
+from .leaning import (
+    LeaningGains,
+    LeaningParams,
+    leaning_control,
+    leaning_states,
+    pole_placement_gains,
+    tail_torque,
+    toppling_time_constant,
+    wheel_velocity_gain,
+)
 from .leg_model import LegParams, motor_angle_at_rest
 from .observer import ObserverParams, StanceObserver, cg_velocity_from_leg
 from .raibert import ControllerOutput
@@ -63,10 +74,11 @@ class FirmwareParams:
     """Flight pitch PD derivative gain, N m s/rad."""
     kd_tail_brake: float = 1.5e-3
     """Stance tail brake on the wheel speed, N m s/rad (section 2.2)."""
-    kp_stand: float = 0.6
-    """Balance PD gain when standing, N m/rad."""
-    kd_stand: float = 0.06
-    """Balance PD derivative gain when standing, N m s/rad."""
+    balance_pole: float = -9.0
+    """Triple closed-loop pole of the leaning controller when standing, 1/s (section 4.3:
+    -9 with the leg extended, -12 crouched)."""
+    leaning: LeaningParams = field(default_factory=LeaningParams)
+    """Mass properties for the leaning controller (Table 4.1)."""
     tail_torque_max: float = 0.045
     """Tail torque command limit, N m (stall torque)."""
     td_twist: float = 0.05
@@ -141,6 +153,8 @@ class OnboardController:
         self.brain = brain if hasattr(brain, "plan_flight") else Brain(brain)
         self.out = ControllerOutput()
         self._q_td = motor_angle_at_rest(self.fw.leg, self.fw.td_leg_length)
+        lam = self.fw.balance_pole
+        self._balance_gains = LeaningGains(*pole_placement_gains(lam, lam, lam))
         self.observer = StanceObserver(self.fw.observer)
         self.estop = False
         self.hopping = True
@@ -306,7 +320,7 @@ class OnboardController:
             self._liftoff(r)
             return out
         if self._standing:
-            tau = fw.kp_stand * (0.0 - pitch) - fw.kd_stand * r.gyro_y
+            tau = self._balance_torque(pitch, r.gyro_y, self._tail_rate(r), obs.leg_length)
             rest = fw.stand_leg_length - fw.stand_damping * obs.leg_rate
             out.leg_motor_cmd = motor_angle_at_rest(fw.leg, rest)
         else:
@@ -323,6 +337,17 @@ class OnboardController:
         if prev is None:
             return 0.0
         return (r.tail_angle - prev) / self.fw.tick
+
+    def _balance_torque(self, pitch: float, rate: float, wheel_rate: float, r: float) -> float:
+        """Standing: the leaning controller of section 4.2 balancing upright (M_c = 0), its
+        theta'' turned into a wheel torque by eq. 4.1; returned as the torque on the chassis.
+        Unlike a PD on the pitch alone it also regulates the wheel's speed (through M), which
+        would otherwise creep up to its free speed and leave no torque to balance with."""
+        lp = self.fw.leaning
+        t_t = toppling_time_constant(lp, r)
+        states = leaning_states(pitch, rate, wheel_rate, t_t, wheel_velocity_gain(lp, r))
+        theta_ddot = leaning_control(states, self._balance_gains)
+        return -tail_torque(lp, r, pitch, theta_ddot)
 
     def _limp(self, r) -> ControllerOutput:
         out = self.out
