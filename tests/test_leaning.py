@@ -101,3 +101,12 @@ def test_touchdown_angle_and_balance_limits():
     assert touchdown_angle(0.0, -4.0) == pytest.approx(math.radians(-1.0))
     assert balance_angle_limit(-4.0) == pytest.approx(0.040, abs=0.002)  # thesis: +-0.040 rad
     assert balance_velocity_limit() == pytest.approx(0.20, abs=0.015)  # thesis: ~0.20 m/s
+
+
+def test_land_mode_balances_a_hard_landing_and_fails_far_outside_the_limit():
+    from hopper.experiments.landing_limits import balances
+
+    assert balances(-4.0)  # eq. 4.12's angle, then the leaning controller: stands
+    assert balances(-4.0, angle_error=0.01) and balances(-4.0, velocity_error=0.05)
+    assert not balances(-4.0, angle_error=0.08)  # twice eq. 4.13's limit
+    assert not balances(-4.0, velocity_error=0.4)  # twice eq. 4.14's

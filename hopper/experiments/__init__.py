@@ -12,6 +12,7 @@ from . import (
     dead_reckoning,
     foam,
     hop_in_place,
+    landing_limits,
     moving_platform,
     pitch_disturbance,
     random_walk,
@@ -28,6 +29,7 @@ EXPERIMENTS = {
     "moving-platform": moving_platform,
     "foam": foam,
     "step-teleop": step_teleop,
+    "landing-limits": landing_limits,
     "all": summary,
 }
 """Experiment name -> module with ``add_arguments`` and ``run``."""

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 from .attitude import attitude_from_accelerometer
 from .brain import Brain, BrainParams, Target
+from .launch_landing import touchdown_angle
 from .leaning import (
     LeaningGains,
     LeaningParams,
@@ -74,6 +75,10 @@ class FirmwareParams:
     """Flight pitch PD derivative gain, N m s/rad."""
     kd_tail_brake: float = 1.5e-3
     """Stance tail brake on the wheel speed, N m s/rad (section 2.2)."""
+    land_pitch_offset: float = 0.0
+    """Added to eq. 4.12's touchdown angle in land mode, rad. Salto-1P needed -1 degree
+    against its leg motor's retraction kick (section 4.3); this simulated robot's balance window
+    is centred without it (``hopper experiment landing-limits``)."""
     balance_pole: float = -9.0
     """Triple closed-loop pole of the leaning controller when standing, 1/s (section 4.3:
     -9 with the leg extended, -12 crouched)."""
@@ -158,6 +163,7 @@ class OnboardController:
         self.observer = StanceObserver(self.fw.observer)
         self.estop = False
         self.hopping = True
+        self.landing = False
         self.attitude_offset = 0.0
         """Added to mocap attitude (chapter 2 experiments: touchdown-angle noise), rad."""
         self.hop_infos: list[HopInfo] = []
@@ -195,6 +201,13 @@ class OnboardController:
     def set_estop(self, on: bool) -> None:
         self.estop = bool(on)
 
+    def set_landing(self, on: bool) -> None:
+        """Land (chapter 4): the next touchdown uses eq. 4.12's angle for the predicted
+        touchdown velocity and ends in a balanced stand, whatever the speed."""
+        self.landing = bool(on)
+        if self.landing:
+            self.hopping = False
+
     def set_hopping(self, on: bool) -> None:
         self.hopping = bool(on)
 
@@ -221,6 +234,16 @@ class OnboardController:
         self._motor_cmd = self._q_td
         self._first_stance = True
         self._tail_prev: float | None = None
+        self._land_pitch = math.radians(-1.0)
+
+    def assume_flight(self, x: float, z: float, vx: float, vz: float, pitch: float) -> None:
+        """Start from a known flight state (m, m/s, rad) with the touchdown lockout over:
+        for experiments that drop the robot onto the ground in a given state."""
+        self.phase = PHASE_FLIGHT
+        self.x, self.z, self.vx, self.vz, self.pitch = x, z, vx, vz, pitch
+        self.t_lo = -math.inf
+        self.brain.td_pitch_cmd = pitch
+        self._land_pitch = pitch
 
     def initialize_attitude(self, accel_x: float, accel_z: float) -> None:
         """Initial pitch from an accelerometer sample taken at rest (section 3.2)."""
@@ -293,7 +316,8 @@ class OnboardController:
             else:
                 if self._ticks % fw.plan_every == 0:
                     self._plan()
-                tau = fw.kp_pitch * (self.brain.td_pitch_cmd - pitch) - fw.kd_pitch * r.gyro_y
+                target = self._land_pitch if self.landing else self.brain.td_pitch_cmd
+                tau = fw.kp_pitch * (target - pitch) - fw.kd_pitch * r.gyro_y
                 out.tail_torque = min(max(tau, -fw.tail_torque_max), fw.tail_torque_max)
                 out.leg_motor_cmd = self._q_td
                 return out
@@ -357,6 +381,14 @@ class OnboardController:
         return out
 
     def _plan(self) -> None:
+        if self.landing:
+            _, _, vz_td = self.brain.predicted_touchdown(
+                self.x, self.z, self.vx, self.vz, self.foot[1]
+            )
+            self._land_pitch = touchdown_angle(
+                self.vx, min(vz_td, -0.5), p=self.fw.leaning, offset=self.fw.land_pitch_offset
+            )
+            return
         self.brain.plan_flight(self.x, self.z, self.vx, self.vz, self.foot[1], self.hopping)
 
     def _touchdown(self, r, l_enc: float, s: float, c: float) -> None:
@@ -368,7 +400,7 @@ class OnboardController:
         self.foot = (self.x - l_enc * s, self.z - l_enc * c)
         self.observer.start(r.crank_angle, self.vx * s + self.vz * c)
         arrived = self.brain.on_touchdown()
-        if self.hopping or abs(self.vx) > fw.stand_max_speed:
+        if not self.landing and (self.hopping or abs(self.vx) > fw.stand_max_speed):
             push = self.brain.touchdown_push()
             self._motor_cmd = min(max(self._q_td + push, 0.0), fw.motor_angle_max)
             self._standing = False
