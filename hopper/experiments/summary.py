@@ -92,6 +92,24 @@ ROWS = (
         [],
         [("joystick onto the 0.43 m step and back", "done (Fig. 3.9)", "success", "{}")],
     ),
+    (
+        "landing-limits",
+        [],
+        [
+            (
+                "balanced landing at -4 m/s: angle error limit",
+                "0.040 rad (eq. 4.13)",
+                "angle_limit_rad",
+                "{:.3f} rad",
+            ),
+            (
+                "balanced landing: velocity error limit",
+                "0.20 m/s (eq. 4.14)",
+                "velocity_limit_mps",
+                "{:.2f} m/s",
+            ),
+        ],
+    ),
 )
 
 
