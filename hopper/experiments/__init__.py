@@ -13,6 +13,7 @@ from . import (
     foam,
     hop_in_place,
     landing_limits,
+    leaping,
     moving_platform,
     pitch_disturbance,
     random_walk,
@@ -30,6 +31,9 @@ EXPERIMENTS = {
     "foam": foam,
     "step-teleop": step_teleop,
     "landing-limits": landing_limits,
+    "leap-precision": leaping.precision,
+    "leap-targets": leaping.targets,
+    "leap-grid": leaping.grid,
     "all": summary,
 }
 """Experiment name -> module with ``add_arguments`` and ``run``."""

@@ -30,10 +30,16 @@ from dataclasses import dataclass, field
 
 from .attitude import attitude_from_accelerometer
 from .brain import Brain, BrainParams, Target
-from .launch_landing import touchdown_angle
+from .launch_landing import (
+    jump_plan,
+    launch_liftoff_time,
+    launch_momentum_command,
+    touchdown_angle,
+)
 from .leaning import (
     LeaningGains,
     LeaningParams,
+    feedforward_gains,
     leaning_control,
     leaning_states,
     pole_placement_gains,
@@ -79,9 +85,22 @@ class FirmwareParams:
     """Added to eq. 4.12's touchdown angle in land mode, rad. Salto-1P needed -1 degree
     against its leg motor's retraction kick (section 4.3); this simulated robot's balance window
     is centred without it (``hopper experiment landing-limits``)."""
-    balance_pole: float = -9.0
+    balance_pole: float = -12.0
     """Triple closed-loop pole of the leaning controller when standing, 1/s (section 4.3:
-    -9 with the leg extended, -12 crouched)."""
+    -12 crouched, -9 with the leg extended)."""
+    leap_push_slope: float = 14.6
+    """Leap push-off, eq. 4.19's form ``push = slope r_c + offset``: rad of leg motor per m/s
+    of liftoff leg speed, measured on this simulated robot (Salto-1P: 17)."""
+    leap_push_offset: float = 13.1
+    """Eq. 4.19's offset, rad (Salto-1P: 18.5)."""
+    leap_push_delay: tuple[tuple[float, float], ...] = (
+        (30.0, 0.145),
+        (50.0, 0.115),
+        (70.0, 0.102),
+        (84.0, 0.097),
+    )
+    """Measured time from the leg motor's start to liftoff, by push angle (rad, s): the leg
+    motor starts this long before the planned liftoff (Salto-1P: ~0.14 s)."""
     leaning: LeaningParams = field(default_factory=LeaningParams)
     """Mass properties for the leaning controller (Table 4.1)."""
     tail_torque_max: float = 0.045
@@ -98,8 +117,9 @@ class FirmwareParams:
     """No liftoff before this time into stance, s."""
     estop_angle: float = math.radians(60.0)
     """|pitch| beyond which the firmware cuts the actuators, rad."""
-    stand_leg_length: float = 0.170
-    """Rest leg length when hopping stops, m."""
+    stand_leg_length: float = 0.095
+    """Rest leg length when standing, m: crouched near r_min, as chapter 4 balances and
+    launches (the inertia about the foot is smallest there, so the wheel can lean the robot)."""
     stand_damping: float = 0.03
     """Rest-length change per leg rate when standing, s."""
     stand_max_speed: float = 0.1
@@ -159,7 +179,10 @@ class OnboardController:
         self.out = ControllerOutput()
         self._q_td = motor_angle_at_rest(self.fw.leg, self.fw.td_leg_length)
         lam = self.fw.balance_pole
-        self._balance_gains = LeaningGains(*pole_placement_gains(lam, lam, lam))
+        # zeros on the poles (eq. 4.5): M follows M_c exactly (pole-zero cancellation)
+        self._balance_gains = LeaningGains(
+            *pole_placement_gains(lam, lam, lam), *feedforward_gains(lam, lam, lam)
+        )
         self.observer = StanceObserver(self.fw.observer)
         self.estop = False
         self.hopping = True
@@ -201,6 +224,17 @@ class OnboardController:
     def set_estop(self, on: bool) -> None:
         self.estop = bool(on)
 
+    def start_leap(self, a: float, T: float, push: float) -> bool:
+        """Leap from standing (section 4.2): lean along the Fig. 4.4 trajectory (scale a rad/s^2,
+        T s) under the leaning controller with its feedforward, start the leg motor ``push`` rad
+        above the standing angle ``leap_push_lead`` before liftoff at 317 T / 36, then land
+        balanced. Returns False (nothing done) unless standing."""
+        if not (self.phase == PHASE_STANCE and self._standing) or self.estop:
+            return False
+        self._leap = (self.t, a, T, push)
+        self.hopping = False
+        return True
+
     def set_landing(self, on: bool) -> None:
         """Land (chapter 4): the next touchdown uses eq. 4.12's angle for the predicted
         touchdown velocity and ends in a balanced stand, whatever the speed."""
@@ -235,6 +269,7 @@ class OnboardController:
         self._first_stance = True
         self._tail_prev: float | None = None
         self._land_pitch = math.radians(-1.0)
+        self._leap: tuple[float, float, float, float] | None = None
 
     def assume_flight(self, x: float, z: float, vx: float, vz: float, pitch: float) -> None:
         """Start from a known flight state (m, m/s, rad) with the touchdown lockout over:
@@ -329,6 +364,12 @@ class OnboardController:
         self.x = self.foot[0] + obs.leg_length * s
         self.z = self.foot[1] + obs.leg_length * c
         ts = r.t - self.t_td
+        if self._leap is not None:
+            tau = self._leap_tick(r, obs, l_enc)
+            if self._leap is None:  # lifted off this tick
+                return out
+            out.tail_torque = min(max(tau, -fw.tail_torque_max), fw.tail_torque_max)
+            return out
         if self._standing and self.hopping:
             self._standing = False
             q0 = motor_angle_at_rest(fw.leg, l_enc)
@@ -362,7 +403,60 @@ class OnboardController:
             return 0.0
         return (r.tail_angle - prev) / self.fw.tick
 
-    def _balance_torque(self, pitch: float, rate: float, wheel_rate: float, r: float) -> float:
+    def leap_to(self, x_c: float, z_c: float, v_zc: float, T: float = 0.07) -> bool:
+        """Leap from standing to land the foot at (x_c, z_c) (m) with liftoff vz ``v_zc``
+        (m/s): the jump planner (eqs. 4.6-4.8) from the estimated foot position gives the lean
+        and ``a``; the liftoff leg speed ``v_zc / cos(theta_c)`` gives the push (eq. 4.19)."""
+        _, theta_c, a = jump_plan(self.foot[0], self.foot[1], x_c, z_c, v_zc, T, self.fw.leaning)
+        return self.start_leap(a, T, self.leap_push(v_zc / math.cos(theta_c)))
+
+    def leap_push(self, r_c: float) -> float:
+        """Push-off angle (rad above the crouched standing angle) for liftoff leg speed r_c
+        (m/s), eq. 4.19's linear form with this robot's constants."""
+        return self.fw.leap_push_slope * r_c + self.fw.leap_push_offset
+
+    def _push_delay(self, push: float) -> float:
+        table = self.fw.leap_push_delay
+        if push <= table[0][0]:
+            return table[0][1]
+        for (p0, d0), (p1, d1) in zip(table, table[1:], strict=False):
+            if push <= p1:
+                return d0 + (d1 - d0) * (push - p0) / (p1 - p0)
+        return table[-1][1]
+
+    def _leap_tick(self, r, obs, l_enc: float) -> float:
+        fw = self.fw
+        t0, a, T, push = self._leap
+        t_rel = r.t - t0
+        m_c = launch_momentum_command(t_rel, a, T)
+        tau = self._balance_torque(self.pitch, r.gyro_y, self._tail_rate(r), obs.leg_length, m_c)
+        if t_rel >= launch_liftoff_time(T) - self._push_delay(push):
+            if self._standing:  # the push starts: from here on a normal stance to liftoff
+                self._standing = False
+                q0 = motor_angle_at_rest(fw.leg, l_enc)
+                self._motor_cmd = min(q0 + push, fw.motor_angle_max)
+            self.out.leg_motor_cmd = self._motor_cmd
+            ts = r.t - self.t_td
+            if ts >= fw.min_stance and (
+                l_enc >= fw.leg.leg_max - fw.lo_extension_margin
+                or (r.spring_twist < fw.lo_twist and obs.leg_rate > 0.0)
+            ):
+                self._leap = None
+                self.landing = True  # the flight ends in a balanced landing (eq. 4.12)
+                self._liftoff(r)
+        else:
+            rest = fw.stand_leg_length - fw.stand_damping * obs.leg_rate
+            self.out.leg_motor_cmd = motor_angle_at_rest(fw.leg, rest)
+        return tau
+
+    def _balance_torque(
+        self,
+        pitch: float,
+        rate: float,
+        wheel_rate: float,
+        r: float,
+        m_c: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
+    ) -> float:
         """Standing: the leaning controller of section 4.2 balancing upright (M_c = 0), its
         theta'' turned into a wheel torque by eq. 4.1; returned as the torque on the chassis.
         Unlike a PD on the pitch alone it also regulates the wheel's speed (through M), which
@@ -370,7 +464,7 @@ class OnboardController:
         lp = self.fw.leaning
         t_t = toppling_time_constant(lp, r)
         states = leaning_states(pitch, rate, wheel_rate, t_t, wheel_velocity_gain(lp, r))
-        theta_ddot = leaning_control(states, self._balance_gains)
+        theta_ddot = leaning_control(states, self._balance_gains, m_c)
         return -tail_torque(lp, r, pitch, theta_ddot)
 
     def _limp(self, r) -> ControllerOutput:

@@ -1,0 +1,167 @@
+"""``hopper experiment leap-precision`` and ``leap-targets``: targeted leaps with balanced
+landings (thesis section 4.4, Figs. 4.8-4.9).
+
+The robot stands crouched on its point foot (the leaning controller), leans along the Fig. 4.4
+trajectory, pushes off at ``317 T / 36`` and lands balanced (eq. 4.12, then the leaning
+controller). As in the thesis, motion capture gives position and velocity (the planner's foot
+position; the touchdown plan's velocity).
+
+* leap-grid (Fig. 4.6): launch angles 0, +-0.110, +-0.165 rad x leg speeds 1.88, 2.88,
+  3.88 m/s x 4 trials; errors at liftoff from the truth. Keys: ``trials, landed,
+  launch_angle_err_std_rad, vx_err_std_mps, vz_err_std_mps`` (thesis: 57 of 60 landed, angle
+  error std 0.023 rad).
+* leap-precision: 10 leaps with the thesis' fixed parameters a = 30 rad/s^2, T = 0.07 s,
+  r_c = 3.38 m/s. Keys: ``jumps, landed, distance_mean_m, distance_std_m`` (thesis: 0.351 m,
+  0.016 m).
+* leap-targets: from ``--start`` to each of ``--targets`` in turn, each leap planned by eqs.
+  4.6-4.8 from where the foot really is. Keys: ``errors_m, landed`` (thesis: 0.008, 0.010,
+  -0.020 m).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+
+__all__ = ["grid", "leap_and_land", "precision", "standing_sim", "targets"]
+
+
+def standing_sim(seed: int, x: float = 0.0):
+    """A robot (onboard stack, mocap) standing crouched at foot position ~x."""
+    from robot_link.onboard import FirmwareParams, OnboardController
+    from sim2d import Simulation
+
+    ctl = OnboardController(FirmwareParams(mocap=True))
+    sim = Simulation(seed=seed, controller=ctl)
+    sim.reset(x=x)
+    ctl.set_hopping(False)
+    sim.step(3.0)  # the drop, a bounce or two, then standing
+    return sim
+
+
+def leap_and_land(sim, start) -> tuple[bool, float]:
+    """Run one leap started by ``start(ctl)``; returns (landed balanced, foot x after)."""
+    ctl = sim.controller
+    if not start(ctl):
+        return False, sim.truth().foot_x
+    sim.step(2.5)  # launch ~0.6 s, flight ~0.7 s, landing and settling
+    tr = sim.truth()
+    landed = not tr.fallen and tr.in_stance and ctl._standing and abs(tr.pitch) < 0.1
+    if landed:
+        ctl.landing = False
+    return landed, tr.foot_x
+
+
+def add_precision_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--jumps", type=int, default=10)
+    p.add_argument("--a", type=float, default=30.0, help="lean scale a, rad/s^2")
+    p.add_argument("--T", type=float, default=0.07, help="lean time scale T, s")
+    p.add_argument("--rc", type=float, default=3.38, help="liftoff leg speed, m/s")
+
+
+def run_precision(args: argparse.Namespace) -> dict:
+    distances, landed = [], 0
+    for i in range(args.jumps):
+        sim = standing_sim(args.seed + i)
+        x0 = sim.truth().foot_x
+        ok, x1 = leap_and_land(sim, lambda c: c.start_leap(args.a, args.T, c.leap_push(args.rc)))
+        landed += ok
+        distances.append(x1 - x0)
+    return {
+        "experiment": "leap-precision",
+        "seed": args.seed,
+        "jumps": args.jumps,
+        "landed": landed,
+        "distance_mean_m": statistics.fmean(distances),
+        "distance_std_m": statistics.pstdev(distances),
+    }
+
+
+def add_targets_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--start", type=float, default=-0.234, help="start foot x, m")
+    p.add_argument("--targets", default="0,0.10,0.40", help="target foot x list, m")
+    p.add_argument("--vz", type=float, default=2.2, help="liftoff vz of each leap, m/s")
+
+
+def run_targets(args: argparse.Namespace) -> dict:
+    targets = [float(v) for v in args.targets.split(",") if v.strip()]
+    sim = standing_sim(args.seed, x=args.start)
+    errors, landed = [], 0
+    for xt in targets:
+        ok, x1 = leap_and_land(sim, lambda c, xt=xt: c.leap_to(xt, 0.0, args.vz))
+        errors.append(x1 - xt)
+        landed += ok
+        if not ok:
+            break
+    return {
+        "experiment": "leap-targets",
+        "seed": args.seed,
+        "targets_m": targets,
+        "errors_m": errors,
+        "landed": landed,
+    }
+
+
+def add_grid_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--trials", type=int, default=4, help="trials per grid point")
+    p.add_argument("--T", type=float, default=0.07, help="lean time scale T, s")
+
+
+def run_grid(args: argparse.Namespace) -> dict:
+    """Fig. 4.6: launch angles 0, +-0.110, +-0.165 rad x leg speeds 1.88, 2.88, 3.88 m/s."""
+    import math
+
+    angle_err, vx_err, vz_err, landed, trials = [], [], [], 0, 0
+    for theta_c in (0.0, 0.110, -0.110, 0.165, -0.165):
+        for r_c in (1.88, 2.88, 3.88):
+            for k in range(args.trials):
+                sim = standing_sim(args.seed + 100 * trials + k)
+                ctl = sim.controller
+                a = 8.0 * theta_c / (9.0 * args.T**2)
+                trials += 1
+                if not ctl.start_leap(a, args.T, ctl.leap_push(r_c)):
+                    continue
+                while sim.truth().in_stance and not sim.fallen:
+                    sim.step(0.0005)
+                tr = sim.truth()
+                angle_err.append(tr.pitch - theta_c)
+                vx_err.append(tr.vx - r_c * math.sin(theta_c))
+                vz_err.append(tr.vz - r_c * math.cos(theta_c))
+                ok, _ = leap_and_land(sim, lambda c: True)
+                landed += ok
+    return {
+        "experiment": "leap-grid",
+        "seed": args.seed,
+        "trials": trials,
+        "landed": landed,
+        "launch_angle_err_std_rad": statistics.pstdev(angle_err),
+        "launch_angle_err_mean_rad": statistics.fmean(angle_err),
+        "vx_err_std_mps": statistics.pstdev(vx_err),
+        "vz_err_std_mps": statistics.pstdev(vz_err),
+        "vx_err_mean_mps": statistics.fmean(vx_err),
+        "vz_err_mean_mps": statistics.fmean(vz_err),
+    }
+
+
+class _Experiment:
+    """An experiment entry: a help line, its arguments, its run."""
+
+    def __init__(self, doc: str, add_arguments, run) -> None:
+        self.__doc__ = doc
+        self.add_arguments = add_arguments
+        self.run = run
+
+
+precision = _Experiment(
+    "leap-precision: 10 leaps with fixed parameters (Fig. 4.8)",
+    add_precision_arguments,
+    run_precision,
+)
+targets = _Experiment(
+    "leap-targets: leaps to marks on the floor (Fig. 4.9)", add_targets_arguments, run_targets
+)
+grid = _Experiment(
+    "leap-grid: 5 launch angles x 3 leg speeds x 4 trials (Fig. 4.6)",
+    add_grid_arguments,
+    run_grid,
+)
