@@ -180,6 +180,7 @@ class SimNode:
 
     def _on_mode(self, cmd: ModeCommand) -> None:
         n = len(self._footholds) if self._onboard else 0
+        previous = self.supervisor.mode
         decision = self.supervisor.on_mode(cmd, footholds=n)
         if cmd.mode is ModeRequest.FOOTHOLDS and not self._onboard and not self.supervisor.estop:
             decision = type(decision)(
@@ -187,8 +188,12 @@ class SimNode:
                 self.supervisor.mode,
                 "the reference controller follows no footholds (run with --controller dfphc)",
             )
+        if decision.accepted and cmd.mode is ModeRequest.LEAP:
+            decision = self._leap(decision, previous)
         if decision.accepted:
             self.sim.set_estop(self.supervisor.estop)
+            if cmd.mode is ModeRequest.LAND and self._onboard:
+                self.sim.controller.set_landing(True)
             following = self.supervisor.mode is Mode.FOOTHOLDS
             if self._onboard:
                 self.sim.controller.set_footholds(self._footholds if following else [])
@@ -207,6 +212,24 @@ class SimNode:
             reason=decision.reason,
         )
         self._pub_ack.put(encode(ack))
+
+    def _leap(self, decision, previous: Mode):
+        """LEAP: from standing, to the plan's first foothold (chapter 4); refused (mode
+        unchanged) unless the robot stands."""
+        ctl = self.sim.controller
+        if not self._onboard or not ctl.standing:
+            why = (
+                "the reference controller cannot leap"
+                if not self._onboard
+                else "the robot must stand first (mode stand or land)"
+            )
+            self.supervisor.mode = previous
+            return type(decision)(False, previous, why)
+        f = self._footholds[0]
+        if not ctl.leap_to(f.x, f.z, min(max(f.vz, 1.9), 4.0)):
+            self.supervisor.mode = previous
+            return type(decision)(False, previous, "leap refused by the robot")
+        return decision
 
     def _apply_setpoint(self) -> None:
         if self.supervisor.mode is Mode.FOOTHOLDS:

@@ -79,7 +79,7 @@ def test_mode_command_is_acknowledged_with_its_seq(node_and_station):
         time.sleep(0.01)
     pub.put(encode(ModeCommand(seq=77, t_sent=time.time(), mode=ModeRequest.LEAP)))
     ack = decode(acks.recv().payload.to_bytes(), Ack)
-    assert ack.command_seq == 77 and not ack.accepted and "not available" in ack.reason
+    assert ack.command_seq == 77 and not ack.accepted and "no foothold plan" in ack.reason
 
 
 def test_foothold_plan_is_followed_and_reported_in_hop_events(node_and_station):
@@ -123,3 +123,41 @@ def test_foothold_plan_is_followed_and_reported_in_hop_events(node_and_station):
     assert all(ev.target_x == pytest.approx(0.4) for ev in targeted)
     assert all(abs(ev.error_x) < 0.25 for ev in targeted), targeted
     assert targeted[-1].error_x == pytest.approx(targeted[-1].foot_x - 0.4, abs=1e-5)
+
+
+def test_land_then_leap_to_a_foothold(node_and_station):
+    from robot_link import Foothold, FootholdPlan, Truth
+
+    node, station = node_and_station
+    topics = Topics("salto")
+    acks = station.declare_subscriber(topics.ack, zenoh.handlers.FifoChannel(8))
+    truths = station.declare_subscriber(topics.truth, zenoh.handlers.RingChannel(1))
+    mode_pub = station.declare_publisher(topics.cmd_mode)
+    plan_pub = station.declare_publisher(topics.cmd_footholds)
+    deadline = time.monotonic() + 3
+    while not (mode_pub.matching_status.matching and plan_pub.matching_status.matching):
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    while node.sim.hop_count < 2:
+        time.sleep(0.05)
+    mode_pub.put(encode(ModeCommand(seq=1, t_sent=time.time(), mode=ModeRequest.LAND)))
+    assert decode(acks.recv().payload.to_bytes(), Ack).accepted
+    plan_pub.put(encode(FootholdPlan(seq=1, t_sent=time.time(), footholds=(Foothold(x=0.3),))))
+    time.sleep(0.1)
+    if not node.sim.controller.standing:  # still coming down: a leap is refused, with why
+        mode_pub.put(encode(ModeCommand(seq=9, t_sent=time.time(), mode=ModeRequest.LEAP)))
+        ack = decode(acks.recv().payload.to_bytes(), Ack)
+        assert not ack.accepted and "must stand first" in ack.reason
+    deadline = time.monotonic() + 6
+    while not node.sim.controller.standing:
+        assert time.monotonic() < deadline, "did not land"
+        time.sleep(0.05)
+    time.sleep(1.0)
+    x0 = decode(truths.recv().payload.to_bytes(), Truth).foot_x
+    mode_pub.put(encode(ModeCommand(seq=2, t_sent=time.time(), mode=ModeRequest.LEAP)))
+    ack = decode(acks.recv().payload.to_bytes(), Ack)
+    assert ack.accepted and ack.mode.name == "LEAP", ack
+    time.sleep(3.0)
+    tr = decode(truths.recv().payload.to_bytes(), Truth)
+    assert tr.in_stance and not tr.fallen and node.sim.controller.standing
+    assert abs(tr.foot_x - 0.3) < 0.03 and abs(x0) < 0.25

@@ -47,8 +47,11 @@ def test_estop_latches_until_cleared():
     assert sup.on_mode(ModeCommand(mode=ModeRequest.HOP)).mode is Mode.HOP
 
 
-def test_modes_not_built_yet_are_refused_with_a_reason():
+def test_modes_that_need_footholds_are_refused_without_a_plan():
     sup = Supervisor()
-    decision = sup.on_mode(ModeCommand(mode=ModeRequest.LEAP))
-    assert not decision.accepted and "not available" in decision.reason
-    assert sup.mode is Mode.HOP
+    for req in (ModeRequest.LEAP, ModeRequest.FOOTHOLDS):
+        decision = sup.on_mode(ModeCommand(mode=req))
+        assert not decision.accepted and "no foothold plan" in decision.reason
+        assert sup.mode is Mode.HOP
+    assert sup.on_mode(ModeCommand(mode=ModeRequest.LEAP), footholds=1).mode is Mode.LEAP
+    assert sup.on_mode(ModeCommand(mode=ModeRequest.LAND)).mode is Mode.LAND

@@ -244,6 +244,13 @@ class OnboardController:
 
     def set_hopping(self, on: bool) -> None:
         self.hopping = bool(on)
+        if self.hopping:
+            self.landing = False
+
+    @property
+    def standing(self) -> bool:
+        """Standing balanced on the foot (after stop, land or a leap's landing)."""
+        return self.phase == PHASE_STANCE and self._standing and self._leap is None
 
     def reset(self) -> None:
         """Forget phase and estimates (the robot was put back): flight, at rest, x = 0."""

@@ -25,6 +25,7 @@ __all__ = [
     "coupling_correction",
     "jump_plan",
     "launch_lean",
+    "launch_momentum_command",
     "launch_liftoff_time",
     "leg_angle_after_apex",
     "push_off_motor_angle",
@@ -44,21 +45,29 @@ LAUNCH_SEGMENTS = (
 
 
 def launch_lean(t: float, a: float, T: float) -> tuple[float, float, float]:
-    """(theta_c, theta_c', theta_c'') of the launch lean at time t (s) from its start, for
-    angular acceleration scale ``a`` (rad/s^2) and time scale ``T`` (s): exact integration of
-    :data:`LAUNCH_SEGMENTS` from rest at theta = 0."""
-    th = w = 0.0
+    """(theta_c, its rate, its acceleration) of the launch lean at time t (s) from its start,
+    for angular acceleration scale ``a`` (rad/s^2) and time scale ``T`` (s): exact integration
+    of :data:`LAUNCH_SEGMENTS` from rest at theta = 0."""
+    return launch_momentum_command(t, a, T)[1:]
+
+
+def launch_momentum_command(t: float, a: float, T: float) -> tuple[float, float, float, float]:
+    """The leaning controller's command along the launch: M_c and its first three
+    derivatives, i.e. (integral of theta_c, theta_c, its rate, its acceleration) since eq. 4.2
+    has M' = theta; from rest."""
+    m = th = w = 0.0
     for t0n, t1n, acc0, jerk in LAUNCH_SEGMENTS:
         t0, t1 = t0n * T, t1n * T
         if t <= t0:
             break
         d = min(t, t1) - t0
         acc, j = acc0 * a, jerk * a / T
+        m += th * d + w * d * d / 2.0 + acc * d**3 / 6.0 + j * d**4 / 24.0
         th += w * d + acc * d * d / 2.0 + j * d**3 / 6.0
         w += acc * d + j * d * d / 2.0
         if t < t1:
-            return th, w, acc + j * d
-    return th, w, 0.0
+            return m, th, w, acc + j * d
+    return m, th, w, 0.0
 
 
 def launch_liftoff_time(T: float) -> float:

@@ -121,9 +121,17 @@ class Supervisor:
                 return ModeDecision(False, self.mode, "no foothold plan received")
             self.mode = Mode.FOOTHOLDS
             return ModeDecision(True, self.mode, f"following {footholds} footholds")
-        supported = {ModeRequest.HOP: Mode.HOP, ModeRequest.STAND: Mode.STAND}
-        if req not in supported:
-            return ModeDecision(False, self.mode, f"{req.name.lower()} not available yet")
-        self.mode = supported[req]
-        reason = "" if req is ModeRequest.HOP else "stops hopping, then balances on the leg"
+        if req is ModeRequest.LEAP:
+            if footholds <= 0:
+                return ModeDecision(False, self.mode, "no foothold plan received: leap where?")
+            self.mode = Mode.LEAP
+            return ModeDecision(True, self.mode, "leaps to the first foothold, lands balanced")
+        reasons = {
+            ModeRequest.HOP: (Mode.HOP, ""),
+            ModeRequest.STAND: (Mode.STAND, "stops hopping, then balances on the leg"),
+            ModeRequest.LAND: (Mode.LAND, "lands balanced at the next touchdown (eq. 4.12)"),
+        }
+        if req not in reasons:
+            return ModeDecision(False, self.mode, f"{req.name.lower()} not available")
+        self.mode, reason = reasons[req]
         return ModeDecision(True, self.mode, reason)
