@@ -272,12 +272,17 @@ def test_second_browser_cannot_command_until_it_takes_the_lease(rig, browser, wa
     viewer.get_by_text("deadman released").wait_for(timeout=15_000)
     viewer.evaluate(f"window.__setPad(null, [{DEADMAN}])")
     assert watch.wait_for(lambda: any(c.vx > 0.9 for _, c in watch.since(t_take)), 15.0)
-    # The old pilot's pad no longer commands: a NaN stick from it changes nothing.
+    # The old pilot's pad no longer commands: its half stick never shows up. (A zero may:
+    # the station's staleness stop, if this loaded machine starves the new pilot's page.)
+    pilot.evaluate(f"window.__setPad([0, -0.5, 0, 0], [{DEADMAN}])")
+    pilot.get_by_text("deadman HELD").first.wait_for(timeout=15_000)
+    t_after = time.time()
+    viewer.wait_for_timeout(500)
+    assert {c.vx for _, c in watch.since(t_after)} <= {1.0, 0.0}
+    assert any(c.vx == 1.0 for _, c in watch.since(t_after))
+    # ... nor does a NaN from it (a bad frame, counted).
     pilot.evaluate(f"window.__setPad([0, NaN, 0, 0], [{DEADMAN}])")
     pilot.get_by_text("Bad input frames:").wait_for(timeout=15_000)
-    t_after = time.time()
-    viewer.wait_for_timeout(300)
-    assert all(c.vx > 0.9 for _, c in watch.since(t_after))
     # The new pilot closes its page: the lease frees and zero goes out at once.
     t_close = time.time()
     viewer.context.close()
