@@ -65,3 +65,16 @@ def test_moving_platform_foam_and_step_teleop():
     assert foam["vlo_bias_mps_foam"] < foam["vlo_bias_mps_rigid"] - 0.05
     step = _experiment("step-teleop")
     assert step["success"] and step["touchdowns_on_top"] >= 3
+
+
+def test_leaps_land_balanced_and_on_target():
+    grid = _experiment("leap-grid")
+    assert grid["trials"] == 60 and grid["landed"] >= 57  # thesis: 57 of 60
+    assert grid["launch_angle_err_std_rad"] <= 0.023
+    precision = _experiment("leap-precision")
+    assert precision["landed"] == precision["jumps"] == 10
+    assert precision["distance_std_m"] <= 0.016
+    assert 0.3 < precision["distance_mean_m"] < 0.6
+    targets = _experiment("leap-targets")
+    assert targets["landed"] == 3
+    assert all(abs(e) <= 0.02 for e in targets["errors_m"])

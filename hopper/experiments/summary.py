@@ -110,6 +110,41 @@ ROWS = (
             ),
         ],
     ),
+    (
+        "leap-grid",
+        [],
+        [
+            ("launch grid: landed", "57 of 60 (Fig. 4.6)", "landed", "{} of 60"),
+            (
+                "launch grid: lean angle error std",
+                "0.023 rad",
+                "launch_angle_err_std_rad",
+                "{:.3f} rad",
+            ),
+            ("launch grid: vx error std", "0.079 m/s", "vx_err_std_mps", "{:.3f} m/s"),
+            ("launch grid: vz error std", "0.047 m/s", "vz_err_std_mps", "{:.3f} m/s"),
+        ],
+    ),
+    (
+        "leap-precision",
+        [],
+        [
+            ("10 fixed leaps: distance mean", "0.351 m (Fig. 4.8)", "distance_mean_m", "{:.3f} m"),
+            ("10 fixed leaps: distance std", "0.016 m", "distance_std_m", "{:.4f} m"),
+        ],
+    ),
+    (
+        "leap-targets",
+        [],
+        [
+            (
+                "leaps to 0, 0.10, 0.40 m: errors",
+                "0.008, 0.010, -0.020 m (Fig. 4.9)",
+                "errors_m",
+                "{}",
+            ),
+        ],
+    ),
 )
 
 
@@ -133,6 +168,8 @@ def run(args: argparse.Namespace) -> dict:
         cmd = f"`hopper experiment {' '.join([name, *extra])} --json`"
         for figure, thesis, key, fmt in rows:
             value = res.get(key)
+            if isinstance(value, list):
+                value = ", ".join(f"{v:+.3f}" for v in value) + " m"
             ours = "n/a" if value is None else fmt.format(value)
             lines.append(f"| {figure} | {thesis} | {ours} | {cmd} |")
     if args.markdown:
