@@ -161,6 +161,9 @@ class Emulator:
             accepted = False
         elif req == ModeRequest.STAND:
             self.mode = Mode.STAND
+        elif req == ModeRequest.LAND:
+            self.mode = Mode.LAND
+            self.ctl.set_landing(True)
         elif req == ModeRequest.HOP:
             self.mode = Mode.HOP
             if self.sim.fallen:
@@ -174,11 +177,18 @@ class Emulator:
     # --- the robot ---------------------------------------------------------------------------
     def _apply_watchdog(self) -> None:
         state = self.brain.state(self.sim.t)
-        if state == "fresh":
-            hopping = self.brain.mode_hop and self.mode is Mode.HOP
-        else:
-            hopping = state == "hold" and self.mode is Mode.HOP
-        self.ctl.set_hopping(hopping)
+        if state == "stop":
+            # no setpoints for long: come down at the next touchdown, balanced (eq. 4.12),
+            # whatever the speed
+            if not self.ctl.landing and not self.ctl.standing:
+                self.ctl.set_landing(True)
+            return self._apply_correction()
+        hopping = (self.brain.mode_hop or state == "hold") and self.mode is Mode.HOP
+        if hopping != self.ctl.hopping or (hopping and self.ctl.landing):
+            self.ctl.set_hopping(hopping)
+        self._apply_correction()
+
+    def _apply_correction(self) -> None:
         if self.brain.pending_correction:
             self.ctl.apply_correction(self.brain.pending_correction)
             self.brain.pending_correction = 0.0

@@ -78,3 +78,11 @@ def test_leaps_land_balanced_and_on_target():
     targets = _experiment("leap-targets")
     assert targets["landed"] == 3
     assert all(abs(e) <= 0.02 for e in targets["errors_m"])
+
+
+def test_landing_limits_match_eqs_4_13_and_4_14_within_30_percent():
+    res = _experiment("landing-limits")
+    assert res["angle_limit_rad"] >= 0.7 * res["predicted_angle_limit_rad"]
+    assert res["angle_limit_rad"] <= 1.3 * res["predicted_angle_limit_rad"]
+    assert res["velocity_limit_mps"] >= 0.7 * res["predicted_velocity_limit_mps"]
+    assert res["velocity_limit_mps"] <= 1.3 * res["predicted_velocity_limit_mps"]

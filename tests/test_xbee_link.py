@@ -118,10 +118,12 @@ class Link:
 
         return cb
 
-    def wait(self, cond, timeout: float, what: str) -> None:
+    def wait(self, cond, timeout: float, what: str, detail=None) -> None:
         deadline = time.monotonic() + timeout
         while not cond():
-            assert time.monotonic() < deadline, f"timed out waiting for {what}"
+            assert time.monotonic() < deadline, f"timed out waiting for {what}" + (
+                f": {detail()}" if detail else ""
+            )
             time.sleep(0.05)
 
 
@@ -197,7 +199,14 @@ def test_unplugged_radio_is_reported_the_robot_holds_then_stops_and_replug_recov
         recent = [t for t in link.truths[-75:] if t.t >= link.truths[-1].t - 1.5]
         return len(recent) > 40 and all(t.in_stance and not t.fallen for t in recent)
 
-    link.wait(stopped, max(0.5, 10.0 - (time.monotonic() - t_unplug)), "the robot to stop")
+    link.wait(
+        stopped,
+        max(0.5, 10.0 - (time.monotonic() - t_unplug)),
+        "the robot to stop",
+        detail=lambda: [
+            (round(t.t, 2), t.in_stance, t.fallen, round(t.z, 3)) for t in link.truths[-60::6]
+        ],
+    )
     assert link.adapter.poll() is None and link.emulator.poll() is None  # nothing restarted
     link.relay.plug()
     link.wait(lambda: link.links[-1].alive and link.links[-1].reopens >= 1, 5, "reopen")

@@ -120,8 +120,11 @@ class FirmwareParams:
     stand_leg_length: float = 0.095
     """Rest leg length when standing, m: crouched near r_min, as chapter 4 balances and
     launches (the inertia about the foot is smallest there, so the wheel can lean the robot)."""
-    stand_damping: float = 0.03
-    """Rest-length change per leg rate when standing, s."""
+    stand_damping: float = 0.01
+    """Rest-length change per leg rate when standing, s (a virtual damper on the leg; the
+    thesis emulated 1.5 N s/m by force control). Light: a stiffer one narrowed the
+    balanced-landing window, a missing one shortened leaps (``hopper experiment
+    landing-limits``, ``leap-targets``)."""
     stand_max_speed: float = 0.1
     """Stopping: keep hopping toward vx = 0 until |vx| at touchdown is below this, m/s."""
     stand_push: float = 36.0

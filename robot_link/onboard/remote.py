@@ -109,6 +109,9 @@ class SetpointBrain:
         self.local.set_velocity(0.0, self.watchdog.hold_vz)  # hop in place on its own
         return self.local.plan_flight(x, z, vx, vz, last_foot_z, hopping)
 
+    def predicted_touchdown(self, x, z, vx, vz, last_foot_z):
+        return self.local.predicted_touchdown(x, z, vx, vz, last_foot_z)
+
     def touchdown_push(self) -> float:
         return self._push if self.fresh else self.local.touchdown_push()
 
