@@ -55,6 +55,8 @@ class ClientInput:
     """On-screen vx slider, m/s."""
     vz_nominal: float = 3.0
     """Takeoff vz slider: the hop height when no trigger is pressed, m/s."""
+    plots_visible: bool = True
+    """The page shows its plots (gamepad.js reports it in every frame)."""
     frames: int = 0
     bad_frames: int = 0
     last_error: str | None = None
@@ -130,6 +132,7 @@ class Driver:
                 raise
             c.frames += 1
             c.frame_arrival = now
+            c.plots_visible = frame.plots and frame.visible
             c.frame_command, actions = c.pad.feed(frame, self.limits(), c.vz_nominal)
             if c.frame_command is None:
                 c.armed = True

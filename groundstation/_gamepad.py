@@ -111,6 +111,8 @@ class PadFrame:
     """Held keys among w, a, s, d."""
     hop: bool = False
     """Space was pressed: hop in place (needs no deadman)."""
+    plots: bool = True
+    """The page shows its plots (the station sends plot data only then)."""
 
     def axis(self, i: int) -> float:
         return self.axes[i] if i < len(self.axes) else 0.0
@@ -150,12 +152,12 @@ def parse_frame(raw: str) -> PadFrame:
     if not isinstance(keys_raw, list) or not all(isinstance(k, str) for k in keys_raw):
         raise InputError("keys must be a list of strings")
     keys = frozenset(k for k in keys_raw if k in ("w", "a", "s", "d"))
-    hop = d.get("hop", False)
-    if not isinstance(hop, bool):
-        raise InputError("hop must be true or false")
+    hop, plots = d.get("hop", False), d.get("plots", True)
+    if not isinstance(hop, bool) or not isinstance(plots, bool):
+        raise InputError("hop and plots must be true or false")
     pad = d.get("pad")
     if pad is None:
-        return PadFrame(t_ms, visible, None, keys=keys, hop=hop)
+        return PadFrame(t_ms, visible, None, keys=keys, hop=hop, plots=plots)
     if not isinstance(pad, dict):
         raise InputError("pad must be an object or null")
     pad_id = pad.get("id", "")
@@ -174,6 +176,7 @@ def parse_frame(raw: str) -> PadFrame:
         tuple(_finite(b, f"pad.buttons[{i}]", 0.0, 1.0) for i, b in enumerate(buttons)),
         keys,
         hop,
+        plots,
     )
 
 

@@ -105,10 +105,17 @@ class TlsRelay:
         await asyncio.gather(pipe(reader, up_w, False), pipe(up_r, writer, True))
 
     def close(self) -> None:
-        def stop() -> None:
+        """Stop accepting, end the open relays, stop the thread."""
+
+        async def shutdown() -> None:
             if self._server is not None:
                 self._server.close()
+            tasks = [t for t in asyncio.all_tasks() if t is not asyncio.current_task()]
+            for t in tasks:
+                t.cancel()
+            await asyncio.gather(*tasks, return_exceptions=True)
             self._loop.stop()
 
-        self._loop.call_soon_threadsafe(stop)
+        if self._loop.is_running():
+            asyncio.run_coroutine_threadsafe(shutdown(), self._loop)
         self._thread.join(timeout=2.0)

@@ -178,7 +178,13 @@ class GroundStation:
                 if now >= next_plot:
                     next_plot = now + 1.0 / PLOT_RATE_HZ
                     if self.plots is not None:
-                        self.plots.update([p.plots for p in self.panels() if p.plots])
+                        self.plots.update(
+                            [
+                                p.plots
+                                for p in self.panels()
+                                if p.plots and self.driver.client(p.id).plots_visible
+                            ]
+                        )
             except Exception as exc:  # one bad update must not stop driving and the HUD
                 print(f"ground station: update failed: {exc!r}", file=sys.stderr, flush=True)
             wake = min(next_drive, next_scene, next_status, next_plot)

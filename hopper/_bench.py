@@ -198,7 +198,7 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
             browser = pw.chromium.launch(executable_path=chromium, headless=True, args=args)
             pages, relays = [], []
 
-            def open_client(render: bool = True) -> None:
+            def open_client(render: bool = True, plots: bool = True) -> None:
                 page = browser.new_context(viewport={"width": 900, "height": 640}).new_page()
                 page.add_init_script(read_asset("fake_gamepad.js"))
                 if not render:
@@ -208,8 +208,11 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
                 # Each browser through its own counting relay: its bytes, exactly.
                 relay = TlsRelay("127.0.0.1", 0, int(url.rsplit(":", 1)[1]), None, None)
                 relays.append(relay)
-                page.goto(f"http://127.0.0.1:{relay.port}")
+                page.goto(f"http://127.0.0.1:{relay.port}", timeout=120_000)
                 page.get_by_text("Link: ALIVE").wait_for(timeout=120_000)
+                if plots:  # full telemetry: the Plots folder open (it starts closed)
+                    page.get_by_text("Plots", exact=True).click()
+                    page.locator(".uplot").first.wait_for(timeout=60_000)
                 pages.append(page)
 
             def window(n_clients: int) -> None:
@@ -266,6 +269,17 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
             open_client(render=False)
             open_client(render=False)
             window(3)
+            for page, relay in zip(pages[1:], relays[1:], strict=True):
+                page.context.close()  # back to the pilot, plus one watcher with plots closed
+                relay.close()
+            del pages[1:], relays[1:]
+            open_client(render=False, plots=False)
+            time.sleep(1.0)
+            b0, t0 = relays[1].bytes_to_client, time.time()
+            time.sleep(seconds)
+            out["bytes_per_s_watcher_plots_closed"] = (relays[1].bytes_to_client - b0) / (
+                time.time() - t0
+            )
             sub.undeclare()
             browser.close()
             for r in relays:

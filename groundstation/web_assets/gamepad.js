@@ -83,6 +83,9 @@ if (!window.__hopperGamepad) {
       visible: document.visibilityState === "visible",
       keys: [...state.keys].sort(),
       hop: state.hop,
+      // Whether this page shows its plots (the Plots folder open): the station sends plot
+      // data only to pages that show it (viser re-sends whole series on every update).
+      plots: [...document.querySelectorAll(".uplot")].some((e) => e.getClientRects().length > 0),
       pad: null,
     };
     if (p) {
@@ -112,7 +115,7 @@ if (!window.__hopperGamepad) {
     const frame = readFrame();
     state.lastFrame = frame;
     draw(frame);
-    const key = JSON.stringify([frame.visible, frame.pad === null, frame.keys]);
+    const key = JSON.stringify([frame.visible, frame.pad === null, frame.keys, frame.plots]);
     const active = frame.pad !== null || frame.keys.length > 0 || frame.hop;
     const due = performance.now() - state.lastSend >= HEARTBEAT_MS;
     if (force || active || due || key !== lastKey) send(frame);
