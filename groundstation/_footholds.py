@@ -197,20 +197,6 @@ def pick(
     return Pick(x, 0.0 if planar else y, s.z_at(x), s)
 
 
-def surface_under(x: float, z: float, terrain: list, tol: float = 0.02) -> Surface | None:
-    """The top at ``x`` whose height is within ``tol`` of ``z`` (the robot's current foothold)."""
-    tops, _ = surfaces(terrain)
-    best = None
-    for s in tops:
-        if (
-            s.x0 <= x <= s.x1
-            and abs(s.z_at(x) - z) <= tol
-            and (best is None or s.z_at(x) > best.z_at(x))
-        ):
-            best = s
-    return best
-
-
 def free_extent(s: Surface, x: float, terrain: list) -> tuple[float, float]:
     """The x interval of ``s`` around ``x`` a landing may use: a block's top, or the ground
     between the blocks standing on it."""

@@ -85,7 +85,6 @@ class FootholdPanel:
         start.on_click(lambda _: planner.mode(client_id, ModeRequest.FOOTHOLDS))
         stop.on_click(lambda _: planner.mode(client_id, ModeRequest.HOP))
         self._controls = [self.click_to_add, set_vz, delete, undo, clear, self.send, start, stop]
-        self._client_gui = gui
 
     def set_enabled(self, on: bool) -> None:
         for h in self._controls:
