@@ -127,6 +127,12 @@ def test_screenshot_for_the_readme(rig, browser, tmp_path):  # noqa: F811
     page.get_by_text("(2) x 0.95").wait_for(timeout=15_000)
     click_world(page, (2.2, 0.0, 0.43))
     page.get_by_text("UNREACHABLE").wait_for(timeout=15_000)
+    # The robot, its CG trail and (Truth is published) the estimate's ghost are in the scene.
+    page.wait_for_function(
+        """() => { const s = window.__viserSceneTree.getState();
+                   return ["/robot", "/robot/leg", "/trail", "/ghost"].every((n) => n in s); }""",
+        timeout=15_000,
+    )
     # Close the browser's own notices (e.g. "Software WebGL rendering detected").
     for close in page.locator(".mantine-Notification-root button").all():
         close.click()
