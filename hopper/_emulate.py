@@ -321,10 +321,12 @@ def run_emulate(args: argparse.Namespace) -> int:
             fd,
             baud=args.baud,
             api_mode=args.api_mode,
+            legacy=args.frames == "16",
             seed=args.seed,
             scenario=args.scenario,
             air=air,
             truth_pub=truth_pub,
+            telemetry_hz=args.telemetry_hz,
         )
         print(
             f"Emulated robot {args.robot!r}: {args.baud} baud, api mode {args.api_mode}, "
