@@ -117,6 +117,10 @@ def run_bench(args: argparse.Namespace) -> int:
         results |= bench_zenoh(port=args.port)
     if args.what == "station":  # not in "all": it needs Chromium and takes ~40 s
         results |= bench_station(min(args.seconds, 5.0))
+    if args.what == "link":  # not in "all": two processes per line rate, ~20 s
+        from hopper._bench_link import bench_link
+
+        results |= bench_link(min(args.seconds, 4.0))
     if args.json:
         print(json.dumps({k: round(v, 2) for k, v in results.items()}))
     else:
