@@ -30,13 +30,19 @@ from sim2d import Simulation
 
 
 def bench_sim(seconds: float) -> dict[str, float]:
-    """Real-time factors: the closed loop, and pymunk alone on an identical world."""
-    sim = Simulation(seed=0)
-    sim.step(0.5)  # past the first touchdown
-    t0 = time.perf_counter()
-    sim.step(seconds)
-    closed_loop = seconds / (time.perf_counter() - t0)
+    """Real-time factors: the closed loop (physics 2 kHz, the onboard stack's firmware at
+    1 kHz reading the simulated sensors, its brain), the truth-fed reference controller, and
+    pymunk alone stepping an identical world (the floor)."""
+    from robot_link.onboard import OnboardController
 
+    def timed(sim) -> float:
+        sim.step(0.5)  # past the first touchdown
+        t0 = time.perf_counter()
+        sim.step(seconds)
+        return seconds / (time.perf_counter() - t0)
+
+    closed_loop = timed(Simulation(seed=0, controller=OnboardController()))
+    reference = timed(Simulation(seed=0))
     bare = Simulation(seed=0)
     bare.step(0.5)
     dt = bare.params.dt
@@ -47,6 +53,7 @@ def bench_sim(seconds: float) -> dict[str, float]:
     physics_only = seconds / (time.perf_counter() - t0)
     return {
         "realtime_factor": closed_loop,
+        "reference_realtime_factor": reference,
         "floor_realtime_factor": physics_only,
         "ratio": closed_loop / physics_only,
     }

@@ -64,6 +64,7 @@ def test_bench_reports_each_number_beside_its_baseline():
     numbers = json.loads(result.stdout.splitlines()[-1])
     assert set(numbers) == {
         "realtime_factor",
+        "reference_realtime_factor",
         "floor_realtime_factor",
         "ratio",
         "codec_state_round_trip_us",

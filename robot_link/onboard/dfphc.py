@@ -57,14 +57,18 @@ def _monomials(odd: bool) -> tuple[_Exps, ...]:
     return tuple(out)
 
 
+_THETA_MONOMIALS = _monomials(odd=True)
+_PUSH_MONOMIALS = _monomials(odd=False)  # built once: the controller evaluates at 200 Hz
+
+
 def theta_monomials() -> tuple[_Exps, ...]:
     """Exponents (a, c, b, d) of f_theta's monomials: odd in (v_ix, v_tx), degree <= 3 (16)."""
-    return _monomials(odd=True)
+    return _THETA_MONOMIALS
 
 
 def push_monomials() -> tuple[_Exps, ...]:
     """Exponents (a, c, b, d) of f_push's monomials: even in (v_ix, v_tx), degree <= 3 (19)."""
-    return _monomials(odd=False)
+    return _PUSH_MONOMIALS
 
 
 def _features(exps: tuple[_Exps, ...], a: float, c: float, b: float, d: float) -> list[float]:
