@@ -150,8 +150,12 @@ class Driver:
         """estop, clear_estop or hop (in place, without deadman) from a browser."""
         if action == "estop":
             with self._lock:
+                # Driving resumes only by a new decision: Drive off, and a deadman held
+                # through the E-stop must be released and pressed again.
                 for c in self._clients.values():
                     c.onscreen = False
+                    c.armed = c.frame_command is None
+                    c.frame_command = None
                 self._apply(None)
             self._send_mode(client_id, ModeRequest.ESTOP)
         elif action == "clear_estop" and self.lease.is_pilot(client_id):

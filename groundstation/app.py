@@ -130,7 +130,8 @@ class GroundStation:
         if old is not None and new is not None and new in panels:
             panels[new].client.add_notification(
                 "You have control",
-                "This browser now commands the robot (deadman released).",
+                "This browser now commands the robot; a deadman already held must be pressed"
+                " again before it drives.",
                 color="green",
                 auto_close_seconds=5.0,
             )

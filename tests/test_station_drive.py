@@ -125,3 +125,17 @@ def test_on_screen_drive_is_the_fallback(rig):
     drv.set_onscreen(1, False, 0.4, 3.5)
     drv.on_frame(1, pad(0.0))
     assert link.velocity[-1] == (0.0, 3.5)
+
+
+def test_a_deadman_held_through_an_estop_must_be_pressed_again(rig):
+    link, lease, drv = rig
+    lease.acquire_if_free(1)
+    drv.on_frame(1, pad(-1.0, held=[4]))
+    drv.action(1, "estop")
+    assert link.modes == [ModeRequest.ESTOP] and link.velocity[-1] == (0.0, 3.0)
+    n = len(link.velocity)
+    drv.on_frame(1, pad(-1.0, held=[4]))
+    assert len(link.velocity) == n  # still held: nothing
+    drv.on_frame(1, pad(-1.0))
+    drv.on_frame(1, pad(-1.0, held=[4]))
+    assert link.velocity[-1] == (1.0, 3.0)
