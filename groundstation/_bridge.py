@@ -31,12 +31,19 @@ class HopperInputMessage(_messages.Message, include_in_scene_serialization=False
 
     data: str = ""
 
+    @classmethod
+    def _from_serializable_dict(cls, mapping: dict) -> dict:
+        # viser's default looks every key up in the type hints: an unknown key would raise in
+        # its receive loop and drop the browser. Keep "data" only, whatever else came.
+        return {"data": mapping.get("data", "")}
+
 
 # A server created earlier in this process may have cached the subclass list without us.
 _messages.Message._subclass_from_type_string.cache_clear()
 
-InputHandler = Callable[[int, str], None]
-"""Called with (client id, frame JSON text) on viser's event loop; must be quick."""
+InputHandler = Callable[[int, object], None]
+"""Called with (client id, frame JSON text as sent: any type) on viser's event loop; must
+be quick and validate what it gets."""
 
 
 class InputBridge:
@@ -52,9 +59,7 @@ class InputBridge:
 
     def _on_message(self, client_id: int, message: HopperInputMessage) -> None:
         try:
-            if not isinstance(message.data, str):
-                raise ValueError(f"data must be a string, got {type(message.data).__name__}")
-            self._handler(client_id, message.data)
+            self._handler(client_id, message.data)  # the handler validates (not str, too)
         except Exception as exc:  # never let a browser's bytes reach viser's receive loop
             self.report(client_id, exc)
 

@@ -115,7 +115,7 @@ class Driver:
 
     # -- input ----------------------------------------------------------------------------
 
-    def on_frame(self, client_id: int, raw: str) -> None:
+    def on_frame(self, client_id: int, raw: object) -> None:
         """One input frame (JSON) from a browser; raises InputError for a bad one (counted)."""
         now = time.monotonic()
         with self._lock:

@@ -132,7 +132,7 @@ def _finite(value: object, what: str, lo: float, hi: float) -> float:
     return min(hi, max(lo, v))
 
 
-def parse_frame(raw: str) -> PadFrame:
+def parse_frame(raw: object) -> PadFrame:
     """Validate one frame sent by gamepad.js (JSON text); raise :class:`InputError` naming the
     bad field. NaN (JSON has no NaN; gamepad.js sends ``null`` for it) is an error, not zero:
     a pad reporting garbage must not drive the robot."""

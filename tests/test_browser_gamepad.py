@@ -258,6 +258,13 @@ def test_second_browser_cannot_command_until_it_takes_the_lease(rig, browser, wa
                {type: "HopperInputMessage", data: "{not json"})"""
     )
     viewer.get_by_text("Bad input frames: 1").wait_for(timeout=15_000)
+    # Fields viser does not know, and a number for the text: counted too, and the page
+    # stays connected (its HUD keeps updating).
+    viewer.evaluate(
+        """() => window.__viserMutable.sendMessage(
+               {type: "HopperInputMessage", data: 5, junk: [1, 2]})"""
+    )
+    viewer.get_by_text("Bad input frames: 2").wait_for(timeout=15_000)
     # Take control: the viewer's held pad now drives, and the old pilot is told.
     t_take = time.time()
     viewer.get_by_role("button", name="Take control").click()

@@ -139,3 +139,8 @@ def test_lease_first_come_explicit_takeover_and_release():
     assert not lease.release(1)  # not the holder: nothing happens
     assert lease.release(2) and lease.holder is None
     assert changes == [(None, 1), (1, 2), (2, None)]
+
+
+def test_a_frame_that_is_not_text_is_an_error():
+    with pytest.raises(InputError, match="JSON string"):
+        parse_frame(5)
