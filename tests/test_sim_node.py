@@ -104,9 +104,15 @@ def test_foothold_plan_is_followed_and_reported_in_hop_events(node_and_station):
         time.sleep(0.05)
     plan = FootholdPlan(seq=1, t_sent=time.time(), footholds=(Foothold(x=0.4), Foothold(x=0.4)))
     plan_pub.put(encode(plan))
-    time.sleep(0.1)
-    mode_pub.put(encode(ModeCommand(seq=2, t_sent=time.time(), mode=ModeRequest.FOOTHOLDS)))
-    ack = decode(acks.recv().payload.to_bytes(), Ack)
+    # the plan and the mode travel on different keys: like an operator, ask again until the
+    # robot has the plan (it answers "no foothold plan received" until then)
+    for seq in range(2, 40):
+        mode_pub.put(encode(ModeCommand(seq=seq, t_sent=time.time(), mode=ModeRequest.FOOTHOLDS)))
+        ack = decode(acks.recv().payload.to_bytes(), Ack)
+        if ack.accepted:
+            break
+        assert "no foothold plan" in ack.reason
+        time.sleep(0.05)
     assert ack.accepted and ack.mode.name == "FOOTHOLDS"
     # within a few hops, touchdowns report the target and land near it
     deadline = time.monotonic() + 8
