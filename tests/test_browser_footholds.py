@@ -82,7 +82,14 @@ def test_the_robot_follows_the_sent_queue_in_foothold_mode(rig, browser, watch):
     )
     hop = next(h for h in watch.hops if h.has_target and h.t > t0)
     assert hop.target_x == pytest.approx(0.3, abs=0.01)
-    assert abs(hop.foot_x - hop.target_x) < 0.2
+    # The first targeted touchdown may end a flight launched before the mode changed: some
+    # touchdown within the next few lands on the target.
+    assert watch.wait_for(
+        lambda: any(
+            h.has_target and h.t > t0 and abs(h.foot_x - h.target_x) < 0.15 for h in watch.hops
+        ),
+        15.0,
+    ), [(round(h.foot_x, 2), round(h.target_x, 2)) for h in watch.hops if h.has_target]
     # The achieved footfall is drawn (coloured by its error).
     page.wait_for_function(
         """() => "/footfalls" in window.__viserSceneTree.getState()""", timeout=15_000
