@@ -11,6 +11,9 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 
+UNCHANGED = object()
+"""What ``PilotLease._set`` returns when the holder did not change (client ids include 0)."""
+
 LeaseListener = Callable[[int | None, int | None], None]
 """Called with (previous holder, new holder) after every change, outside the lock."""
 
@@ -33,15 +36,16 @@ class PilotLease:
     def on_change(self, listener: LeaseListener) -> None:
         self._listeners.append(listener)
 
-    def _set(self, new: int | None, only_if: Callable[[int | None], bool]) -> bool:
+    def _set(self, new: int | None, only_if: Callable[[int | None], bool]) -> object:
+        """Set the holder if ``only_if(old)``; the previous holder, or UNCHANGED."""
         with self._lock:
             old = self._holder
             if old == new or not only_if(old):
-                return False
+                return UNCHANGED
             self._holder = new
         for listener in self._listeners:
             listener(old, new)
-        return True
+        return old
 
     def acquire_if_free(self, client_id: int) -> bool:
         """Grant the lease to ``client_id`` if nobody holds it; True if it now holds it."""
@@ -50,10 +54,9 @@ class PilotLease:
 
     def take(self, client_id: int) -> int | None:
         """Take the lease over (explicit operator action); return the previous holder."""
-        old = self._holder
-        self._set(client_id, lambda _: True)
-        return old if old != client_id else None
+        old = self._set(client_id, lambda _: True)
+        return None if old is UNCHANGED else old  # type: ignore[return-value]
 
     def release(self, client_id: int) -> bool:
         """Free the lease if ``client_id`` holds it (disconnect, or "give up control")."""
-        return self._set(None, lambda old: old == client_id)
+        return self._set(None, lambda old: old == client_id) is not UNCHANGED
