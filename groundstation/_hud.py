@@ -17,6 +17,21 @@ def link_lines(st: LinkStatus, state: RobotState | None, truth: Truth | None) ->
         f"State rate: {st.state_rate_hz:.0f} Hz",
         f"Lost: {st.lost}, bad: {st.bad_messages}",
     ]
+    if not st.telemetry:
+        lines.append("Telemetry: **none** (this robot's firmware streams none: commands only)")
+    r = st.radio
+    if r is not None:
+        rssi = f", RSSI {r.rssi_dbm:.0f} dBm" if r.rssi_dbm else ""
+        lines.append(
+            f"Radio: {'**UP**' if r.alive else '**NO TELEMETRY**'}"
+            f"{'' if r.connected else ' (**port unplugged**)'}, "
+            f"{r.frames_per_s:.0f} frames/s, {r.bytes_per_s / 1000:.1f} kB/s in, "
+            f"{r.tx_bytes_per_s / 1000:.1f} kB/s out{rssi}"
+        )
+        lines.append(
+            f"Radio errors: {r.checksum_errors} checksum, {r.lost_frames} lost; "
+            f"round trip {r.rtt_ms:.0f} ms; port reopened {r.reopens}x"
+        )
     if state is not None:
         lines += [
             f"Mode: {state.mode.name.lower()}, phase: {state.phase.name.lower()}",

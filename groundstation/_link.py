@@ -18,6 +18,7 @@ from robot_link import (
     Foothold,
     FootholdPlan,
     HopEvent,
+    LinkStats,
     ModeCommand,
     ModeRequest,
     RobotState,
@@ -43,6 +44,10 @@ class LinkStatus:
     """RobotState messages missing from the sequence since start."""
     bad_messages: int
     """Undecodable messages dropped."""
+    radio: LinkStats | None = None
+    """The radio adapter's link statistics, if one published them in the last 2 s."""
+    telemetry: bool = True
+    """False: the robot's ``info`` says it streams no telemetry (salto1p firmware)."""
 
 
 class RobotLink:
@@ -59,6 +64,8 @@ class RobotLink:
         self.truth: Truth | None = None
         self.last_hop: HopEvent | None = None
         self.last_ack: Ack | None = None
+        self.radio: LinkStats | None = None
+        self._radio_arrival = 0.0
         self.info: dict | None = None
         self.alive = False
         self.bad_messages = 0
@@ -86,6 +93,7 @@ class RobotLink:
             session.declare_subscriber(t.truth, self._on_truth),
             session.declare_subscriber(t.hop, self._on_hop),
             session.declare_subscriber(t.ack, self._on_ack),
+            session.declare_subscriber(t.link, self._on_radio),
         ]
         self._alive_sub = session.liveliness().declare_subscriber(
             t.alive, self._on_alive, history=True
@@ -113,6 +121,11 @@ class RobotLink:
             self._state_arrival = now
             self._arrivals.append(now)
         self._notify("state", msg)
+
+    def _on_radio(self, sample: zenoh.Sample) -> None:
+        msg = self._decode(sample, LinkStats)
+        if msg is not None:
+            self.radio, self._radio_arrival = msg, time.monotonic()
 
     def _notify(self, kind: str, msg: object) -> None:
         for fn in self.listeners[kind]:
@@ -151,7 +164,11 @@ class RobotLink:
         with self._lock:
             age = now - self._state_arrival if self.state is not None else None
             rate = sum(1 for a in self._arrivals if now - a <= 1.0)
-        return LinkStatus(self.alive, age, float(rate), self.lost, self.bad_messages)
+        radio = self.radio if now - self._radio_arrival <= 2.0 else None
+        telemetry = not (self.info is not None and self.info.get("telemetry") is False)
+        return LinkStatus(
+            self.alive, age, float(rate), self.lost, self.bad_messages, radio, telemetry
+        )
 
     def fresh_truth(self, max_age_s: float = 0.5) -> Truth | None:
         """The newest Truth if it is recent (simulator only), else None."""

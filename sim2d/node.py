@@ -138,6 +138,8 @@ class SimNode:
             "controller": self.options.controller,
             "estimation": self.options.estimation,
             "footholds": self.options.controller != "reference",
+            "friction_mu": self.sim.params.foot_friction * self.sim.params.ground_friction,
+            "t": self.sim.t,
         }
 
     # -- the simulation thread --------------------------------------------------------------

@@ -180,6 +180,15 @@ def test_salto1p_profile_sends_velocity_at_50_hz_and_stop_three_times(tmp_path):
                 got += [decode_salto1p_payload(p)[0] for p, _ in framing.unwrap(data)]
             rate = got.count("velocity") / (time.monotonic() - t0)
             assert info["telemetry"] is False and "no telemetry" in info["notes"]
+            # and the station says so in its HUD
+            from groundstation._hud import link_lines
+            from groundstation._link import RobotLink
+
+            station_link = RobotLink(s, "salto")
+            assert station_link.fetch_info() is not None
+            hud = " ".join(link_lines(station_link.status(), None, None))
+            assert "Telemetry: **none**" in hud
+            station_link.close()
             pub = s.declare_publisher(Topics("salto").cmd_mode)
             time.sleep(0.3)
             pub.put(encode(ModeCommand(seq=1, t_sent=time.time(), mode=ModeRequest.STAND)))

@@ -254,3 +254,22 @@ def test_other_framings_carry_the_same_link(link):
     stances = [t.in_stance for t in link.truths[-100:]]
     assert any(stances) and not all(stances)
     assert link.links[-1].alive and link.links[-1].checksum_errors == 0
+
+
+def test_station_shows_the_radio_link(link):
+    from groundstation._hud import link_lines
+    from groundstation._link import RobotLink
+
+    station_link = RobotLink(link.session, "salto")
+    try:
+        link.wait(lambda: station_link.status().radio is not None, 5, "link stats at the station")
+        lines = link_lines(station_link.status(), None, None)
+        radio = next(line for line in lines if line.startswith("Radio:"))
+        assert "**UP**" in radio and "frames/s" in radio
+        assert any(line.startswith("Radio errors:") for line in lines)
+        link.relay.unplug()
+        link.wait(lambda: not station_link.status().radio.alive, 5, "the station to see it lost")
+        assert "**NO TELEMETRY**" in " ".join(link_lines(station_link.status(), None, None))
+    finally:
+        station_link.close()
+        link.relay.plug()
