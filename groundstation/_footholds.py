@@ -30,6 +30,8 @@ ANGLE_SIGMA_DEG = 0.58
 """Standard deviation of the touchdown pitch error, deg (thesis 2.3, random walk task)."""
 SCATTER_SIGMAS = 2.0
 """The drawn landing scatter is +-2 standard deviations (95 %)."""
+LEAN_SIGMA_RAD = 0.023
+"""Standard deviation of the launch lean angle error, rad (thesis 4.4, Fig. 4.6: leaps)."""
 FRICTION_MU = 1.0
 """Foot-terrain Coulomb friction assumed when info gives none (the simulator's default)."""
 DEPTH = 0.4
@@ -260,6 +262,7 @@ def plan_hop(
     v_in: tuple[float, float] = (0.0, -3.0),
     vz_after: float = 3.0,
     points: int = 24,
+    leap: bool = False,
 ) -> HopPlan:
     """Check the hop from foothold ``start`` (x, z) to ``target`` (x, z), m, with takeoff
     vertical velocity ``vz`` (m/s); ``landing_extent`` is the x range of the target surface.
@@ -267,7 +270,11 @@ def plan_hop(
     Friction (approximate): a stance turns the touchdown velocity into the liftoff velocity;
     the ground impulse must lie in the friction cone, |dvx| <= mu |dvz|. Checked for the
     takeoff (from ``v_in``, the touchdown velocity at ``start``: hopping in place by default)
-    and for the landing stance (braking to a hop in place at ``vz_after``)."""
+    and for the landing stance (braking to a hop in place at ``vz_after``).
+
+    ``leap``: a chapter 4 leap from standing (stance-phase control): the liftoff velocity is
+    set by the lean angle, d vx / d lean = vz (eq. 4.15), so the scatter is
+    ``vz x LEAN_SIGMA_RAD x flight time``; the landing ends balanced, not in a hop."""
     dx, dz = target[0] - start[0], target[1] - start[1]
     disc = vz * vz - 2.0 * G * dz
     if not (vz_min - 1e-9 <= vz <= vz_max + 1e-9):
@@ -290,7 +297,7 @@ def plan_hop(
         reasons.append(f"takeoff stance outside the friction cone ({takeoff:.2f} > {mu})")
     if landing > mu:
         reasons.append(f"landing stance outside the friction cone ({landing:.2f} > {mu})")
-    sigma = sensitivity(vz) * ANGLE_SIGMA_DEG * t
+    sigma = vz * LEAN_SIGMA_RAD * t if leap else sensitivity(vz) * ANGLE_SIGMA_DEG * t
     lo, hi = landing_extent
     scatter_ok = (
         lo <= target[0] - SCATTER_SIGMAS * sigma and target[0] + SCATTER_SIGMAS * sigma <= hi

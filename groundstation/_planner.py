@@ -31,7 +31,7 @@ from groundstation._footholds import (
 from groundstation._gamepad import Limits
 from groundstation._lease import PilotLease
 from groundstation._link import RobotLink
-from robot_link import Foothold, ModeRequest
+from robot_link import Foothold, Mode, ModeRequest, Phase
 
 OK_COLOR = (40, 170, 80)
 RISKY_COLOR = (240, 150, 20)
@@ -114,6 +114,8 @@ class FootholdPlanner:
         self._sent: list[QueuedFoothold] | None = None
         self._sent_seq: int | None = None
         self.plans: list[HopPlan] = []
+        self.leap_first = False
+        """The robot stands, so the first foothold would be reached by a leap."""
         self._terrain: list = []
         self._limits = Limits()
         self._vz_nominal = 3.0
@@ -262,13 +264,31 @@ class FootholdPlanner:
         under = [s.z_at(x) for s in tops if s.x0 <= x <= s.x1 and s.z_at(x) <= foot_z + 0.02]
         return x, (max(under) if under else 0.0)
 
+    def refresh(self) -> None:
+        """Re-plan when the robot starts or stops standing (cheap otherwise)."""
+        with self._lock:
+            if self.queue and self._robot_standing() != self.leap_first:
+                self._replan()
+
+    def _robot_standing(self) -> bool:
+        """The robot stands (after stand, land or a leap): a leap would start from here."""
+        state = self._link.state
+        return (
+            state is not None
+            and state.phase is Phase.STANCE
+            and state.mode in (Mode.STAND, Mode.LAND, Mode.LEAP)
+        )
+
     def _replan(self) -> None:
         start = self._start()
         lim = self._limits
         self.plans = []
         prev = start
         v_in = (0.0, -self._vz_nominal)  # hopping in place before the first foothold
-        for f in self.queue:
+        self.leap_first = self._robot_standing()
+        if self.leap_first:
+            v_in = (0.0, 0.0)  # standing: the first hop would be a leap (mode Leap)
+        for i, f in enumerate(self.queue):
             p = plan_hop(
                 prev,
                 (f.x, f.z),
@@ -279,6 +299,7 @@ class FootholdPlanner:
                 landing_extent=f.extent,
                 v_in=v_in,
                 vz_after=self._vz_nominal,
+                leap=self.leap_first and i == 0,
             )
             self.plans.append(p)
             prev = (f.x, f.z)
@@ -331,8 +352,9 @@ class FootholdPlanner:
             verdict = "ok" if p.ok else ("**RISKY**" if p.reachable else "**UNREACHABLE**")
             detail = f": {p.reason}" if p.reason else ""
             vx = f", vx {p.vx:.2f}" if p.vx == p.vx else ""
+            kind = " leap," if i == 0 and self.leap_first else ""
             lines.append(
-                f"({i + 1}) x {f.x:.2f} z {f.z:.2f} m, vz {f.vz:.2f}{vx} m/s, "
+                f"({i + 1}){kind} x {f.x:.2f} z {f.z:.2f} m, vz {f.vz:.2f}{vx} m/s, "
                 f"scatter +-{SCATTER_SIGMAS * p.scatter:.2f} m, {verdict}{detail}"
                 if p.scatter == p.scatter
                 else f"({i + 1}) x {f.x:.2f} z {f.z:.2f} m, vz {f.vz:.2f} m/s, {verdict}{detail}"

@@ -210,6 +210,8 @@ class GroundStation:
             self.overlays.update(time.monotonic())
 
     def _update_status(self) -> None:
+        if self.footholds is not None:
+            self.footholds.refresh()  # the first foothold becomes a leap once the robot stands
         state = self.link.state
         truth = self.link.fresh_truth()
         status = "  \n".join(_hud.link_lines(self.link.status(), state, truth))

@@ -116,3 +116,15 @@ def test_free_ground_stops_at_the_blocks_and_default_vz_clears_steps():
     assert free_extent(ground, 0.2, STEP) == (-math.inf, 0.6)
     assert default_vz(0.0, 0.0, 3.0, 4.4) == 3.0
     assert default_vz(0.0, 0.71, 3.0, 4.4) == pytest.approx(math.sqrt(2 * G * 0.81), abs=0.01)
+
+
+def test_a_leap_scatters_by_the_lean_error_not_the_touchdown_angle_error():
+    from groundstation._footholds import LEAN_SIGMA_RAD
+
+    hop = plan_hop((0.0, 0.0), (0.4, 0.0), 3.0)
+    leap = plan_hop((0.0, 0.0), (0.4, 0.0), 3.0, v_in=(0.0, 0.0), leap=True)
+    t = 2 * 3.0 / 9.81
+    assert leap.flight_time == pytest.approx(t)
+    # eq. 4.15: d vx / d lean = vz; the lean error std 0.023 rad (Fig. 4.6)
+    assert leap.scatter == pytest.approx(3.0 * LEAN_SIGMA_RAD * t)
+    assert leap.scatter < 0.6 * hop.scatter  # stance control is the more precise (section 4.2)

@@ -94,3 +94,16 @@ def test_a_watcher_cannot_edit(planner):
     p.send(2)
     assert p.queue == [] and planner.link.plans == []
     assert planner.notes and all(n[0] == 2 and n[1] == "View only" for n in planner.notes)
+
+
+def test_the_first_foothold_becomes_a_leap_once_the_robot_stands(planner):
+    from robot_link import Mode, Phase
+
+    p, link = planner.p, planner.link
+    click(p, 1, (0.35, 0.0, 0.0))
+    assert not p.leap_first and "leap" not in planner.panel.list_text.content
+    hop_scatter = p.plans[0].scatter
+    link.state = SimpleNamespace(phase=Phase.STANCE, mode=Mode.STAND, x=0.0)
+    p.refresh()
+    assert p.leap_first and "(1) leap," in planner.panel.list_text.content
+    assert p.plans[0].scatter < hop_scatter
