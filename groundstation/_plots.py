@@ -3,7 +3,10 @@
 - height (CG z) and leg length, m;
 - pitch estimate (RobotState) vs truth (Truth, simulator only), degrees;
 - commanded vs estimated vx, m/s;
-- foot-placement error per hop, cm, and the SHOVE correction per hop, degrees (HopEvent).
+- foot-placement error per hop, cm, and the SHOVE correction per hop, degrees (HopEvent);
+- lean for leaps and landings (chapter 4): pitch, degrees, and the scaled angular momentum
+  about the foot ``M = T_t^2 (theta' - G_omega q2')`` (eq. 4.2, Table 4.1 parameters at the
+  current leg length, wheel rate from the tail encoder), mrad s.
 
 The Zenoh callbacks only write one column of a preallocated array (no allocation, a few
 microseconds). Each browser has its own pause switch and time window; the arrays sent are
@@ -22,6 +25,7 @@ import viser
 
 from groundstation._link import RobotLink
 from robot_link import HopEvent, RobotState, Truth
+from robot_link.onboard.leaning import LeaningParams, toppling_time_constant, wheel_velocity_gain
 
 STATE_CAPACITY = 200 * 120
 """Samples kept: two minutes of RobotState at 200 Hz."""
@@ -35,7 +39,8 @@ TRUTH_MAX_AGE = 0.05
 """A Truth older than this (robot clock, s) is not paired with a state: the plot shows a gap."""
 
 # Columns of the state buffer.
-T, Z, LEG, PITCH, PITCH_TRUE, VX, VX_CMD = range(7)
+T, Z, LEG, PITCH, PITCH_TRUE, VX, VX_CMD, MOMENTUM = range(8)
+_LEAN = LeaningParams()
 
 
 class Ring:
@@ -141,6 +146,16 @@ class PlotPanel:
                 title="Per hop: foot-placement error, SHOVE correction",
                 **common,
             )
+            self.lean = gui.add_uplot(
+                (empty, empty, empty),
+                (
+                    {"label": "t (s)"},
+                    {"label": "lean (deg)", "stroke": "#2b6cb0", "width": 1.5},
+                    {"label": "M (mrad s)", "stroke": "#c53030", "width": 1.5},
+                ),
+                title="Lean and angular momentum (leap, landing)",
+                **common,
+            )
         self.updates = 0
         """Plot updates sent to this browser (tests, bench)."""
         self.hops_sent = -1
@@ -151,7 +166,8 @@ class TelemetryPlots:
     """Ring buffers fed by the link's listeners, and the per-browser plot updates."""
 
     def __init__(self, link: RobotLink) -> None:
-        self.states = Ring(7, STATE_CAPACITY)
+        self.states = Ring(8, STATE_CAPACITY)
+        self._prev_tail: tuple[float, float] | None = None
         self.hop_ring = Ring(3, HOP_CAPACITY)
         self._truth: Truth | None = None
         link.listeners["state"].append(self._on_state)
@@ -174,8 +190,27 @@ class TelemetryPlots:
         if len(self.states) and s.t < self.states.last(1)[T, 0]:
             self.states.clear()  # the robot restarted: its clock began again
         self.states.append(
-            (s.t, s.z, s.leg_length, math.degrees(s.pitch), truth_pitch, s.vx, s.cmd_vx)
+            (
+                s.t,
+                s.z,
+                s.leg_length,
+                math.degrees(s.pitch),
+                truth_pitch,
+                s.vx,
+                s.cmd_vx,
+                self._momentum(s) * 1000.0,
+            )
         )
+
+    def _momentum(self, s: RobotState) -> float:
+        """Eq. 4.2's M (rad s) from the pitch rate and the tail encoder's rate."""
+        prev, self._prev_tail = self._prev_tail, (s.t, s.tail_angle)
+        r = s.leg_length
+        if prev is None or s.t <= prev[0] or not 0.05 < r < 1.0:
+            return math.nan
+        q2_rate = math.remainder(s.tail_angle - prev[1], 2 * math.pi) / (s.t - prev[0])
+        t_t = toppling_time_constant(_LEAN, r)
+        return t_t * t_t * (s.pitch_rate - wheel_velocity_gain(_LEAN, r) * q2_rate)
 
     def _on_hop(self, h: HopEvent) -> None:
         self.hop_ring.append((float(h.hop), h.error_x * 100.0, math.degrees(h.shove_correction)))
@@ -198,6 +233,7 @@ class TelemetryPlots:
             "pitch": (t, cols[PITCH], cols[PITCH_TRUE]),
             "vx": (t, cols[VX_CMD], cols[VX]),
             "hops": (hops[0], hops[1], hops[2]),
+            "lean": (t, cols[PITCH], cols[MOMENTUM]),
         }
 
     def update(self, panels: list[PlotPanel]) -> None:
@@ -215,6 +251,7 @@ class TelemetryPlots:
             panel.height.data = data["height"]
             panel.pitch.data = data["pitch"]
             panel.vx.data = data["vx"]
+            panel.lean.data = data["lean"]
             hops = self.hop_ring.count
             if data["hops"][0].size >= 2 and hops != panel.hops_sent:
                 panel.hops.data = data["hops"]

@@ -20,7 +20,7 @@ def test_plots_receive_data_and_pause(rig, browser):  # noqa: F811
     page.get_by_text("Plots", exact=True).click()  # the folder starts collapsed
     plots = page.locator(".uplot")
     plots.first.wait_for(timeout=15_000)
-    assert plots.count() == 4
+    assert plots.count() == 5  # height, pitch, vx, per hop, lean
     height = plots.nth(0)
     height.scroll_into_view_if_needed()
     box = height.locator("canvas").bounding_box()
