@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from robot_link.onboard.leg_model import LegParams
 from robot_link.onboard.raibert import RaibertParams
@@ -40,7 +40,7 @@ class SimParams:
     foot_inertia: float = 1.0e-6
     """Foot body inertia, kg m^2 (its rotation is locked to the chassis)."""
     foot_radius: float = 0.005
-    """Toe circle radius, m (Salto-1P's spherical toe)."""
+    """Toe circle radius, m (Salto-1P's spherical toe). See :meth:`with_line_foot`."""
     body_half_width: float = 0.03
     """Chassis box half width along body x, m."""
     body_bottom: float = -0.04
@@ -94,6 +94,12 @@ class SimParams:
     attitude_noise: float = math.radians(0.05)
     """Noise of the attitude estimate the controller gets, rad (stand-in for the firmware's
     gyro integration, which is the onboard-stack issue)."""
+
+    def with_line_foot(self) -> SimParams:
+        """Chapter 4's foot: a bar parallel to y that acts as a pin joint while the force is
+        in the friction cone (section 4.2). In the plane a bar is a point that does not roll:
+        a 0.5 mm toe radius (the 5 mm ball rolls ~1 mm in a stance; this ~0.1 mm)."""
+        return replace(self, foot_radius=0.0005)
 
     @property
     def total_mass(self) -> float:

@@ -221,3 +221,25 @@ def test_readme_scripting_example_runs():
     exec(code, namespace)  # the documented API, verbatim
     assert len(namespace["truth"]["t"]) == len(namespace["est"]["pitch"]) > 1000
     assert namespace["hops"]
+
+
+def test_line_foot_option_pins_instead_of_rolling():
+    def contact_travel(params: SimParams) -> float:
+        sim = Simulation(params, seed=0)
+        sim.set_command(0.8, 3.0)
+        sim.run(hops=6)
+        while sim.truth().in_stance:
+            sim.step(0.0005)
+        while not sim.truth().in_stance:
+            sim.step(0.0005)
+        x0 = sim.truth().foot_x
+        travel = 0.0
+        while sim.truth().in_stance:
+            sim.step(0.0005)
+            travel = max(travel, abs(sim.truth().foot_x - x0))
+        return travel
+
+    ball = contact_travel(SimParams())
+    line = contact_travel(SimParams().with_line_foot())
+    # the toe centre follows the contact as it rolls: ~r x (rotation in stance, ~0.2 rad)
+    assert ball > 0.0005 and line < 0.3 * ball

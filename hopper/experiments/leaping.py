@@ -26,13 +26,15 @@ import statistics
 __all__ = ["grid", "leap_and_land", "precision", "standing_sim", "targets"]
 
 
-def standing_sim(seed: int, x: float = 0.0):
-    """A robot (onboard stack, mocap) standing crouched at foot position ~x."""
+def standing_sim(seed: int, x: float = 0.0, *, line_foot: bool = False):
+    """A robot (onboard stack, mocap) standing crouched at foot position ~x; ``line_foot``:
+    chapter 4's bar foot (``SimParams.with_line_foot``)."""
     from robot_link.onboard import FirmwareParams, OnboardController
-    from sim2d import Simulation
+    from sim2d import SimParams, Simulation
 
     ctl = OnboardController(FirmwareParams(mocap=True))
-    sim = Simulation(seed=seed, controller=ctl)
+    params = SimParams().with_line_foot() if line_foot else SimParams()
+    sim = Simulation(params, seed=seed, controller=ctl)
     sim.reset(x=x)
     ctl.set_hopping(False)
     sim.step(3.0)  # the drop, a bounce or two, then standing
@@ -53,6 +55,7 @@ def leap_and_land(sim, start) -> tuple[bool, float]:
 
 
 def add_precision_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--line-foot", action="store_true", help="chapter 4's bar foot (a pin)")
     p.add_argument("--jumps", type=int, default=10)
     p.add_argument("--a", type=float, default=30.0, help="lean scale a, rad/s^2")
     p.add_argument("--T", type=float, default=0.07, help="lean time scale T, s")
@@ -62,7 +65,7 @@ def add_precision_arguments(p: argparse.ArgumentParser) -> None:
 def run_precision(args: argparse.Namespace) -> dict:
     distances, landed = [], 0
     for i in range(args.jumps):
-        sim = standing_sim(args.seed + i)
+        sim = standing_sim(args.seed + i, line_foot=args.line_foot)
         x0 = sim.truth().foot_x
         ok, x1 = leap_and_land(sim, lambda c: c.start_leap(args.a, args.T, c.leap_push(args.rc)))
         landed += ok
@@ -78,6 +81,7 @@ def run_precision(args: argparse.Namespace) -> dict:
 
 
 def add_targets_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--line-foot", action="store_true", help="chapter 4's bar foot (a pin)")
     p.add_argument("--start", type=float, default=-0.234, help="start foot x, m")
     p.add_argument("--targets", default="0,0.10,0.40", help="target foot x list, m")
     p.add_argument("--vz", type=float, default=2.2, help="liftoff vz of each leap, m/s")
@@ -85,7 +89,7 @@ def add_targets_arguments(p: argparse.ArgumentParser) -> None:
 
 def run_targets(args: argparse.Namespace) -> dict:
     targets = [float(v) for v in args.targets.split(",") if v.strip()]
-    sim = standing_sim(args.seed, x=args.start)
+    sim = standing_sim(args.seed, x=args.start, line_foot=args.line_foot)
     errors, landed = [], 0
     for xt in targets:
         ok, x1 = leap_and_land(sim, lambda c, xt=xt: c.leap_to(xt, 0.0, args.vz))
@@ -103,6 +107,7 @@ def run_targets(args: argparse.Namespace) -> dict:
 
 
 def add_grid_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--line-foot", action="store_true", help="chapter 4's bar foot (a pin)")
     p.add_argument("--trials", type=int, default=4, help="trials per grid point")
     p.add_argument("--T", type=float, default=0.07, help="lean time scale T, s")
 
@@ -115,7 +120,7 @@ def run_grid(args: argparse.Namespace) -> dict:
     for theta_c in (0.0, 0.110, -0.110, 0.165, -0.165):
         for r_c in (1.88, 2.88, 3.88):
             for k in range(args.trials):
-                sim = standing_sim(args.seed + 100 * trials + k)
+                sim = standing_sim(args.seed + 100 * trials + k, line_foot=args.line_foot)
                 ctl = sim.controller
                 a = 8.0 * theta_c / (9.0 * args.T**2)
                 trials += 1
