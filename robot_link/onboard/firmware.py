@@ -53,6 +53,14 @@ from .raibert import ControllerOutput
 
 __all__ = ["FirmwareParams", "HopInfo", "OnboardController"]
 
+
+def _gains(pole: float) -> LeaningGains:
+    """Leaning controller gains for a triple pole with the feedforward zeros on it."""
+    return LeaningGains(
+        *pole_placement_gains(pole, pole, pole), *feedforward_gains(pole, pole, pole)
+    )
+
+
 PHASE_FLIGHT = "flight"
 PHASE_STANCE = "stance"
 PHASE_FALLEN = "fallen"
@@ -88,6 +96,10 @@ class FirmwareParams:
     balance_pole: float = -12.0
     """Triple closed-loop pole of the leaning controller when standing, 1/s (section 4.3:
     -12 crouched, -9 with the leg extended)."""
+    balance_pole_extended: float = -9.0
+    """The same pole once the leg is at least partially extended, 1/s (section 4.3)."""
+    extended_margin: float = 0.02
+    """The leg counts as extended beyond r_min plus this, m."""
     leap_push_slope: float = 14.6
     """Leap push-off, eq. 4.19's form ``push = slope r_c + offset``: rad of leg motor per m/s
     of liftoff leg speed, measured on this simulated robot (Salto-1P: 17)."""
@@ -181,11 +193,10 @@ class OnboardController:
         self.brain = brain if hasattr(brain, "plan_flight") else Brain(brain)
         self.out = ControllerOutput()
         self._q_td = motor_angle_at_rest(self.fw.leg, self.fw.td_leg_length)
-        lam = self.fw.balance_pole
-        # zeros on the poles (eq. 4.5): M follows M_c exactly (pole-zero cancellation)
-        self._balance_gains = LeaningGains(
-            *pole_placement_gains(lam, lam, lam), *feedforward_gains(lam, lam, lam)
-        )
+        # zeros on the poles (eq. 4.5): M follows M_c exactly (pole-zero cancellation); the
+        # poles switch with the leg (section 4.3: -12 crouched, -9 once extended)
+        self._balance_gains = _gains(self.fw.balance_pole)
+        self._balance_gains_extended = _gains(self.fw.balance_pole_extended)
         self.observer = StanceObserver(self.fw.observer)
         self.estop = False
         self.hopping = True
@@ -474,7 +485,9 @@ class OnboardController:
         lp = self.fw.leaning
         t_t = toppling_time_constant(lp, r)
         states = leaning_states(pitch, rate, wheel_rate, t_t, wheel_velocity_gain(lp, r))
-        theta_ddot = leaning_control(states, self._balance_gains, m_c)
+        extended = r > self.fw.leaning.r_min + self.fw.extended_margin
+        gains = self._balance_gains_extended if extended else self._balance_gains
+        theta_ddot = leaning_control(states, gains, m_c)
         return -tail_torque(lp, r, pitch, theta_ddot)
 
     def _limp(self, r) -> ControllerOutput:
