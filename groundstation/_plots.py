@@ -93,6 +93,23 @@ def window_seconds(label: str) -> float:
     return float(label.split()[0])
 
 
+def _two_series_plot(gui: viser.GuiApi, title: str, x: str, a: tuple[str, str], b: tuple[str, str]):
+    """A uPlot panel of two series (label, colour) against ``x``, empty until data comes."""
+    empty = np.zeros(2)
+    return gui.add_uplot(
+        (empty, empty, empty),
+        (
+            {"label": x},
+            {"label": a[0], "stroke": a[1], "width": 1.5},
+            {"label": b[0], "stroke": b[1], "width": 1.5},
+        ),
+        title=title,
+        scales={"x": {"time": False, "auto": True}},
+        legend={"show": True},
+        aspect=2.0,
+    )
+
+
 class PlotPanel:
     """One browser's plots and their controls."""
 
@@ -100,62 +117,44 @@ class PlotPanel:
         with gui.add_folder("Plots", expand_by_default=False):
             self.pause = gui.add_checkbox("Pause plots", False, hint="Freeze the plots")
             self.window = gui.add_dropdown("Window", WINDOWS, initial_value="30 s")
-            empty = np.zeros(2)
-            common = {
-                "scales": {"x": {"time": False, "auto": True}},
-                "legend": {"show": True},
-                "aspect": 2.0,
-            }
-            self.height = gui.add_uplot(
-                (empty, empty, empty),
+            for name, x, (a, ca), (b, cb), title in (
                 (
-                    {"label": "t (s)"},
-                    {"label": "CG height (m)", "stroke": "#2b6cb0", "width": 1.5},
-                    {"label": "leg length (m)", "stroke": "#dd6b20", "width": 1.5},
+                    "height",
+                    "t (s)",
+                    ("CG height (m)", "#2b6cb0"),
+                    ("leg length (m)", "#dd6b20"),
+                    "Height and leg",
                 ),
-                title="Height and leg",
-                **common,
-            )
-            self.pitch = gui.add_uplot(
-                (empty, empty, empty),
                 (
-                    {"label": "t (s)"},
-                    {"label": "pitch estimate (deg)", "stroke": "#2b6cb0", "width": 1.5},
-                    {"label": "pitch truth (deg)", "stroke": "#38a169", "width": 1.5},
+                    "pitch",
+                    "t (s)",
+                    ("pitch estimate (deg)", "#2b6cb0"),
+                    ("pitch truth (deg)", "#38a169"),
+                    "Pitch: estimate vs truth",
                 ),
-                title="Pitch: estimate vs truth",
-                **common,
-            )
-            self.vx = gui.add_uplot(
-                (empty, empty, empty),
                 (
-                    {"label": "t (s)"},
-                    {"label": "vx command (m/s)", "stroke": "#e53e3e", "width": 1.5},
-                    {"label": "vx estimate (m/s)", "stroke": "#2b6cb0", "width": 1.5},
+                    "vx",
+                    "t (s)",
+                    ("vx command (m/s)", "#e53e3e"),
+                    ("vx estimate (m/s)", "#2b6cb0"),
+                    "Velocity: command vs estimate",
                 ),
-                title="Velocity: command vs estimate",
-                **common,
-            )
-            self.hops = gui.add_uplot(
-                (empty, empty, empty),
                 (
-                    {"label": "hop"},
-                    {"label": "foot error (cm)", "stroke": "#805ad5", "width": 1.5},
-                    {"label": "SHOVE correction (deg)", "stroke": "#d69e2e", "width": 1.5},
+                    "hops",
+                    "hop",
+                    ("foot error (cm)", "#805ad5"),
+                    ("SHOVE correction (deg)", "#d69e2e"),
+                    "Per hop: foot-placement error, SHOVE correction",
                 ),
-                title="Per hop: foot-placement error, SHOVE correction",
-                **common,
-            )
-            self.lean = gui.add_uplot(
-                (empty, empty, empty),
                 (
-                    {"label": "t (s)"},
-                    {"label": "lean (deg)", "stroke": "#2b6cb0", "width": 1.5},
-                    {"label": "M (mrad s)", "stroke": "#c53030", "width": 1.5},
+                    "lean",
+                    "t (s)",
+                    ("lean (deg)", "#2b6cb0"),
+                    ("M (mrad s)", "#c53030"),
+                    "Lean and angular momentum (leap, landing)",
                 ),
-                title="Lean and angular momentum (leap, landing)",
-                **common,
-            )
+            ):
+                setattr(self, name, _two_series_plot(gui, title, x, (a, ca), (b, cb)))
         self.updates = 0
         """Plot updates sent to this browser (tests, bench)."""
         self.hops_sent = -1

@@ -9,7 +9,6 @@ the tail (section 2.2), and runs until the toe leaves the ground.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from robot_link.onboard.leg_model import motor_angle_at_rest
@@ -114,10 +113,3 @@ class StanceRunner:
                 break
         tr = sim.truth()
         return StanceOutcome(tr.vx, tr.vz, slip, sim.fallen, False, sim.t - t0)
-
-
-def _check() -> None:  # pragma: no cover - manual smoke run
-    runner = StanceRunner()
-    for th in (-0.1, 0.0, 0.1):
-        print(th, runner.run(0.0, -3.0, th, 20.0))
-    print(math.pi)

@@ -52,8 +52,8 @@ class RaibertParams:
     """Controller parameters, SI units.
 
     Raibert foot placement (thesis section 2.3, ref. [58]) and firmware loop settings
-    (section 2.2, "Physical experiments"). The model fields (``mass``, ``spring_k``, leg limits)
-    are the controller's belief about the robot, used by the thrust feedforward.
+    (section 2.2, "Physical experiments"). The model fields (``mass``, ``leg``) are the controller's
+    belief about the robot, used by the thrust feedforward.
     """
 
     # --- Raibert foot placement: x_f = v Ts/2 + K (v - v_des) -------------------------------
