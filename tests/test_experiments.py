@@ -80,6 +80,21 @@ def test_leaps_land_balanced_and_on_target():
     assert all(abs(e) <= 0.02 for e in targets["errors_m"])
 
 
+def test_a_drifted_vertical_is_learned_before_the_leap():
+    """3 degrees of error in the pitch estimate while standing: with the balance offset
+    observer (section 4.2) the leaps are as long as without the error; without it they fall."""
+    args = ("leap-precision", "--jumps", "3", "--pitch-error-deg", "3")
+    ok = _experiment(*args)
+    assert ok["landed"] == 3 and ok["distance_std_m"] < 0.005
+    assert (
+        abs(
+            ok["distance_mean_m"] - _experiment("leap-precision", "--jumps", "3")["distance_mean_m"]
+        )
+        < 0.01
+    )
+    assert _experiment(*args, "--no-offset-observer")["landed"] == 0
+
+
 def test_landing_limits_match_eqs_4_13_and_4_14_within_30_percent():
     res = _experiment("landing-limits")
     assert res["angle_limit_rad"] >= 0.7 * res["predicted_angle_limit_rad"]

@@ -21,6 +21,7 @@ from robot_link.onboard.launch_landing import (
 from robot_link.onboard.leaning import (
     LeaningGains,
     LeaningParams,
+    balance_offset_step,
     feedforward_gains,
     leaning_control,
     leaning_states,
@@ -64,6 +65,44 @@ def test_leaning_controller_and_torque():
     assert tail_torque(P, P.r_min, 0.0, 0.0) == pytest.approx(0.0)
     assert tail_torque(P, P.r_min, 0.1, 0.0) == pytest.approx(0.111 * 0.09 * 9.81 * math.sin(0.1))
     assert tail_torque(P, P.r_min, 0.0, -1.0) > 0.0
+
+
+def test_balance_offset_observer_integrates_the_offset_that_m_reveals():
+    gains = LeaningGains(*pole_placement_gains(-12, -12, -12))
+    # an estimate 0.04 rad too far forward settles eq. 4.3 at M = -k_d e / k_m = -0.01 rad s
+    # (k_d = -432, k_m = -1728); -(k_m / k_d) M / tau = 4 * 0.01 / 0.5 = 0.08 rad/s
+    assert balance_offset_step(0.0, -0.01, gains, 0.001, 0.5, 0.1) == pytest.approx(8e-5)
+    assert balance_offset_step(0.02, 0.0, gains, 0.001, 0.5, 0.1) == 0.02  # M = 0: holds
+    assert balance_offset_step(0.0999, -1.0, gains, 0.001, 0.5, 0.1) == 0.1  # clamped
+    # closing the loop on the settled M: the estimate converges on the true offset
+    e, off = 0.04, 0.0
+    for _ in range(5000):
+        m = -gains.k_d * (e - off) / gains.k_m
+        off = balance_offset_step(off, m, gains, 0.001, 0.5, 0.1)
+    assert off == pytest.approx(e, abs=1e-4)
+
+
+def test_standing_robot_learns_a_drifted_vertical_and_stops_its_wheel():
+    """Section 4.2: a 3 degree error of the estimated vertical while standing. The leaning
+    controller alone keeps the robot upright by spinning the wheel steadily (M != 0), which
+    eats the torque it balances with; the balance offset observer learns the error, so the
+    wheel stops and the attitude estimate is right again."""
+    from hopper.experiments.leaping import standing_sim
+
+    for observer in (True, False):
+        sim = standing_sim(1, offset_observer=observer)
+        ctl = sim.controller
+        sim.inject_attitude_error(math.radians(3.0))
+        sim.step(3.0)
+        tail0 = sim.truth().tail_angle
+        sim.step(0.5)
+        wheel_speed = abs(sim.truth().tail_angle - tail0) / 0.5
+        assert abs(sim.truth().pitch) < 0.01 and ctl.standing
+        if observer:
+            assert ctl.balance_offset == pytest.approx(math.radians(3.0), abs=0.004)
+            assert wheel_speed < 3.0
+        else:
+            assert ctl.balance_offset == 0.0 and wheel_speed > 30.0
 
 
 def test_launch_trajectory_dwells_and_lifts_off_where_the_thesis_says():

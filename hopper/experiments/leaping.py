@@ -12,7 +12,9 @@ position; the touchdown plan's velocity).
   error std 0.023 rad).
 * leap-precision: 10 leaps with the thesis' fixed parameters a = 30 rad/s^2, T = 0.07 s,
   r_c = 3.38 m/s. Keys: ``jumps, landed, distance_mean_m, distance_std_m`` (thesis: 0.351 m,
-  0.016 m).
+  0.016 m). ``--pitch-error-deg E`` puts an error of E degrees into the pitch estimate while
+  the robot stands, 2 s before each leap (a drifted estimate of vertical), which the balance
+  offset observer (section 4.2) removes; ``--no-offset-observer`` turns the observer off.
 * leap-targets: from ``--start`` to each of ``--targets`` in turn, each leap planned by eqs.
   4.6-4.8 from where the foot really is. Keys: ``errors_m, landed`` (thesis: 0.008, 0.010,
   -0.020 m).
@@ -21,18 +23,22 @@ position; the touchdown plan's velocity).
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 
 __all__ = ["grid", "leap_and_land", "precision", "standing_sim", "targets"]
 
 
-def standing_sim(seed: int, x: float = 0.0, *, line_foot: bool = False):
+def standing_sim(
+    seed: int, x: float = 0.0, *, line_foot: bool = False, offset_observer: bool = True
+):
     """A robot (onboard stack, mocap) standing crouched at foot position ~x; ``line_foot``:
-    chapter 4's bar foot (``SimParams.with_line_foot``)."""
+    chapter 4's bar foot (``SimParams.with_line_foot``); ``offset_observer``: the balance
+    offset observer on (the default) or off."""
     from robot_link.onboard import FirmwareParams, OnboardController
     from sim2d import SimParams, Simulation
 
-    ctl = OnboardController(FirmwareParams(mocap=True))
+    ctl = OnboardController(FirmwareParams(mocap=True, offset_observer=offset_observer))
     params = SimParams().with_line_foot() if line_foot else SimParams()
     sim = Simulation(params, seed=seed, controller=ctl)
     sim.reset(x=x)
@@ -60,12 +66,26 @@ def add_precision_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--a", type=float, default=30.0, help="lean scale a, rad/s^2")
     p.add_argument("--T", type=float, default=0.07, help="lean time scale T, s")
     p.add_argument("--rc", type=float, default=3.38, help="liftoff leg speed, m/s")
+    p.add_argument(
+        "--pitch-error-deg",
+        type=float,
+        default=0.0,
+        help="error put into the pitch estimate while standing, 2 s before each leap, deg",
+    )
+    p.add_argument(
+        "--no-offset-observer", action="store_true", help="without the balance offset observer"
+    )
 
 
 def run_precision(args: argparse.Namespace) -> dict:
     distances, landed = [], 0
     for i in range(args.jumps):
-        sim = standing_sim(args.seed + i, line_foot=args.line_foot)
+        sim = standing_sim(
+            args.seed + i, line_foot=args.line_foot, offset_observer=not args.no_offset_observer
+        )
+        if args.pitch_error_deg:
+            sim.inject_attitude_error(math.radians(args.pitch_error_deg))
+            sim.step(2.0)
         x0 = sim.truth().foot_x
         ok, x1 = leap_and_land(sim, lambda c: c.start_leap(args.a, args.T, c.leap_push(args.rc)))
         landed += ok
@@ -73,6 +93,8 @@ def run_precision(args: argparse.Namespace) -> dict:
     return {
         "experiment": "leap-precision",
         "seed": args.seed,
+        "pitch_error_deg": args.pitch_error_deg,
+        "offset_observer": not args.no_offset_observer,
         "jumps": args.jumps,
         "landed": landed,
         "distance_mean_m": statistics.fmean(distances),
@@ -114,8 +136,6 @@ def add_grid_arguments(p: argparse.ArgumentParser) -> None:
 
 def run_grid(args: argparse.Namespace) -> dict:
     """Fig. 4.6: launch angles 0, +-0.110, +-0.165 rad x leg speeds 1.88, 2.88, 3.88 m/s."""
-    import math
-
     angle_err, vx_err, vz_err, landed, trials = [], [], [], 0, 0
     for theta_c in (0.0, 0.110, -0.110, 0.165, -0.165):
         for r_c in (1.88, 2.88, 3.88):

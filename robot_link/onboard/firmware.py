@@ -7,8 +7,9 @@ What Salto-1P's microcontroller does (thesis sections 2.2 "Physical experiments"
 * attitude: gyro integration at 500 Hz (:mod:`.attitude`), initial roll/pitch from the
   accelerometer at rest; SHOVE adds its correction right after liftoff;
 * 1 kHz PD attitude control on the tail in flight toward the brain's touchdown pitch, tail
-  brake in stance, the leaning controller of section 4.2 when standing; e-stop (actuators
-  off) beyond 60 degrees;
+  brake in stance, the leaning controller of section 4.2 when standing, with the balance
+  offset observer correcting the estimated vertical; e-stop (actuators off) beyond 60
+  degrees;
 * leg control: the motor holds the touchdown leg length in flight and goes to the brain's
   push-off angle at touchdown;
 * touchdown when the spring twist exceeds a threshold at least ``lockout`` after liftoff;
@@ -39,6 +40,7 @@ from .launch_landing import (
 from .leaning import (
     LeaningGains,
     LeaningParams,
+    balance_offset_step,
     feedforward_gains,
     leaning_control,
     leaning_states,
@@ -137,6 +139,15 @@ class FirmwareParams:
     thesis emulated 1.5 N s/m by force control). Light: a stiffer one narrowed the
     balanced-landing window, a missing one shortened leaps (``hopper experiment
     landing-limits``, ``leap-targets``)."""
+    offset_observer: bool = True
+    """Run the balance offset observer while standing (section 4.2)."""
+    offset_observer_tau: float = 0.5
+    """Its time constant, s: slow beside the -12 1/s balance poles (the drift is slow)."""
+    offset_observer_delay: float = 0.3
+    """It starts this long after the robot begins to stand, s, so that the landing's own
+    angular momentum is not read as an offset."""
+    offset_observer_limit: float = 0.1
+    """Largest offset it may estimate, rad."""
     stand_max_speed: float = 0.1
     """Stopping: keep hopping toward vx = 0 until |vx| at touchdown is below this, m/s."""
     stand_push: float = 36.0
@@ -245,6 +256,7 @@ class OnboardController:
         balanced. Returns False (nothing done) unless standing."""
         if not (self.phase == PHASE_STANCE and self._standing) or self.estop:
             return False
+        self._fold_balance_offset()  # the observer stops just before the launch (section 4.2)
         self._leap = (self.t, a, T, push)
         self.hopping = False
         return True
@@ -286,6 +298,10 @@ class OnboardController:
         self._gyro_sum = 0.0
         self._ticks = 0
         self._standing = False
+        self._t_standing = 0.0
+        self.balance_offset = 0.0
+        """The balance offset observer's estimate of the pitch estimate's error, rad (positive:
+        the estimate reads more forward than the truth); subtracted while standing."""
         self._motor_cmd = self._q_td
         self._first_stance = True
         self._tail_prev: float | None = None
@@ -393,6 +409,7 @@ class OnboardController:
             return out
         if self._standing and self.hopping:
             self._standing = False
+            self._fold_balance_offset()
             q0 = motor_angle_at_rest(fw.leg, l_enc)
             self._motor_cmd = min(q0 + fw.stand_push, fw.motor_angle_max)
         elif (
@@ -406,7 +423,14 @@ class OnboardController:
             self._liftoff(r)
             return out
         if self._standing:
-            tau = self._balance_torque(pitch, r.gyro_y, self._tail_rate(r), obs.leg_length)
+            observe = fw.offset_observer and r.t - self._t_standing >= fw.offset_observer_delay
+            tau = self._balance_torque(
+                pitch - self.balance_offset,
+                r.gyro_y,
+                self._tail_rate(r),
+                obs.leg_length,
+                observe=observe,
+            )
             rest = fw.stand_leg_length - fw.stand_damping * obs.leg_rate
             out.leg_motor_cmd = motor_angle_at_rest(fw.leg, rest)
         else:
@@ -477,18 +501,37 @@ class OnboardController:
         wheel_rate: float,
         r: float,
         m_c: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
+        *,
+        observe: bool = False,
     ) -> float:
         """Standing: the leaning controller of section 4.2 balancing upright (M_c = 0), its
         theta'' turned into a wheel torque by eq. 4.1; returned as the torque on the chassis.
         Unlike a PD on the pitch alone it also regulates the wheel's speed (through M), which
-        would otherwise creep up to its free speed and leave no torque to balance with."""
+        would otherwise creep up to its free speed and leave no torque to balance with.
+        ``observe``: also advance the balance offset observer on this tick's M."""
         lp = self.fw.leaning
         t_t = toppling_time_constant(lp, r)
         states = leaning_states(pitch, rate, wheel_rate, t_t, wheel_velocity_gain(lp, r))
         extended = r > self.fw.leaning.r_min + self.fw.extended_margin
         gains = self._balance_gains_extended if extended else self._balance_gains
+        if observe:
+            fw = self.fw
+            self.balance_offset = balance_offset_step(
+                self.balance_offset,
+                states[0],
+                gains,
+                fw.tick,
+                fw.offset_observer_tau,
+                fw.offset_observer_limit,
+            )
         theta_ddot = leaning_control(states, gains, m_c)
         return -tail_torque(lp, r, pitch, theta_ddot)
+
+    def _fold_balance_offset(self) -> None:
+        """Leaving the stand: correct the attitude estimate itself by what the balance offset
+        observer learned, so the leap's lean and the flight start from the true vertical."""
+        self.pitch -= self.balance_offset
+        self.balance_offset = 0.0
 
     def _limp(self, r) -> ControllerOutput:
         out = self.out
@@ -523,6 +566,7 @@ class OnboardController:
             self._standing = False
         else:
             self._standing = True
+            self._t_standing = r.t
         self.hop_infos.append(
             HopInfo(
                 hop=self.hops,

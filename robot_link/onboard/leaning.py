@@ -6,8 +6,9 @@ feedforward zeros (eq. 4.5) and the conversion of the controller's output ``M'''
 into a tail torque through eq. 4.1. Sign convention as everywhere here: theta about +y,
 positive leans the body (and the CG) toward +x over the foot.
 
-This is the algebra of chapter 4; the launch and landing behaviours that use it (leap and land
-modes, the line foot) are later work.
+Also the balance offset observer of section 4.2, which learns a slowly varying error of the
+estimated vertical while the robot stands. The launch and landing behaviours that use all this
+live in :mod:`.firmware` and :mod:`.launch_landing`.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from dataclasses import dataclass
 
 __all__ = [
     "LeaningGains",
+    "balance_offset_step",
     "LeaningParams",
     "feedforward_gains",
     "leaning_control",
@@ -121,3 +123,20 @@ def tail_torque(p: LeaningParams, r: float, theta: float, theta_ddot: float) -> 
     h12 = -wheel_velocity_gain(p, r) * h11
     q2_ddot = (p.mass * r * p.gravity * math.sin(theta) - h11 * theta_ddot) / h12
     return h12 * theta_ddot + h12 * q2_ddot
+
+
+def balance_offset_step(
+    offset: float, m: float, gains: LeaningGains, dt: float, tau: float, limit: float
+) -> float:
+    """One step of the balance offset observer (section 4.2, after [20]): the new estimate of
+    the error of the estimated vertical (rad), from the scaled angular momentum ``m`` (rad s).
+
+    Why M tells the offset: if the pitch estimate reads ``e`` more than the truth, eq. 4.3
+    settles with the robot truly upright (M' = sin theta must be 0 for M to stay put) and the
+    wheel spinning, at ``M = -k_d e / k_m`` (about -e / 4 with the -12 poles). So
+    ``-(k_m / k_d) M`` is the offset still uncorrected; the observer integrates it with time
+    constant ``tau`` (s), slow beside the balance poles as the drift is assumed slow. The
+    caller subtracts the estimate from the pitch it feeds the controller, which drives that
+    wheel speed back to zero. Clamped to +-``limit`` (rad)."""
+    rate = -(gains.k_m / gains.k_d) * m / tau
+    return min(max(offset + rate * dt, -limit), limit)
