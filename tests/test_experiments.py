@@ -77,7 +77,7 @@ def test_leaps_land_balanced_and_on_target():
     assert 0.3 < precision["distance_mean_m"] < 0.6
     targets = _experiment("leap-targets")
     assert targets["landed"] == 3
-    assert all(abs(e) <= 0.02 for e in targets["errors_m"])
+    assert all(abs(e) <= 0.015 for e in targets["errors_m"])  # the aim; bar 0.02
 
 
 def test_a_drifted_vertical_is_learned_before_the_leap():

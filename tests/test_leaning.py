@@ -14,6 +14,7 @@ from robot_link.onboard.launch_landing import (
     jump_plan,
     launch_lean,
     launch_liftoff_time,
+    leap_plan,
     leg_angle_after_apex,
     push_off_motor_angle,
     touchdown_angle,
@@ -132,6 +133,48 @@ def test_jump_planner_push_off_and_coupling():
     # eq. 4.22: G_omega3 ~ -5e-4, so 60 rad of leg motor adds ~0.014 rad of lean forward
     assert coupling_correction(1.0, 60.0) == pytest.approx(0.0143, abs=5e-4)
     assert coupling_correction(-1.0, 60.0) == pytest.approx(-coupling_correction(1.0, 60.0))
+
+
+def test_exact_leap_plan_lands_the_foot_where_eq_4_12_puts_it():
+    """leap_plan against a flight worked by hand: liftoff r from the foot at the lean, a
+    parabola, and touchdown with the leg at eq. 4.12's angle for the touchdown velocity."""
+    g, vz, r_lo, r_td = 9.81, 2.2, 0.223, 0.2275
+    v_xc, theta_c, a = leap_plan(
+        0.1, 0.0, 0.4, 0.0, vz, 0.07, r_liftoff=r_lo, r_touchdown=lambda _: r_td
+    )
+    assert theta_c == pytest.approx(math.atan(v_xc / vz)) and a == pytest.approx(
+        8 * theta_c / (9 * 0.07**2)
+    )
+    x_lo, z_lo = 0.1 + r_lo * math.sin(theta_c), r_lo * math.cos(theta_c)
+    th_td = 0.0
+    for _ in range(5):
+        t_f = (vz + math.sqrt(vz * vz - 2 * g * (r_td * math.cos(th_td) - z_lo))) / g
+        th_td = touchdown_angle(v_xc, vz - g * t_f)
+    assert x_lo + v_xc * t_f - r_td * math.sin(th_td) == pytest.approx(0.4, abs=1e-5)
+    # eq. 4.6 puts the landing foot r_max theta_c ahead of the CG; eq. 4.12 nearer, so the
+    # exact plan asks for more speed than eq. 4.6 for the same 0.30 m
+    assert v_xc > jump_plan(0.1, 0.0, 0.4, 0.0, vz, 0.07)[0] + 0.02
+    with pytest.raises(ValueError, match="cannot reach"):
+        leap_plan(0.0, 0.0, 0.1, 1.0, 2.0, 0.07, r_liftoff=r_lo, r_touchdown=lambda _: r_td)
+
+
+def test_landing_flight_extends_the_leg_by_eq_4_20():
+    """After apex of a landing flight the leg lengthens with the fall (eq. 4.20), to full
+    extension for a fall faster than ~2.8 m/s; a hopping flight holds its 0.2275 m."""
+    from hopper.experiments.leaping import standing_sim
+
+    sim = standing_sim(1)
+    ctl = sim.controller
+    ctl.start_leap(30.0, 0.07, ctl.leap_push(3.88))
+    while sim.truth().in_stance:
+        sim.step(0.0005)
+    legs = []
+    while not sim.truth().in_stance:
+        legs.append((sim.truth().vz, sim.truth().leg_length))
+        sim.step(0.0005)
+    rising = [leg for vz, leg in legs if 0.5 < vz < 1.5]  # after liftoff's ringing
+    assert max(rising) == pytest.approx(0.2275, abs=0.002)
+    assert legs[-1][0] < -3.0 and legs[-1][1] > 0.232  # leg_max 0.234
 
 
 def test_touchdown_angle_and_balance_limits():

@@ -29,16 +29,14 @@ import statistics
 __all__ = ["grid", "leap_and_land", "precision", "standing_sim", "targets"]
 
 
-def standing_sim(
-    seed: int, x: float = 0.0, *, line_foot: bool = False, offset_observer: bool = True
-):
+def standing_sim(seed: int, x: float = 0.0, *, line_foot: bool = False, **firmware):
     """A robot (onboard stack, mocap) standing crouched at foot position ~x; ``line_foot``:
-    chapter 4's bar foot (``SimParams.with_line_foot``); ``offset_observer``: the balance
-    offset observer on (the default) or off."""
+    chapter 4's bar foot (``SimParams.with_line_foot``); ``firmware``: FirmwareParams fields
+    to change (e.g. ``offset_observer=False``)."""
     from robot_link.onboard import FirmwareParams, OnboardController
     from sim2d import SimParams, Simulation
 
-    ctl = OnboardController(FirmwareParams(mocap=True, offset_observer=offset_observer))
+    ctl = OnboardController(FirmwareParams(mocap=True, **firmware))
     params = SimParams().with_line_foot() if line_foot else SimParams()
     sim = Simulation(params, seed=seed, controller=ctl)
     sim.reset(x=x)
@@ -132,6 +130,11 @@ def add_grid_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--line-foot", action="store_true", help="chapter 4's bar foot (a pin)")
     p.add_argument("--trials", type=int, default=4, help="trials per grid point")
     p.add_argument("--T", type=float, default=0.07, help="lean time scale T, s")
+    p.add_argument(
+        "--coupling-correction",
+        action="store_true",
+        help="add eq. 4.21's adjusted lean to forward leaps (Salto-1P's correction)",
+    )
 
 
 def run_grid(args: argparse.Namespace) -> dict:
@@ -140,7 +143,11 @@ def run_grid(args: argparse.Namespace) -> dict:
     for theta_c in (0.0, 0.110, -0.110, 0.165, -0.165):
         for r_c in (1.88, 2.88, 3.88):
             for k in range(args.trials):
-                sim = standing_sim(args.seed + 100 * trials + k, line_foot=args.line_foot)
+                sim = standing_sim(
+                    args.seed + 100 * trials + k,
+                    line_foot=args.line_foot,
+                    leap_coupling_correction=args.coupling_correction,
+                )
                 ctl = sim.controller
                 a = 8.0 * theta_c / (9.0 * args.T**2)
                 trials += 1
@@ -157,6 +164,7 @@ def run_grid(args: argparse.Namespace) -> dict:
     return {
         "experiment": "leap-grid",
         "seed": args.seed,
+        "coupling_correction": args.coupling_correction,
         "trials": trials,
         "landed": landed,
         "launch_angle_err_std_rad": statistics.pstdev(angle_err),

@@ -32,9 +32,11 @@ from dataclasses import dataclass, field
 from .attitude import attitude_from_accelerometer
 from .brain import Brain, BrainParams, Target
 from .launch_landing import (
-    jump_plan,
+    coupling_correction,
     launch_liftoff_time,
     launch_momentum_command,
+    leap_plan,
+    leg_angle_after_apex,
     touchdown_angle,
 )
 from .leaning import (
@@ -49,7 +51,7 @@ from .leaning import (
     toppling_time_constant,
     wheel_velocity_gain,
 )
-from .leg_model import LegParams, motor_angle_at_rest
+from .leg_model import LegParams, leg_length_from_crank, motor_angle_at_rest
 from .observer import ObserverParams, StanceObserver, cg_velocity_from_leg
 from .raibert import ControllerOutput
 
@@ -102,6 +104,22 @@ class FirmwareParams:
     """The same pole once the leg is at least partially extended, 1/s (section 4.3)."""
     extended_margin: float = 0.02
     """The leg counts as extended beyond r_min plus this, m."""
+    land_leg_slope: float = -10.0
+    """Eq. 4.20, the leg after apex in a landing flight: ``q3c = slope v_z + offset``, rad of
+    leg motor per m/s. Salto-1P's constants, kept: this leg motor spans a like range (0 rad
+    crouched to 53 rad extended), and they give the held 0.2275 m leg at v_z ~ -2.3 m/s."""
+    land_leg_offset: float = 25.0
+    """Eq. 4.20's offset, rad."""
+    leap_liftoff_leg: float = 0.223
+    """CG-to-foot distance at a leap's liftoff, m (the jump planner's r at liftoff; measured
+    with ``hopper experiment leap-targets``, where eq. 4.6 assumes r_max = 0.234)."""
+    leap_coupling_correction: bool = False
+    """Add eq. 4.21's adjusted lean ``-sign(v_xc) G_omega3 (q3c - 30)`` (eq. 4.22's G_omega3
+    from Table 4.1, ~5e-4) to forward leaps. Off: this robot's push disturbs the lean
+    differently from Salto-1P's (a forward kick whatever the lean, and a lean reached short on
+    soft pushes and long on hard ones); with it ``hopper experiment leap-grid
+    --coupling-correction`` measured a launch angle error of 0.0055 rad mean / 0.0112 std
+    (0.0009 / 0.0101 without) and a vx error std of 0.042 m/s (0.025)."""
     leap_push_slope: float = 14.6
     """Leap push-off, eq. 4.19's form ``push = slope r_c + offset``: rad of leg motor per m/s
     of liftoff leg speed, measured on this simulated robot (Salto-1P: 17)."""
@@ -204,6 +222,7 @@ class OnboardController:
         self.brain = brain if hasattr(brain, "plan_flight") else Brain(brain)
         self.out = ControllerOutput()
         self._q_td = motor_angle_at_rest(self.fw.leg, self.fw.td_leg_length)
+        self._q_extended = motor_angle_at_rest(self.fw.leg, self.fw.leg.leg_max)
         # zeros on the poles (eq. 4.5): M follows M_c exactly (pole-zero cancellation); the
         # poles switch with the leg (section 4.3: -12 crouched, -9 once extended)
         self._balance_gains = _gains(self.fw.balance_pole)
@@ -257,6 +276,10 @@ class OnboardController:
         if not (self.phase == PHASE_STANCE and self._standing) or self.estop:
             return False
         self._fold_balance_offset()  # the observer stops just before the launch (section 4.2)
+        if self.fw.leap_coupling_correction and a > 0.0:  # forward leaps, as the thesis
+            q3c = motor_angle_at_rest(self.fw.leg, self.leg_length) + push
+            theta_c = 9.0 * a * T * T / 8.0 + coupling_correction(1.0, q3c, self.fw.leaning)
+            a = 8.0 * theta_c / (9.0 * T * T)  # eq. 4.8
         self._leap = (self.t, a, T, push)
         self.hopping = False
         return True
@@ -391,7 +414,7 @@ class OnboardController:
                 target = self._land_pitch if self.landing else self.brain.td_pitch_cmd
                 tau = fw.kp_pitch * (target - pitch) - fw.kd_pitch * r.gyro_y
                 out.tail_torque = min(max(tau, -fw.tail_torque_max), fw.tail_torque_max)
-                out.leg_motor_cmd = self._q_td
+                out.leg_motor_cmd = self._flight_leg_angle(self.vz)
                 return out
 
         # stance
@@ -450,10 +473,37 @@ class OnboardController:
 
     def leap_to(self, x_c: float, z_c: float, v_zc: float, T: float = 0.07) -> bool:
         """Leap from standing to land the foot at (x_c, z_c) (m) with liftoff vz ``v_zc``
-        (m/s): the jump planner (eqs. 4.6-4.8) from the estimated foot position gives the lean
+        (m/s): the jump planner (eqs. 4.6-4.8, solved exactly for this robot's touchdown plan
+        by :func:`.launch_landing.leap_plan`) from the estimated foot position gives the lean
         and ``a``; the liftoff leg speed ``v_zc / cos(theta_c)`` gives the push (eq. 4.19)."""
-        _, theta_c, a = jump_plan(self.foot[0], self.foot[1], x_c, z_c, v_zc, T, self.fw.leaning)
+        fw = self.fw
+        _, theta_c, a = leap_plan(
+            self.foot[0],
+            self.foot[1],
+            x_c,
+            z_c,
+            v_zc,
+            T,
+            fw.leaning,
+            r_liftoff=fw.leap_liftoff_leg,
+            r_touchdown=lambda vz: leg_length_from_crank(
+                fw.leg, self._flight_leg_angle(vz, landing=True) / fw.leg.gear_ratio
+            ),
+            touchdown_offset=fw.land_pitch_offset,
+        )
         return self.start_leap(a, T, self.leap_push(v_zc / math.cos(theta_c)))
+
+    def _flight_leg_angle(self, v_z: float, *, landing: bool | None = None) -> float:
+        """Leg motor angle in flight, rad: the held touchdown length, or in a landing flight
+        after apex eq. 4.20's where it is longer (the faster the fall, the longer the leg), up
+        to full extension. Never shorter than the held length: pulling the leg in mid-flight
+        (eq. 4.20 gives 25 rad at apex) rings the spring past the touchdown threshold."""
+        landing = self.landing if landing is None else landing
+        if not landing or v_z >= 0.0:
+            return self._q_td
+        fw = self.fw
+        q = leg_angle_after_apex(v_z, fw.land_leg_slope, fw.land_leg_offset)
+        return min(max(q, self._q_td), self._q_extended)
 
     def leap_push(self, r_c: float) -> float:
         """Push-off angle (rad above the crouched standing angle) for liftoff leg speed r_c

@@ -3,8 +3,10 @@
 * the launch lean trajectory of Fig. 4.4 (piecewise cubic theta_c(t), six segments of constant
   jerk, scaled by a (rad/s^2) and T (s)), its dwell angle ``9 a T^2 / 8`` from ``8.5 T`` and the
   liftoff time ``317 T / 36`` where ``M = integral of theta = 0``;
-* the jump planner (eqs. 4.6-4.8), the leg push-off relations (eqs. 4.19, 4.20) and the
-  leg-motor coupling correction (eqs. 4.21-4.22);
+* the jump planner (eqs. 4.6-4.8) and :func:`leap_plan`, the same planner solved without eq.
+  4.6's approximations for where the touchdown plan really puts the foot;
+* the leg push-off relations (eqs. 4.19, 4.20) and the leg-motor coupling correction
+  (eqs. 4.21-4.22);
 * the touchdown plan (eq. 4.12 with the -1 degree offset) and the balance limits
   (eqs. 4.13-4.14).
 
@@ -15,6 +17,7 @@ would need its own (a later issue fits them).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from .leaning import LeaningParams, toppling_time_constant
 
@@ -27,6 +30,7 @@ __all__ = [
     "launch_lean",
     "launch_momentum_command",
     "launch_liftoff_time",
+    "leap_plan",
     "leg_angle_after_apex",
     "push_off_motor_angle",
     "touchdown_angle",
@@ -101,16 +105,71 @@ def jump_plan(
     return v_xc, theta_c, 8.0 * theta_c / (9.0 * T * T)
 
 
+def leap_plan(
+    x: float,
+    z: float,
+    x_c: float,
+    z_c: float,
+    v_zc: float,
+    T: float,
+    p: LeaningParams | None = None,
+    *,
+    r_liftoff: float,
+    r_touchdown: Callable[[float], float],
+    touchdown_offset: float = math.radians(-1.0),
+) -> tuple[float, float, float]:
+    """Eqs. 4.6-4.8 without eq. 4.6's small angles and its mirror-image landing: the liftoff
+    horizontal velocity (m/s), lean (rad) and scale a (rad/s^2) that put the foot at
+    (x_c, z_c) from (x, z) (m) with liftoff vz ``v_zc`` (m/s).
+
+    The flight is followed exactly: the CG leaves ``r_liftoff`` (m) from the foot at the lean
+    ``atan(v_xc / v_zc)`` (eq. 4.7), flies ballistically, and touches down with the leg
+    ``r_touchdown(v_z)`` long (m; eq. 4.20's leg after apex) at eq. 4.12's angle for the
+    touchdown velocity, plus ``touchdown_offset`` (rad). Eq. 4.6 instead puts the landing foot
+    ``r_max theta_c`` ahead of the CG, where eq. 4.12 puts it nearer (a 0.40 m leap of this
+    robot at vz 2.2 m/s lands ~1.7 cm short). The one unknown, v_xc, is found by the secant
+    method from eq. 4.6's value. Raises ValueError if vz cannot reach the target's height.
+    """
+    p = p if p is not None else LeaningParams()
+    g = p.gravity
+
+    def foot_at_touchdown(v_xc: float) -> float:
+        th = math.atan(v_xc / v_zc)
+        x_lo, z_lo = x + r_liftoff * math.sin(th), z + r_liftoff * math.cos(th)
+        r_td, th_td = r_touchdown(-v_zc), 0.0
+        for _ in range(3):  # the landing height depends on the angle, the angle on the time
+            disc = v_zc * v_zc - 2.0 * g * (z_c + r_td * math.cos(th_td) - z_lo)
+            if disc < 0.0:
+                raise ValueError(f"liftoff vz {v_zc} m/s cannot reach {z_c - z:.2f} m higher")
+            t_f = (v_zc + math.sqrt(disc)) / g
+            vz_td = v_zc - g * t_f
+            r_td = r_touchdown(vz_td)
+            th_td = touchdown_angle(v_xc, min(vz_td, -0.5), p=p, offset=touchdown_offset)
+        return x_lo + v_xc * t_f - r_td * math.sin(th_td)
+
+    v0 = jump_plan(x, z, x_c, z_c, v_zc, T, p)[0]
+    v1 = v0 * 1.05 + 1e-3
+    f0, f1 = foot_at_touchdown(v0) - x_c, foot_at_touchdown(v1) - x_c
+    for _ in range(20):
+        if abs(f1) < 1e-6 or f1 == f0:
+            break
+        v0, v1, f0 = v1, v1 - f1 * (v1 - v0) / (f1 - f0), f1
+        f1 = foot_at_touchdown(v1) - x_c
+    theta_c = math.atan(v1 / v_zc)
+    return v1, theta_c, 8.0 * theta_c / (9.0 * T * T)
+
+
 def push_off_motor_angle(r_dot_c: float, slope: float = 17.0, offset: float = 18.5) -> float:
     """Eq. 4.19 with Salto-1P's numbers: ``q3c = 17 (rad s/m) r_c + 18.5 rad``, the leg motor
     angle for liftoff leg speed ``r_dot_c`` (m/s)."""
     return slope * r_dot_c + offset
 
 
-def leg_angle_after_apex(v_z: float) -> float:
+def leg_angle_after_apex(v_z: float, slope: float = -10.0, offset: float = 25.0) -> float:
     """Eq. 4.20: leg motor angle in flight after apex, ``q3c = -10 v_z + 25`` rad (v_z < 0
-    falling, m/s): the faster the fall, the longer the leg at touchdown."""
-    return -10.0 * v_z + 25.0
+    falling, m/s; Salto-1P's constants by default): the faster the fall, the longer the leg at
+    touchdown."""
+    return slope * v_z + offset
 
 
 def coupling_correction(v_xc: float, q3c: float, p: LeaningParams | None = None) -> float:
