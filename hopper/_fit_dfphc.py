@@ -6,6 +6,15 @@ touchdown pitch and of push-off motor angle); stances with a body impact, a slip
 takeoff velocity outside the touchdown range are dropped; third-order polynomials with the
 symmetries of :mod:`robot_link.onboard.dfphc` are fitted by least squares to the inverse map
 (v_i, v_o) -> (theta, push). Runs on every core (one worker process each).
+
+Each stance starts the way the onboard firmware runs it (:class:`FirmwareStanceRunner`): the
+leg motor goes to the push-off angle only once the spring twist crosses the firmware's
+touchdown threshold (a millisecond in; pushing from the first instant gave 0.03 m/s of takeoff
+vz and ~0.02 m/s of vx that the robot never saw), and the tail wheel turns at a speed drawn
+uniformly in +-60 rad/s (in flight the wheel carries the robot's angular momentum; 17 rad/s std
+in the random walk). The wheel speed is the fit's fifth input and the wheel speed at the next
+touchdown (angular momentum about the CG at takeoff over the wheel inertia) its third output
+(``f_spin``, see :mod:`robot_link.onboard.dfphc`).
 """
 
 from __future__ import annotations
@@ -18,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["DEFAULT_OUT", "fit", "run_fit_dfphc", "sweep"]
+__all__ = ["DEFAULT_OUT", "FirmwareStanceRunner", "fit", "run_fit_dfphc", "sweep"]
 
 DEFAULT_OUT = (
     Path(__file__).resolve().parent.parent / "robot_link" / "onboard" / "dfphc_planar.json"
@@ -29,20 +38,121 @@ _VX = np.round(np.arange(-2.2, 2.2001, 0.4), 3)
 _VZ = np.round(np.arange(-2.0, -4.4001, -0.4), 3)
 _PITCH = np.round(np.arange(-0.40, 0.4001, 0.05), 3)
 _PUSH = np.arange(-10.0, 40.001, 5.0)
+WHEEL_MAX = 60.0
+"""Touchdown wheel speeds of the grid: uniform in +-this, rad/s."""
+
+
+class _FirmwareProbe:
+    """A controller stand-in that runs a stance as the onboard firmware does: the leg motor
+    holds the touchdown angle until the spring twist exceeds the touchdown threshold at a
+    control tick, then goes to the push-off angle; the tail is braked."""
+
+    def __init__(self, brake: float, td_twist: float) -> None:
+        from robot_link.onboard.raibert import ControllerOutput
+
+        self.out = ControllerOutput()
+        self.brake = brake
+        self.td_twist = td_twist
+        self.hops = 0
+        self.td_angle_cmd = 0.0
+        self.phase = "stance"
+        self.q_td = 0.0
+        self.push = 0.0
+        self.pushing = False
+
+    def step(self, inp):
+        if not self.pushing and inp.spring_twist > self.td_twist:
+            self.pushing = True
+        self.out.leg_motor_cmd = self.q_td + (self.push if self.pushing else 0.0)
+        self.out.tail_torque = self.brake * inp.tail_rate
+        return self.out
+
+    def reset(self) -> None:
+        pass
+
+    def set_estop(self, on: bool) -> None:
+        pass
+
+
+class FirmwareStanceRunner:
+    """One stance from given touchdown conditions, started as the firmware starts it (see
+    :class:`_FirmwareProbe`) and with the tail wheel turning; reuses one simulated world."""
+
+    def __init__(self) -> None:
+        from robot_link.onboard import FirmwareParams
+        from robot_link.onboard.leg_model import motor_angle_at_rest
+        from sim2d import Simulation
+        from sim2d._params import SimParams
+
+        fw = FirmwareParams()
+        self.params = SimParams()
+        self.sim = Simulation(self.params, scenario="flat", seed=0)
+        self.probe = _FirmwareProbe(fw.kd_tail_brake, fw.td_twist)
+        self.sim.controller = self.probe
+        self.q_td = motor_angle_at_rest(self.params.leg, self.params.td_leg_length)
+
+    def _momentum(self) -> float:
+        """Angular momentum about the CG, pymunk sense (about -y), kg m^2/s."""
+        bodies = (self.sim.robot.chassis, self.sim.robot.wheel, self.sim.robot.foot)
+        m = sum(b.mass for b in bodies)
+        cx = sum(b.mass * b.position.x for b in bodies) / m
+        cy = sum(b.mass * b.position.y for b in bodies) / m
+        vx = sum(b.mass * b.velocity.x for b in bodies) / m
+        vy = sum(b.mass * b.velocity.y for b in bodies) / m
+        h = 0.0
+        for b in bodies:
+            dx, dy = b.position.x - cx, b.position.y - cy
+            h += b.moment * b.angular_velocity
+            h += b.mass * (dx * (b.velocity.y - vy) - dy * (b.velocity.x - vx))
+        return h
+
+    def run(
+        self, vx_td: float, vz_td: float, pitch: float, push: float, wheel: float = 0.0
+    ) -> tuple[float, float, float, bool]:
+        """Stance from touchdown velocity (vx_td, vz_td) m/s, pitch (rad), push-off ``push``
+        rad above the touchdown motor angle and the wheel at ``wheel`` rad/s relative to the
+        chassis. Returns the takeoff (vx, vz) (m/s), the wheel speed at the next touchdown
+        (rad/s: all the angular momentum in the wheel, the body held still) and whether the
+        stance is usable (completed, no body impact, no slip beyond 2 mm)."""
+        p = self.params
+        sim = self.sim
+        pr = self.probe
+        pr.q_td, pr.push, pr.pushing = self.q_td, push, False
+        sim.place(0.0, 0.0, pitch=pitch, vx=vx_td, vz=vz_td, motor_angle=self.q_td)
+        sim.robot.wheel.angular_velocity = -wheel  # relative rate = chassis - wheel (pymunk)
+        foot = sim.robot.foot
+        x0, a0 = foot.position.x, foot.angle
+        r = p.foot_radius
+        slip = 0.0
+        t0 = sim.t
+        started = False
+        while sim.t - t0 < 0.4:
+            sim.step(p.dt)
+            if sim._contacts > 0:
+                started = True
+                slip = max(slip, abs((foot.position.x - x0) + r * (foot.angle - a0)))
+            elif started:
+                tr = sim.truth()
+                w_next = -self._momentum() / p.wheel_inertia
+                return tr.vx, tr.vz, w_next, (not sim.fallen) and slip < 0.002
+            if sim.fallen:
+                break
+        tr = sim.truth()
+        return tr.vx, tr.vz, float("nan"), False
 
 
 def _work(args: tuple[float, float]) -> list[tuple[float, ...]]:
-    """One (vx, vz) cell of the grid: every pitch x push. Returns rows
-    (v_ix, v_iz, pitch, push, v_ox, v_oz, valid)."""
-    from sim2d._stance import StanceRunner
-
+    """One (vx, vz) cell of the grid: every pitch x push, each with its own wheel speed.
+    Returns rows (v_ix, v_iz, pitch, push, wheel, v_ox, v_oz, wheel_next, valid)."""
     vx, vz = args
-    runner = _work.runner = getattr(_work, "runner", None) or StanceRunner()
+    runner = FirmwareStanceRunner()  # one world per cell: the same rows on any worker
+    rng = np.random.default_rng([int(round(vx * 10)) + 100, int(round(-vz * 10))])
     rows = []
     for pitch in _PITCH:
         for push in _PUSH:
-            o = runner.run(float(vx), float(vz), float(pitch), float(push))
-            rows.append((vx, vz, pitch, push, o.vx, o.vz, float(o.valid)))
+            w = float(rng.uniform(-WHEEL_MAX, WHEEL_MAX))
+            vox, voz, w_next, ok = runner.run(float(vx), float(vz), float(pitch), float(push), w)
+            rows.append((vx, vz, pitch, push, w, vox, voz, w_next, float(ok)))
     return rows
 
 
@@ -53,7 +163,7 @@ def sweep(processes: int | None = None, progress=sys.stderr) -> np.ndarray:
     t0 = time.perf_counter()
     ctx = multiprocessing.get_context("spawn")  # no fork of a process with threads
     with ctx.Pool(processes or multiprocessing.cpu_count()) as pool:
-        for i, cell_rows in enumerate(pool.imap_unordered(_work, cells), 1):
+        for i, cell_rows in enumerate(pool.imap(_work, cells), 1):
             rows.extend(cell_rows)
             if progress is not None:
                 done = int(30 * i / len(cells))
@@ -78,40 +188,54 @@ def fit(rows: np.ndarray):
 
     from robot_link.onboard.dfphc import (
         CENTER_VZ,
+        WHEEL_SCALE,
         DfphcModel,
         push_monomials,
         theta_monomials,
+        wheel_monomials,
     )
 
-    v_ix, v_iz, pitch, push, v_ox, v_oz, valid = rows.T
+    v_ix, v_iz, pitch, push, wheel, v_ox, v_oz, w_next, valid = rows.T
     keep = (valid > 0) & (np.abs(v_ox) <= 2.2) & (v_oz >= 2.0) & (v_oz <= 4.4)
     a, c, b, d = v_ix[keep], v_iz[keep] + CENTER_VZ, v_ox[keep], v_oz[keep] - CENTER_VZ
+    w = wheel[keep] / WHEEL_SCALE
+    odd = _design(theta_monomials(), a, c, b, d)
+    odd_w = np.hstack([odd, w[:, None] * _design(wheel_monomials(), a, c, b, d)])
     out = {}
     coeffs = {}
-    for name, exps, target in (
-        ("theta", theta_monomials(), pitch[keep]),
-        ("push", push_monomials(), push[keep]),
+    for name, A, target, scale in (
+        ("theta", odd_w, pitch[keep], 0.02),
+        ("push", _design(push_monomials(), a, c, b, d), push[keep], 1.0),
+        ("spin", odd_w, w_next[keep] / WHEEL_SCALE, 0.02),
     ):
-        A = _design(exps, a, c, b, d)
         # soft_l1: a few stances near the grid's edges (hard-stop hits) must not dominate
         res = least_squares(
             lambda k, A=A, y=target: A @ k - y,
             np.zeros(A.shape[1]),
             loss="soft_l1",
-            f_scale=0.02 if name == "theta" else 1.0,
+            f_scale=scale,
         )
         coeffs[name] = tuple(float(v) for v in res.x)
         r = A @ res.x - target
+        if name == "spin":
+            r = r * WHEEL_SCALE
         out[f"{name}_rms"] = float(np.sqrt(np.mean(r * r)))
         out[f"{name}_p95_abs"] = float(np.percentile(np.abs(r), 95))
     out["stances"] = int(len(rows))
     out["used"] = int(keep.sum())
+    n = len(theta_monomials())
     model = DfphcModel(
-        theta=coeffs["theta"],
+        theta=coeffs["theta"][:n],
+        theta_wheel=coeffs["theta"][n:],
         push=coeffs["push"],
+        spin=coeffs["spin"][:n],
+        spin_wheel=coeffs["spin"][n:],
+        wheel_max=WHEEL_MAX,
         source=(
-            f"hopper fit-dfphc: {len(rows)} simulated stances, {int(keep.sum())} used; "
-            f"theta rms {out['theta_rms']:.4f} rad, push rms {out['push_rms']:.2f} rad"
+            f"hopper fit-dfphc: {len(rows)} simulated stances (firmware-timed push, wheel "
+            f"+-{WHEEL_MAX:.0f} rad/s), {int(keep.sum())} used; theta rms "
+            f"{out['theta_rms']:.4f} rad, push rms {out['push_rms']:.2f} rad, next wheel "
+            f"speed rms {out['spin_rms']:.1f} rad/s"
         ),
     )
     lin = dict(zip(theta_monomials(), model.theta, strict=True))
@@ -129,6 +253,7 @@ def run_fit_dfphc(args: argparse.Namespace) -> int:
     print(f"stances simulated {report['stances']}, used {report['used']}")
     print(f"f_theta residual rms {report['theta_rms']:.4f} rad, p95 {report['theta_p95_abs']:.4f}")
     print(f"f_push  residual rms {report['push_rms']:.2f} rad, p95 {report['push_p95_abs']:.2f}")
+    print(f"f_spin  residual rms {report['spin_rms']:.2f} rad/s, p95 {report['spin_p95_abs']:.2f}")
     print("linear terms of f_theta      ours      thesis eq. 2.1")
     print(f"  v_ix                    {report['theta_linear_v_ix']:+.4f}   -0.2071")
     print(f"  v_tx                    {report['theta_linear_v_tx']:+.4f}   +0.0780")

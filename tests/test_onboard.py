@@ -20,7 +20,7 @@ from robot_link.onboard import (
     planned_takeoff_velocity,
 )
 from robot_link.onboard.attitude import attitude_from_accelerometer, euler_zxy_rates
-from robot_link.onboard.dfphc import push_monomials, theta_monomials
+from robot_link.onboard.dfphc import DfphcModel, push_monomials, theta_monomials
 from robot_link.onboard.leg_model import LegParams, crank_angle
 from robot_link.onboard.observer import ObserverParams, StanceObserver, cg_velocity_from_leg
 from robot_link.onboard.shove import roll_correction
@@ -130,6 +130,38 @@ def test_dfphc_is_deadbeat_in_the_simulated_stance():
         assert o.valid
         assert o.vx == pytest.approx(vt[0], abs=0.1)
         assert o.vz == pytest.approx(vt[1], abs=0.15)
+
+
+def test_dfphc_wheel_terms_have_the_symmetry_and_are_fitted():
+    m = load_default_model()
+    assert any(m.theta_wheel) and any(m.spin) and any(m.spin_wheel)
+    for a, c, b, d, w in [(0.5, -3.0, 1.0, 3.5, 20.0), (-1.2, -2.4, 0.3, 2.8, -35.0)]:
+        # mirrored motion: the wheel turns the other way, the angle and next wheel speed flip
+        th, spin = m.touchdown_pitch(a, c, b, d, w), m.next_wheel_speed(a, c, b, d, w)
+        assert m.touchdown_pitch(-a, c, -b, d, -w) == pytest.approx(-th)
+        assert m.next_wheel_speed(-a, c, -b, d, -w) == pytest.approx(-spin)
+    # a model without wheel coefficients is the thesis' controller (older coefficient files)
+    assert DfphcModel(theta=m.theta, push=m.push).touchdown_pitch(0.5, -3.0, 1.0, 3.5, 40.0) == (
+        pytest.approx(m.touchdown_pitch(0.5, -3.0, 1.0, 3.5))
+    )
+
+
+def test_dfphc_accounts_for_the_tail_wheel_in_the_firmware_timed_stance():
+    from hopper._fit_dfphc import FirmwareStanceRunner
+
+    m = load_default_model()
+    runner = FirmwareStanceRunner()
+    for vi, vt, w in [((0.5, -3.3), (0.5, 3.3), 30.0), ((1.0, -3.0), (-0.5, 3.0), -25.0)]:
+        q = m.push_angle(*vi, *vt)
+        vox, voz, w_next, ok = runner.run(*vi, m.touchdown_pitch(*vi, *vt, w), q, w)
+        assert ok
+        assert vox == pytest.approx(vt[0], abs=0.025)
+        assert voz == pytest.approx(vt[1], abs=0.05)
+        # ignoring the wheel misses by 0.06-0.07 m/s (0.04 m of foot placement per hop)
+        vox0, *_ = runner.run(*vi, m.touchdown_pitch(*vi, *vt), q, w)
+        assert abs(vox0 - vt[0]) > 0.05
+        # the wheel speed the next touchdown will see (the body held still in flight)
+        assert m.next_wheel_speed(*vi, vox, voz, w) == pytest.approx(w_next, abs=1.5)
 
 
 def test_foothold_sequencing_targets_the_flight_after_the_stance():

@@ -16,6 +16,18 @@ in a and b appear; the thrust function is even in (a, b). The thesis' third outp
 touchdown leg length; on this robot the push-off is a leg motor angle sent at touchdown, so the
 second fitted function is ``f_push``: motor angle above the relaxed touchdown angle, rad.
 
+Tail wheel (beyond the thesis): in flight the tail holds the body at the touchdown angle, so
+the wheel carries the angular momentum the last stance left the robot with (tens of rad/s); the
+stance's tail brake hands it back to the body, which shifts the takeoff velocity by ~0.0025
+m/s per rad/s (0.04 m/s at the random walk's typical 17 rad/s, worth 0.2 degrees of touchdown
+angle). The thesis neglected the tail's momentum (section 2.2). Here the wheel speed at
+touchdown ``w`` (relative to the chassis, rad/s) enters f_theta linearly,
+``f_theta(a, c, b, d) + w/100 * g(a, c, b, d)`` with ``g`` even in (a, b) and of degree <= 2, and
+a third fitted function, ``f_spin``, predicts the wheel speed at the NEXT touchdown from the
+stance's touchdown and takeoff velocities and its own touchdown wheel speed (the angular
+momentum about the CG at takeoff over the wheel inertia; the body is held still in flight).
+A model without these coefficients (zeros) is the thesis' controller.
+
 Sign convention (as everywhere here): pitch is about +y, positive puts the foot behind the CG.
 Eq. 2.1's linear terms, ``-0.2071 v_ix + 0.078 v_tx``, are in the same convention (moving
 forward needs a negative pitch: the foot ahead).
@@ -37,6 +49,7 @@ __all__ = [
     "planned_takeoff_velocity",
     "push_monomials",
     "theta_monomials",
+    "wheel_monomials",
 ]
 
 CENTER_VZ = 3.3
@@ -59,6 +72,10 @@ def _monomials(odd: bool) -> tuple[_Exps, ...]:
 
 _THETA_MONOMIALS = _monomials(odd=True)
 _PUSH_MONOMIALS = _monomials(odd=False)  # built once: the controller evaluates at 200 Hz
+_WHEEL_MONOMIALS = tuple(e for e in _PUSH_MONOMIALS if sum(e) <= 2)
+
+WHEEL_SCALE = 100.0
+"""The wheel-speed variable is ``w / WHEEL_SCALE`` (w in rad/s)."""
 
 
 def theta_monomials() -> tuple[_Exps, ...]:
@@ -69,6 +86,12 @@ def theta_monomials() -> tuple[_Exps, ...]:
 def push_monomials() -> tuple[_Exps, ...]:
     """Exponents (a, c, b, d) of f_push's monomials: even in (v_ix, v_tx), degree <= 3 (19)."""
     return _PUSH_MONOMIALS
+
+
+def wheel_monomials() -> tuple[_Exps, ...]:
+    """Exponents (a, c, b, d) of the monomials multiplying the wheel speed in f_theta and
+    f_spin: even in (v_ix, v_tx), degree <= 2 (9)."""
+    return _WHEEL_MONOMIALS
 
 
 def _features(exps: tuple[_Exps, ...], a: float, c: float, b: float, d: float) -> list[float]:
@@ -95,15 +118,33 @@ class DfphcModel:
     vz_range: tuple[float, float] = (2.0, 4.4)
     source: str = ""
     """How the coefficients were made (command, grid, residuals)."""
+    theta_wheel: tuple[float, ...] = (0.0,) * 9
+    """f_theta's wheel-speed terms: coefficients of :func:`wheel_monomials` times
+    ``w / WHEEL_SCALE``, rad."""
+    spin: tuple[float, ...] = (0.0,) * 16
+    """f_spin: wheel speed at the next touchdown over WHEEL_SCALE, coefficients of
+    :func:`theta_monomials` (odd: the speed flips with the motion)."""
+    spin_wheel: tuple[float, ...] = (0.0,) * 9
+    """f_spin's terms in this touchdown's ``w / WHEEL_SCALE`` (:func:`wheel_monomials`)."""
+    wheel_max: float = 60.0
+    """Wheel speeds are clamped to +-this (the fit's range), rad/s."""
 
     def __post_init__(self) -> None:
-        if len(self.theta) != len(theta_monomials()) or len(self.push) != len(push_monomials()):
+        n_t, n_p, n_w = len(theta_monomials()), len(push_monomials()), len(wheel_monomials())
+        if (
+            len(self.theta) != n_t
+            or len(self.push) != n_p
+            or len(self.spin) != n_t
+            or len(self.theta_wheel) != n_w
+            or len(self.spin_wheel) != n_w
+        ):
             raise ValueError(
-                f"DFPHC model needs {len(theta_monomials())} theta and "
-                f"{len(push_monomials())} push coefficients, got {len(self.theta)} and "
-                f"{len(self.push)}"
+                f"DFPHC model needs {n_t} theta, {n_p} push, {n_t} spin and {n_w} + {n_w} "
+                f"wheel coefficients, got {len(self.theta)}, {len(self.push)}, "
+                f"{len(self.spin)}, {len(self.theta_wheel)} and {len(self.spin_wheel)}"
             )
-        if not all(math.isfinite(v) for v in self.theta + self.push):
+        coeffs = self.theta + self.push + self.spin + self.theta_wheel + self.spin_wheel
+        if not all(math.isfinite(v) for v in coeffs):
             raise ValueError("DFPHC coefficients must be finite")
 
     def _vars(self, v_ix: float, v_iz: float, v_tx: float, v_tz: float):
@@ -115,11 +156,34 @@ class DfphcModel:
         d = min(max(v_tz, lo), hi) - CENTER_VZ
         return a, c, b, d
 
-    def touchdown_pitch(self, v_ix: float, v_iz: float, v_tx: float, v_tz: float) -> float:
+    def _w(self, wheel: float) -> float:
+        return min(max(wheel, -self.wheel_max), self.wheel_max) / WHEEL_SCALE
+
+    def touchdown_pitch(
+        self, v_ix: float, v_iz: float, v_tx: float, v_tz: float, wheel: float = 0.0
+    ) -> float:
         """f_theta: touchdown pitch (rad) that turns touchdown velocity (v_ix, v_iz) into
-        takeoff velocity (v_tx, v_tz) (m/s; v_iz < 0 falling)."""
-        f = _features(theta_monomials(), *self._vars(v_ix, v_iz, v_tx, v_tz))
-        return sum(k * x for k, x in zip(self.theta, f, strict=True))
+        takeoff velocity (v_tx, v_tz) (m/s; v_iz < 0 falling), with the tail wheel turning at
+        ``wheel`` rad/s relative to the chassis at touchdown."""
+        v = self._vars(v_ix, v_iz, v_tx, v_tz)
+        f = _features(theta_monomials(), *v)
+        th = sum(k * x for k, x in zip(self.theta, f, strict=True))
+        if wheel != 0.0:
+            g = _features(wheel_monomials(), *v)
+            th += self._w(wheel) * sum(k * x for k, x in zip(self.theta_wheel, g, strict=True))
+        return th
+
+    def next_wheel_speed(
+        self, v_ix: float, v_iz: float, v_ox: float, v_oz: float, wheel: float = 0.0
+    ) -> float:
+        """f_spin: tail wheel speed (rad/s, relative to the chassis) at the touchdown after the
+        flight that follows a stance from (v_ix, v_iz) to (v_ox, v_oz) (m/s) that started with
+        the wheel at ``wheel`` rad/s. Clamped to +-wheel_max."""
+        v = self._vars(v_ix, v_iz, v_ox, v_oz)
+        s = sum(k * x for k, x in zip(self.spin, _features(theta_monomials(), *v), strict=True))
+        g = _features(wheel_monomials(), *v)
+        s += self._w(wheel) * sum(k * x for k, x in zip(self.spin_wheel, g, strict=True))
+        return min(max(s * WHEEL_SCALE, -self.wheel_max), self.wheel_max)
 
     def push_angle(self, v_ix: float, v_iz: float, v_tx: float, v_tz: float) -> float:
         """f_push: push-off motor angle above the relaxed touchdown angle, rad."""
@@ -135,6 +199,12 @@ class DfphcModel:
                 "theta": list(self.theta),
                 "push_monomials": [list(e) for e in push_monomials()],
                 "push": list(self.push),
+                "wheel_scale": WHEEL_SCALE,
+                "wheel_monomials": [list(e) for e in wheel_monomials()],
+                "theta_wheel": list(self.theta_wheel),
+                "spin": list(self.spin),
+                "spin_wheel": list(self.spin_wheel),
+                "wheel_max": self.wheel_max,
                 "vx_max": self.vx_max,
                 "vz_range": list(self.vz_range),
                 "source": self.source,
@@ -150,12 +220,25 @@ class DfphcModel:
             tuple(e) for e in d["push_monomials"]
         ] != list(push_monomials()):
             raise ValueError("DFPHC file's monomials do not match this code's")
+        wheel = {}
+        if "wheel_monomials" in d:  # older files: the thesis' controller (no wheel terms)
+            if [tuple(e) for e in d["wheel_monomials"]] != list(wheel_monomials()) or d.get(
+                "wheel_scale"
+            ) != WHEEL_SCALE:
+                raise ValueError("DFPHC file's wheel terms do not match this code's")
+            wheel = {
+                "theta_wheel": tuple(d["theta_wheel"]),
+                "spin": tuple(d["spin"]),
+                "spin_wheel": tuple(d["spin_wheel"]),
+                "wheel_max": d["wheel_max"],
+            }
         return cls(
             theta=tuple(d["theta"]),
             push=tuple(d["push"]),
             vx_max=d["vx_max"],
             vz_range=tuple(d["vz_range"]),
             source=d.get("source", ""),
+            **wheel,
         )
 
 
