@@ -108,6 +108,11 @@ class Brain:
         """Touchdown velocity (vx, vz) the last flight plan predicted, m/s."""
         self.last_correction = 0.0
         """SHOVE correction of the last liftoff, rad."""
+        self.wheel_td = 0.0
+        """DFPHC: tail wheel speed predicted for the coming touchdown, rad/s (the angular
+        momentum the last stance left; :meth:`DfphcModel.next_wheel_speed`)."""
+        self._stance_in: tuple[float, float, float, float] | None = None
+        """(v_ix, v_iz, v_tz, wheel) of the last hopping stance, for :attr:`wheel_td`."""
 
     # --- commands ---------------------------------------------------------------------------
     def set_velocity(self, vx: float, vz: float) -> tuple[float, float, bool]:
@@ -175,7 +180,7 @@ class Brain:
         self.planned = v_t
         self.predicted_vi = (vx, vz)
         if p.controller == "dfphc":
-            th = self.model.touchdown_pitch(vx, min(vz, -p.vz_min), v_t[0], v_t[1])
+            th = self.model.touchdown_pitch(vx, min(vz, -p.vz_min), v_t[0], v_t[1], self.wheel_td)
         else:
             xf = vx * 0.5 * p.raibert_stance_time + p.raibert_k * (vx - v_t[0])
             th = -math.asin(min(max(xf / p.td_leg_length, -1.0), 1.0))
@@ -220,6 +225,11 @@ class Brain:
         current one, so the command holds still through the flight instead of ramping (which
         the tail's PD would lag); the thesis re-evaluated with the current vz (3.2)."""
         foot_x, foot_z, vz_td = self.predicted_touchdown(x, z, vx, vz, last_foot_z)
+        if self._stance_in is not None:  # the wheel keeps what the last stance left
+            vix0, viz0, vtz0, w0 = self._stance_in
+            self.wheel_td = self.model.next_wheel_speed(vix0, viz0, vx, vtz0, w0)
+        else:
+            self.wheel_td = 0.0
         v_t = self.takeoff_velocity(foot_x, foot_z, x, vx, vz)
         if not hopping:
             v_t = (0.0, v_t[1])
@@ -229,6 +239,7 @@ class Brain:
         """Push-off motor angle (rad above the touchdown angle) for the touchdown now, from
         the velocity the flight plan predicted for the impact (the estimate at detection is
         already 1-2 ms into the stance)."""
+        self._stance_in = (*self.predicted_vi, self.planned[1], self.wheel_td)
         return self.push_angle(*self.predicted_vi)
 
     # --- events ---------------------------------------------------------------------------------
@@ -236,6 +247,7 @@ class Brain:
         """Touchdown: returns the foothold the ending flight was aimed at; the queue's head
         becomes the target of the flight after this stance."""
         arrived = self.launched_toward
+        self._stance_in = None  # set again by touchdown_push() if this stance hops
         if self.queue:
             self.launched_toward = self.queue.popleft()
         self.last_target = arrived
