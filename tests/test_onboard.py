@@ -180,6 +180,19 @@ def test_foothold_sequencing_targets_the_flight_after_the_stance():
     assert not brain.following_footholds
 
 
+@pytest.mark.parametrize("controller", ["dfphc", "raibert"])
+def test_planner_places_the_target_foot_by_the_stance_after_it(controller):
+    # reversing after the target puts that foot further ahead of the CG (the leg reaches
+    # forward to stop): the CG needs to travel less, ~0.05 m over a 0.68 s flight and stance
+    vx = []
+    for x2 in (2.0, 1.0, 0.0):
+        brain = Brain(BrainParams(controller=controller))
+        brain.set_footholds([Target(1.0, 0.0, 3.0), Target(x2, 0.0, 3.0)])
+        vx.append(brain.takeoff_velocity(0.0, 0.0, 0.0, 0.0, 0.0)[0])
+    assert vx[0] > vx[1] > vx[2]
+    assert 0.04 < vx[0] - vx[2] < 0.15
+
+
 class _Reading:
     def __init__(self, t, gyro_y=0.0):
         self.t = t

@@ -152,25 +152,69 @@ class Brain:
         and the next touchdown has it ~``v_tx Ts / 2`` behind that foot. Balancing the CG's
         path gives ``v_tx = (p_tx - p_lx - l sin(theta_c) - v_ix Ts / 2) / (t_f + Ts)``, with
         ``theta_c`` the latest touchdown command (the plan is re-evaluated through flight).
+
+        The foot at the target is placed by the stance after it, though, which launches toward
+        the foothold after the target (or holds the target when it is the last): ``-l
+        sin(theta_n)``, with ``theta_n`` the touchdown angle the controller will command there
+        (:meth:`next_touchdown_pitch`), in place of ``v_tx Ts / 2`` (0.018 m std in the random
+        walk); two fixed-point passes, since theta_n depends on v_tx.
         """
         p = self.params
         target = self.queue[0] if self.queue else self.launched_toward
         if target is None:
             return self.vx_cmd, self.vz_cmd
-        vz_t = min(max(target.vz, p.vz_min), p.vz_max)
-        need = math.sqrt(max(0.0, 2.0 * p.gravity * (target.z - foot_z))) + 0.3
-        vz_t = min(max(vz_t, need), p.vz_max)
-        try:
-            t_f = flight_time(vz_t, target.z, foot_z, p.gravity)
-        except ValueError:
-            t_f = vz_t / p.gravity
+        vz_t = self._takeoff_vz(target, foot_z)
+        t_f = self._flight_time(vz_t, target.z, foot_z)
         ts = p.plan_stance_time
         dx = target.x - foot_x
-        if ts > 0.0:
-            dx -= p.td_leg_length * math.sin(self.td_pitch_cmd) + vx * ts / 2.0
-        vx_t = dx / (t_f + ts)
         lim = self.model.vx_max
-        return min(max(vx_t, -lim), lim), vz_t
+        if ts <= 0.0:
+            return min(max(dx / t_f, -lim), lim), vz_t
+        dx -= p.td_leg_length * math.sin(self.td_pitch_cmd) + vx * ts / 2.0
+        vx_t = min(max(dx / (t_f + ts), -lim), lim)
+        nxt = self.queue[1] if len(self.queue) > 1 else target
+        vz_n = self._takeoff_vz(nxt, target.z)
+        t_n = self._flight_time(vz_n, nxt.z, target.z)
+        disc = vz_t * vz_t - 2.0 * p.gravity * (target.z - foot_z)
+        vz_arrive = -math.sqrt(disc) if disc > 0.0 else -vz_t
+        for _ in range(2):
+            dx_n = nxt.x - target.x - vx_t * ts / 2.0  # the same balance, one stance on
+            v_n = (min(max(dx_n / (t_n + ts), -lim), lim), vz_n)
+            th_n = self.next_touchdown_pitch((vx_t, vz_arrive), v_n, (vx, vz_t))
+            vx_t = (dx + p.td_leg_length * math.sin(th_n)) / (t_f + ts / 2.0)
+            vx_t = min(max(vx_t, -lim), lim)
+        return vx_t, vz_t
+
+    def _takeoff_vz(self, target: Target, foot_z: float) -> float:
+        """Takeoff vz toward ``target`` from a foot at height ``foot_z`` (m/s): the
+        foothold's, within the limits and enough to clear a higher foothold."""
+        p = self.params
+        vz_t = min(max(target.vz, p.vz_min), p.vz_max)
+        need = math.sqrt(max(0.0, 2.0 * p.gravity * (target.z - foot_z))) + 0.3
+        return min(max(vz_t, need), p.vz_max)
+
+    def _flight_time(self, vz_t: float, p_tz: float, p_lz: float) -> float:
+        try:
+            return flight_time(vz_t, p_tz, p_lz, self.params.gravity)
+        except ValueError:
+            return vz_t / self.params.gravity
+
+    def next_touchdown_pitch(
+        self, v_i: tuple[float, float], v_t: tuple[float, float], v_o_prev: tuple[float, float]
+    ) -> float:
+        """The touchdown pitch (rad) the controller will command at the touchdown after the
+        coming stance: touchdown velocity ``v_i``, takeoff velocity planned there ``v_t``
+        (m/s); ``v_o_prev`` (m/s), the coming stance's takeoff velocity, and its touchdown
+        give the wheel speed then (DFPHC). No side effects."""
+        p = self.params
+        if p.controller == "dfphc":
+            vi_now = (v_o_prev[0], self.predicted_vi[1])
+            w = self.model.next_wheel_speed(*vi_now, v_i[0], v_o_prev[1], self.wheel_td)
+            th = self.model.touchdown_pitch(v_i[0], min(v_i[1], -p.vz_min), *v_t, w)
+        else:
+            xf = v_i[0] * 0.5 * p.raibert_stance_time + p.raibert_k * (v_i[0] - v_t[0])
+            th = -math.asin(min(max(xf / p.td_leg_length, -1.0), 1.0))
+        return min(max(th, -p.td_pitch_max), p.td_pitch_max)
 
     def touchdown_pitch(self, vx: float, vz: float, v_t: tuple[float, float]) -> float:
         """Commanded touchdown pitch (rad) for flight velocity estimate (vx, vz) (m/s) and
