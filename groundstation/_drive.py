@@ -26,7 +26,7 @@ from groundstation._gamepad import (
 )
 from groundstation._lease import PilotLease
 from groundstation._link import RobotLink
-from robot_link import ModeRequest
+from robot_link import ModeRequest, VelocityCommand
 
 RESEND_HZ = 20.0
 """Unchanged commands per second: well inside the robot's 0.3 s hold timeout."""
@@ -83,6 +83,9 @@ class Driver:
         self._last_sent: DriveCommand | None = None
         self._last_send_time = 0.0
         self.commands_sent = 0
+        self.last_command: VelocityCommand | None = None
+        self.trace: Callable[[dict], None] | None = None
+        """If set, called on every pilot frame with its hop timestamps (``hopper bench``)."""
         lease.on_change(self._lease_changed)
 
     # -- per-client state -----------------------------------------------------------------
@@ -118,6 +121,7 @@ class Driver:
     def on_frame(self, client_id: int, raw: object) -> None:
         """One input frame (JSON) from a browser; raises InputError for a bad one (counted)."""
         now = time.monotonic()
+        recv = time.time()
         with self._lock:
             c = self.client(client_id)
             try:
@@ -140,7 +144,18 @@ class Driver:
                 c.frame_command = None
             pilot = self.lease.is_pilot(client_id)
             if pilot:
+                sent = self.commands_sent
                 self._apply(self._command_of(c, now))
+                if self.trace is not None and frame.pad_ts is not None:
+                    cmd = self.last_command if self.commands_sent != sent else None
+                    self.trace(
+                        {
+                            "pad_ts": frame.pad_ts,
+                            "recv": recv,
+                            "seq": cmd.seq if cmd else None,
+                            "t_sent": cmd.t_sent if cmd else None,
+                        }
+                    )
         for action in actions:
             # E-stop from anyone watching (one action, DESIGN.md safety); the rest pilot only.
             if action == "estop" or pilot:
@@ -227,7 +242,9 @@ class Driver:
             self._send(cmd)
 
     def _send(self, cmd: DriveCommand) -> None:
-        self.link.send_velocity(cmd.vx, cmd.vz, vy=cmd.vy, yaw_rate=cmd.yaw_rate)
+        self.last_command = self.link.send_velocity(
+            cmd.vx, cmd.vz, vy=cmd.vy, yaw_rate=cmd.yaw_rate
+        )
         self._last_sent = cmd
         self._last_send_time = time.monotonic()
         self.commands_sent += 1

@@ -113,6 +113,9 @@ class PadFrame:
     """Space was pressed: hop in place (needs no deadman)."""
     plots: bool = True
     """The page shows its plots (the station sends plot data only then)."""
+    pad_ts: float | None = None
+    """Browser wall clock when the pad's state last changed (``Gamepad.timestamp``), ms;
+    None when unknown. Only for latency traces: nothing is decided on it."""
 
     def axis(self, i: int) -> float:
         return self.axes[i] if i < len(self.axes) else 0.0
@@ -168,6 +171,8 @@ def parse_frame(raw: object) -> PadFrame:
         raise InputError(f"pad.axes must be a list of at most {MAX_AXES} numbers")
     if not isinstance(buttons, list) or len(buttons) > MAX_BUTTONS:
         raise InputError(f"pad.buttons must be a list of at most {MAX_BUTTONS} numbers")
+    ts = pad.get("ts")
+    ts_ok = isinstance(ts, int | float) and not isinstance(ts, bool) and math.isfinite(ts)
     return PadFrame(
         t_ms,
         visible,
@@ -177,6 +182,7 @@ def parse_frame(raw: object) -> PadFrame:
         keys,
         hop,
         plots,
+        float(ts) if ts_ok else None,
     )
 
 

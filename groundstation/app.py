@@ -24,6 +24,7 @@ from groundstation._overlays import Overlays
 from groundstation._panel import ClientPanel
 from groundstation._planner import FootholdPlanner
 from groundstation._scene import RobotPose, RobotScene
+from groundstation._trace import StationTrace
 from robot_link import ModeRequest
 
 DRIVE_TICK_HZ = 25.0
@@ -80,8 +81,12 @@ class GroundStation:
         self.lease.on_change(self._lease_changed)
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
+        self.trace = StationTrace.from_env(self.server)
+        if self.trace is not None:
+            self.driver.trace = self.trace.frame
         run_page_script(self.server, "safety.js")
         run_page_script(self.server, "gamepad.js")
+        run_page_script(self.server, "render.js")
 
     @property
     def url(self) -> str:
@@ -229,3 +234,5 @@ class GroundStation:
         self._stop.set()
         self.link.close()
         self.server.stop()
+        if self.trace is not None:
+            self.trace.close()

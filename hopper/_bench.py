@@ -20,6 +20,7 @@ import socket
 import statistics
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 
@@ -159,6 +160,161 @@ def _percentile(values: list[float], q: int) -> float:
     return statistics.quantiles(values, n=100)[q - 1] if len(values) >= 2 else values[0]
 
 
+BROWSER_TRACE = """(() => {
+  window.__hopperTrace = [];  // gamepad.js records each pad change's poll and send times
+  window.__longTasks = [];
+  try {
+    new PerformanceObserver((list) => {
+      for (const e of list.getEntries())
+        window.__longTasks.push([performance.timeOrigin + e.startTime, e.duration]);
+    }).observe({ type: "longtask", buffered: true });
+  } catch (e) {}
+})();"""
+"""Bench-only page hooks: gamepad.js's per-change timestamps, the main thread's long tasks."""
+
+HOPS = (
+    ("poll", "change", "poll"),
+    ("send", "poll", "sent"),
+    ("websocket", "sent", "recv"),
+    ("station", "recv", "t_sent"),
+    ("zenoh", "t_sent", "robot"),
+    ("total", "change", "robot"),
+)
+"""Per-hop latency names and the timestamps they lie between: the pad's change in the page,
+gamepad.js's poll that saw it, its send to viser's websocket worker, the station's input
+handler, the VelocityCommand's put on Zenoh, its arrival at a robot-side subscriber."""
+
+
+class _Sleeper:
+    """The machine's own scheduling floor, measured in this process beside the run: how
+    late a thread that sleeps 5 ms wakes up (other CPU jobs and the GIL delay every hop)."""
+
+    def __init__(self) -> None:
+        self.samples: list[tuple[float, float]] = []  # (Unix time, ms late)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            t0 = time.perf_counter()
+            time.sleep(0.005)
+            self.samples.append((time.time(), (time.perf_counter() - t0 - 0.005) * 1000.0))
+
+    def lags(self, t0: float, t1: float) -> list[float]:
+        return [ms for t, ms in list(self.samples) if t0 <= t <= t1]
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
+def _machine_load() -> dict[str, float]:
+    """How busy the machine is (other sessions' jobs share these cores): the 1-minute load
+    average and the share of the last 10 s in which some task waited for a CPU."""
+    out = {"machine_load_1min": os.getloadavg()[0]}
+    try:
+        with open("/proc/pressure/cpu") as f:
+            some = f.readline().split()
+        out["machine_cpu_pressure_pct"] = float(some[1].split("=")[1])
+    except (OSError, IndexError, ValueError):
+        pass
+    return out
+
+
+def _pad_latency(
+    page, arrivals: dict[int, float], trace_path: str, sleeper: _Sleeper, n: int = 100
+) -> dict:
+    """Change the faked pad ``n`` times; the Unix timestamps (s) at each hop of each change
+    that reached the robot side, and the page's and station's own load while it ran."""
+    levels = [-0.3 - 0.6 * i / 9 for i in range(10)]
+    page.evaluate("window.__setPad([0, 0, 0, 0], [4])")  # deadman held
+    time.sleep(0.5)
+    t_begin = time.time()
+    changes = []
+    for i in range(n):
+        changes.append(page.evaluate(f"window.__setPad([0, {levels[i % 10]}, 0, 0], null)"))
+        time.sleep(0.1 + 0.05 * (i % 3) / 2)  # not in step with the 60 Hz poll
+    time.sleep(0.5)
+    t_end = time.time()
+    page.evaluate("window.__setPad([0, 0, 0, 0], [])")
+    # Browser clock vs this process's: performance.timeOrigin + now() may drift from the
+    # system clock; bracket a reading of it with time.time().
+    # The reading with the shortest round trip wins (a busy page answers late).
+    best = (float("inf"), 0.0)
+    for _ in range(20):
+        a = time.time()
+        b = page.evaluate("performance.timeOrigin + performance.now()") / 1000.0
+        c = time.time()
+        best = min(best, (c - a, b - (a + c) / 2))
+    skew = best[1]
+    browser = {e["ts"]: e for e in page.evaluate("window.__hopperTrace")}
+    station: dict[float, dict] = {}
+    lags: list[float] = []
+    gcs: list[float] = []
+    with open(trace_path) as f:
+        for line in f:
+            r = json.loads(line)
+            if r["kind"] == "frame" and r["seq"] is not None:
+                station.setdefault(r["pad_ts"], r)
+            elif r["kind"] == "lag" and t_begin <= r["t"] <= t_end:
+                lags.append(r["ms"])
+            elif r["kind"] == "gc" and t_begin <= r["t"] <= t_end:
+                gcs.append(r["ms"])
+    rows = []
+    for ts in changes:
+        b, st = browser.get(ts), station.get(ts)
+        if b is None or st is None or st["seq"] not in arrivals:
+            continue
+        rows.append(
+            {
+                "change": ts / 1000.0 - skew,
+                "poll": b["poll"] / 1000.0 - skew,
+                "sent": b["sent"] / 1000.0 - skew,
+                "recv": st["recv"],
+                "t_sent": st["t_sent"],
+                "robot": arrivals[st["seq"]],
+            }
+        )
+    long_tasks = [
+        d for t, d in page.evaluate("window.__longTasks") if t_begin <= t / 1000 - skew <= t_end
+    ]
+    return {
+        "rows": rows,
+        "n": n,
+        "skew_ms": skew * 1000.0,
+        "loop_lag_ms": lags,
+        "gc_ms": gcs,
+        "bench_lag_ms": sleeper.lags(t_begin, t_end),
+        "long_task_ms": long_tasks,
+        "window_s": t_end - t_begin,
+    }
+
+
+def _hop_summary(lat: dict, prefix: str) -> dict[str, float]:
+    """p50/p99 per hop, ms; the share of changes that arrived; the page's long tasks and
+    the station event loop's lag over the same window."""
+    out: dict[str, float] = {}
+    rows = lat["rows"]
+    out[f"{prefix}_delivered_pct"] = 100.0 * len(rows) / lat["n"]
+    for name, a, b in HOPS:
+        vals = [(r[b] - r[a]) * 1000.0 for r in rows]
+        if vals:
+            key = f"{prefix}_latency" if name == "total" else f"{prefix}_{name}"
+            out[f"{key}_p50_ms"] = statistics.median(vals)
+            out[f"{key}_p99_ms"] = _percentile(vals, 99)
+    for name, key in (("station_loop_lag", "loop_lag_ms"), ("bench_thread_lag", "bench_lag_ms")):
+        if lat[key]:
+            out[f"{prefix}_{name}_p99_ms"] = _percentile(lat[key], 99)
+            out[f"{prefix}_{name}_max_ms"] = max(lat[key])
+    out[f"{prefix}_station_gc_max_ms"] = max(lat["gc_ms"], default=0.0)
+    tasks = lat["long_task_ms"]
+    out[f"{prefix}_page_long_task_pct"] = 100.0 * sum(tasks) / 1000.0 / lat["window_s"]
+    out[f"{prefix}_page_long_task_max_ms"] = max(tasks, default=0.0)
+    out[f"{prefix}_clock_skew_ms"] = lat["skew_ms"]
+    return out
+
+
 def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> dict[str, float]:
     """The station under full telemetry (a real `hopper sim` at 200 Hz) with real headless
     Chromium clients: its CPU share with 1 and 3 browsers, websocket bytes/s per browser, and
@@ -174,8 +330,8 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
         msg = "hopper bench station needs playwright: pip install -e '.[test]'"
         raise RuntimeError(msg) from None
     from groundstation._assets import read_asset
-    from groundstation._gamepad import PadSettings, shape_axis
     from groundstation._tls import TlsRelay
+    from groundstation._trace import ENV as TRACE_ENV
 
     def port() -> int:
         with socket.socket() as s:
@@ -185,12 +341,15 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
     sim_ep, st_ep = f"tcp/127.0.0.1:{port()}", f"tcp/127.0.0.1:{port()}"
     hopper = [sys.executable, "-m", "hopper"]
     sim = subprocess.Popen([*hopper, "sim", "--listen", sim_ep], stdout=subprocess.DEVNULL)
+    trace_dir = tempfile.TemporaryDirectory(prefix="hopper-bench-")
+    trace_path = os.path.join(trace_dir.name, "station-trace.jsonl")
     station = subprocess.Popen(
         [*hopper, "station", "--port", str(port()), "--connect", sim_ep, "--listen", st_ep],
         stdout=subprocess.PIPE,
         text=True,
+        env={**os.environ, TRACE_ENV: trace_path},
     )
-    arrivals: list[tuple[float, float]] = []  # (arrival Unix time, vx)
+    arrivals: dict[int, float] = {}  # VelocityCommand seq -> arrival Unix time
     out: dict[str, float] = {}
     try:
         url = next(x for x in station.stdout if x.startswith("Ground station: "))
@@ -201,8 +360,8 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
         ):
             sub = session.declare_subscriber(
                 "hopper/salto/cmd/velocity",
-                lambda s: arrivals.append(
-                    (time.time(), decode(s.payload.to_bytes(), VelocityCommand).vx)
+                lambda s: arrivals.setdefault(
+                    decode(s.payload.to_bytes(), VelocityCommand).seq, time.time()
                 ),
             )
             args = ["--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-sync"]
@@ -212,6 +371,7 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
             def open_client(render: bool = True, plots: bool = True) -> None:
                 page = browser.new_context(viewport={"width": 900, "height": 640}).new_page()
                 page.add_init_script(read_asset("fake_gamepad.js"))
+                page.add_init_script(BROWSER_TRACE)
                 if not render:
                     # Extra watchers: software WebGL for three pages would starve this
                     # 2-core machine; the station sends them the same bytes either way.
@@ -240,43 +400,16 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
             open_client()
             window(1)
 
-            def latencies(page, n: int = 40) -> list[float]:
-                s = PadSettings()
-                levels = [-0.3 - 0.6 * i / 9 for i in range(10)]
-                page.evaluate("window.__setPad([0, 0, 0, 0], [4])")
-                time.sleep(0.5)
-                lat = []
-                for i in range(n):
-                    a = levels[i % len(levels)]
-                    want = -shape_axis(a, s.deadzone, s.expo) * s.vx_max
-                    t_change = page.evaluate(f"window.__setPad([0, {a}, 0, 0], null)") / 1000
-                    deadline = time.monotonic() + 2.0
-                    hit = None
-                    while hit is None and time.monotonic() < deadline:
-                        hit = next(
-                            (
-                                t
-                                for t, vx in list(arrivals)
-                                if t >= t_change - 0.001 and abs(vx - want) < 1e-4
-                            ),
-                            None,
-                        )
-                        time.sleep(0.002)
-                    if hit is not None:
-                        lat.append((hit - t_change) * 1000.0)
-                    time.sleep(0.12)
-                page.evaluate("window.__setPad([0, 0, 0, 0], [])")
-                return lat
-
-            lat = latencies(pages[0])
-            if lat:
-                out["pad_to_robot_latency_p50_ms"] = statistics.median(lat)
-                out["pad_to_robot_latency_p99_ms"] = _percentile(lat, 99)
+            sleeper = _Sleeper()
+            lat = _pad_latency(pages[0], arrivals, trace_path, sleeper)
+            out |= _hop_summary(lat, "pad_to_robot")
+            # Baseline in the same run: the same page with its 3D canvas hidden.
             pages[0].evaluate(HIDE_CANVAS)
-            lat = latencies(pages[0])
-            if lat:
-                out["pad_to_robot_latency_canvas_hidden_p50_ms"] = statistics.median(lat)
-                out["pad_to_robot_latency_canvas_hidden_p99_ms"] = _percentile(lat, 99)
+            time.sleep(0.5)
+            lat = _pad_latency(pages[0], arrivals, trace_path, sleeper)
+            out |= _hop_summary(lat, "pad_to_robot_canvas_hidden")
+            sleeper.stop()
+            out |= _machine_load()
             open_client(render=False)
             open_client(render=False)
             window(3)
@@ -304,4 +437,5 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
                 except subprocess.TimeoutExpired:
                     proc.kill()
                     proc.wait()
+        trace_dir.cleanup()
     return out

@@ -139,3 +139,34 @@ def test_a_deadman_held_through_an_estop_must_be_pressed_again(rig):
     drv.on_frame(1, pad(-1.0))
     drv.on_frame(1, pad(-1.0, held=[4]))
     assert link.velocity[-1] == (1.0, 3.0)
+
+
+def test_latency_trace_ties_a_pad_change_to_the_command_it_sent():
+    """``hopper bench station`` traces each pad change (its browser timestamp) to the
+    VelocityCommand it produced; a pad timestamp that is not a number changes nothing."""
+    from robot_link import VelocityCommand
+
+    class SeqLink(RecordingLink):
+        def send_velocity(self, vx, vz, *, vy=0.0, yaw_rate=0.0):
+            super().send_velocity(vx, vz)
+            return VelocityCommand(seq=len(self.velocity), t_sent=time.time(), vx=vx, vz=vz)
+
+    link, lease = SeqLink(), PilotLease()
+    drv = Driver(link, lease)
+    traced = []
+    drv.trace = traced.append
+    lease.acquire_if_free(1)
+
+    def frame(vx_axis, ts):
+        d = json.loads(pad(vx_axis, held=[4]))
+        d["pad"]["ts"] = ts
+        return json.dumps(d)
+
+    t0 = time.time()
+    drv.on_frame(1, frame(-1.0, 1234.5))
+    drv.on_frame(1, frame(-1.0, 1234.5))  # the same state again: nothing new sent
+    drv.on_frame(1, frame(-0.5, "soon"))  # not a number: still drives, not traced
+    assert [v for v, _ in link.velocity] == [1.0, pytest.approx(0.339, abs=0.01)]
+    assert traced[0]["pad_ts"] == 1234.5 and traced[0]["seq"] == 1
+    assert t0 <= traced[0]["recv"] <= traced[0]["t_sent"] <= time.time()
+    assert traced[1]["seq"] is None and len(traced) == 2

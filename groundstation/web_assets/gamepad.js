@@ -52,12 +52,17 @@ if (!window.__hopperGamepad) {
       ? ""
       : "\n(not a secure context: browsers may hide gamepads;\n use https (--cert/--key) or localhost)";
 
+  const renderNote = () => {
+    const r = window.__hopperRender; // render.js
+    return r && r.software ? "\n3D: software rendering, drawn at reduced resolution" : "";
+  };
+
   const draw = (frame) => {
     attachOverlay();
     const keys = frame.keys.length ? frame.keys.join("").toUpperCase() : "-";
     if (!frame.pad) {
       overlay.textContent =
-        "Gamepad: none (press a button on it)\nKeys: " + keys + secureNote();
+        "Gamepad: none (press a button on it)\nKeys: " + keys + secureNote() + renderNote();
       return;
     }
     const a = frame.pad.axes;
@@ -72,10 +77,13 @@ if (!window.__hopperGamepad) {
       "\nvz  (RT-LT)  " + bar((b[7] ?? 0) - (b[6] ?? 0)) +
       "\nB (E-stop, hold 0.5 s): " + (held(1) ? "held" : "-") +
       "   Start (clear, 1 s): " + (held(9) ? "held" : "-") +
-      "\nKeys: " + keys;
+      "\nKeys: " + keys +
+      renderNote();
   };
 
   const num = (v) => (typeof v === "number" && isFinite(v) ? v : null); // NaN -> null
+  // Wall-clock time with performance.now()'s resolution, ms (Date.now() is whole ms).
+  const wallMs = () => performance.timeOrigin + performance.now();
   const readFrame = () => {
     const p = firstPad();
     const frame = {
@@ -91,6 +99,8 @@ if (!window.__hopperGamepad) {
     if (p) {
       frame.pad = {
         id: String(p.id || "gamepad"),
+        // When the pad's state last changed (wall clock, ms): the origin of the latency.
+        ts: typeof p.timestamp === "number" && p.timestamp > 0 ? performance.timeOrigin + p.timestamp : null,
         axes: Array.from(p.axes || [], num).slice(0, 16),
         buttons: Array.from(p.buttons || [], (b) =>
           num(typeof b === "object" && b !== null ? (b.value ?? (b.pressed ? 1 : 0)) : b),
@@ -100,10 +110,17 @@ if (!window.__hopperGamepad) {
     return frame;
   };
 
-  const send = (frame) => {
+  const send = (frame, pollMs) => {
     const m = window.__viserMutable;
     if (!m || typeof m.sendMessage !== "function") return; // page still starting
     m.sendMessage({ type: "HopperInputMessage", data: JSON.stringify(frame) });
+    // `hopper bench station` puts an array here: per-hop timestamps of each pad change.
+    const trace = window.__hopperTrace;
+    if (Array.isArray(trace) && frame.pad && frame.pad.ts !== state.tracedTs) {
+      state.tracedTs = frame.pad.ts;
+      trace.push({ ts: frame.pad.ts, poll: pollMs, sent: wallMs() });
+      if (trace.length > 1000) trace.splice(0, trace.length - 1000);
+    }
     state.sent += 1;
     state.lastSend = performance.now();
     state.hop = false;
@@ -112,13 +129,14 @@ if (!window.__hopperGamepad) {
   let lastKey = "";
   const tick = (force) => {
     state.ticks += 1;
+    const pollMs = wallMs();
     const frame = readFrame();
     state.lastFrame = frame;
     draw(frame);
     const key = JSON.stringify([frame.visible, frame.pad === null, frame.keys, frame.plots]);
     const active = frame.pad !== null || frame.keys.length > 0 || frame.hop;
     const due = performance.now() - state.lastSend >= HEARTBEAT_MS;
-    if (force || active || due || key !== lastKey) send(frame);
+    if (force || active || due || key !== lastKey) send(frame, pollMs);
     lastKey = key;
   };
   window.__hopperGamepadTick = tick; // tests and benches may force a poll
