@@ -21,7 +21,13 @@ def test_random_walk_dfphc_beats_raibert():
     raibert = _experiment("random-walk", "--controller", "raibert")
     assert dfphc["footholds"] == raibert["footholds"] == 95
     assert dfphc["falls"] == 0
-    assert dfphc["std_m"] <= 0.15  # thesis 0.097 m
+    # thesis 0.097 m; the 0.58 degree touchdown-angle noise alone costs ~0.105 m on this walk
+    assert dfphc["std_m"] <= 0.12
+    # the Raibert baseline is the best gain of a sweep that brackets its optimum
+    from hopper.experiments.random_walk import RAIBERT_SWEEP
+
+    assert RAIBERT_SWEEP[0] < raibert["raibert_k"] < RAIBERT_SWEEP[-1]
+    assert raibert["falls"] == 0
     assert raibert["std_m"] >= 2.0 * dfphc["std_m"]  # thesis: 3.2 times
     assert dfphc["p95_m"] < raibert["p95_m"]
 

@@ -8,7 +8,10 @@ and the touchdown angle carries Gaussian errors (0.58 degrees std by default). T
 placement error is the true foot position at touchdown minus its target.
 
 With ``--controller raibert`` the Raibert gain K is first chosen by a sweep (the thesis tuned it
-by hand): the K with the smallest error std on a separate 30-foothold walk.
+by hand): the K with the smallest error std on a separate 30-foothold walk. The error is sharp
+in K (seed 0's sweep walk: 0.32 m at 0.010 s, 0.15 m at 0.015 s, 1.8 m and falls at 0.020 s),
+so the sweep steps by 1 ms around the optimum; a 10 ms grid had left Raibert at 0.34 m on seed
+0 (0.23 m at its best gain) and falling six times on seed 2.
 Keys: ``controller, hops, falls, std_m, p95_m`` (thesis: DFPHC 0.097 / 0.3 m, Raibert 0.306 /
 0.6 m).
 """
@@ -25,8 +28,9 @@ from ._common import follow_footholds, make_sim
 
 __all__ = ["add_arguments", "random_walk_targets", "run", "walk_errors"]
 
-RAIBERT_SWEEP = (0.0, 0.01, 0.02, 0.03, 0.04, 0.06)
-"""Raibert gains K tried, s."""
+RAIBERT_SWEEP = (0.0, 0.006, 0.008, 0.01, 0.011, 0.012, 0.013, 0.014, 0.015, 0.016, 0.017, 0.018)
+RAIBERT_SWEEP += (0.02, 0.03, 0.04)
+"""Raibert gains K tried, s (fine around the optimum, ~0.015 s on this robot)."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
