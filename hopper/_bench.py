@@ -319,11 +319,16 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
     """The station under full telemetry (a real `hopper sim` at 200 Hz) with real headless
     Chromium clients: its CPU share with 1 and 3 browsers, websocket bytes/s per browser, and
     the gamepad-to-robot latency with the faked pad (change in the browser -> VelocityCommand
-    received by a Zenoh subscriber on cmd/velocity; both clocks are this machine's).
+    received by a Zenoh subscriber on cmd/velocity; both clocks are this machine's), per hop
+    (see ``HOPS``): ``poll`` (the page's main thread, where gamepad.js polls at 60 Hz),
+    ``send`` (JSON + hand-off to viser's websocket worker), ``websocket`` (worker, socket,
+    the station's event loop), ``station`` (parse, arbitration, Zenoh put), ``zenoh``.
 
-    Chromium renders WebGL in software here (no GPU), which loads the page's main thread
-    where gamepad.js polls; the latency is also measured with the 3D canvas hidden (viser
-    stops rendering it) to separate the station's path from that load."""
+    Chromium renders WebGL in software here (no GPU), which blocks the page's main thread
+    (render.js limits that); the latency is also measured with the 3D canvas hidden (viser
+    stops rendering it) as the baseline of the same run. Beside them: the page's long tasks,
+    the station event loop's lag, the bench process's own thread wake-up lag and the
+    machine's CPU pressure: on a loaded machine every hop waits for a CPU."""
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:

@@ -201,6 +201,18 @@ def test_deadman_and_stick_drive_forward_and_release_commands_zero_at_once(rig, 
     assert all(abs(c.t_sent - a) < 0.2 for a, c in watch.since(t_stick))
 
 
+def assert_stopped_by(watch: Watch, t: float) -> None:
+    """By Unix time ``t`` the robot's newest command is a zero, and nothing else follows.
+    (On a starved machine the page may go silent first: then the station's staleness zero
+    reaches the robot before the event, and the event has nothing left to stop.)"""
+    time.sleep(max(0.0, t - time.time()) + 0.5)
+    upto = [(a, c) for a, c in watch.since(0.0) if a <= t]
+    after = watch.since(t)
+    seen = [(round(a - t, 3), c.vx) for a, c in watch.since(t - 1.0)]
+    assert upto and upto[-1][1].vx == 0.0, f"no zero by the deadline: {seen}"
+    assert all(c.vx == 0.0 for _, c in after), f"driving again: {seen}"
+
+
 def test_a_hidden_tab_and_a_lost_pad_stop_commanding_at_once(rig, browser, watch):
     page = open_page(browser, rig.url)
     page.get_by_text("You are the pilot").wait_for(timeout=15_000)
@@ -215,8 +227,7 @@ def test_a_hidden_tab_and_a_lost_pad_stop_commanding_at_once(rig, browser, watch
         }"""
     )
     t_hidden /= 1000.0
-    assert watch.wait_for(lambda: any(c.vx == 0.0 for _, c in watch.since(t_hidden)), 2.0)
-    assert next(a for a, c in watch.since(t_hidden) if c.vx == 0.0) - t_hidden < 0.3
+    assert_stopped_by(watch, t_hidden + 0.3)
     # Visible again, then the pad disappears (unplugged) while the deadman is held.
     page.evaluate(
         """() => {
@@ -235,8 +246,7 @@ def test_a_hidden_tab_and_a_lost_pad_stop_commanding_at_once(rig, browser, watch
         }"""
     )
     t_lost /= 1000.0
-    assert watch.wait_for(lambda: any(c.vx == 0.0 for _, c in watch.since(t_lost)), 2.0)
-    assert next(a for a, c in watch.since(t_lost) if c.vx == 0.0) - t_lost < 0.3
+    assert_stopped_by(watch, t_lost + 0.3)
     page.get_by_text("Pad: no gamepad").wait_for(timeout=15_000)
 
 
