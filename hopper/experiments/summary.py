@@ -134,6 +134,29 @@ ROWS = (
         ],
     ),
     (
+        "leap-precision",
+        ["--pitch-error-deg", "3"],
+        [
+            (
+                "leaps after a 3 deg drift of vertical: landed",
+                "- (4.2 observer)",
+                "landed",
+                "{} of 10",
+            ),
+            (
+                "leaps, 3 deg drift of vertical: distance mean",
+                "-",
+                "distance_mean_m",
+                "{:.3f} m",
+            ),
+        ],
+    ),
+    (
+        "leap-precision",
+        ["--pitch-error-deg", "3", "--no-offset-observer"],
+        [("the same without the offset observer: landed", "-", "landed", "{} of 10")],
+    ),
+    (
         "leap-targets",
         [],
         [
