@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from playwright.sync_api import Error as PlaywrightError
 
 from groundstation._tls import exposure_warning
 from tests.helpers import free_port, stop_process_tree
@@ -22,8 +23,17 @@ def test_plots_receive_data_and_pause(rig, browser):  # noqa: F811
     plots.first.wait_for(timeout=15_000)
     assert plots.count() == 5  # height, pitch, vx, per hop, lean
     height = plots.nth(0)
-    height.scroll_into_view_if_needed()
-    box = height.locator("canvas").bounding_box()
+    # viser may remount a plot when its first data arrives (the station sends data only once
+    # the page reports its plots shown): find it again if it went away under us.
+    for _ in range(50):
+        try:
+            height.scroll_into_view_if_needed(timeout=2_000)
+            box = height.locator("canvas").bounding_box(timeout=2_000)
+            break
+        except PlaywrightError:
+            page.wait_for_timeout(100)
+    else:
+        raise AssertionError("the height plot never stayed on the page")
 
     def legend() -> str:
         # Hovering makes uPlot's legend show the values under the cursor: numbers only

@@ -84,6 +84,21 @@ if (!window.__hopperGamepad) {
   const num = (v) => (typeof v === "number" && isFinite(v) ? v : null); // NaN -> null
   // Wall-clock time with performance.now()'s resolution, ms (Date.now() is whole ms).
   const wallMs = () => performance.timeOrigin + performance.now();
+  // getClientRects forces a layout when the page changed: look at most every PLOTS_CHECK_MS,
+  // not on every 60 Hz poll (it sits between reading the pad and sending the frame).
+  const PLOTS_CHECK_MS = 100;
+  let plotsCache = { at: -Infinity, shown: false };
+  const plotsShown = () => {
+    const now = performance.now();
+    if (now - plotsCache.at >= PLOTS_CHECK_MS) {
+      const shown = [...document.querySelectorAll(".uplot")].some(
+        (e) => e.getClientRects().length > 0,
+      );
+      plotsCache = { at: now, shown };
+    }
+    return plotsCache.shown;
+  };
+
   const readFrame = () => {
     const p = firstPad();
     const frame = {
@@ -93,7 +108,7 @@ if (!window.__hopperGamepad) {
       hop: state.hop,
       // Whether this page shows its plots (the Plots folder open): the station sends plot
       // data only to pages that show it (viser re-sends whole series on every update).
-      plots: [...document.querySelectorAll(".uplot")].some((e) => e.getClientRects().length > 0),
+      plots: plotsShown(),
       pad: null,
     };
     if (p) {
