@@ -189,6 +189,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE", help="coefficient file (default: the committed one)")
     p.add_argument("--processes", type=int, help="worker processes (default: one per core)")
 
+    p = sub.add_parser(
+        "fit-raibert", help="measure the Raibert baseline's push and stance lookup tables"
+    )
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
     from hopper.experiments import EXPERIMENTS  # light: no pymunk until an experiment runs
 
     p = sub.add_parser("experiment", help="reproduce a thesis figure headless, print JSON")
@@ -246,6 +252,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from hopper._fit_dfphc import run_fit_dfphc
 
             return run_fit_dfphc(args)
+        if args.command == "fit-raibert":
+            from hopper._fit_raibert import run_fit_raibert
+
+            return run_fit_raibert(args)
         if args.command == "experiment":
             from hopper._run import run_experiment
 

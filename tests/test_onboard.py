@@ -10,6 +10,7 @@ import pytest
 from robot_link.onboard import (
     Brain,
     BrainParams,
+    FirmwareParams,
     OnboardController,
     ShoveParams,
     Target,
@@ -20,6 +21,7 @@ from robot_link.onboard import (
     planned_takeoff_velocity,
 )
 from robot_link.onboard.attitude import attitude_from_accelerometer, euler_zxy_rates
+from robot_link.onboard.brain import interpolate
 from robot_link.onboard.dfphc import DfphcModel, push_monomials, theta_monomials
 from robot_link.onboard.leg_model import LegParams, crank_angle
 from robot_link.onboard.observer import ObserverParams, StanceObserver, cg_velocity_from_leg
@@ -178,6 +180,77 @@ def test_foothold_sequencing_targets_the_flight_after_the_stance():
     assert brain.takeoff_velocity(1.0, 0.0, 1.0, 0.0, 0.0)[0] == pytest.approx(0.0, abs=0.02)
     brain.set_footholds([])
     assert not brain.following_footholds
+
+
+def test_lookup_tables_interpolate_linearly_and_hold_their_ends():
+    table = ((1.0, 10.0), (2.0, 30.0), (4.0, 34.0))
+    assert interpolate(table, 1.5) == pytest.approx(20.0)  # 10 + 20 * 0.5
+    assert interpolate(table, 3.0) == pytest.approx(32.0)  # 30 + 4 * 0.5
+    assert interpolate(table, 2.0) == pytest.approx(30.0)
+    assert interpolate(table, 0.2) == 10.0 and interpolate(table, 9.0) == 34.0
+    with pytest.raises(ValueError, match="strictly increasing"):
+        interpolate(((1.0, 0.0), (1.0, 1.0)), 1.0)
+    with pytest.raises(ValueError, match="strictly increasing"):
+        Brain(BrainParams(controller="raibert", raibert_push_table=((20.0, 3.0), (10.0, 2.0))))
+
+
+def test_raibert_thrust_and_neutral_point_come_from_the_tables():
+    # section 2.3: push (our leg length l) looked up from v_tz alone; Ts likewise
+    p = BrainParams(
+        controller="raibert",
+        raibert_k=0.02,
+        raibert_push_table=((10.0, 2.0), (20.0, 3.0), (30.0, 4.0)),  # (push rad, vz m/s)
+        raibert_stance_table=((2.0, 0.06), (4.0, 0.08)),  # (vz m/s, Ts s)
+    )
+    brain = Brain(p)
+    assert brain.raibert_push(3.5) == pytest.approx(25.0)
+    assert brain.raibert_stance_time(3.5) == pytest.approx(0.075)
+    # x_f = v Ts/2 + K (v - v_tx) = 1.0 * 0.075 / 2 + 0.02 * (1.0 - 0.5) = 0.0475 m
+    th = brain.touchdown_pitch(1.0, -3.0, (0.5, 3.5))
+    assert th == pytest.approx(-math.asin(0.0475 / 0.2275))
+    # the push ignores the touchdown velocity, and no liftoff error feeds back into it
+    assert brain.push_angle(0.0, -2.0) == brain.push_angle(1.5, -4.4) == pytest.approx(25.0)
+    brain.on_liftoff((0.0, 2.0), 0.0, first=True)
+    brain.on_liftoff((0.0, 2.0), 0.0)  # 1.5 m/s short of the planned 3.5
+    assert brain.push_angle(0.0, -3.0) == pytest.approx(25.0)
+    # the committed tables: six measured pairs spanning the brain's vz range
+    d = BrainParams()
+    assert len(d.raibert_push_table) == len(d.raibert_stance_table) == 6
+    assert [v for _, v in d.raibert_push_table] == [v for v, _ in d.raibert_stance_table]
+    assert d.raibert_push_table[0][1] <= d.vz_min + 0.05
+    assert d.raibert_push_table[-1][1] >= d.vz_max - 0.05
+    assert all(0.05 < ts < 0.1 for _, ts in d.raibert_stance_table)
+
+
+def test_raibert_tables_are_what_fit_raibert_measures():
+    import json
+
+    from tests.helpers import hopper
+
+    res = hopper("fit-raibert", "--json", timeout=120)
+    assert res.returncode == 0, res.stderr
+    got = json.loads(res.stdout.splitlines()[-1])
+    d = BrainParams()
+    assert [tuple(r) for r in got["push_table"]] == list(d.raibert_push_table)
+    assert [tuple(r) for r in got["stance_table"]] == list(d.raibert_stance_table)
+    assert all(r["steady"] and r["vz_std"] < 0.03 for r in got["runs"])
+
+
+@pytest.mark.parametrize("mocap", [True, False])
+def test_raibert_stack_follows_a_velocity_command(mocap):
+    """What ``hopper sim --controller raibert`` runs: the table's push holds the commanded vz;
+    the measured Ts (longer than the neutral point wants) and K leave vx short with motion
+    capture (0.38 m/s of 0.5) and ahead with onboard estimation (0.59)."""
+    from sim2d import Simulation
+
+    ctl = OnboardController(FirmwareParams(mocap=mocap), BrainParams(controller="raibert"))
+    sim = Simulation(seed=0, controller=ctl)
+    sim.set_command(0.5, 3.0)
+    sim.run(hops=30)
+    assert not sim.fallen
+    rec = sim.pop_hop_records()[-10:]
+    assert np.mean([r.vz_liftoff for r in rec]) == pytest.approx(3.0, abs=0.05)
+    assert 0.3 < np.mean([r.vx_liftoff for r in rec]) < 0.7
 
 
 @pytest.mark.parametrize("controller", ["dfphc", "raibert"])

@@ -9,8 +9,9 @@ liftoff and during flight, with its estimates.
   (:func:`robot_link.onboard.dfphc.planned_takeoff_velocity`) turns it into a takeoff velocity.
 * Velocity controller: DFPHC (the fitted polynomials, re-evaluated through flight as the
   estimated vz changes, section 3.2 "Velocity Control") or the Raibert baseline (section 2.3:
-  foot offset ``v Ts/2 + K (v - v_des)``, thrust from a linear push map plus a per-hop
-  integral in place of the thesis' lookup tables).
+  foot offset ``v Ts/2 + K (v - v_des)``; the push-off looked up from the target takeoff vz
+  in a linearly interpolated table of six measured (push, steady-state hopping vz) pairs, and
+  Ts in a second one of (steady-state vz, stance duration); no feedback on the thrust).
 * SHOVE attitude correction at liftoff (:mod:`robot_link.onboard.shove`).
 """
 
@@ -23,7 +24,45 @@ from dataclasses import dataclass, field
 from .dfphc import DfphcModel, flight_time, load_default_model
 from .shove import ShoveParams, pitch_correction
 
-__all__ = ["Brain", "BrainParams", "Target", "horizontal_speed_limit"]
+__all__ = ["Brain", "BrainParams", "Target", "horizontal_speed_limit", "interpolate"]
+
+
+RAIBERT_PUSH_TABLE: tuple[tuple[float, float], ...] = (
+    (15.0, 1.875),
+    (19.0, 2.426),
+    (23.0, 2.96),
+    (27.0, 3.476),
+    (31.0, 3.945),
+    (35.0, 4.425),
+)
+"""(push-off motor angle above the touchdown angle, rad; steady-state takeoff vz, m/s) of
+in-place hopping with the onboard stack (motion capture, seed 0), measured by ``hopper
+fit-raibert`` (:mod:`hopper._fit_raibert`)."""
+
+RAIBERT_STANCE_TABLE: tuple[tuple[float, float], ...] = (
+    (1.875, 0.057),
+    (2.426, 0.0609),
+    (2.96, 0.066),
+    (3.476, 0.072),
+    (3.945, 0.0788),
+    (4.425, 0.0883),
+)
+"""(steady-state takeoff vz, m/s; stance duration, s, touchdown to liftoff as the firmware
+detects them) of the same hopping as :data:`RAIBERT_PUSH_TABLE`, measured by ``hopper
+fit-raibert``."""
+
+
+def interpolate(pairs, x: float) -> float:
+    """Linear interpolation in a table of (x, y) pairs with x strictly increasing, held at the
+    end pairs' y beyond them (the lookup tables of section 2.3)."""
+    if len(pairs) < 2 or any(b[0] <= a[0] for a, b in zip(pairs, pairs[1:], strict=False)):
+        raise ValueError(f"need two or more pairs with x strictly increasing, got {pairs!r}")
+    if x <= pairs[0][0]:
+        return float(pairs[0][1])
+    for (x0, y0), (x1, y1) in zip(pairs, pairs[1:], strict=False):
+        if x <= x1:
+            return float(y0 + (y1 - y0) * (x - x0) / (x1 - x0))
+    return float(pairs[-1][1])
 
 
 @dataclass(frozen=True)
@@ -59,16 +98,16 @@ class BrainParams:
     # --- Raibert baseline (section 2.3) -------------------------------------------------------
     raibert_k: float = 0.018
     """K, s: foot offset per m/s of velocity error (tuned by a sweep in the random walk)."""
-    raibert_stance_time: float = 0.061
-    """Ts, s, for the neutral point (an effective value, see RaibertParams.stance_time)."""
-    push_gain: float = 22.0
-    """Raibert thrust: push-off motor angle per m/s of needed takeoff speed, rad/(m/s)."""
-    push_loss_ratio: float = 0.68
-    """Raibert thrust: takeoff over touchdown speed with no push-off, 1."""
-    thrust_gain: float = 8.0
-    """Raibert thrust: per-hop integral gain on the liftoff vz error, rad per m/s."""
-    thrust_int_max: float = 30.0
-    """Clamp of the thrust integral, rad."""
+    raibert_push_table: tuple[tuple[float, float], ...] = RAIBERT_PUSH_TABLE
+    """Raibert thrust: (push-off motor angle above the touchdown angle, rad; steady-state
+    in-place hopping takeoff vz, m/s) pairs, vz increasing. The push is looked up from the
+    target takeoff vz by linear interpolation (held at the end pairs beyond them); the
+    thesis' table of leg length l against vz (section 2.3). Measured by ``hopper
+    fit-raibert``."""
+    raibert_stance_table: tuple[tuple[float, float], ...] = RAIBERT_STANCE_TABLE
+    """Raibert neutral point: (steady-state hopping takeoff vz, m/s; stance duration Ts, s)
+    pairs, vz increasing; Ts for ``v Ts / 2`` is looked up from the target takeoff vz
+    (section 2.3's second table). Measured by ``hopper fit-raibert``."""
     push_max: float = 36.0
     """Largest push-off motor angle above the touchdown angle, rad (motor range)."""
     shove: ShoveParams = field(default_factory=ShoveParams)
@@ -100,7 +139,11 @@ class Brain:
         self.launched_toward: Target | None = None
         """The foothold the current flight (or the coming one) was launched toward."""
         self.last_target: Target | None = None
-        self.thrust_int = 0.0
+        self._vz_push = tuple((vz, q) for q, vz in self.params.raibert_push_table)
+        """The Raibert push table keyed by vz: (vz, push) pairs."""
+        if self.params.controller == "raibert":  # bad tables fail here, not at a touchdown
+            interpolate(self._vz_push, 3.0)
+            interpolate(self.params.raibert_stance_table, 3.0)
         self.planned = (0.0, 3.0)
         """The takeoff velocity (vx, vz) the coming stance aims for, m/s."""
         self.td_pitch_cmd = 0.0
@@ -212,9 +255,25 @@ class Brain:
             w = self.model.next_wheel_speed(*vi_now, v_i[0], v_o_prev[1], self.wheel_td)
             th = self.model.touchdown_pitch(v_i[0], min(v_i[1], -p.vz_min), *v_t, w)
         else:
-            xf = v_i[0] * 0.5 * p.raibert_stance_time + p.raibert_k * (v_i[0] - v_t[0])
-            th = -math.asin(min(max(xf / p.td_leg_length, -1.0), 1.0))
+            th = self._raibert_pitch(v_i[0], v_t)
         return min(max(th, -p.td_pitch_max), p.td_pitch_max)
+
+    def raibert_stance_time(self, vz_t: float) -> float:
+        """Raibert: the stance duration Ts (s) for takeoff vz ``vz_t`` (m/s), looked up in
+        :attr:`BrainParams.raibert_stance_table`."""
+        return interpolate(self.params.raibert_stance_table, vz_t)
+
+    def raibert_push(self, vz_t: float) -> float:
+        """Raibert: the push-off motor angle (rad above the touchdown angle) for takeoff vz
+        ``vz_t`` (m/s), looked up in :attr:`BrainParams.raibert_push_table`."""
+        return interpolate(self._vz_push, vz_t)
+
+    def _raibert_pitch(self, vx: float, v_t: tuple[float, float]) -> float:
+        """Raibert touchdown pitch (rad) for flight vx (m/s) and takeoff velocity ``v_t``: foot
+        offset ``x_f = vx Ts/2 + K (vx - v_tx)``, Ts from the table at ``v_tz``."""
+        p = self.params
+        xf = vx * 0.5 * self.raibert_stance_time(v_t[1]) + p.raibert_k * (vx - v_t[0])
+        return -math.asin(min(max(xf / p.td_leg_length, -1.0), 1.0))
 
     def touchdown_pitch(self, vx: float, vz: float, v_t: tuple[float, float]) -> float:
         """Commanded touchdown pitch (rad) for flight velocity estimate (vx, vz) (m/s) and
@@ -226,21 +285,22 @@ class Brain:
         if p.controller == "dfphc":
             th = self.model.touchdown_pitch(vx, min(vz, -p.vz_min), v_t[0], v_t[1], self.wheel_td)
         else:
-            xf = vx * 0.5 * p.raibert_stance_time + p.raibert_k * (vx - v_t[0])
-            th = -math.asin(min(max(xf / p.td_leg_length, -1.0), 1.0))
+            th = self._raibert_pitch(vx, v_t)
         th = min(max(th, -p.td_pitch_max), p.td_pitch_max)
         self.td_pitch_cmd = th
         return th
 
     def push_angle(self, vx_td: float, vz_td: float) -> float:
         """Push-off motor angle above the touchdown angle (rad) for the stance starting now
-        with touchdown velocity (vx_td, vz_td) (m/s), aiming at :attr:`planned`."""
+        with touchdown velocity (vx_td, vz_td) (m/s), aiming at :attr:`planned`. Raibert: the
+        table's push for the planned takeoff vz alone (section 2.3: "looking up l based on
+        v_tz"), whatever the touchdown velocity."""
         p = self.params
         vx_t, vz_t = self.planned
         if p.controller == "dfphc":
             q = self.model.push_angle(vx_td, vz_td, vx_t, vz_t)
         else:
-            q = p.push_gain * (vz_t - p.push_loss_ratio * abs(vz_td)) + self.thrust_int
+            q = self.raibert_push(vz_t)
         return min(max(q, -10.0), p.push_max)
 
     def predicted_touchdown(
@@ -301,15 +361,12 @@ class Brain:
         self, v_lo: tuple[float, float], theta_td: float, *, first: bool = False
     ) -> float:
         """Liftoff with estimated velocity ``v_lo`` (m/s) and estimated touchdown pitch
-        (rad): updates the Raibert thrust integral and returns the SHOVE pitch correction
-        (rad) to add to the estimate (0 when disabled, or on the first liftoff)."""
+        (rad): returns the SHOVE pitch correction (rad) to add to the estimate (0 when
+        disabled, or on the first liftoff)."""
         p = self.params
         if first:
             self.last_correction = 0.0
             return 0.0
-        if p.controller == "raibert":
-            ti = self.thrust_int + p.thrust_gain * (self.planned[1] - v_lo[1])
-            self.thrust_int = min(max(ti, -p.thrust_int_max), p.thrust_int_max)
         corr = 0.0
         if p.shove_enabled:
             corr = pitch_correction(p.shove, v_lo[0], self.planned[0], theta_td, self.td_pitch_cmd)
