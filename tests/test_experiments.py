@@ -28,8 +28,12 @@ def test_random_walk_dfphc_beats_raibert():
 
     assert RAIBERT_SWEEP[0] < raibert["raibert_k"] < RAIBERT_SWEEP[-1]
     assert raibert["falls"] == 0
-    assert raibert["std_m"] >= 2.0 * dfphc["std_m"]  # thesis: 3.2 times
-    assert dfphc["p95_m"] < raibert["p95_m"]
+    # the thesis' baseline (thrust and Ts from lookup tables on v_tz): 0.355 m, thesis 0.306
+    assert raibert["std_m"] >= 3.0 * dfphc["std_m"]  # thesis: 3.2 times
+    assert raibert["p95_m"] >= 2.0 * dfphc["p95_m"]  # thesis: 0.6 and 0.3 m
+    # and it follows v_tz worse (thesis: 0.29 and 0.20 m/s; no battery sag here)
+    assert dfphc["vz_err_std_mps"] <= 0.05
+    assert raibert["vz_err_std_mps"] >= 0.15
 
 
 @pytest.mark.parametrize("shove", [True, False])

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 import random
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 
 def make_sim(
@@ -36,11 +36,14 @@ def make_sim(
 @dataclass
 class FootholdRun:
     """Outcome of following a foothold list: per-touchdown (target_x, target_z, foot_x,
-    foot_z) in m, and the number of falls (each followed by a reset where the robot lay)."""
+    foot_z) in m, and the number of falls (each followed by a reset where the robot lay).
+    ``vz_liftoff`` (m/s): per touchdown, the true takeoff vz of the flight that ended there
+    (NaN for the first touchdown after a start or reset)."""
 
     touchdowns: list[tuple[float, float, float, float]]
     falls: int
     hops: int
+    vz_liftoff: list[float] = field(default_factory=list)
 
 
 def follow_footholds(sim, targets, *, timeout_s: float = 600.0, max_falls: int = 10) -> FootholdRun:
@@ -51,6 +54,7 @@ def follow_footholds(sim, targets, *, timeout_s: float = 600.0, max_falls: int =
     ctl.set_footholds(list(targets))
     sim.pop_hop_records()
     touchdowns = []
+    vz_lo = []
     falls = 0
     hops = 0
     t_end = sim.t + timeout_s
@@ -61,6 +65,7 @@ def follow_footholds(sim, targets, *, timeout_s: float = 600.0, max_falls: int =
             hops += 1
             if not math.isnan(r.target_x):
                 touchdowns.append((r.target_x, r.target_z, r.foot_x, r.foot_z))
+                vz_lo.append(r.vz_liftoff)
                 remaining -= 1
         if sim.fallen:
             falls += 1
@@ -73,7 +78,7 @@ def follow_footholds(sim, targets, *, timeout_s: float = 600.0, max_falls: int =
             sim.pop_hop_records()
             remaining = len(rest)
             ctl.set_footholds(rest)
-    return FootholdRun(touchdowns, falls, hops)
+    return FootholdRun(touchdowns, falls, hops, vz_lo)
 
 
 def run_policy(sim, policy, duration_s: float, *, period_s: float = 0.01, on_step=None) -> None:

@@ -7,13 +7,16 @@ stance, the thesis' largest). As in chapter 2, position and velocity come from m
 and the touchdown angle carries Gaussian errors (0.58 degrees std by default). The foot
 placement error is the true foot position at touchdown minus its target.
 
-With ``--controller raibert`` the Raibert gain K is first chosen by a sweep (the thesis tuned it
-by hand): the K with the smallest error std on a separate 30-foothold walk. The error is sharp
-in K (seed 0's sweep walk: 0.32 m at 0.010 s, 0.15 m at 0.015 s, 1.8 m and falls at 0.020 s),
-so the sweep steps by 1 ms around the optimum; a 10 ms grid had left Raibert at 0.34 m on seed
-0 (0.23 m at its best gain) and falling six times on seed 2.
+With ``--controller raibert`` (the thesis' baseline: foot offset ``v Ts/2 + K (v - v_tz)``, the
+push-off and Ts looked up from v_tz in the tables ``hopper fit-raibert`` measures) the Raibert
+gain K is first chosen by a sweep (the thesis tuned it by hand): the K with the smallest error
+std (plus 0.5 m per fall) on a separate 30-foothold walk. The error is sharp in K (seed 0's
+sweep walk: 0.43 m at 0.008 s, 0.34 m at 0.011 s, 0.64 m at 0.015 s, a fall at 0.016 s), so
+the sweep steps by 1 ms around the optimum. The best K differs from walk to walk, and one
+picked on the sweep's walk can fall on the scored one (seed 2: K = 0.017 s, two falls).
 Keys: ``controller, hops, falls, std_m, p95_m`` (thesis: DFPHC 0.097 / 0.3 m, Raibert 0.306 /
-0.6 m).
+0.6 m) and ``vz_err_std_mps``, the std of ``v_oz - v_tz`` (thesis: DFPHC 0.20, Raibert 0.29
+m/s).
 """
 
 from __future__ import annotations
@@ -26,11 +29,13 @@ import numpy as np
 
 from ._common import follow_footholds, make_sim
 
-__all__ = ["add_arguments", "random_walk_targets", "run", "walk_errors"]
+__all__ = ["add_arguments", "random_walk_targets", "run", "walk_errors", "walk_errors_vz"]
 
-RAIBERT_SWEEP = (0.0, 0.006, 0.008, 0.01, 0.011, 0.012, 0.013, 0.014, 0.015, 0.016, 0.017, 0.018)
-RAIBERT_SWEEP += (0.02, 0.03, 0.04)
-"""Raibert gains K tried, s (fine around the optimum, ~0.015 s on this robot)."""
+RAIBERT_SWEEP = (0.0, 0.004, 0.006, 0.007, 0.008, 0.009, 0.01, 0.011, 0.012, 0.013, 0.014)
+RAIBERT_SWEEP += (0.015, 0.016, 0.017, 0.018, 0.02, 0.03, 0.04)
+"""Raibert gains K tried, s (1 ms steps around the optimum, 0.009-0.013 s on this robot)."""
+SWEEP_FOOTHOLDS = 30
+"""Footholds of the sweep's walk (seed + 7919)."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -61,6 +66,14 @@ def random_walk_targets(n: int, seed: int, g: float = 9.81):
 
 def walk_errors(controller: str, n: int, seed: int, noise_deg: float, raibert_k=None):
     """Run one walk; returns (errors in m, falls, hops)."""
+    errors, falls, hops, _ = walk_errors_vz(controller, n, seed, noise_deg, raibert_k)
+    return errors, falls, hops
+
+
+def walk_errors_vz(controller: str, n: int, seed: int, noise_deg: float, raibert_k=None):
+    """Run one walk; returns (foot errors in m, falls, hops, takeoff vz errors ``v_oz - v_tz``
+    in m/s: the true takeoff vz of each flight toward a foothold minus that foothold's vz, NaN
+    after a reset)."""
     sim = make_sim(
         controller=controller,
         mocap=True,
@@ -69,9 +82,14 @@ def walk_errors(controller: str, n: int, seed: int, noise_deg: float, raibert_k=
         raibert_k=raibert_k,
     )
     sim.run(hops=3)
-    run = follow_footholds(sim, random_walk_targets(n, seed))
+    targets = random_walk_targets(n, seed)
+    run = follow_footholds(sim, targets)
     errors = np.array([fx - tx for tx, _, fx, _ in run.touchdowns])
-    return errors, run.falls, run.hops
+    vz_of = {t.x: t.vz for t in targets}  # flat ground: v_tz is the foothold's vz
+    vz_err = np.array(
+        [vz - vz_of[tx] for (tx, _, _, _), vz in zip(run.touchdowns, run.vz_liftoff, strict=True)]
+    )
+    return errors, run.falls, run.hops, vz_err
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -80,14 +98,16 @@ def run(args: argparse.Namespace) -> dict:
     if args.controller == "raibert":
         best = None
         for cand in RAIBERT_SWEEP:
-            e, falls, _ = walk_errors("raibert", 30, args.seed + 7919, args.angle_noise_deg, cand)
+            e, falls, _ = walk_errors(
+                "raibert", SWEEP_FOOTHOLDS, args.seed + 7919, args.angle_noise_deg, cand
+            )
             score = float(np.std(e)) + 0.5 * falls if len(e) else math.inf
             print(f"raibert K={cand:.3f} s: std {np.std(e):.3f} m, falls {falls}", flush=True)
             if best is None or score < best[0]:
                 best = (score, cand)
         k = best[1]
         out["raibert_k"] = k
-    errors, falls, hops = walk_errors(
+    errors, falls, hops, vz_err = walk_errors_vz(
         args.controller, args.footholds, args.seed, args.angle_noise_deg, k
     )
     out |= {
@@ -97,5 +117,6 @@ def run(args: argparse.Namespace) -> dict:
         "std_m": float(np.std(errors)),
         "p95_m": float(np.percentile(np.abs(errors), 95)),
         "mean_m": float(np.mean(errors)),
+        "vz_err_std_mps": float(np.nanstd(vz_err)),
     }
     return out
