@@ -97,7 +97,9 @@ class BrainParams:
     """Leg length at touchdown, m (operating length)."""
     # --- Raibert baseline (section 2.3) -------------------------------------------------------
     raibert_k: float = 0.018
-    """K, s: foot offset per m/s of velocity error (tuned by a sweep in the random walk)."""
+    """K, s: foot offset per m/s of velocity error. ``hopper experiment random-walk`` picks
+    its own K by a sweep (0.011 s on seed 0, 0.017 s on seeds 1-2); this default serves the
+    velocity-command mode."""
     raibert_push_table: tuple[tuple[float, float], ...] = RAIBERT_PUSH_TABLE
     """Raibert thrust: (push-off motor angle above the touchdown angle, rad; steady-state
     in-place hopping takeoff vz, m/s) pairs, vz increasing. The push is looked up from the
