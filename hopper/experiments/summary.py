@@ -138,7 +138,7 @@ ROWS = (
         ["--pitch-error-deg", "3"],
         [
             (
-                "leaps after a 3 deg drift of vertical: landed",
+                "leaps, 3 deg drift of vertical: landed",
                 "- (4.2 observer)",
                 "landed",
                 "{} of 10",
