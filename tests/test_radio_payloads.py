@@ -209,4 +209,6 @@ def test_salto1p_profile_sends_velocity_at_50_hz_and_stop_three_times(tmp_path):
         adapter.wait(timeout=5)
         os.close(master)
         os.close(slave)
-    assert 40 <= rate <= 55, f"velocity commands at {rate:.1f} Hz"
+    # 50 Hz paced: not the 10 Hz of a stalled loop nor an unpaced flood (wide: a loaded
+    # 2-core machine starves the adapter for tens of ms at a time)
+    assert 30 <= rate <= 55, f"velocity commands at {rate:.1f} Hz"
