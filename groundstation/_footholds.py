@@ -1,9 +1,10 @@
 """Foothold geometry and ballistics (pure functions, SI units, world frame x forward, z up).
 
-- :func:`surfaces` turns the terrain of ``hopper/{robot}/info`` into standable tops;
-- :func:`pick` intersects a click ray with the terrain solids as the station draws them
-  (extruded over ``y`` in +-``depth`` / 2) and returns the top surface point it lands on,
-  snapped to the robot's plane (y = 0) for a planar robot;
+- :func:`surfaces` turns the terrain of ``hopper/{robot}/info`` into standable tops at time
+  ``t`` (moving platforms offset along their path, ``robot_link.terrain_path``);
+- :func:`pick` intersects a click ray with the terrain solids as the station draws them at
+  time ``t`` (extruded over ``y`` in +-``depth`` / 2) and returns the top surface point it
+  lands on, snapped to the robot's plane (y = 0) for a planar robot;
 - :func:`plan_hop` checks one hop between footholds: the flight, the takeoff limits, the
   friction cone, and the expected landing scatter from the thesis' sensitivity analysis
   (section 2.3, Fig. 2.7A: the liftoff horizontal velocity error is ~ sensitivity x touchdown
@@ -19,6 +20,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+from robot_link.terrain_path import platform_offset
 
 G = 9.81
 """m/s^2."""
@@ -72,11 +75,12 @@ class Solid:
     z_bottom: float
 
 
-def surfaces(terrain: list) -> tuple[list[Surface], list[Solid]]:
+def surfaces(terrain: list, t: float = 0.0) -> tuple[list[Surface], list[Solid]]:
     """Tops of the standable pieces of an info terrain list, and the solids under them.
 
-    The ground is one infinite surface; boxes, foam and platforms (drawn at their t = 0
-    place) are blocks. Unknown kinds and targets (marks on the floor) add no surface."""
+    The ground is one infinite surface; boxes, foam and platforms are blocks, a moving
+    platform where it is at robot/simulation time ``t`` (s; the geometry in info is its t = 0
+    pose). Unknown kinds and targets (marks on the floor) add no surface."""
     tops: list[Surface] = []
     solids: list[Solid] = []
     for i, p in enumerate(terrain):
@@ -96,6 +100,9 @@ def surfaces(terrain: list) -> tuple[list[Surface], list[Solid]]:
                 solids.append(Solid(s, float(p.get("z_bottom", 0.0))))
             elif kind in ("foam", "platform"):
                 x0, x1, top = float(p["x_min"]), float(p["x_max"]), float(p["z_top"])
+                if kind == "platform":
+                    dx, dz = platform_offset(p, t)
+                    x0, x1, top = x0 + dx, x1 + dx, top + dz
                 s = Surface(kind, x0, x1, top, top, i)
                 tops.append(s)
                 depth = float(p.get("thickness", 0.06 if kind == "foam" else 0.02))
@@ -168,44 +175,50 @@ def pick(
     *,
     planar: bool = True,
     depth: float = DEPTH,
+    t: float = 0.0,
 ) -> Pick | None:
     """The terrain top a click ray lands on, or None (sky, or the end face of a block).
 
     A ray that meets the front or back face of a block first means the operator clicked the
     block seen from the side: the foothold is its top above that x. A planar robot's
-    foothold is snapped to y = 0 (its plane), keeping x and the top's height there."""
+    foothold is snapped to y = 0 (its plane), keeping x and the top's height there.
+
+    ``t`` (s) is the robot/simulation time of the terrain as drawn: moving platforms are
+    where the station shows them then (``RobotScene.terrain_t``)."""
     n = math.sqrt(sum(c * c for c in direction))
     if not all(math.isfinite(c) for c in (*origin, *direction)) or n == 0:
         return None
     d = tuple(c / n for c in direction)
-    tops, solids = surfaces(terrain)
+    tops, solids = surfaces(terrain, t)
     h = depth / 2
-    best: tuple[float, Surface, bool] | None = None  # (t, surface, landed on the top itself)
+    # (ray parameter, surface, landed on the top itself)
+    best: tuple[float, Surface, bool] | None = None
     for s in tops:
-        t = _ray_top(origin, d, s, h)
-        if t is not None and (best is None or t < best[0]):
-            best = (t, s, True)
+        r = _ray_top(origin, d, s, h)
+        if r is not None and (best is None or r < best[0]):
+            best = (r, s, True)
     for solid in solids:
         side = _ray_block_sides(origin, d, solid, h)
         if side is not None and (best is None or side[0] < best[0] - 1e-9):
             best = (side[0], solid.top, side[1])
     if best is None:
         return None
-    t, s, usable = best
+    r, s, usable = best
     if not usable:
         return None  # the end face of a block: a wall, not a foothold
-    x, y = origin[0] + t * d[0], origin[1] + t * d[1]
+    x, y = origin[0] + r * d[0], origin[1] + r * d[1]
     x = min(max(x, s.x0), s.x1)
     return Pick(x, 0.0 if planar else y, s.z_at(x), s)
 
 
-def free_extent(s: Surface, x: float, terrain: list) -> tuple[float, float]:
+def free_extent(s: Surface, x: float, terrain: list, t: float = 0.0) -> tuple[float, float]:
     """The x interval of ``s`` around ``x`` a landing may use: a block's top, or the ground
-    between the blocks standing on it."""
+    between the blocks standing on it (moving platforms where they are at time ``t``, s;
+    pass the ``t`` that gave ``s``)."""
     if s.kind != "ground":
         return s.x0, s.x1
     lo, hi = s.x0, s.x1
-    _, solids = surfaces(terrain)
+    _, solids = surfaces(terrain, t)
     for b in solids:
         if b.z_bottom <= s.z0 + 1e-6 and b.top.kind in ("box", "platform"):
             if b.top.x1 <= x:

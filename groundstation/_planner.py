@@ -102,8 +102,12 @@ class FootholdPlanner:
         *,
         send_mode: Callable[[int, ModeRequest], None],
         notify: Callable[[int, str, str], None],
+        terrain_time: Callable[[], float] = lambda: 0.0,
     ) -> None:
+        """``terrain_time()``: the robot/simulation time (s) of the terrain as the station
+        draws it now (moving platforms), so a click meets the board where it is shown."""
         self._server = server
+        self._terrain_time = terrain_time
         self._link = link
         self._lease = lease
         self._send_mode = send_mode
@@ -172,11 +176,13 @@ class FootholdPlanner:
                 return
             if not self._lease.is_pilot(event.client_id):
                 return  # a watcher's clicks only move its camera
+            t = self._terrain_time()
             hit = pick(
                 tuple(event.ray_origin),
                 tuple(event.ray_direction),
                 self._terrain,
                 planar=self._limits.planar,
+                t=t,
             )
         if hit is None:
             self._notify(event.client_id, "No foothold there", "Click on a terrain top.")
@@ -187,7 +193,7 @@ class FootholdPlanner:
                 return False
             start_z = q[-1].z if q else self._start()[1]
             vz = default_vz(start_z, hit.z, self._vz_nominal, self._limits.vz_max)
-            extent = free_extent(hit.surface, hit.x, self._terrain)
+            extent = free_extent(hit.surface, hit.x, self._terrain, t)
             q.append(QueuedFoothold(hit.x, hit.y, hit.z, vz, extent))
             return True
 
@@ -260,7 +266,7 @@ class FootholdPlanner:
         state = self._link.state
         x = truth.foot_x if truth is not None else (state.x if state is not None else 0.0)
         foot_z = truth.foot_z if truth is not None else math.inf
-        tops, _ = surfaces(self._terrain)
+        tops, _ = surfaces(self._terrain, self._terrain_time())
         under = [s.z_at(x) for s in tops if s.x0 <= x <= s.x1 and s.z_at(x) <= foot_z + 0.02]
         return x, (max(under) if under else 0.0)
 

@@ -145,6 +145,8 @@ class RobotScene:
         self._terrain: list[viser.SceneNodeHandle] = []
         # (node, its t = 0 position, the piece dict) per moving platform.
         self._platforms: list[tuple[viser.SceneNodeHandle, tuple[float, float, float], dict]] = []
+        self.terrain_t = 0.0
+        """Robot/simulation time (s) of the platform poses last drawn (footholds use it)."""
         self._warned_kinds: set[str] = set()
         self.robot = scene.add_frame("/robot", show_axes=False, position=(0.0, 0.0, 0.2))
         scene.add_box(
@@ -187,6 +189,7 @@ class RobotScene:
             node.remove()
         self._terrain = []
         self._platforms = []
+        self.terrain_t = 0.0  # drawn at their t = 0 placement until update_terrain
         grounds = [p for p in terrain if isinstance(p, dict) and p.get("kind") == "ground"]
         floor_z = float(grounds[0].get("z", 0.0)) if grounds else 0.0  # where targets lie
         for i, piece in enumerate(terrain):
@@ -217,6 +220,7 @@ class RobotScene:
         for node, (x0, y0, z0), piece in self._platforms:
             dx, dz = platform_offset(piece, t)
             node.position = (x0 + dx, y0, z0 + dz)
+        self.terrain_t = t
 
     def update(self, pose: RobotPose) -> None:
         """Move the robot; applied by the browser in one frame."""

@@ -70,6 +70,7 @@ class GroundStation:
             self.lease,
             send_mode=self.send_mode,
             notify=self._notify,
+            terrain_time=lambda: self.scene.terrain_t,
         )
         if plots:
             from groundstation._plots import TelemetryPlots

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from tests.test_browser_gamepad import browser, open_page, rig, watch  # noqa: F401 (fixtures)
@@ -57,6 +59,64 @@ def test_a_click_on_the_box_top_adds_a_foothold_at_its_height_that_reaches_the_r
     assert top.y == 0.0  # snapped to the planar robot's plane
     assert plan.footholds[0].z == 0.0
     page.get_by_text("sent (plan").wait_for(timeout=10_000)
+
+
+# The board's centre (x, z) as the page draws it now: its three.js object's position (in
+# the z-up world: its parent /terrain sits at the origin), or null before it is drawn.
+BOARD = """() => {
+    const o = window.__viserMutable.nodeRefFromName["/terrain/1"];
+    return o ? [o.position.x, o.position.z] : null;
+}"""
+
+
+@pytest.mark.parametrize("rig", ["moving-platform"], indirect=True)
+def test_a_click_on_the_moving_board_where_it_is_drawn_lands_on_its_top(
+    rig,  # noqa: F811
+    browser,  # noqa: F811
+):
+    page = open_page(browser, rig.url, pad=False, width=1280, height=700)
+    page.get_by_text("You are the pilot").wait_for(timeout=15_000)
+    page.wait_for_function(
+        """() => window.__viserPointer && window.__viserPointer.hasSceneClickFilter()
+                 && window.__viserSceneTree
+                 && "/terrain/1" in window.__viserSceneTree.getState()""",
+        timeout=15_000,
+    )
+    # The 0.40 m board (0.02 m thick, top 0.10 m at x 0.40..0.80 at t = 0) sways +-0.15 m
+    # in x and +-0.05 m in z (period 4 s). Where the page draws it when the click happens:
+    page.evaluate(
+        f"""() => window.addEventListener("pointerup", () => {{
+                window.__boardAtClick = ({BOARD})();
+            }}, {{capture: true}})"""
+    )
+    entry = re.compile(r"\(1\) x (-?[0-9.]+) z (-?[0-9.]+)")
+    for _attempt in range(4):
+        # Near the end of a sway (|dx| > 0.13 m: slow, <= 0.12 m/s), well away from t = 0.
+        page.wait_for_function(
+            f"() => {{ const b = ({BOARD})(); return b && Math.abs(b[0] - 0.6) > 0.13; }}",
+            timeout=15_000,
+        )
+        cx, cz = page.evaluate(BOARD)
+        click_world(page, (cx, 0.0, cz + 0.01))
+        bx, bz = page.evaluate("window.__boardAtClick")
+        item = page.get_by_text(entry)
+        item.wait_for(timeout=15_000)
+        if abs(bx - cx) < 0.05:
+            break
+        # The page stalled between aiming and clicking (software WebGL starting up) and the
+        # board had moved on: the click was not on it. Undo and aim again.
+        page.get_by_role("button", name="Undo", exact=True).click()
+        item.wait_for(state="detached", timeout=15_000)
+    else:
+        pytest.fail("the board never stayed put between aiming and clicking")
+    top = bz + 0.01
+    x, z = (float(v) for v in entry.search(item.inner_text()).groups())
+    where = {"aimed": (cx, cz + 0.01), "drawn at click": (bx, top), "foothold": (x, z)}
+    # On the board's top where it was drawn when clicked (the station may have moved it a
+    # little further by the time the click arrives), not on the t = 0 board or the floor.
+    assert z == pytest.approx(top, abs=0.02), where
+    assert abs(z - 0.10) > 0.02 and z > 0.03, where
+    assert bx - 0.2 <= x <= bx + 0.2, where
 
 
 def test_the_robot_follows_the_sent_queue_in_foothold_mode(rig, browser, watch):  # noqa: F811

@@ -128,3 +128,40 @@ def test_a_leap_scatters_by_the_lean_error_not_the_touchdown_angle_error():
     # eq. 4.15: d vx / d lean = vz; the lean error std 0.023 rad (Fig. 4.6)
     assert leap.scatter == pytest.approx(3.0 * LEAN_SIGMA_RAD * t)
     assert leap.scatter < 0.6 * hop.scatter  # stance control is the more precise (section 4.2)
+
+
+def _board_at(t):
+    """The moving-platform scenario's terrain and its board's (x_min, x_max, z_top) at t."""
+    from robot_link.terrain_path import platform_offset
+    from sim2d import terrain_geometry
+
+    terrain = terrain_geometry("moving-platform")
+    board = next(p for p in terrain if p["kind"] == "platform")
+    dx, dz = platform_offset(board, t)
+    return terrain, (board["x_min"] + dx, board["x_max"] + dx, board["z_top"] + dz)
+
+
+def test_a_click_on_the_moving_board_lands_on_its_top_where_it_is_now():
+    # t = 1 s (a quarter period): the board has moved from 0.40..0.80 m, top 0.10 m,
+    # to 0.55..0.95 m, top 0.15 m.
+    terrain, (x0, x1, top) = _board_at(1.0)
+    assert (x0, x1, top) == pytest.approx((0.55, 0.95, 0.15))
+    hit = pick(*ray_to((0.88, 0.0, top)), terrain, t=1.0)
+    assert hit is not None and hit.surface.kind == "platform"
+    assert hit.x == pytest.approx(0.88) and hit.z == pytest.approx(0.15)
+    # The landing extent is the board as it is now (the scatter check).
+    assert free_extent(hit.surface, hit.x, terrain, 1.0) == pytest.approx((0.55, 0.95))
+    # Seen from the side: its front face, below the top, means the top above it.
+    side = pick(*ray_to((0.9, -0.2, top - 0.01)), terrain, t=1.0)
+    assert side.surface.kind == "platform" and side.z == pytest.approx(0.15)
+
+
+def test_a_click_where_the_board_was_at_t0_no_longer_hits_it():
+    terrain, (x0, _, _) = _board_at(1.0)
+    assert x0 > 0.5  # the board has left x = 0.45
+    # At t = 0 this click is on the board ...
+    then = pick(*ray_to((0.45, 0.0, 0.10)), terrain, t=0.0)
+    assert then.surface.kind == "platform" and then.z == pytest.approx(0.10)
+    # ... at t = 1 s the ray passes where the board was and reaches the floor.
+    now = pick(*ray_to((0.45, 0.0, 0.10)), terrain, t=1.0)
+    assert now is not None and now.surface.kind == "ground" and now.z == 0.0

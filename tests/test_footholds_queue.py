@@ -28,9 +28,13 @@ class FakeLink:
 
 
 @pytest.fixture
-def planner():
+def planner(request):
+    # A test picks the terrain with @pytest.mark.parametrize("planner", [...], indirect=True);
+    # the step by default. ``clock`` is the time of the terrain as the station draws it.
+    terrain = getattr(request, "param", STEP)
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     link, lease, notes, modes = FakeLink(), PilotLease(), [], []
+    clock = SimpleNamespace(t=0.0)
     lease.acquire_if_free(1)
     p = FootholdPlanner(
         server,
@@ -38,11 +42,14 @@ def planner():
         lease,
         send_mode=lambda cid, r: modes.append((cid, r)),
         notify=lambda cid, title, body: notes.append((cid, title, body)),
+        terrain_time=lambda: clock.t,
     )
-    p.set_info({"planar": True, "terrain": STEP, "vz_nominal": 3.0})
+    p.set_info({"planar": True, "terrain": terrain, "vz_nominal": 3.0})
     panel = p.build_panel(server.gui, 1)
     try:
-        yield SimpleNamespace(p=p, link=link, lease=lease, notes=notes, modes=modes, panel=panel)
+        yield SimpleNamespace(
+            p=p, link=link, lease=lease, notes=notes, modes=modes, panel=panel, clock=clock
+        )
     finally:
         server.stop()
 
@@ -107,3 +114,22 @@ def test_the_first_foothold_becomes_a_leap_once_the_robot_stands(planner):
     p.refresh()
     assert p.leap_first and "(1) leap," in planner.panel.list_text.content
     assert p.plans[0].scatter < hop_scatter
+
+
+def _moving_platform():
+    from sim2d import terrain_geometry
+
+    return terrain_geometry("moving-platform")
+
+
+@pytest.mark.parametrize("planner", [_moving_platform()], indirect=True)
+def test_a_click_on_the_moving_board_uses_its_drawn_pose(planner):
+    p = planner.p
+    planner.clock.t = 1.0  # drawn a quarter period on: 0.55..0.95 m, top 0.15 m
+    click(p, 1, (0.88, 0.0, 0.15))
+    assert [(round(f.x, 2), round(f.z, 2)) for f in p.queue] == [(0.88, 0.15)]
+    assert p.queue[0].extent == pytest.approx((0.55, 0.95))
+    assert "(1) x 0.88 z 0.15" in planner.panel.list_text.content
+    # Where the board was at t = 0 there is only the floor now.
+    click(p, 1, (0.45, 0.0, 0.10))
+    assert (round(p.queue[1].x, 2), p.queue[1].z) == (0.44, 0.0)
