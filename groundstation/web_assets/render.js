@@ -15,6 +15,11 @@
 // The renderer is reached through the scene's onBeforeRender hook (three.js passes the
 // WebGLRenderer), using viser's window.__viserMutable.scene (an internal of viser 1.1: a
 // real-browser test fails if it breaks).
+//
+// Tried and not kept (hopper bench station, 2 vCPU at load 3.4-5, interleaved runs):
+// a third of the resolution at 10 fps cut the pad p99 a little (88/78/110 ms against
+// 95/107/125 ms) but left the foothold number labels unreadable; 10 fps at half resolution
+// did not help (123/89 ms against 72 ms). The canvas-hidden baseline was 30-110 ms there.
 if (!window.__hopperRender) {
   const SOFTWARE_PIXEL_RATIO = 0.5;
   const SOFTWARE_FRAME_MS = 1000 / 15;
