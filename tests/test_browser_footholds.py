@@ -23,6 +23,20 @@ PROJECT = """([x, y, z]) => {
 }"""
 
 
+def open_pilot_page_with_terrain(chromium, url: str):
+    """A pilot's page once the terrain is drawn (info fetched) and the scene-click filter has
+    reached it."""
+    page = open_page(chromium, url, pad=False, width=1280, height=700)
+    page.get_by_text("You are the pilot").wait_for(timeout=15_000)
+    page.wait_for_function(
+        """() => window.__viserPointer && window.__viserPointer.hasSceneClickFilter()
+                 && window.__viserSceneTree
+                 && "/terrain/1" in window.__viserSceneTree.getState()""",
+        timeout=15_000,
+    )
+    return page
+
+
 def click_world(page, point) -> None:
     x, y = page.evaluate(PROJECT, list(point))
     page.mouse.click(x, y)
@@ -34,15 +48,7 @@ def test_a_click_on_the_box_top_adds_a_foothold_at_its_height_that_reaches_the_r
     browser,  # noqa: F811
     watch,  # noqa: F811
 ):
-    page = open_page(browser, rig.url, pad=False, width=1280, height=700)
-    page.get_by_text("You are the pilot").wait_for(timeout=15_000)
-    # The terrain is drawn (info fetched) and the scene-click filter has reached the page.
-    page.wait_for_function(
-        """() => window.__viserPointer && window.__viserPointer.hasSceneClickFilter()
-                 && window.__viserSceneTree
-                 && "/terrain/1" in window.__viserSceneTree.getState()""",
-        timeout=15_000,
-    )
+    page = open_pilot_page_with_terrain(browser, rig.url)
     click_world(page, (0.35, 0.0, 0.0))  # the floor before the step
     page.get_by_text("(1) x 0.35 z 0.00").wait_for(timeout=15_000)
     click_world(page, (0.95, 0.0, 0.43))  # the top of the 0.43 m step
@@ -74,14 +80,7 @@ def test_a_click_on_the_moving_board_where_it_is_drawn_lands_on_its_top(
     rig,  # noqa: F811
     browser,  # noqa: F811
 ):
-    page = open_page(browser, rig.url, pad=False, width=1280, height=700)
-    page.get_by_text("You are the pilot").wait_for(timeout=15_000)
-    page.wait_for_function(
-        """() => window.__viserPointer && window.__viserPointer.hasSceneClickFilter()
-                 && window.__viserSceneTree
-                 && "/terrain/1" in window.__viserSceneTree.getState()""",
-        timeout=15_000,
-    )
+    page = open_pilot_page_with_terrain(browser, rig.url)
     # The 0.40 m board (0.02 m thick, top 0.10 m at x 0.40..0.80 at t = 0) sways +-0.15 m
     # in x and +-0.05 m in z (period 4 s). Where the page draws it when the click happens:
     page.evaluate(
