@@ -12,8 +12,10 @@
   (m/s)/deg at 2.4 m/s and 0.35 (m/s)/deg at 4.0 m/s; touchdown angle errors had a standard
   deviation of 0.58 deg; the foot error is ~ velocity error x flight time).
 
-Model: the CG-to-foot offset is the same at liftoff and touchdown, so the foot travels the
-CG's ballistic displacement: dx = vx T, dz = vz T - g T^2 / 2, landing on the way down.
+Model of a hop: the CG-to-foot offset is the same at liftoff and touchdown, so the foot
+travels the CG's ballistic displacement: dx = vx T, dz = vz T - g T^2 / 2, landing on the way
+down. A leap (chapter 4) is planned as the robot plans it (``robot_link.onboard.plan_leap``:
+the lean at liftoff, eq. 4.20's leg and eq. 4.12's touchdown angle), and its arc is the CG's.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from robot_link.onboard import FirmwareParams, plan_leap
 from robot_link.terrain_path import platform_offset
 
 G = 9.81
@@ -39,6 +42,8 @@ FRICTION_MU = 1.0
 """Foot-terrain Coulomb friction assumed when info gives none (the simulator's default)."""
 DEPTH = 0.4
 """m along y of the drawn terrain (``_scene.TERRAIN_DEPTH``)."""
+_FIRMWARE = FirmwareParams()
+"""The robot's fast-layer parameters a leap is planned with (the simulated robot's)."""
 
 
 @dataclass(frozen=True)
@@ -285,9 +290,11 @@ def plan_hop(
     takeoff (from ``v_in``, the touchdown velocity at ``start``: hopping in place by default)
     and for the landing stance (braking to a hop in place at ``vz_after``).
 
-    ``leap``: a chapter 4 leap from standing (stance-phase control): the liftoff velocity is
-    set by the lean angle, d vx / d lean = vz (eq. 4.15), so the scatter is
-    ``vz x LEAN_SIGMA_RAD x flight time``; the landing ends balanced, not in a hop."""
+    ``leap``: a chapter 4 leap from standing (stance-phase control), planned as the robot
+    plans it (the default FirmwareParams): ``vx`` and the flight time are the plan's and the
+    arc is the CG's, from liftoff to touchdown. The liftoff velocity is set by the lean angle,
+    d vx / d lean = vz (eq. 4.15), so the scatter is ``vz x LEAN_SIGMA_RAD x flight time``; the
+    landing ends balanced, not in a hop."""
     dx, dz = target[0] - start[0], target[1] - start[1]
     disc = vz * vz - 2.0 * G * dz
     if not (vz_min - 1e-9 <= vz <= vz_max + 1e-9):
@@ -298,8 +305,15 @@ def plan_hop(
         apex = vz * vz / (2 * G) if vz > 0 else 0.0
         reason = limits or f"too high: {dz:.2f} m up, apex only {apex:.2f} m at vz {vz:.2f}"
         return HopPlan(False, reason, math.nan, vz, math.nan, math.nan, False, ())
-    t = (vz + math.sqrt(disc)) / G  # on the way down
-    vx = dx / t
+    try:
+        leap_flight = plan_leap(_FIRMWARE, start, target, vz)[2] if leap else None
+    except ValueError as e:  # the CG, not only the foot, must clear the target's height
+        return HopPlan(False, str(e), math.nan, vz, math.nan, math.nan, False, ())
+    if leap_flight is not None:
+        t, vx = leap_flight.flight_time, leap_flight.velocity[0]
+    else:
+        t = (vz + math.sqrt(disc)) / G  # on the way down
+        vx = dx / t
     vz_td = vz - G * t  # negative: falling at touchdown
     reasons = [limits] if limits else []
     if abs(vx) > vx_max + 1e-9:
@@ -318,10 +332,11 @@ def plan_hop(
     warn = (
         "" if scatter_ok else f"landing scatter +-{SCATTER_SIGMAS * sigma:.2f} m leaves the surface"
     )
-    arc = tuple(
-        (start[0] + vx * tt, start[1] + vz * tt - 0.5 * G * tt * tt)
-        for tt in (t * i / (points - 1) for i in range(points))
-    )
+    times = [t * i / (points - 1) for i in range(points)]
+    if leap_flight is not None:
+        arc = tuple(leap_flight.cg_at(tt, G) for tt in times)
+    else:
+        arc = tuple((start[0] + vx * tt, start[1] + vz * tt - 0.5 * G * tt * tt) for tt in times)
     reachable = not reasons
     reason = "; ".join(reasons) if reasons else warn
     return HopPlan(reachable, reason, vx, vz, t, sigma, scatter_ok, arc, (vx, vz_td))

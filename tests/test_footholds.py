@@ -123,11 +123,29 @@ def test_a_leap_scatters_by_the_lean_error_not_the_touchdown_angle_error():
 
     hop = plan_hop((0.0, 0.0), (0.4, 0.0), 3.0)
     leap = plan_hop((0.0, 0.0), (0.4, 0.0), 3.0, v_in=(0.0, 0.0), leap=True)
-    t = 2 * 3.0 / 9.81
-    assert leap.flight_time == pytest.approx(t)
+    t = leap.flight_time
+    assert t == pytest.approx(2 * 3.0 / 9.81, abs=0.01)  # about the hop's, not exactly
     # eq. 4.15: d vx / d lean = vz; the lean error std 0.023 rad (Fig. 4.6)
     assert leap.scatter == pytest.approx(3.0 * LEAN_SIGMA_RAD * t)
     assert leap.scatter < 0.6 * hop.scatter  # stance control is the more precise (section 4.2)
+
+
+def test_a_leap_is_drawn_as_the_robot_plans_it():
+    """The leap's arc is the CG's flight of the robot's own plan (robot_link.onboard.plan_leap):
+    it leaves ~0.22 m above the foot leaning toward the target, and ends where the leg, at eq.
+    4.12's touchdown angle, puts the foot on the target; the plan's vx is slower than a
+    foot-to-foot parabola's because the CG starts ahead of the foot."""
+    from robot_link.onboard import FirmwareParams, plan_leap
+
+    leap = plan_hop((0.0, 0.0), (0.4, 0.0), 3.0, v_in=(0.0, 0.0), leap=True)
+    theta_c, _, flight = plan_leap(FirmwareParams(), (0.0, 0.0), (0.4, 0.0), 3.0)
+    assert leap.reachable and leap.vx == pytest.approx(flight.velocity[0])
+    assert flight.foot_x == pytest.approx(0.4, abs=1e-5)
+    (x0, z0), (x1, z1) = leap.arc[0], leap.arc[-1]
+    assert x0 == pytest.approx(0.223 * math.sin(theta_c)) and 0.21 < z0 < 0.23
+    assert x1 - flight.touchdown_leg * math.sin(flight.touchdown_angle) == pytest.approx(0.4)
+    assert z1 == pytest.approx(flight.touchdown_leg * math.cos(flight.touchdown_angle), abs=1e-3)
+    assert leap.vx < 0.9 * plan_hop((0.0, 0.0), (0.4, 0.0), 3.0).vx
 
 
 def _board_at(t):

@@ -10,7 +10,7 @@
 
 from .brain import Brain, BrainParams, Target, horizontal_speed_limit
 from .dfphc import DfphcModel, flight_time, load_default_model, planned_takeoff_velocity
-from .firmware import FirmwareParams, HopInfo, OnboardController
+from .firmware import FirmwareParams, HopInfo, OnboardController, plan_leap
 from .raibert import (
     PHASE_FALLEN,
     PHASE_FLIGHT,
@@ -46,5 +46,6 @@ __all__ = [
     "horizontal_speed_limit",
     "load_default_model",
     "pitch_correction",
+    "plan_leap",
     "planned_takeoff_velocity",
 ]

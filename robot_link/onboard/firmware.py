@@ -33,9 +33,11 @@ from .attitude import attitude_from_accelerometer
 from .brain import Brain, BrainParams, Target
 from .firmware_params import FirmwareParams
 from .launch_landing import (
+    LeapFlight,
     coupling_correction,
     launch_liftoff_time,
     launch_momentum_command,
+    leap_flight,
     leap_plan,
     leg_angle_after_apex,
     touchdown_angle,
@@ -55,7 +57,39 @@ from .leg_model import leg_length_from_crank, motor_angle_at_rest
 from .observer import StanceObserver, cg_velocity_from_leg
 from .raibert import ControllerOutput
 
-__all__ = ["FirmwareParams", "HopInfo", "OnboardController"]
+__all__ = ["FirmwareParams", "HopInfo", "OnboardController", "landing_leg_angle", "plan_leap"]
+
+
+def landing_leg_angle(fw: FirmwareParams, v_z: float) -> float:
+    """Leg motor angle in a landing flight, rad: after apex eq. 4.20's where it is longer than
+    the held touchdown length (the faster the fall, the longer the leg), up to full extension.
+    Never shorter than the held length: pulling the leg in mid-flight (eq. 4.20 gives 25 rad at
+    apex) rings the spring past the touchdown threshold."""
+    q_td = motor_angle_at_rest(fw.leg, fw.td_leg_length)
+    if v_z >= 0.0:
+        return q_td
+    q = leg_angle_after_apex(v_z, fw.land_leg_slope, fw.land_leg_offset)
+    return min(max(q, q_td), motor_angle_at_rest(fw.leg, fw.leg.leg_max))
+
+
+def plan_leap(
+    fw: FirmwareParams,
+    foot: tuple[float, float],
+    target: tuple[float, float],
+    v_zc: float,
+    T: float = 0.07,
+) -> tuple[float, float, LeapFlight]:
+    """The leap this robot makes from the foot at ``foot`` to land it on ``target`` (x, z, m)
+    with liftoff vz ``v_zc`` (m/s) and lean time scale ``T`` (s): eqs. 4.6-4.8 solved exactly
+    (:func:`.launch_landing.leap_plan`) for its liftoff leg, its landing leg (eq. 4.20) and its
+    touchdown angle (eq. 4.12). Returns (lean theta_c rad, scale a rad/s^2, the flight)."""
+
+    def leg(v_z: float) -> float:
+        return leg_length_from_crank(fw.leg, landing_leg_angle(fw, v_z) / fw.leg.gear_ratio)
+
+    kw = dict(r_liftoff=fw.leap_liftoff_leg, r_touchdown=leg, touchdown_offset=fw.land_pitch_offset)
+    v_xc, theta_c, a = leap_plan(*foot, *target, v_zc, T, fw.leaning, **kw)
+    return theta_c, a, leap_flight(*foot, target[1], v_xc, v_zc, fw.leaning, **kw)
 
 
 def _gains(pole: float) -> LeaningGains:
@@ -112,7 +146,6 @@ class OnboardController:
         self.brain = brain if hasattr(brain, "plan_flight") else Brain(brain)
         self.out = ControllerOutput()
         self._q_td = motor_angle_at_rest(self.fw.leg, self.fw.td_leg_length)
-        self._q_extended = motor_angle_at_rest(self.fw.leg, self.fw.leg.leg_max)
         # zeros on the poles (eq. 4.5): M follows M_c exactly (pole-zero cancellation); the
         # poles switch with the leg (section 4.3: -12 crouched, -9 once extended)
         self._balance_gains = _gains(self.fw.balance_pole)
@@ -366,34 +399,13 @@ class OnboardController:
         (m/s): the jump planner (eqs. 4.6-4.8, solved exactly for this robot's touchdown plan
         by :func:`.launch_landing.leap_plan`) from the estimated foot position gives the lean
         and ``a``; the liftoff leg speed ``v_zc / cos(theta_c)`` gives the push (eq. 4.19)."""
-        fw = self.fw
-        _, theta_c, a = leap_plan(
-            self.foot[0],
-            self.foot[1],
-            x_c,
-            z_c,
-            v_zc,
-            T,
-            fw.leaning,
-            r_liftoff=fw.leap_liftoff_leg,
-            r_touchdown=lambda vz: leg_length_from_crank(
-                fw.leg, self._flight_leg_angle(vz, landing=True) / fw.leg.gear_ratio
-            ),
-            touchdown_offset=fw.land_pitch_offset,
-        )
+        theta_c, a, _ = plan_leap(self.fw, self.foot, (x_c, z_c), v_zc, T)
         return self.start_leap(a, T, self.leap_push(v_zc / math.cos(theta_c)))
 
-    def _flight_leg_angle(self, v_z: float, *, landing: bool | None = None) -> float:
+    def _flight_leg_angle(self, v_z: float) -> float:
         """Leg motor angle in flight, rad: the held touchdown length, or in a landing flight
-        after apex eq. 4.20's where it is longer (the faster the fall, the longer the leg), up
-        to full extension. Never shorter than the held length: pulling the leg in mid-flight
-        (eq. 4.20 gives 25 rad at apex) rings the spring past the touchdown threshold."""
-        landing = self.landing if landing is None else landing
-        if not landing or v_z >= 0.0:
-            return self._q_td
-        fw = self.fw
-        q = leg_angle_after_apex(v_z, fw.land_leg_slope, fw.land_leg_offset)
-        return min(max(q, self._q_td), self._q_extended)
+        :func:`landing_leg_angle`."""
+        return landing_leg_angle(self.fw, v_z) if self.landing else self._q_td
 
     def leap_push(self, r_c: float) -> float:
         """Push-off angle (rad above the crouched standing angle) for liftoff leg speed r_c

@@ -18,11 +18,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 from .leaning import LeaningParams, toppling_time_constant
 
 __all__ = [
     "LAUNCH_SEGMENTS",
+    "LeapFlight",
     "balance_angle_limit",
     "balance_velocity_limit",
     "coupling_correction",
@@ -30,6 +32,7 @@ __all__ = [
     "launch_lean",
     "launch_momentum_command",
     "launch_liftoff_time",
+    "leap_flight",
     "leap_plan",
     "leg_angle_after_apex",
     "push_off_motor_angle",
@@ -105,6 +108,63 @@ def jump_plan(
     return v_xc, theta_c, 8.0 * theta_c / (9.0 * T * T)
 
 
+@dataclass(frozen=True)
+class LeapFlight:
+    """The flight a leap plan assumes (:func:`leap_flight`), SI, world frame (x forward, z up).
+
+    ``liftoff_cg`` (m): the CG when the foot leaves; ``velocity`` (m/s): at liftoff;
+    ``flight_time`` (s): liftoff to touchdown; ``touchdown_angle`` (rad): eq. 4.12's, with the
+    offset; ``touchdown_leg`` (m): CG to foot at touchdown; ``foot_x`` (m): where the foot lands.
+    """
+
+    liftoff_cg: tuple[float, float]
+    velocity: tuple[float, float]
+    flight_time: float
+    touchdown_angle: float
+    touchdown_leg: float
+    foot_x: float
+
+    def cg_at(self, t: float, gravity: float = 9.81) -> tuple[float, float]:
+        """The CG t s after liftoff (m): the ballistic parabola."""
+        (x, z), (vx, vz) = self.liftoff_cg, self.velocity
+        return x + vx * t, z + vz * t - 0.5 * gravity * t * t
+
+
+def leap_flight(
+    x: float,
+    z: float,
+    z_c: float,
+    v_xc: float,
+    v_zc: float,
+    p: LeaningParams | None = None,
+    *,
+    r_liftoff: float,
+    r_touchdown: Callable[[float], float],
+    touchdown_offset: float = math.radians(-1.0),
+) -> LeapFlight:
+    """The flight of a leap from the foot at (x, z) (m) with liftoff velocity (v_xc, v_zc)
+    (m/s) onto ground at height ``z_c`` (m), followed without eq. 4.6's approximations: the CG
+    leaves ``r_liftoff`` (m) from the foot at the lean ``atan(v_xc / v_zc)`` (eq. 4.7), flies
+    ballistically, and touches down with the leg ``r_touchdown(v_z)`` long (m; eq. 4.20's leg
+    after apex) at eq. 4.12's angle for the touchdown velocity, plus ``touchdown_offset``
+    (rad). Raises ValueError if v_zc cannot reach that height."""
+    p = p if p is not None else LeaningParams()
+    g = p.gravity
+    th = math.atan(v_xc / v_zc)
+    x_lo, z_lo = x + r_liftoff * math.sin(th), z + r_liftoff * math.cos(th)
+    r_td, th_td = r_touchdown(-v_zc), 0.0
+    for _ in range(3):  # the landing height depends on the angle, the angle on the time
+        disc = v_zc * v_zc - 2.0 * g * (z_c + r_td * math.cos(th_td) - z_lo)
+        if disc < 0.0:
+            raise ValueError(f"liftoff vz {v_zc} m/s cannot reach {z_c - z:.2f} m higher")
+        t_f = (v_zc + math.sqrt(disc)) / g
+        vz_td = v_zc - g * t_f
+        r_td = r_touchdown(vz_td)
+        th_td = touchdown_angle(v_xc, min(vz_td, -0.5), p=p, offset=touchdown_offset)
+    foot_x = x_lo + v_xc * t_f - r_td * math.sin(th_td)
+    return LeapFlight((x_lo, z_lo), (v_xc, v_zc), t_f, th_td, r_td, foot_x)
+
+
 def leap_plan(
     x: float,
     z: float,
@@ -120,41 +180,36 @@ def leap_plan(
 ) -> tuple[float, float, float]:
     """Eqs. 4.6-4.8 without eq. 4.6's small angles and its mirror-image landing: the liftoff
     horizontal velocity (m/s), lean (rad) and scale a (rad/s^2) that put the foot at
-    (x_c, z_c) from (x, z) (m) with liftoff vz ``v_zc`` (m/s).
+    (x_c, z_c) from (x, z) (m) with liftoff vz ``v_zc`` (m/s), along :func:`leap_flight`.
 
-    The flight is followed exactly: the CG leaves ``r_liftoff`` (m) from the foot at the lean
-    ``atan(v_xc / v_zc)`` (eq. 4.7), flies ballistically, and touches down with the leg
-    ``r_touchdown(v_z)`` long (m; eq. 4.20's leg after apex) at eq. 4.12's angle for the
-    touchdown velocity, plus ``touchdown_offset`` (rad). Eq. 4.6 instead puts the landing foot
-    ``r_max theta_c`` ahead of the CG, where eq. 4.12 puts it nearer (a 0.40 m leap of this
-    robot at vz 2.2 m/s lands ~1.7 cm short). The one unknown, v_xc, is found by the secant
-    method from eq. 4.6's value. Raises ValueError if vz cannot reach the target's height.
+    Eq. 4.6 puts the landing foot ``r_max theta_c`` ahead of the CG, where eq. 4.12 puts it
+    nearer (a 0.30 m leap of this robot at vz 2.2 m/s lands ~1.7 cm short). The one unknown,
+    v_xc, is found by the secant method from eq. 4.6's value. Raises ValueError if vz cannot
+    reach the target's height.
     """
-    p = p if p is not None else LeaningParams()
-    g = p.gravity
 
-    def foot_at_touchdown(v_xc: float) -> float:
-        th = math.atan(v_xc / v_zc)
-        x_lo, z_lo = x + r_liftoff * math.sin(th), z + r_liftoff * math.cos(th)
-        r_td, th_td = r_touchdown(-v_zc), 0.0
-        for _ in range(3):  # the landing height depends on the angle, the angle on the time
-            disc = v_zc * v_zc - 2.0 * g * (z_c + r_td * math.cos(th_td) - z_lo)
-            if disc < 0.0:
-                raise ValueError(f"liftoff vz {v_zc} m/s cannot reach {z_c - z:.2f} m higher")
-            t_f = (v_zc + math.sqrt(disc)) / g
-            vz_td = v_zc - g * t_f
-            r_td = r_touchdown(vz_td)
-            th_td = touchdown_angle(v_xc, min(vz_td, -0.5), p=p, offset=touchdown_offset)
-        return x_lo + v_xc * t_f - r_td * math.sin(th_td)
+    def miss(v_xc: float) -> float:
+        flight = leap_flight(
+            x,
+            z,
+            z_c,
+            v_xc,
+            v_zc,
+            p,
+            r_liftoff=r_liftoff,
+            r_touchdown=r_touchdown,
+            touchdown_offset=touchdown_offset,
+        )
+        return flight.foot_x - x_c
 
     v0 = jump_plan(x, z, x_c, z_c, v_zc, T, p)[0]
     v1 = v0 * 1.05 + 1e-3
-    f0, f1 = foot_at_touchdown(v0) - x_c, foot_at_touchdown(v1) - x_c
+    f0, f1 = miss(v0), miss(v1)
     for _ in range(20):
         if abs(f1) < 1e-6 or f1 == f0:
             break
         v0, v1, f0 = v1, v1 - f1 * (v1 - v0) / (f1 - f0), f1
-        f1 = foot_at_touchdown(v1) - x_c
+        f1 = miss(v1)
     theta_c = math.atan(v1 / v_zc)
     return v1, theta_c, 8.0 * theta_c / (9.0 * T * T)
 
