@@ -48,6 +48,14 @@ def _next_state(sub) -> RobotState:
     return decode(sub.recv().payload.to_bytes(), RobotState)
 
 
+def wait_until_matched(*publishers, timeout: float = 3.0) -> None:
+    """Wait until the node has subscribed to every one of ``publishers`` (else fail)."""
+    deadline = time.monotonic() + timeout
+    while not all(p.matching_status.matching for p in publishers):
+        assert time.monotonic() < deadline, "the node never subscribed"
+        time.sleep(0.01)
+
+
 def test_bad_command_bytes_are_dropped_counted_and_survived(node_and_station, capfd):
     node, station = node_and_station
     topics = Topics("salto")
@@ -74,9 +82,7 @@ def test_mode_command_is_acknowledged_with_its_seq(node_and_station):
     topics = Topics("salto")
     acks = station.declare_subscriber(topics.ack, zenoh.handlers.FifoChannel(8))
     pub = station.declare_publisher(topics.cmd_mode)
-    deadline = time.monotonic() + 3
-    while not pub.matching_status.matching and time.monotonic() < deadline:
-        time.sleep(0.01)
+    wait_until_matched(pub)
     pub.put(encode(ModeCommand(seq=77, t_sent=time.time(), mode=ModeRequest.LEAP)))
     ack = decode(acks.recv().payload.to_bytes(), Ack)
     assert ack.command_seq == 77 and not ack.accepted and "no foothold plan" in ack.reason
@@ -91,16 +97,14 @@ def test_foothold_plan_is_followed_and_reported_in_hop_events(node_and_station):
     hops = station.declare_subscriber(topics.hop, zenoh.handlers.FifoChannel(64))
     mode_pub = station.declare_publisher(topics.cmd_mode)
     plan_pub = station.declare_publisher(topics.cmd_footholds)
-    deadline = time.monotonic() + 3
-    while not (mode_pub.matching_status.matching and plan_pub.matching_status.matching):
-        assert time.monotonic() < deadline
-        time.sleep(0.01)
+    wait_until_matched(mode_pub, plan_pub)
     # no plan yet: refused with a reason
     mode_pub.put(encode(ModeCommand(seq=1, t_sent=time.time(), mode=ModeRequest.FOOTHOLDS)))
     ack = decode(acks.recv().payload.to_bytes(), Ack)
     assert not ack.accepted and "no foothold plan" in ack.reason
+    deadline = time.monotonic() + 8
     while node.sim.hop_count < 3:  # hopping steadily after the initial drop
-        assert time.monotonic() < deadline + 5
+        assert time.monotonic() < deadline
         time.sleep(0.05)
     plan = FootholdPlan(seq=1, t_sent=time.time(), footholds=(Foothold(x=0.4), Foothold(x=0.4)))
     plan_pub.put(encode(plan))
@@ -140,10 +144,7 @@ def test_land_then_leap_to_a_foothold(node_and_station):
     truths = station.declare_subscriber(topics.truth, zenoh.handlers.RingChannel(1))
     mode_pub = station.declare_publisher(topics.cmd_mode)
     plan_pub = station.declare_publisher(topics.cmd_footholds)
-    deadline = time.monotonic() + 3
-    while not (mode_pub.matching_status.matching and plan_pub.matching_status.matching):
-        assert time.monotonic() < deadline
-        time.sleep(0.01)
+    wait_until_matched(mode_pub, plan_pub)
     while node.sim.hop_count < 2:
         time.sleep(0.05)
     mode_pub.put(encode(ModeCommand(seq=1, t_sent=time.time(), mode=ModeRequest.LAND)))
