@@ -102,7 +102,14 @@ class TlsRelay:
                 with contextlib.suppress(Exception):
                     dst.close()
 
-        await asyncio.gather(pipe(reader, up_w, False), pipe(up_r, writer, True))
+        try:
+            await asyncio.gather(pipe(reader, up_w, False), pipe(up_r, writer, True))
+        except asyncio.CancelledError:
+            # close() cancels open relays. Returning (not re-raising) ends this task
+            # normally: asyncio's stream callback in Python 3.11 calls task.exception() on
+            # it and would print a CancelledError traceback for every open connection.
+            for w in (writer, up_w):
+                w.close()
 
     def close(self) -> None:
         """Stop accepting, end the open relays, stop the thread."""
