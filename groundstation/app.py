@@ -16,7 +16,7 @@ import zenoh
 
 from groundstation import _hud
 from groundstation._assets import run_page_script
-from groundstation._bridge import InputBridge
+from groundstation._bridge import InputBridge, MessageGuard
 from groundstation._drive import Driver
 from groundstation._lease import PilotLease
 from groundstation._link import RobotLink
@@ -50,6 +50,7 @@ class GroundStation:
         self.server = viser.ViserServer(
             host=host, port=port, label=f"Hopper: {robot}", verbose=False
         )
+        self.guard = MessageGuard(self.server)  # a bad browser message must not drop it
         self.server.gui.configure_theme(control_width="large")
         self.scene = RobotScene(self.server)
         self.overlays = Overlays(self.server, self.link)
