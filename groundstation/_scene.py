@@ -61,7 +61,7 @@ def _draw_ground(scene: viser.SceneApi, name: str, p: dict, floor_z: float):
     return scene.add_box(
         name,
         color=TERRAIN_COLOR,
-        dimensions=(x1 - x0, 1.0, 0.02),
+        dimensions=(x1 - x0, TERRAIN_DEPTH, 0.02),
         position=((x0 + x1) / 2, 0.0, z - 0.01),
         opacity=0.6,
     )

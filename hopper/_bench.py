@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import random
 import signal
 import socket
 import statistics
@@ -26,7 +27,7 @@ import time
 
 import zenoh
 
-from robot_link import RobotState, VelocityCommand, decode, encode, open_session, zenoh_config
+from robot_link import RobotState, decode, encode, open_session, zenoh_config
 from sim2d import Simulation
 
 
@@ -225,17 +226,28 @@ def _machine_load() -> dict[str, float]:
 def _pad_latency(
     page, arrivals: dict[int, float], trace_path: str, sleeper: _Sleeper, n: int = 100
 ) -> dict:
-    """Change the faked pad ``n`` times; the Unix timestamps (s) at each hop of each change
-    that reached the robot side, and the page's and station's own load while it ran."""
+    """Change the faked pad ``n`` times (at scheduled times, asynchronously to the page); the
+    Unix timestamps (s) at each hop of each change that reached the robot side, and the
+    page's and station's own load while it ran."""
     levels = [-0.3 - 0.6 * i / 9 for i in range(10)]
     page.evaluate("window.__setPad([0, 0, 0, 0], [4])")  # deadman held
     time.sleep(0.5)
+    # The changes are queued at set times in the fake pad, as a real pad changes whatever
+    # the page is doing (a change made through page.evaluate would only ever land between
+    # the page's tasks, never while a frame holds its main thread). 100-150 ms apart, drawn
+    # from a seeded generator: not in step with the 60 Hz poll or the frames.
+    rng = random.Random(0)
+    offsets, t = [], 300.0
+    for _ in range(n):
+        offsets.append(t)
+        t += rng.uniform(100.0, 150.0)
+    schedule = [
+        {"in_ms": dt, "axes": [0, levels[i % 10], 0, 0], "pressed": None}
+        for i, dt in enumerate(offsets)
+    ]
     t_begin = time.time()
-    changes = []
-    for i in range(n):
-        changes.append(page.evaluate(f"window.__setPad([0, {levels[i % 10]}, 0, 0], null)"))
-        time.sleep(0.1 + 0.05 * (i % 3) / 2)  # not in step with the 60 Hz poll
-    time.sleep(0.5)
+    changes = page.evaluate("(s) => window.__schedulePad(s)", schedule)
+    time.sleep(t / 1000.0 + 0.5)
     t_end = time.time()
     page.evaluate("window.__setPad([0, 0, 0, 0], [])")
     # Browser clock vs this process's: performance.timeOrigin + now() may drift from the
@@ -354,21 +366,29 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
         text=True,
         env={**os.environ, TRACE_ENV: trace_path},
     )
+    # The robot side: a subscriber in its own process (see hopper._latency_probe).
+    probe = subprocess.Popen(
+        [sys.executable, "-m", "hopper._latency_probe", st_ep],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     arrivals: dict[int, float] = {}  # VelocityCommand seq -> arrival Unix time
     out: dict[str, float] = {}
     try:
         url = next(x for x in station.stdout if x.startswith("Ground station: "))
         url = url.split(": ", 1)[1].strip()
-        with (
-            open_session(zenoh_config(connect=[st_ep])) as session,
-            sync_playwright() as pw,
-        ):
-            sub = session.declare_subscriber(
-                "hopper/salto/cmd/velocity",
-                lambda s: arrivals.setdefault(
-                    decode(s.payload.to_bytes(), VelocityCommand).seq, time.time()
-                ),
-            )
+        if probe.stdout.readline().strip() != "ready":
+            raise RuntimeError("hopper._latency_probe did not start")
+
+        def read_arrivals() -> None:
+            for line in probe.stdout:
+                seq, _, t = line.partition(" ")
+                if seq.isdigit():
+                    arrivals.setdefault(int(seq), float(t))
+
+        threading.Thread(target=read_arrivals, daemon=True).start()
+        with sync_playwright() as pw:
             args = ["--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-sync"]
             browser = pw.chromium.launch(executable_path=chromium, headless=True, args=args)
             pages, relays = [], []
@@ -429,11 +449,15 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
             out["bytes_per_s_watcher_plots_closed"] = (relays[1].bytes_to_client - b0) / (
                 time.time() - t0
             )
-            sub.undeclare()
             browser.close()
             for r in relays:
                 r.close()
     finally:
+        probe.stdin.close()  # the probe ends when its stdin does
+        try:
+            probe.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            probe.kill()
         for proc in (station, sim):
             if proc.poll() is None:
                 proc.send_signal(signal.SIGINT)

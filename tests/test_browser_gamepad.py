@@ -333,3 +333,35 @@ def test_pad_b_held_estops_start_held_clears_and_keyboard_drives(rig, browser, w
     page.keyboard.press(" ")
     page.get_by_text("Last ack: accepted to hop").wait_for(timeout=15_000)
     page.get_by_text("Mode: hop").wait_for(timeout=15_000)
+
+
+def test_software_renderer_gets_a_render_budget_and_polls_the_pad_as_frames_start(
+    rig, browser, watch
+):
+    # Headless Chromium here has no GPU: render.js must see SwiftShader, draw at half
+    # resolution, hide viser's (image-less) background quad, and have gamepad.js read the pad
+    # as each 3D frame starts, before the frame holds the main thread.
+    page = open_page(browser, rig.url)
+    page.get_by_text("You are the pilot").wait_for(timeout=15_000)
+    page.wait_for_function(
+        "window.__hopperRender && window.__hopperRender.backgroundMesh !== null", timeout=15_000
+    )
+    render = page.evaluate(
+        "(() => { const r = window.__hopperRender; return {software: r.software,"
+        " renderer: r.renderer, pixelRatio: r.pixelRatio,"
+        " background: r.backgroundMesh.visible}; })()"
+    )
+    assert render["software"], render["renderer"]
+    assert render["pixelRatio"] == 0.5
+    assert render["background"] is False
+    assert "software rendering" in page.locator("#hopper-pad-overlay").inner_text()
+    # A change queued at a set time, as a real pad changes (the bench's latency origin).
+    t0 = time.time()
+    at = page.evaluate(
+        f"window.__schedulePad([{{in_ms: 300, axes: [0, -1, 0, 0], pressed: [{DEADMAN}]}}])"
+    )[0]
+    assert watch.wait_for(lambda: any(c.vx > 0.9 for _, c in watch.since(t0)), 15.0)
+    assert page.evaluate("window.__fakePad.timestamp + performance.timeOrigin") == at
+    ticks = page.evaluate("window.__hopperGamepad.frameTicks")
+    page.wait_for_timeout(1000)  # the robot hops: viser keeps drawing frames
+    assert page.evaluate("window.__hopperGamepad.frameTicks") > ticks

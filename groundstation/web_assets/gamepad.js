@@ -1,9 +1,10 @@
 // Gamepad and keyboard bridge, run once per page by the station (viser RunJavascriptMessage).
 //
-// Polls the browser Gamepad API (standard mapping) at 60 Hz and streams input frames to the
-// station over viser's websocket (a custom "HopperInputMessage": see groundstation/_bridge.py).
-// The station maps them to commands (groundstation/_gamepad.py) and listens only to the
-// browser holding the pilot lease. Frames go out every tick while a pad is connected or a drive
+// Polls the browser Gamepad API (standard mapping) at 60 Hz, and again as each 3D frame starts
+// (render.js calls __hopperGamepadTick: a software-rendered frame holds the main thread), and
+// streams input frames to the station over viser's websocket (a custom "HopperInputMessage":
+// see groundstation/_bridge.py). The station maps them to commands (groundstation/_gamepad.py)
+// and listens only to the browser holding the pilot lease. Frames go out every tick while a pad is connected or a drive
 // key is held, else at 10 Hz as a heartbeat; a hidden tab or a lost pad is sent at once, so
 // the station commands zero without waiting for its 0.25 s staleness check.
 //
@@ -11,10 +12,13 @@
 // hop in place (no deadman needed); Esc is the E-stop (safety.js).
 // The overlay at the bottom left shows the pad, its axes live and the deadman state.
 if (!window.__hopperGamepad) {
-  const state = { ticks: 0, sent: 0, lastFrame: null, keys: new Set(), hop: false, lastSend: 0 };
+  const state = {
+    ticks: 0, frameTicks: 0, sent: 0, lastFrame: null, keys: new Set(), hop: false, lastSend: 0,
+  };
   window.__hopperGamepad = state;
   const POLL_MS = 1000 / 60;
   const HEARTBEAT_MS = 100;
+  const MIN_FRAME_POLL_GAP_MS = 4;
   const DRIVE_KEYS = new Set(["w", "a", "s", "d"]);
 
   const firstPad = () => {
@@ -142,8 +146,15 @@ if (!window.__hopperGamepad) {
   };
 
   let lastKey = "";
-  const tick = (force) => {
+  let lastPoll = -Infinity;
+  // force: send whatever the frame holds. atFrame: called by render.js as a 3D frame starts
+  // (the page's main thread may then be busy for a while); skipped right after a poll.
+  const tick = (force, atFrame) => {
+    const now = performance.now();
+    if (atFrame && !force && now - lastPoll < MIN_FRAME_POLL_GAP_MS) return;
+    lastPoll = now;
     state.ticks += 1;
+    if (atFrame) state.frameTicks += 1;
     const pollMs = wallMs();
     const frame = readFrame();
     state.lastFrame = frame;

@@ -23,7 +23,9 @@
 if (!window.__hopperRender) {
   const SOFTWARE_PIXEL_RATIO = 0.5;
   const SOFTWARE_FRAME_MS = 1000 / 15;
-  const state = { renderer: null, software: null, pixelRatio: null, frameMs: null };
+  const state = {
+    renderer: null, software: null, pixelRatio: null, frameMs: null, backgroundMesh: null,
+  };
   window.__hopperRender = state;
   const isSoftware = (name) => /swiftshader|llvmpipe|softpipe|software/i.test(name);
 
@@ -72,12 +74,31 @@ if (!window.__hopperRender) {
     };
   };
 
+  // viser draws a screen-filling quad for a background image in every frame, even with no
+  // image (its shader discards every pixel): on a software renderer that quad costs as much
+  // as the terrain. Hide it while viser has no background enabled.
+  const syncBackground = (scene) => {
+    const material = window.__viserMutable.backgroundMaterial;
+    if (!material || !material.uniforms || !material.uniforms.enabled) return;
+    let mesh = state.backgroundMesh;
+    if (!mesh || mesh.parent !== scene) {
+      mesh = scene.children.find((c) => c.material === material) || null;
+      state.backgroundMesh = mesh;
+    }
+    if (mesh) mesh.visible = Boolean(material.uniforms.enabled.value);
+  };
+
   const hook = function (renderer, ...rest) {
     if (state.software === null) detect(renderer);
     if (state.software && renderer.getPixelRatio() > SOFTWARE_PIXEL_RATIO) {
       renderer.setPixelRatio(SOFTWARE_PIXEL_RATIO); // resizes the drawing buffer
     }
     state.pixelRatio = renderer.getPixelRatio();
+    syncBackground(this);
+    // Read the pad now, before this frame's draw calls: on a software renderer the page's
+    // main thread then waits for the frame (tens of ms), and a pad change made before the
+    // frame would otherwise wait behind it for gamepad.js's next timer tick.
+    if (typeof window.__hopperGamepadTick === "function") window.__hopperGamepadTick(false, true);
     if (typeof hook.previous === "function") hook.previous.call(this, renderer, ...rest);
   };
 
