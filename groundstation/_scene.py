@@ -63,7 +63,6 @@ def _draw_ground(scene: viser.SceneApi, name: str, p: dict, floor_z: float):
         color=TERRAIN_COLOR,
         dimensions=(x1 - x0, TERRAIN_DEPTH, 0.02),
         position=((x0 + x1) / 2, 0.0, z - 0.01),
-        opacity=0.6,
     )
 
 
@@ -141,7 +140,18 @@ class RobotScene:
         # Shadows cost the most per frame (cascaded shadow maps) and a side view gains little
         # from them; a browser without a GPU renders several times faster without.
         scene.configure_default_lights(cast_shadow=False)
-        scene.add_grid("/grid", width=40.0, height=2.0, plane="xy", cell_size=0.1, section_size=1.0)
+        # The grid lies on the ground strip, 1 mm above it (an opaque ground at the grid's
+        # own depth would flicker through it). An opaque ground and a grid no wider than the
+        # strip: on a software renderer a translucent 40 m ground cost up to ~9 ms a frame.
+        scene.add_grid(
+            "/grid",
+            width=40.0,
+            height=TERRAIN_DEPTH,
+            plane="xy",
+            cell_size=0.1,
+            section_size=1.0,
+            position=(0.0, 0.0, 0.001),
+        )
         self._terrain: list[viser.SceneNodeHandle] = []
         # (node, its t = 0 position, the piece dict) per moving platform.
         self._platforms: list[tuple[viser.SceneNodeHandle, tuple[float, float, float], dict]] = []

@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 import threading
 import time
+import traceback
 
 import viser
 import zenoh
@@ -171,6 +172,7 @@ class GroundStation:
         """Update scene, status, plots and driving until ``close()``."""
         now = time.monotonic()
         next_drive = next_scene = next_status = next_plot = now
+        failures_shown: set[type] = set()
         while not self._stop.is_set():
             now = time.monotonic()
             try:
@@ -195,6 +197,9 @@ class GroundStation:
                         )
             except Exception as exc:  # one bad update must not stop driving and the HUD
                 print(f"ground station: update failed: {exc!r}", file=sys.stderr, flush=True)
+                if type(exc) not in failures_shown:  # where, once per kind of failure
+                    failures_shown.add(type(exc))
+                    traceback.print_exc(file=sys.stderr)
             wake = min(next_drive, next_scene, next_status, next_plot)
             self._stop.wait(max(0.0, wake - time.monotonic()))
 

@@ -224,7 +224,7 @@ def _machine_load() -> dict[str, float]:
 
 
 def _pad_latency(
-    page, arrivals: dict[int, float], trace_path: str, sleeper: _Sleeper, n: int = 100
+    page, arrivals: dict[int, float], trace_path: str, sleeper: _Sleeper, n: int = 300
 ) -> dict:
     """Change the faked pad ``n`` times (at scheduled times, asynchronously to the page); the
     Unix timestamps (s) at each hop of each change that reached the robot side, and the
@@ -315,6 +315,9 @@ def _hop_summary(lat: dict, prefix: str) -> dict[str, float]:
             key = f"{prefix}_latency" if name == "total" else f"{prefix}_{name}"
             out[f"{key}_p50_ms"] = statistics.median(vals)
             out[f"{key}_p99_ms"] = _percentile(vals, 99)
+            if name == "total":  # the tail's shape: how many changes miss the 50 ms target
+                out[f"{key}_p90_ms"] = _percentile(vals, 90)
+                out[f"{prefix}_over_50ms_pct"] = 100.0 * sum(v > 50.0 for v in vals) / len(vals)
     for name, key in (("station_loop_lag", "loop_lag_ms"), ("bench_thread_lag", "bench_lag_ms")):
         if lat[key]:
             out[f"{prefix}_{name}_p99_ms"] = _percentile(lat[key], 99)
@@ -406,9 +409,12 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
                 relays.append(relay)
                 page.goto(f"http://127.0.0.1:{relay.port}", timeout=120_000)
                 page.get_by_text("Link: ALIVE").wait_for(timeout=120_000)
-                if plots:  # full telemetry: the Plots folder open (it starts closed)
+                if plots:  # full telemetry: the Plots folder open (it starts closed) and
+                    # a plot on screen (the station sends plot data only to pages showing one)
                     page.get_by_text("Plots", exact=True).click()
                     page.locator(".uplot").first.wait_for(timeout=60_000)
+                    # (viser remounts its plots on updates: no element handle survives)
+                    page.evaluate("document.querySelector('.uplot').scrollIntoView()")
                 pages.append(page)
 
             def window(n_clients: int) -> None:

@@ -61,18 +61,26 @@ if (!window.__hopperGamepad) {
     return r && r.software ? "\n3D: software rendering, drawn at reduced resolution" : "";
   };
 
+  // Only a changed text is written: every write (even of the same text) makes a new frame,
+  // lays the page out again and hit-tests it under the mouse pointer. Measured with the 3D
+  // view hidden, 8 s of driving: 424 frames and 0.77 s of hit tests when written on every
+  // poll, 123 frames and 0.05 s when only changes are; the main thread, where the pad is
+  // polled, went from 3.0 s busy to 1.6 s.
+  const show = (text) => {
+    if (overlay.textContent !== text) overlay.textContent = text;
+  };
+
   const draw = (frame) => {
     attachOverlay();
     const keys = frame.keys.length ? frame.keys.join("").toUpperCase() : "-";
     if (!frame.pad) {
-      overlay.textContent =
-        "Gamepad: none (press a button on it)\nKeys: " + keys + secureNote() + renderNote();
+      show("Gamepad: none (press a button on it)\nKeys: " + keys + secureNote() + renderNote());
       return;
     }
     const a = frame.pad.axes;
     const b = frame.pad.buttons;
     const held = (i) => typeof b[i] === "number" && b[i] > 0.5;
-    overlay.textContent =
+    show(
       "Gamepad: " + frame.pad.id.slice(0, 32) +
       "\nDEADMAN (LB): " + (held(4) ? "HELD" : "released") +
       "\nvx  (axis 1) " + bar(-(a[1] ?? 0)) +
@@ -82,25 +90,45 @@ if (!window.__hopperGamepad) {
       "\nB (E-stop, hold 0.5 s): " + (held(1) ? "held" : "-") +
       "   Start (clear, 1 s): " + (held(9) ? "held" : "-") +
       "\nKeys: " + keys +
-      renderNote();
+      renderNote(),
+    );
   };
 
   const num = (v) => (typeof v === "number" && isFinite(v) ? v : null); // NaN -> null
   // Wall-clock time with performance.now()'s resolution, ms (Date.now() is whole ms).
   const wallMs = () => performance.timeOrigin + performance.now();
-  // getClientRects forces a layout when the page changed: look at most every PLOTS_CHECK_MS,
-  // not on every 60 Hz poll (it sits between reading the pad and sending the frame).
-  const PLOTS_CHECK_MS = 100;
-  let plotsCache = { at: -Infinity, shown: false };
-  const plotsShown = () => {
-    const now = performance.now();
-    if (now - plotsCache.at >= PLOTS_CHECK_MS) {
-      const shown = [...document.querySelectorAll(".uplot")].some(
-        (e) => e.getClientRects().length > 0,
-      );
-      plotsCache = { at: now, shown };
+  // Whether any uPlot panel is on screen, kept by an IntersectionObserver: the browser
+  // works it out during its own layout, so a poll never forces one (getClientRects did, in
+  // the middle of the poll: up to ~25 ms on a busy page, between reading the pad and
+  // sending the frame). New panels are picked up every PLOTS_SCAN_MS (querySelectorAll
+  // does not lay out); a collapsed Plots folder unmounts or hides them (not intersecting).
+  const PLOTS_SCAN_MS = 250;
+  const plotsOnScreen = new Map(); // .uplot element -> intersecting
+  const plotsObserver =
+    typeof IntersectionObserver === "function"
+      ? new IntersectionObserver((entries) => {
+          for (const e of entries) plotsOnScreen.set(e.target, e.isIntersecting);
+        })
+      : null;
+  const scanPlots = () => {
+    if (!plotsObserver) return;
+    for (const el of plotsOnScreen.keys()) {
+      if (!el.isConnected) {
+        plotsObserver.unobserve(el);
+        plotsOnScreen.delete(el);
+      }
     }
-    return plotsCache.shown;
+    for (const el of document.querySelectorAll(".uplot")) {
+      if (!plotsOnScreen.has(el)) {
+        plotsOnScreen.set(el, false);
+        plotsObserver.observe(el);
+      }
+    }
+  };
+  setInterval(scanPlots, PLOTS_SCAN_MS);
+  const plotsShown = () => {
+    for (const [el, on] of plotsOnScreen) if (on && el.isConnected) return true;
+    return false;
   };
 
   const readFrame = () => {
