@@ -223,6 +223,49 @@ def _machine_load() -> dict[str, float]:
     return out
 
 
+def _match_changes(
+    changes: list[float],
+    browser: dict[float, dict],
+    station: dict[float, dict],
+    arrivals: dict[int, float],
+    skew: float,
+) -> tuple[list[dict], list[dict]]:
+    """Each pad change's timestamps (Unix s) at every hop (``HOPS``), from the page's trace
+    (``browser``: pad timestamp, ms -> poll and send times, ms), the station's (``station``:
+    pad timestamp -> receive and put times, s, and the command's seq) and the robot side's
+    (``arrivals``: seq -> arrival, s); ``skew``: the browser's clock minus this one's, s.
+
+    Returns (rows, superseded): a change that a later one replaced before the page polled it
+    (the page's main thread was held) reached the robot only with the state replacing it,
+    so it is kept with that arrival (``change`` and ``robot`` only), not dropped: its wait
+    is the longest of all. A change polled but lost on the way is in neither."""
+    rows: list[dict] = []
+    superseded: list[dict] = []  # changes the page never saw: a later one replaced them first
+    pending: list[float] = []
+    for ts in changes:
+        b, st = browser.get(ts), station.get(ts)
+        if b is None:  # not polled before the next change (the main thread was held)
+            pending.append(ts)
+            continue
+        if st is None or st["seq"] not in arrivals:
+            continue  # polled, lost on the way: not delivered
+        robot = arrivals[st["seq"]]
+        # A change the page never polled reached the robot when the state replacing it did.
+        superseded += [{"change": t / 1000.0 - skew, "robot": robot} for t in pending]
+        pending = []
+        rows.append(
+            {
+                "change": ts / 1000.0 - skew,
+                "poll": b["poll"] / 1000.0 - skew,
+                "sent": b["sent"] / 1000.0 - skew,
+                "recv": st["recv"],
+                "t_sent": st["t_sent"],
+                "robot": robot,
+            }
+        )
+    return rows, superseded
+
+
 def _pad_latency(
     page, arrivals: dict[int, float], trace_path: str, sleeper: _Sleeper, n: int = 300
 ) -> dict:
@@ -273,26 +316,13 @@ def _pad_latency(
                 lags.append(r["ms"])
             elif r["kind"] == "gc" and t_begin <= r["t"] <= t_end:
                 gcs.append(r["ms"])
-    rows = []
-    for ts in changes:
-        b, st = browser.get(ts), station.get(ts)
-        if b is None or st is None or st["seq"] not in arrivals:
-            continue
-        rows.append(
-            {
-                "change": ts / 1000.0 - skew,
-                "poll": b["poll"] / 1000.0 - skew,
-                "sent": b["sent"] / 1000.0 - skew,
-                "recv": st["recv"],
-                "t_sent": st["t_sent"],
-                "robot": arrivals[st["seq"]],
-            }
-        )
+    rows, superseded = _match_changes(changes, browser, station, arrivals, skew)
     long_tasks = [
         d for t, d in page.evaluate("window.__longTasks") if t_begin <= t / 1000 - skew <= t_end
     ]
     return {
         "rows": rows,
+        "superseded": superseded,
         "n": n,
         "skew_ms": skew * 1000.0,
         "loop_lag_ms": lags,
@@ -304,13 +334,18 @@ def _pad_latency(
 
 
 def _hop_summary(lat: dict, prefix: str) -> dict[str, float]:
-    """p50/p99 per hop, ms; the share of changes that arrived; the page's long tasks and
-    the station event loop's lag over the same window."""
+    """p50/p99 per hop, ms; the share of changes that arrived (and of those that a later
+    change replaced before the page polled them); the page's long tasks and the station
+    event loop's lag over the same window."""
     out: dict[str, float] = {}
     rows = lat["rows"]
-    out[f"{prefix}_delivered_pct"] = 100.0 * len(rows) / lat["n"]
+    out[f"{prefix}_delivered_pct"] = 100.0 * (len(rows) + len(lat["superseded"])) / lat["n"]
+    out[f"{prefix}_superseded_pct"] = 100.0 * len(lat["superseded"]) / lat["n"]
     for name, a, b in HOPS:
-        vals = [(r[b] - r[a]) * 1000.0 for r in rows]
+        # The total counts the superseded changes too (their wait is the worst of all); the
+        # hops only the changes that were polled.
+        both = rows + lat["superseded"] if name == "total" else rows
+        vals = [(r[b] - r[a]) * 1000.0 for r in both]
         if vals:
             key = f"{prefix}_latency" if name == "total" else f"{prefix}_{name}"
             out[f"{key}_p50_ms"] = statistics.median(vals)

@@ -170,3 +170,42 @@ def test_latency_trace_ties_a_pad_change_to_the_command_it_sent():
     assert traced[0]["pad_ts"] == 1234.5 and traced[0]["seq"] == 1
     assert t0 <= traced[0]["recv"] <= traced[0]["t_sent"] <= time.time()
     assert traced[1]["seq"] is None and len(traced) == 2
+
+
+def test_bench_counts_a_change_the_page_never_polled_with_the_state_that_replaced_it():
+    """``hopper bench station`` does not drop the changes a held main thread never saw (the
+    worst waits): each counts until the command of the change that replaced it arrived."""
+    from hopper._bench import _hop_summary, _match_changes
+
+    changes = [1000.0, 1100.0, 1200.0, 1300.0]  # browser ms
+    browser = {  # 1100 was replaced by 1200 before any poll; 1300 polled, then lost
+        1000.0: {"poll": 1004.0, "sent": 1005.0},
+        1200.0: {"poll": 1290.0, "sent": 1291.0},
+        1300.0: {"poll": 1302.0, "sent": 1303.0},
+    }
+    station = {
+        1000.0: {"recv": 1.006, "t_sent": 1.007, "seq": 1},
+        1200.0: {"recv": 1.292, "t_sent": 1.293, "seq": 2},
+        1300.0: {"recv": 1.304, "t_sent": 1.305, "seq": 3},
+    }
+    arrivals = {1: 1.008, 2: 1.294}  # seq 3 never arrived
+    rows, superseded = _match_changes(changes, browser, station, arrivals, skew=0.0)
+    assert [r["change"] for r in rows] == [1.0, 1.2]
+    assert superseded == [{"change": 1.1, "robot": 1.294}]
+    lat = {
+        "rows": rows,
+        "superseded": superseded,
+        "n": 4,
+        "skew_ms": 0.0,
+        "loop_lag_ms": [],
+        "gc_ms": [],
+        "bench_lag_ms": [],
+        "long_task_ms": [],
+        "window_s": 1.0,
+    }
+    out = _hop_summary(lat, "pad")
+    assert out["pad_delivered_pct"] == 75.0 and out["pad_superseded_pct"] == 25.0
+    # totals: 8, 194 (the superseded one) and 94 ms; the poll hop only the polled two
+    assert out["pad_latency_p50_ms"] == pytest.approx(94.0)
+    assert out["pad_over_50ms_pct"] == pytest.approx(200.0 / 3)
+    assert out["pad_poll_p50_ms"] == pytest.approx((4.0 + 90.0) / 2)
