@@ -210,6 +210,40 @@ class _Sleeper:
         self._thread.join()
 
 
+class _Relay:
+    """A byte-counting TCP relay in front of the station, in its own process
+    (``hopper._latency_probe --relay``): the browser's bytes, exactly, without putting the
+    bench's GIL between the browser and the station."""
+
+    def __init__(self, target_port: int) -> None:
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", "hopper._latency_probe", "--relay", str(target_port)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        word, _, port = self._proc.stdout.readline().partition(" ")
+        if word != "ready":
+            self.close()
+            raise RuntimeError("the bench's relay did not start")
+        self.port = int(port)
+
+    @property
+    def bytes_to_client(self) -> int:
+        self._proc.stdin.write("\n")
+        self._proc.stdin.flush()
+        return int(self._proc.stdout.readline())
+
+    def close(self) -> None:
+        if self._proc.poll() is None:
+            self._proc.stdin.close()
+            try:
+                self._proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self._proc.kill()
+                self._proc.wait()
+
+
 def _machine_load() -> dict[str, float]:
     """How busy the machine is (other sessions' jobs share these cores): the 1-minute load
     average and the share of the last 10 s in which some task waited for a CPU."""
@@ -368,8 +402,10 @@ def _hop_summary(lat: dict, prefix: str) -> dict[str, float]:
 def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> dict[str, float]:
     """The station under full telemetry (a real `hopper sim` at 200 Hz) with real headless
     Chromium clients: its CPU share with 1 and 3 browsers, websocket bytes/s per browser, and
-    the gamepad-to-robot latency with the faked pad (change in the browser -> VelocityCommand
-    received by a Zenoh subscriber on cmd/velocity; both clocks are this machine's), per hop
+    the gamepad-to-robot latency with the faked pad: 300 changes at scheduled times, whatever
+    the page is doing then, as a real pad changes (change -> VelocityCommand received by a
+    Zenoh subscriber on cmd/velocity in its own process; both clocks are this machine's; a
+    change replaced before the page polled it counts until its replacement arrived), per hop
     (see ``HOPS``): ``poll`` (the page's main thread, where gamepad.js polls at 60 Hz),
     ``send`` (JSON + hand-off to viser's websocket worker), ``websocket`` (worker, socket,
     the station's event loop), ``station`` (parse, arbitration, Zenoh put), ``zenoh``.
@@ -385,7 +421,6 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
         msg = "hopper bench station needs playwright: pip install -e '.[test]'"
         raise RuntimeError(msg) from None
     from groundstation._assets import read_asset
-    from groundstation._tls import TlsRelay
     from groundstation._trace import ENV as TRACE_ENV
 
     def port() -> int:
@@ -440,7 +475,7 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
                     # 2-core machine; the station sends them the same bytes either way.
                     page.add_init_script(HIDE_CANVAS)
                 # Each browser through its own counting relay: its bytes, exactly.
-                relay = TlsRelay("127.0.0.1", 0, int(url.rsplit(":", 1)[1]), None, None)
+                relay = _Relay(int(url.rsplit(":", 1)[1]))
                 relays.append(relay)
                 page.goto(f"http://127.0.0.1:{relay.port}", timeout=120_000)
                 page.get_by_text("Link: ALIVE").wait_for(timeout=120_000)

@@ -1,10 +1,14 @@
-"""A robot-side stand-in for ``hopper bench station``: its own process subscribed to
-``hopper/{robot}/cmd/velocity``, printing ``<seq> <Unix time, s>`` per VelocityCommand as it
-arrives. In its own process so that the arrival times are not delayed by the bench's
-browser driving (Playwright holds the bench's GIL for long stretches).
+"""Out-of-process helpers for ``hopper bench station``, so that their timing is not delayed
+by the bench's browser driving (Playwright holds the bench's GIL for long stretches):
 
-``python -m hopper._latency_probe ENDPOINT [ROBOT]``; prints ``ready`` once subscribed and
-runs until stdin closes.
+- ``python -m hopper._latency_probe ENDPOINT [ROBOT]``: a robot-side stand-in subscribed to
+  ``hopper/{robot}/cmd/velocity``, printing ``<seq> <Unix time, s>`` per VelocityCommand as
+  it arrives;
+- ``python -m hopper._latency_probe --relay TARGET_PORT``: a byte-counting TCP relay in front
+  of the station (one per browser: its bytes, exactly), printing its port, then
+  ``bytes_to_client`` whenever a line arrives on stdin.
+
+Both print ``ready`` (the relay: ``ready <port>``) once set up and run until stdin closes.
 """
 
 from __future__ import annotations
@@ -15,9 +19,7 @@ import time
 from robot_link import DecodeError, VelocityCommand, decode, open_session, zenoh_config
 
 
-def main(argv: list[str]) -> None:
-    endpoint, robot = argv[0], (argv[1] if len(argv) > 1 else "salto")
-
+def probe(endpoint: str, robot: str) -> None:
     def on_sample(sample) -> None:
         t = time.time()
         try:
@@ -32,6 +34,25 @@ def main(argv: list[str]) -> None:
         print("ready", flush=True)
         sys.stdin.read()  # until the bench closes our stdin
         sub.undeclare()
+
+
+def relay(target_port: int) -> None:
+    from groundstation._tls import TlsRelay
+
+    r = TlsRelay("127.0.0.1", 0, target_port, None, None)
+    print(f"ready {r.port}", flush=True)
+    try:
+        for _ in sys.stdin:  # each line asks for the count
+            print(r.bytes_to_client, flush=True)
+    finally:
+        r.close()
+
+
+def main(argv: list[str]) -> None:
+    if argv[0] == "--relay":
+        relay(int(argv[1]))
+    else:
+        probe(argv[0], argv[1] if len(argv) > 1 else "salto")
 
 
 if __name__ == "__main__":
