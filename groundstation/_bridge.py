@@ -51,16 +51,46 @@ InputHandler = Callable[[int, object], None]
 be quick and validate what it gets."""
 
 
+class _BadInputLog:
+    """Counts a browser's bad input and prints the first of each browser to stderr."""
+
+    def __init__(self, what: str, after: str) -> None:
+        self._what, self._after = what, after
+        self.count = 0
+        self.last_error: str | None = None
+        self._reported: set[int] = set()
+        self._lock = threading.Lock()
+
+    def report(self, client_id: int, error: str) -> None:
+        with self._lock:
+            self.count += 1
+            self.last_error = error[:300]
+            first = client_id not in self._reported
+            self._reported.add(client_id)
+        if first:
+            print(
+                f"ground station: dropped a bad {self._what} from browser {client_id}"
+                f" ({self.last_error}); {self._after}",
+                file=sys.stderr,
+                flush=True,
+            )
+
+
 class InputBridge:
     """Delivers each browser's input frames to ``handler``; counts and reports bad ones."""
 
     def __init__(self, server: viser.ViserServer, handler: InputHandler) -> None:
         self._handler = handler
-        self.bad_frames = 0
-        self.last_error: str | None = None
-        self._reported: set[int] = set()
-        self._lock = threading.Lock()
+        self._log = _BadInputLog("input frame", "further ones are counted in the HUD")
         server._websock_server.register_handler(HopperInputMessage, self._on_message)
+
+    @property
+    def bad_frames(self) -> int:
+        return self._log.count
+
+    @property
+    def last_error(self) -> str | None:
+        return self._log.last_error
 
     def _on_message(self, client_id: int, message: HopperInputMessage) -> None:
         try:
@@ -70,18 +100,7 @@ class InputBridge:
 
     def report(self, client_id: int, exc: Exception) -> None:
         """Count a bad frame; print the first error of each client to stderr."""
-        with self._lock:
-            self.bad_frames += 1
-            self.last_error = f"{type(exc).__name__}: {exc}"
-            first = client_id not in self._reported
-            self._reported.add(client_id)
-        if first:
-            print(
-                f"ground station: dropped a bad input frame from browser {client_id}"
-                f" ({self.last_error}); further ones are counted in the HUD",
-                file=sys.stderr,
-                flush=True,
-            )
+        self._log.report(client_id, f"{type(exc).__name__}: {exc}")
 
 
 class MessageGuard:
@@ -111,11 +130,16 @@ class MessageGuard:
         ws = server._websock_server
         self._live = ws._live_connections  # client id -> websockets ServerConnection
         self._decode = ws._message_class.deserialize
-        self.bad_messages = 0
-        self.last_error: str | None = None
-        self._reported: set[int] = set()
-        self._lock = threading.Lock()
+        self._log = _BadInputLog("message", "further ones are dropped and counted quietly")
         ws.on_client_connect(self._guard)
+
+    @property
+    def bad_messages(self) -> int:
+        return self._log.count
+
+    @property
+    def last_error(self) -> str | None:
+        return self._log.last_error
 
     def _guard(self, client: WebsockClientConnection) -> None:
         client_id = client.client_id
@@ -138,18 +162,7 @@ class MessageGuard:
 
     def report(self, client_id: int, exc: Exception, kind: str = "") -> None:
         """Count a dropped message; print the first error of each client to stderr."""
-        with self._lock:
-            self.bad_messages += 1
-            self.last_error = f"{kind}: {type(exc).__name__}: {exc}"[:300]
-            first = client_id not in self._reported
-            self._reported.add(client_id)
-        if first:
-            print(
-                f"ground station: dropped a bad message from browser {client_id}"
-                f" ({self.last_error}); further ones are dropped and counted quietly",
-                file=sys.stderr,
-                flush=True,
-            )
+        self._log.report(client_id, f"{kind}: {type(exc).__name__}: {exc}")
 
 
 def _type_name(raw: object) -> str:
