@@ -20,6 +20,8 @@
 // a third of the resolution at 10 fps cut the pad p99 a little (88/78/110 ms against
 // 95/107/125 ms) but left the foothold number labels unreadable; 10 fps at half resolution
 // did not help (123/89 ms against 72 ms). The canvas-hidden baseline was 30-110 ms there.
+// Later, timing each frame by forcing its read-back: 0.4 or 0.35 of the resolution instead of
+// 0.5 saved only ~20 % of a frame (most of the rest is per draw call, not per pixel).
 if (!window.__hopperRender) {
   const SOFTWARE_PIXEL_RATIO = 0.5;
   const SOFTWARE_FRAME_MS = 1000 / 15;
