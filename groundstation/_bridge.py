@@ -58,15 +58,15 @@ class _BadInputLog:
         self._what, self._after = what, after
         self.count = 0
         self.last_error: str | None = None
-        self._reported: set[int] = set()
+        self.by_client: dict[int, int] = {}
         self._lock = threading.Lock()
 
     def report(self, client_id: int, error: str) -> None:
         with self._lock:
             self.count += 1
             self.last_error = error[:300]
-            first = client_id not in self._reported
-            self._reported.add(client_id)
+            first = client_id not in self.by_client
+            self.by_client[client_id] = self.by_client.get(client_id, 0) + 1
         if first:
             print(
                 f"ground station: dropped a bad {self._what} from browser {client_id}"
@@ -130,12 +130,16 @@ class MessageGuard:
         ws = server._websock_server
         self._live = ws._live_connections  # client id -> websockets ServerConnection
         self._decode = ws._message_class.deserialize
-        self._log = _BadInputLog("message", "further ones are dropped and counted quietly")
+        self._log = _BadInputLog("message", "further ones are counted in its HUD")
         ws.on_client_connect(self._guard)
 
     @property
     def bad_messages(self) -> int:
         return self._log.count
+
+    def dropped(self, client_id: int) -> int:
+        """Messages dropped from this browser so far (its HUD shows them)."""
+        return self._log.by_client.get(client_id, 0)
 
     @property
     def last_error(self) -> str | None:

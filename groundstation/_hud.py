@@ -55,8 +55,11 @@ def ack_line(ack: Ack | None, request: str | None) -> str:
     return f"Last ack: {verdict}{asked}, mode {ack.mode.name.lower()}{reason}"
 
 
-def input_line(client_input, is_pilot: bool, pilot_id: int | None, active) -> str:
-    """This browser's gamepad / keyboard state and whether it commands."""
+def input_line(
+    client_input, is_pilot: bool, pilot_id: int | None, active, *, dropped_messages: int = 0
+) -> str:
+    """This browser's gamepad / keyboard state and whether it commands; ``dropped_messages``:
+    its malformed viser messages the station dropped."""
     frame = client_input.pad.last
     if frame is None:
         pad = "no input yet"
@@ -68,6 +71,8 @@ def input_line(client_input, is_pilot: bool, pilot_id: int | None, active) -> st
     lines = [f"Pad: {pad}"]
     if client_input.bad_frames:
         lines.append(f"Bad input frames: {client_input.bad_frames} ({client_input.last_error})")
+    if dropped_messages:
+        lines.append(f"Dropped browser messages: {dropped_messages} (malformed)")
     if is_pilot:
         if active is None:
             lines.append("Commanding: nothing (robot hops in place)")

@@ -234,7 +234,11 @@ class GroundStation:
             panel.status_text.content = status
             panel.ack_text.content = ack_text
             panel.input_text.content = _hud.input_line(
-                self.driver.client(panel.id), panel.id == pilot, pilot, self.driver.active
+                self.driver.client(panel.id),
+                panel.id == pilot,
+                pilot,
+                self.driver.active,
+                dropped_messages=self.guard.dropped(panel.id),
             )
 
     def close(self) -> None:

@@ -205,6 +205,17 @@ def test_a_burst_is_reported_once_and_valid_messages_still_take_effect(station):
             await other.send(BAD["gui update without updates"])
             estop = await still_connected(ws)
             await still_connected(other)
+            # Each browser's HUD counts its own dropped messages (one more each, now that
+            # their panels exist, so that the count changes in front of this test).
+            for conn, n in ((ws, 37), (other, 2)):
+                await conn.send(BAD["garbage bytes"])
+                text = f"Dropped browser messages: {n} (malformed)"
+                await wait_for(
+                    conn,
+                    lambda m, text=text: (
+                        m["type"] == "GuiUpdateMessage" and text in str(m["updates"])
+                    ),
+                )
             # A valid viser GUI message after all that: the E-STOP click reaches the robot.
             t0 = time.time()
             await ws.send(
@@ -218,7 +229,7 @@ def test_a_burst_is_reported_once_and_valid_messages_still_take_effect(station):
         finally:
             await ws.close()
             await other.close()
-        # 36 bad messages from one browser, one from the other: one line each.
+        # 37 bad messages from one browser, two from the other: one line each.
         new = station.reports()[before:]
         assert len(new) == 2, new
         assert len({client for client, _ in new}) == 2, new
