@@ -128,15 +128,16 @@ def test_screenshot_for_the_readme(rig, browser, tmp_path):  # noqa: F811
                  && "/terrain/1" in window.__viserSceneTree.getState()""",
         timeout=15_000,
     )
-    page.evaluate("window.__setPad([0, 0.4, 0, 0], [4])")  # back a little: a trail
-    page.wait_for_timeout(1500)
+    # Back a little, for a trail; not so far that the first foothold needs |vx| > 1.5 m/s.
+    page.evaluate("window.__setPad([0, 0.3, 0, 0], [4])")
+    page.wait_for_timeout(1000)
     page.evaluate("window.__setPad([0, 0, 0, 0], [])")
     click_world(page, (0.35, 0.0, 0.0))
-    page.get_by_text("(1) x 0.35").wait_for(timeout=15_000)
+    page.get_by_text(re.compile(r"\(1\) x 0\.3\d .*, ok$")).wait_for(timeout=15_000)
     click_world(page, (0.95, 0.0, 0.43))
-    page.get_by_text("(2) x 0.95").wait_for(timeout=15_000)
+    page.get_by_text(re.compile(r"\(2\) x 0\.9\d .*, ok$")).wait_for(timeout=15_000)
     click_world(page, (2.2, 0.0, 0.43))
-    page.get_by_text("UNREACHABLE").wait_for(timeout=15_000)
+    page.get_by_text(re.compile(r"\(3\) x 2\.\d+ .*UNREACHABLE")).wait_for(timeout=15_000)
     # The robot, its CG trail and (Truth is published) the estimate's ghost are in the scene.
     page.wait_for_function(
         """() => { const s = window.__viserSceneTree.getState();
