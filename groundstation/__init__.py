@@ -2,6 +2,14 @@
 
 from groundstation._link import LinkStatus, RobotLink
 from groundstation._scene import RobotPose, RobotScene
+from groundstation._trace import ENV as TRACE_ENV
 from groundstation.app import GroundStation
 
-__all__ = ["GroundStation", "LinkStatus", "RobotLink", "RobotPose", "RobotScene"]
+__all__ = [
+    "TRACE_ENV",
+    "GroundStation",
+    "LinkStatus",
+    "RobotLink",
+    "RobotPose",
+    "RobotScene",
+]

@@ -1,16 +1,11 @@
-"""Files the browser gets (``groundstation/web_assets``), shipped as package data."""
+"""Running the browser's files (the top-level ``web_assets`` package) in every page."""
 
 from __future__ import annotations
-
-from importlib import resources
 
 import viser
 from viser import _messages
 
-
-def read_asset(name: str) -> str:
-    """The text of ``web_assets/NAME``."""
-    return resources.files("groundstation").joinpath("web_assets", name).read_text("utf-8")
+from web_assets import read_asset
 
 
 def run_page_script(server: viser.ViserServer, name: str) -> None:

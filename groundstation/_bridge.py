@@ -1,6 +1,6 @@
 """Browser -> station messages over viser's own websocket (gamepad frames, keys).
 
-Route 1 of ``../shared/notes/library_facts.md`` (measured ~1 ms p50): a custom viser message
+Route 1 of docs/architecture.md, "Libraries" (measured ~1 ms p50): a custom viser message
 type, sent from ``web_assets/gamepad.js`` with ``window.__viserMutable.sendMessage``, and a
 handler registered on viser's websocket server, which knows the sending client. Both are
 viser 1.1 internals (pinned in pyproject); the browser tests fail if they break.

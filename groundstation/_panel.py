@@ -6,7 +6,7 @@ controls are enabled, and the station checks the lease again before every comman
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import viser
 
@@ -14,7 +14,24 @@ from groundstation._gamepad import PadSettings
 from robot_link import ModeRequest
 
 if TYPE_CHECKING:
-    from groundstation.app import GroundStation
+    from groundstation._drive import Driver
+    from groundstation._lease import PilotLease
+    from groundstation._planner import FootholdPlanner
+    from groundstation._plots import TelemetryPlots
+
+
+class PanelHost(Protocol):
+    """What a panel needs of the station that owns it (the station is one; the panel does
+    not import it, so the two modules depend one way)."""
+
+    driver: Driver
+    lease: PilotLease
+    plots: TelemetryPlots | None
+    footholds: FootholdPlanner | None
+
+    def take_control(self, client_id: int) -> None: ...
+
+    def send_mode(self, client_id: int, request: ModeRequest) -> None: ...
 
 MODE_BUTTONS = (
     ("Stand", ModeRequest.STAND, "Stop hopping and stand"),
@@ -28,7 +45,7 @@ MODE_BUTTONS = (
 class ClientPanel:
     """Controls, HUD and plots of one browser."""
 
-    def __init__(self, client: viser.ClientHandle, station: GroundStation) -> None:
+    def __init__(self, client: viser.ClientHandle, station: PanelHost) -> None:
         self.client = client
         self.id = client.client_id
         self.station = station

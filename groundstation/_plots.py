@@ -11,7 +11,7 @@
 The Zenoh callbacks only write one column of a preallocated array (no allocation, a few
 microseconds). Each browser has its own pause switch and time window; the arrays sent are
 decimated to at most ``MAX_POINTS`` per series, so the bytes per update stay bounded
-whatever the window (``../shared/notes/library_facts.md``: viser has no append API, the whole
+whatever the window (docs/architecture.md, "Libraries": viser has no append API, the whole
 series is sent each update).
 """
 

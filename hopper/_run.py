@@ -14,7 +14,7 @@ from robot_link import open_session, operator_side_config, robot_side_config
 def run_sim(args: argparse.Namespace) -> int:
     """Run the simulated robot until Ctrl-C or SIGTERM."""
     # The simulation thread is busy pure Python: switch the GIL more often so Zenoh's
-    # receive threads are not held up (../shared/notes/library_facts.md).
+    # receive threads are not held up (docs/architecture.md, "Libraries").
     sys.setswitchinterval(0.0005)
     from sim2d import SCENARIOS
     from sim2d.node import NodeOptions, SimNode
@@ -58,7 +58,7 @@ def run_station(args: argparse.Namespace) -> int:
     ``--cert/--key`` serve it over TLS through a relay in front of viser (viser has no TLS).
     """
     from groundstation import GroundStation
-    from groundstation._tls import TlsRelay, exposure_warning
+    from groundstation.tls import TlsRelay, exposure_warning
 
     if bool(args.cert) != bool(args.key):
         print("hopper station: error: --cert and --key go together", file=sys.stderr)
@@ -106,7 +106,7 @@ def _json_safe(value: object) -> object:
 
 def run_experiment(args: argparse.Namespace) -> int:
     """Run one experiment; progress lines first, the result (JSON with --json) last."""
-    from hopper.experiments import EXPERIMENTS
+    from sim2d.experiments import EXPERIMENTS
 
     result = EXPERIMENTS[args.experiment].run(args)
     if args.json:
@@ -114,4 +114,17 @@ def run_experiment(args: argparse.Namespace) -> int:
     else:
         for key, value in result.items():
             print(f"{key:24s} {_json_safe(value)}")
+    return 0
+
+
+def run_bench(args: argparse.Namespace) -> int:
+    """``hopper bench``: one JSON object with --json, else one aligned line per number."""
+    from benches import run_benches
+
+    results = run_benches(args.what, seconds=args.seconds, port=args.port)
+    if args.json:
+        print(json.dumps({k: round(v, 2) for k, v in results.items()}))
+    else:
+        for key, value in results.items():
+            print(f"{key:32s} {value:10.1f}")
     return 0

@@ -195,15 +195,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
-    from hopper.experiments import EXPERIMENTS  # light: no pymunk until an experiment runs
+    # Light: no pymunk until an experiment runs.
+    from sim2d.experiments import EXPERIMENTS, add_experiment_arguments
 
     p = sub.add_parser("experiment", help="reproduce a thesis figure headless, print JSON")
     esub = p.add_subparsers(dest="experiment", required=True, metavar="NAME")
     for name, module in EXPERIMENTS.items():
         e = esub.add_parser(name, help=(module.__doc__ or "").strip().splitlines()[0])
-        e.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-        e.add_argument("--json", action="store_true", help="last line: one JSON object")
-        module.add_arguments(e)
+        add_experiment_arguments(e, name)
     return parser
 
 
@@ -237,23 +236,23 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             return run_station(args)
         if args.command == "bench":
-            from hopper._bench import run_bench
+            from hopper._run import run_bench
 
             return run_bench(args)
         if args.command == "xbee":
-            from hopper._xbee import run_xbee
+            from robot_link.radio.adapter import run_xbee
 
             return run_xbee(args)
         if args.command == "emulate":
-            from hopper._emulate import run_emulate
+            from sim2d.emulator import run_emulate
 
             return run_emulate(args)
         if args.command == "fit-dfphc":
-            from hopper._fit_dfphc import run_fit_dfphc
+            from sim2d.fit_dfphc import run_fit_dfphc
 
             return run_fit_dfphc(args)
         if args.command == "fit-raibert":
-            from hopper._fit_raibert import run_fit_raibert
+            from sim2d.fit_raibert import run_fit_raibert
 
             return run_fit_raibert(args)
         if args.command == "experiment":

@@ -2,7 +2,7 @@
 node, the XBee adapter).
 
 Zenoh callbacks only queue the raw bytes (a slow callback would delay the whole session,
-../shared/notes/library_facts.md); :meth:`CommandInbox.drain`, called from the process's own
+docs/architecture.md, "Libraries"); :meth:`CommandInbox.drain`, called from the process's own
 loop, decodes and dispatches. Bad bytes are counted and reported on stderr, never raised.
 """
 

@@ -1,6 +1,6 @@
 """The message catalogue: one declaration per message (fields, units, frames).
 
-Frames (../shared/DESIGN.md): world x forward, y left, z up, metres, seconds, radians.
+Frames (docs/architecture.md): world x forward, y left, z up, metres, seconds, radians.
 Attitude is ZXY Euler (yaw psi, roll phi, pitch theta; thesis section 1.4). Pitch theta is the
 rotation about world +y: positive pitch swings the foot backward (-x) and the head forward, so
 a forward-leaning leg (foot ahead of the CG, the touchdown angle that brakes forward motion)

@@ -1,4 +1,4 @@
-"""Zenoh key expressions of one robot (../shared/DESIGN.md, "Zenoh key expressions")."""
+"""Zenoh key expressions of one robot (docs/architecture.md, "Topics")."""
 
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 The robot-side process (simulator, XBee adapter) listens on ``tcp/127.0.0.1:7447``; the
 station and the tools connect there. Multicast and gossip scouting are off, so nothing leaves
-loopback unless a config file says so (../shared/notes/library_facts.md, eclipse-zenoh).
+loopback unless a config file says so (docs/architecture.md, "Libraries").
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ at full scale and quantisation to the converter's least significant bit. The spr
 not a separate sensor: firmware computes it from the motor and leg encoders, and so do we.
 
 Per-tick code: ``math`` and ``random.Random`` only (no numpy on scalars, see
-../shared/notes/library_facts.md). The random generator is the simulation's seeded one, so a
+docs/architecture.md, "Libraries"). The random generator is the simulation's seeded one, so a
 seed fixes every noise sample.
 """
 

@@ -21,7 +21,6 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from groundstation._assets import read_asset
 from robot_link import (
     FootholdPlan,
     HopEvent,
@@ -34,6 +33,7 @@ from robot_link import (
 )
 from tests.helpers import free_port, stop_process_tree
 from tests.test_browser import CHROMIUM, CHROMIUM_ARGS
+from web_assets import read_asset
 
 FAKE_PAD = read_asset("fake_gamepad.js")
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from playwright.sync_api import Error as PlaywrightError
 
-from groundstation._tls import exposure_warning
+from groundstation.tls import exposure_warning
 from tests.helpers import free_port, stop_process_tree
 from tests.test_browser_gamepad import browser, open_page, rig  # noqa: F401 (fixtures)
 

@@ -24,7 +24,7 @@ def test_random_walk_dfphc_beats_raibert():
     # thesis 0.097 m; the 0.58 degree touchdown-angle noise alone costs ~0.105 m on this walk
     assert dfphc["std_m"] <= 0.12
     # the Raibert baseline is the best gain of a sweep that brackets its optimum
-    from hopper.experiments.random_walk import RAIBERT_SWEEP
+    from sim2d.experiments.random_walk import RAIBERT_SWEEP
 
     assert RAIBERT_SWEEP[0] < raibert["raibert_k"] < RAIBERT_SWEEP[-1]
     assert raibert["falls"] == 0
@@ -56,7 +56,7 @@ def test_dead_reckoning_200_s_onboard():
 
 def test_chair_desk_succeeds_on_most_seeds():
     from hopper.cli import build_parser
-    from hopper.experiments import chair_desk
+    from sim2d.experiments import chair_desk
 
     wins = 0
     for seed in range(10):

@@ -88,7 +88,7 @@ def test_standing_robot_learns_a_drifted_vertical_and_stops_its_wheel():
     controller alone keeps the robot upright by spinning the wheel steadily (M != 0), which
     eats the torque it balances with; the balance offset observer learns the error, so the
     wheel stops and the attitude estimate is right again."""
-    from hopper.experiments.leaping import standing_sim
+    from sim2d.experiments.leaping import standing_sim
 
     for observer in (True, False):
         sim = standing_sim(1, offset_observer=observer)
@@ -161,7 +161,7 @@ def test_exact_leap_plan_lands_the_foot_where_eq_4_12_puts_it():
 def test_landing_flight_extends_the_leg_by_eq_4_20():
     """After apex of a landing flight the leg lengthens with the fall (eq. 4.20), to full
     extension for a fall faster than ~2.8 m/s; a hopping flight holds its 0.2275 m."""
-    from hopper.experiments.leaping import standing_sim
+    from sim2d.experiments.leaping import standing_sim
 
     sim = standing_sim(1)
     ctl = sim.controller
@@ -186,7 +186,7 @@ def test_touchdown_angle_and_balance_limits():
 
 
 def test_land_mode_balances_a_hard_landing_and_fails_far_outside_the_limit():
-    from hopper.experiments.landing_limits import balances
+    from sim2d.experiments.landing_limits import balances
 
     assert balances(-4.0)  # eq. 4.12's angle, then the leaning controller: stands
     assert balances(-4.0, angle_error=0.01) and balances(-4.0, velocity_error=0.05)

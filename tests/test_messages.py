@@ -169,7 +169,7 @@ def test_nan_and_bad_enum_in_bytes_are_decode_errors():
 
 
 def test_state_fits_one_xbee_frame():
-    # 100-byte XBee Series 1 payload (../shared/notes/salto_robot_facts.md).
+    # 100-byte XBee Series 1 payload (docs/robot.md).
     assert len(encode(RobotState())) <= 100
 
 

@@ -149,7 +149,7 @@ def test_dfphc_wheel_terms_have_the_symmetry_and_are_fitted():
 
 
 def test_dfphc_accounts_for_the_tail_wheel_in_the_firmware_timed_stance():
-    from hopper._fit_dfphc import FirmwareStanceRunner
+    from sim2d.fit_dfphc import FirmwareStanceRunner
 
     m = load_default_model()
     runner = FirmwareStanceRunner()

@@ -53,7 +53,7 @@ from robot_link.radio._xbee_api import (
     frame_fields,
 )
 
-# ../shared/notes/salto_robot_facts.md, "Radio": the published 0x10 vector.
+# docs/robot.md, "Radio": the published 0x10 vector.
 GOLDEN = (
     bytes.fromhex("7E 00 19 10 01 00 00 00 00 00 00 FF FF FF FE 00 00")
     + b"Hello XBee!"

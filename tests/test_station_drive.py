@@ -175,7 +175,7 @@ def test_latency_trace_ties_a_pad_change_to_the_command_it_sent():
 def test_bench_counts_a_change_the_page_never_polled_with_the_state_that_replaced_it():
     """``hopper bench station`` does not drop the changes a held main thread never saw (the
     worst waits): each counts until the command of the change that replaced it arrived."""
-    from hopper._bench import _hop_summary, _match_changes
+    from benches.station import _hop_summary, _match_changes
 
     changes = [1000.0, 1100.0, 1200.0, 1300.0]  # browser ms
     browser = {  # 1100 was replaced by 1200 before any poll; 1300 polled, then lost

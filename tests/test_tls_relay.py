@@ -5,7 +5,7 @@ from __future__ import annotations
 import socket
 import threading
 
-from groundstation._tls import TlsRelay
+from groundstation.tls import TlsRelay
 
 
 def _echo_server() -> tuple[socket.socket, threading.Thread]:

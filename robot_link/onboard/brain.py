@@ -37,7 +37,7 @@ RAIBERT_PUSH_TABLE: tuple[tuple[float, float], ...] = (
 )
 """(push-off motor angle above the touchdown angle, rad; steady-state takeoff vz, m/s) of
 in-place hopping with the onboard stack (motion capture, seed 0), measured by ``hopper
-fit-raibert`` (:mod:`hopper._fit_raibert`)."""
+fit-raibert`` (:mod:`sim2d.fit_raibert`)."""
 
 RAIBERT_STANCE_TABLE: tuple[tuple[float, float], ...] = (
     (1.875, 0.057),

@@ -2,7 +2,7 @@
 commands and estimates out, one :meth:`OnboardController.step` per 1 kHz tick. Pure code.
 
 What Salto-1P's microcontroller does (thesis sections 2.2 "Physical experiments" and 3.2;
-../shared/notes/salto_robot_facts.md "Onboard loop"):
+docs/robot.md, "Onboard loop"):
 
 * attitude: gyro integration at 500 Hz (:mod:`.attitude`), initial roll/pitch from the
   accelerometer at rest; SHOVE adds its correction right after liftoff;

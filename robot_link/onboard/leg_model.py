@@ -16,7 +16,7 @@ Quantities (SI):
   (the thesis' ``theta_spring`` of section 3.2, sign chosen so that a loaded leg is positive).
 * spring torque ``f_spring(theta) = k1 theta + k2 theta |theta|`` (N m), the quadratic model of
   section 3.2 with ``k1 = 0.384 N m/rad``, ``k2 = 0.0293 N m/rad^2``
-  (../shared/notes/salto_robot_facts.md).
+  (docs/robot.md).
 * foot force along the leg ``F = MA(l) f_spring(theta_spring)`` (N), before friction; the
   thesis' observer uses ``F_foot = MA (1 - K_f) f_spring`` (section 3.2).
 

@@ -16,7 +16,7 @@ mass the spring carries (the robot without its foot). At liftoff
 ``v_LO = R [0, 0, l_dot] + R (omega x [0, 0, l]) + [v_bx, 0, 0]``; in the plane with the body
 z axis ``(sin theta, cos theta)`` and x axis ``(cos theta, -sin theta)``:
 ``v_LO = l_dot b_z + l omega b_x + (v_bx, 0)``. As SHOVE ran on the robot
-(../shared/notes/salto_robot_facts.md), ``l_dot`` is the peak leg velocity of the stance's
+(docs/robot.md), ``l_dot`` is the peak leg velocity of the stance's
 last 20 ms; and since the foot, at rest on the ground, is jerked to the body's speed when the
 leg hits full extension (an inelastic takeoff, section 2.2), the CG keeps the share
 ``(m - m_foot) / m`` of it.

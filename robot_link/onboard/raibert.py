@@ -14,7 +14,7 @@ baseline controller of the thesis (``reference/salto1p_thesis.txt``):
 * section 2.2 ("Simulation Model"): the tail (reaction wheel) is braked during stance so its
   angular momentum stays small.
 * Thrust control: at touchdown the leg motor is sent to a push-off angle (Salto-1P's
-  "leg retract/push-off" setpoints, ../shared/notes/salto_robot_facts.md). The push-off angle
+  "leg retract/push-off" setpoints, docs/robot.md). The push-off angle
   above the touchdown angle is linear in the commanded takeoff ``v_tz`` (in the spirit of the
   launch relation eq. 4.19, ``q3c = 17 r_c + 18.5``) plus a per-hop integral on the measured
   liftoff vertical velocity error, so ``v_oz`` converges in a few hops. The leg itself is

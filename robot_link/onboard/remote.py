@@ -1,5 +1,5 @@
 """The brain across a radio: the firmware on the robot, the per-hop brain on the ground
-(../shared/DESIGN.md layers; the lab ran its DFPHC offboard, thesis section 2.2). Pure code.
+(docs/architecture.md, "Two layers"; the lab ran its DFPHC offboard, thesis section 2.2). Pure code.
 
 * :class:`SetpointBrain` sits in the robot's firmware where the brain would be and serves the
   latest SETPOINTS from the radio: touchdown pitch, push-off, SHOVE corrections (applied once

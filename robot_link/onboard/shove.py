@@ -3,7 +3,7 @@
 At liftoff, the horizontal liftoff velocity error ``v_ex = v_LO - v_c`` betrays an attitude
 estimate error: ``theta_s = K_x v_ex - K_e (theta_TD - theta_c)`` is added to the pitch
 estimate (and ``phi_s = -K_y v_ey + K_e (phi_TD - phi_c)`` to roll on a 3D robot). As run on
-Salto-1P (../shared/notes/salto_robot_facts.md) the velocity error is clamped to +-0.5 m/s and
+Salto-1P (docs/robot.md) the velocity error is clamped to +-0.5 m/s and
 the correction to ~0.92 degrees per hop.
 
 Sign check in this project's convention (positive pitch puts the foot behind the CG and speeds

@@ -1,4 +1,4 @@
-"""Command handling and watchdogs of the brain (../shared/DESIGN.md, "Safety semantics").
+"""Command handling and watchdogs of the brain (docs/architecture.md, "Safety rules").
 
 Pure code: every time is passed in (Unix seconds for command ages, as commands carry their
 sender's Unix time), nothing is read from a clock and nothing is sent. The process around it

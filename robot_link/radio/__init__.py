@@ -1,4 +1,7 @@
-"""The radio link to a real robot: XBee API frames, transparent-mode framing, the payloads."""
+"""The radio link to a real robot: XBee API frames, transparent-mode framing, the payloads.
+
+The adapter process that runs it (``hopper xbee``) is :mod:`robot_link.radio.adapter`.
+"""
 
 from robot_link.radio._cobs import (
     CobsStreamDecoder,
@@ -9,6 +12,20 @@ from robot_link.radio._cobs import (
     crc16_ccitt,
     decode_packet,
     encode_packet,
+)
+from robot_link.radio._link import API_MODES, Framing, LinkCounters, Pacer
+from robot_link.radio._payloads import (
+    MODE,
+    MODE_ACK,
+    RADIO_VERSION,
+    SETPOINTS,
+    STANCE_EVENT,
+    TELEMETRY,
+    RadioError,
+    RadioField,
+    RadioMessage,
+    decode_radio,
+    encode_radio,
 )
 from robot_link.radio._salto1p import (
     SALTO1P_COMMANDS,
@@ -36,7 +53,22 @@ from robot_link.radio._xbee_api import (
 )
 
 __all__ = [
+    "API_MODES",
     "FRAME_TYPES",
+    "MODE",
+    "MODE_ACK",
+    "RADIO_VERSION",
+    "SETPOINTS",
+    "STANCE_EVENT",
+    "TELEMETRY",
+    "Framing",
+    "LinkCounters",
+    "Pacer",
+    "RadioError",
+    "RadioField",
+    "RadioMessage",
+    "decode_radio",
+    "encode_radio",
     "SALTO1P_COMMANDS",
     "SALTO1P_STOP_REPEATS",
     "SALTO1P_VELOCITY_RATE_HZ",

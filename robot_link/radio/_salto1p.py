@@ -1,6 +1,6 @@
 """The ``salto1p`` profile: radio payloads for robots running the original lab firmware.
 
-Facts (../shared/notes/salto_robot_facts.md, "Radio"): the ground computer sends legacy
+Facts (docs/robot.md, "Radio"): the ground computer sends legacy
 802.15.4 0x01 frames (16-bit destination) whose payload is::
 
     status u8 | command u8 | little-endian packed data

@@ -1,6 +1,6 @@
 """XBee API frames: API mode 1 (plain) and API mode 2 (escaped), pure code, no I/O.
 
-Wire format (Digi XBee API; ../shared/notes/salto_robot_facts.md, "Radio")::
+Wire format (Digi XBee API; docs/robot.md, "Radio")::
 
     0x7E | length (u16 big-endian) | frame data (API id u8, fields, payload) | checksum u8
 

@@ -3,9 +3,25 @@ following footholds while counting falls."""
 
 from __future__ import annotations
 
+import argparse
 import math
 import random
+from collections.abc import Callable
 from dataclasses import dataclass, field
+
+
+class Experiment:
+    """An experiment entry: a help line, its arguments, its run (as a module provides them)."""
+
+    def __init__(
+        self,
+        doc: str,
+        add_arguments: Callable[[argparse.ArgumentParser], None],
+        run: Callable[[argparse.Namespace], dict],
+    ) -> None:
+        self.__doc__ = doc
+        self.add_arguments = add_arguments
+        self.run = run
 
 
 def make_sim(

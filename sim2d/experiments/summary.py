@@ -4,8 +4,12 @@ the thesis-vs-ours table (the README carries its output)."""
 from __future__ import annotations
 
 import argparse
+import sys
+from collections.abc import Callable, Mapping
 
-__all__ = ["ROWS", "add_arguments", "run"]
+from ._common import Experiment
+
+__all__ = ["ROWS", "table_experiment"]
 
 # (experiment, extra CLI args, [(figure, thesis value, result key, format)])
 ROWS = (
@@ -175,18 +179,29 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
 
 
-def run(args: argparse.Namespace) -> dict:
-    from hopper.cli import build_parser
+def table_experiment(
+    experiments: Mapping[str, Experiment],
+    parse_args: Callable[[str, list[str]], argparse.Namespace],
+) -> Experiment:
+    """The ``all`` entry: runs EXPERIMENTS (each with the arguments PARSE_ARGS gives it)."""
+    return Experiment(
+        (__doc__ or "").strip().splitlines()[0],
+        add_arguments,
+        lambda args: run(args, experiments, parse_args),
+    )
 
-    from . import EXPERIMENTS
 
-    parser = build_parser()
+def run(
+    args: argparse.Namespace,
+    experiments: Mapping[str, Experiment],
+    parse_args: Callable[[str, list[str]], argparse.Namespace],
+) -> dict:
     lines = ["| figure | thesis | ours | command |", "|---|---|---|---|"]
     results = {}
     for name, extra, rows in ROWS:
-        sub = parser.parse_args(["experiment", name, "--seed", str(args.seed), *extra])
-        print(f"running {name} {' '.join(extra)}", flush=True)
-        res = EXPERIMENTS[name].run(sub)
+        sub = parse_args(name, ["--seed", str(args.seed), *extra])
+        print(f"running {name} {' '.join(extra)}", file=sys.stderr, flush=True)
+        res = experiments[name].run(sub)
         results[" ".join([name, *extra])] = res
         cmd = f"`hopper experiment {' '.join([name, *extra])} --json`"
         for figure, thesis, key, fmt in rows:

@@ -1,10 +1,10 @@
 """Out-of-process helpers for ``hopper bench station``, so that their timing is not delayed
 by the bench's browser driving (Playwright holds the bench's GIL for long stretches):
 
-- ``python -m hopper._latency_probe ENDPOINT [ROBOT]``: a robot-side stand-in subscribed to
+- ``python -m benches.latency_probe ENDPOINT [ROBOT]``: a robot-side stand-in subscribed to
   ``hopper/{robot}/cmd/velocity``, printing ``<seq> <Unix time, s>`` per VelocityCommand as
   it arrives;
-- ``python -m hopper._latency_probe --relay TARGET_PORT``: a byte-counting TCP relay in front
+- ``python -m benches.latency_probe --relay TARGET_PORT``: a byte-counting TCP relay in front
   of the station (one per browser: its bytes, exactly), printing its port, then
   ``bytes_to_client`` whenever a line arrives on stdin.
 
@@ -37,7 +37,7 @@ def probe(endpoint: str, robot: str) -> None:
 
 
 def relay(target_port: int) -> None:
-    from groundstation._tls import TlsRelay
+    from groundstation.tls import TlsRelay
 
     r = TlsRelay("127.0.0.1", 0, target_port, None, None)
     print(f"ready {r.port}", flush=True)

@@ -1,18 +1,8 @@
-"""``hopper bench``: speed numbers against a baseline measured in the same run.
-
-* ``sim``: the headless closed loop (physics 2 kHz, firmware 1 kHz with sensors and the
-  controller) vs pymunk stepping the same world alone (the floor), as multiples of real time
-  on one core, and their ratio;
-* codec: encode + decode of one RobotState;
-* Zenoh: command latency between two sessions over loopback TCP (the station -> robot path)
-  vs the same put delivered within one session (the Zenoh floor);
-* station (only when asked: it drives headless Chromium): the station's CPU share at full
-  telemetry with 1 and 3 browsers, bytes/s per browser, gamepad-to-robot latency.
-"""
+"""``hopper bench station``: the station's CPU share at full telemetry with 1 and 3 headless
+Chromium browsers, bytes/s per browser, and the gamepad-change-to-robot latency by hop."""
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import random
@@ -24,119 +14,6 @@ import sys
 import tempfile
 import threading
 import time
-
-import zenoh
-
-from robot_link import RobotState, decode, encode, open_session, zenoh_config
-from sim2d import Simulation
-
-
-def bench_sim(seconds: float) -> dict[str, float]:
-    """Real-time factors: the closed loop (physics 2 kHz, the onboard stack's firmware at
-    1 kHz reading the simulated sensors, its brain), the truth-fed reference controller, and
-    pymunk alone stepping an identical world (the floor)."""
-    from robot_link.onboard import OnboardController
-
-    def timed(sim) -> float:
-        sim.step(0.5)  # past the first touchdown
-        t0 = time.perf_counter()
-        sim.step(seconds)
-        return seconds / (time.perf_counter() - t0)
-
-    closed_loop = timed(Simulation(seed=0, controller=OnboardController()))
-    reference = timed(Simulation(seed=0))
-    bare = Simulation(seed=0)
-    bare.step(0.5)
-    dt = bare.params.dt
-    n = round(seconds / dt)
-    t0 = time.perf_counter()
-    for _ in range(n):
-        bare.space.step(dt)
-    physics_only = seconds / (time.perf_counter() - t0)
-    return {
-        "realtime_factor": closed_loop,
-        "reference_realtime_factor": reference,
-        "floor_realtime_factor": physics_only,
-        "ratio": closed_loop / physics_only,
-    }
-
-
-def bench_codec(n: int = 20000) -> dict[str, float]:
-    msg = RobotState(seq=1, t=1.0, x=0.1, z=0.5, pitch=0.01, vx=0.5, vz=-1.0, leg_length=0.2)
-    t0 = time.perf_counter()
-    for _ in range(n):
-        decode(encode(msg))
-    return {"codec_state_round_trip_us": (time.perf_counter() - t0) / n * 1e6}
-
-
-def _latencies(pub_session: zenoh.Session, sub_session: zenoh.Session, n: int) -> list[float]:
-    """One-way put -> callback latency, µs, both ends timed on this process's clock."""
-    got = threading.Event()
-    arrival = [0.0]
-
-    def on_sample(_: zenoh.Sample) -> None:
-        arrival[0] = time.perf_counter()
-        got.set()
-
-    key = "hopper/bench/cmd/velocity"
-    sub = sub_session.declare_subscriber(key, on_sample)
-    pub = pub_session.declare_publisher(key)
-    deadline = time.monotonic() + 3.0
-    while not pub.matching_status.matching and time.monotonic() < deadline:
-        time.sleep(0.01)
-    payload = b"\x01\x0a" + bytes(28)  # a VelocityCommand's size
-    out = []
-    for _ in range(n):
-        got.clear()
-        sent = time.perf_counter()
-        pub.put(payload)
-        if got.wait(1.0):
-            out.append((arrival[0] - sent) * 1e6)
-        time.sleep(0.001)
-    sub.undeclare()
-    pub.undeclare()
-    return out
-
-
-def bench_zenoh(n: int = 500, port: int = 7499) -> dict[str, float]:
-    endpoint = f"tcp/127.0.0.1:{port}"
-    with (
-        open_session(zenoh_config(listen=[endpoint])) as robot,
-        open_session(zenoh_config(connect=[endpoint])) as station,
-    ):
-        time.sleep(0.5)
-        across = _latencies(station, robot, n)
-        within = _latencies(robot, robot, n)
-    if not across or not within:
-        raise RuntimeError("no sample delivered: is the bench port in use?")
-    return {
-        "zenoh_cmd_latency_p50_us": statistics.median(across),
-        "zenoh_cmd_latency_p99_us": statistics.quantiles(across, n=100)[98],
-        "zenoh_same_session_p50_us": statistics.median(within),
-    }
-
-
-def run_bench(args: argparse.Namespace) -> int:
-    results: dict[str, float] = {}
-    if args.what in ("all", "sim"):
-        results |= bench_sim(args.seconds)
-    if args.what in ("all", "codec"):
-        results |= bench_codec()
-    if args.what in ("all", "zenoh"):
-        results |= bench_zenoh(port=args.port)
-    if args.what == "station":  # not in "all": it needs Chromium and takes ~40 s
-        results |= bench_station(min(args.seconds, 5.0))
-    if args.what == "link":  # not in "all": two processes per line rate, ~20 s
-        from hopper._bench_link import bench_link
-
-        results |= bench_link(min(args.seconds, 4.0))
-    if args.json:
-        print(json.dumps({k: round(v, 2) for k, v in results.items()}))
-    else:
-        for key, value in results.items():
-            print(f"{key:32s} {value:10.1f}")
-    return 0
-
 
 HIDE_CANVAS = """(() => {
   const add = () => {
@@ -212,12 +89,12 @@ class _Sleeper:
 
 class _Relay:
     """A byte-counting TCP relay in front of the station, in its own process
-    (``hopper._latency_probe --relay``): the browser's bytes, exactly, without putting the
+    (``benches.latency_probe --relay``): the browser's bytes, exactly, without putting the
     bench's GIL between the browser and the station."""
 
     def __init__(self, target_port: int) -> None:
         self._proc = subprocess.Popen(
-            [sys.executable, "-m", "hopper._latency_probe", "--relay", str(target_port)],
+            [sys.executable, "-m", "benches.latency_probe", "--relay", str(target_port)],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             text=True,
@@ -420,8 +297,8 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
     except ImportError:
         msg = "hopper bench station needs playwright: pip install -e '.[test]'"
         raise RuntimeError(msg) from None
-    from groundstation._assets import read_asset
-    from groundstation._trace import ENV as TRACE_ENV
+    from groundstation import TRACE_ENV
+    from web_assets import read_asset
 
     def port() -> int:
         with socket.socket() as s:
@@ -439,9 +316,9 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
         text=True,
         env={**os.environ, TRACE_ENV: trace_path},
     )
-    # The robot side: a subscriber in its own process (see hopper._latency_probe).
+    # The robot side: a subscriber in its own process (see benches.latency_probe).
     probe = subprocess.Popen(
-        [sys.executable, "-m", "hopper._latency_probe", st_ep],
+        [sys.executable, "-m", "benches.latency_probe", st_ep],
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         text=True,
@@ -452,7 +329,7 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
         url = next(x for x in station.stdout if x.startswith("Ground station: "))
         url = url.split(": ", 1)[1].strip()
         if probe.stdout.readline().strip() != "ready":
-            raise RuntimeError("hopper._latency_probe did not start")
+            raise RuntimeError("benches.latency_probe did not start")
 
         def read_arrivals() -> None:
             for line in probe.stdout:

@@ -26,6 +26,8 @@ import argparse
 import math
 import statistics
 
+from ._common import Experiment
+
 __all__ = ["grid", "leap_and_land", "precision", "standing_sim", "targets"]
 
 
@@ -176,24 +178,15 @@ def run_grid(args: argparse.Namespace) -> dict:
     }
 
 
-class _Experiment:
-    """An experiment entry: a help line, its arguments, its run."""
-
-    def __init__(self, doc: str, add_arguments, run) -> None:
-        self.__doc__ = doc
-        self.add_arguments = add_arguments
-        self.run = run
-
-
-precision = _Experiment(
+precision = Experiment(
     "leap-precision: 10 leaps with fixed parameters (Fig. 4.8)",
     add_precision_arguments,
     run_precision,
 )
-targets = _Experiment(
+targets = Experiment(
     "leap-targets: leaps to marks on the floor (Fig. 4.9)", add_targets_arguments, run_targets
 )
-grid = _Experiment(
+grid = Experiment(
     "leap-grid: 5 launch angles x 3 leg speeds x 4 trials (Fig. 4.6)",
     add_grid_arguments,
     run_grid,

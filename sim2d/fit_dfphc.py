@@ -81,8 +81,7 @@ class FirmwareStanceRunner:
     def __init__(self) -> None:
         from robot_link.onboard import FirmwareParams
         from robot_link.onboard.leg_model import motor_angle_at_rest
-        from sim2d import Simulation
-        from sim2d._params import SimParams
+        from sim2d import SimParams, Simulation
 
         fw = FirmwareParams()
         self.params = SimParams()

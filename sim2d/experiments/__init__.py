@@ -7,6 +7,8 @@ experiment by adding a module and an entry to ``EXPERIMENTS``.
 
 from __future__ import annotations
 
+import argparse
+
 from . import (
     chair_desk,
     dead_reckoning,
@@ -34,8 +36,26 @@ EXPERIMENTS = {
     "leap-precision": leaping.precision,
     "leap-targets": leaping.targets,
     "leap-grid": leaping.grid,
-    "all": summary,
 }
-"""Experiment name -> module with ``add_arguments`` and ``run``."""
+"""Experiment name -> module (or Experiment) with ``add_arguments`` and ``run``."""
 
-__all__ = ["EXPERIMENTS"]
+
+def add_experiment_arguments(parser: argparse.ArgumentParser, name: str) -> None:
+    """The options of ``hopper experiment NAME``: the shared ones, then the experiment's."""
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--json", action="store_true", help="last line: one JSON object")
+    EXPERIMENTS[name].add_arguments(parser)
+
+
+def parse_experiment_args(name: str, argv: list[str]) -> argparse.Namespace:
+    """ARGV parsed as ``hopper experiment NAME`` would parse it."""
+    parser = argparse.ArgumentParser(prog=f"hopper experiment {name}")
+    add_experiment_arguments(parser, name)
+    args = parser.parse_args(argv)
+    args.experiment = name
+    return args
+
+
+EXPERIMENTS["all"] = summary.table_experiment(dict(EXPERIMENTS), parse_experiment_args)
+
+__all__ = ["EXPERIMENTS", "add_experiment_arguments", "parse_experiment_args"]

@@ -24,13 +24,14 @@ import tty
 from robot_link import Mode, ModeRequest, Topics, Truth, encode
 from robot_link.onboard import FirmwareParams, OnboardController
 from robot_link.onboard.remote import SetpointBrain
-from robot_link.radio._link import Framing, Pacer
-from robot_link.radio._payloads import (
+from robot_link.radio import (
     MODE,
     MODE_ACK,
     SETPOINTS,
     STANCE_EVENT,
     TELEMETRY,
+    Framing,
+    Pacer,
     RadioError,
     decode_radio,
     encode_radio,

@@ -1,0 +1,39 @@
+"""``hopper bench``: speed numbers against a baseline measured in the same run.
+
+* ``sim``: the headless closed loop (physics 2 kHz, firmware 1 kHz with sensors and the
+  controller) vs pymunk stepping the same world alone (the floor), as multiples of real time
+  on one core, and their ratio;
+* ``codec``: encode + decode of one RobotState;
+* ``zenoh``: command latency between two sessions over loopback TCP (the station -> robot
+  path) vs the same put delivered within one session (the Zenoh floor);
+* ``station`` (only when asked: it drives headless Chromium): the station's CPU share at full
+  telemetry with 1 and 3 browsers, bytes/s per browser, gamepad-to-robot latency;
+* ``link`` (only when asked): the XBee line at each rate, adapter and emulator over a pty.
+"""
+
+from __future__ import annotations
+
+from benches.core import bench_codec, bench_sim, bench_zenoh
+
+
+def run_benches(what: str, *, seconds: float, port: int) -> dict[str, float]:
+    """The numbers of bench WHAT ("all", "sim", "codec", "zenoh", "station" or "link")."""
+    results: dict[str, float] = {}
+    if what in ("all", "sim"):
+        results |= bench_sim(seconds)
+    if what in ("all", "codec"):
+        results |= bench_codec()
+    if what in ("all", "zenoh"):
+        results |= bench_zenoh(port=port)
+    if what == "station":  # not in "all": it needs Chromium and takes ~40 s
+        from benches.station import bench_station
+
+        results |= bench_station(min(seconds, 5.0))
+    if what == "link":  # not in "all": two processes per line rate, ~20 s
+        from benches.link import bench_link
+
+        results |= bench_link(min(seconds, 4.0))
+    return results
+
+
+__all__ = ["bench_codec", "bench_sim", "bench_zenoh", "run_benches"]
