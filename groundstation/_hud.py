@@ -22,9 +22,13 @@ def link_lines(st: LinkStatus, state: RobotState | None, truth: Truth | None) ->
     r = st.radio
     if r is not None:
         rssi = f", RSSI {r.rssi_dbm:.0f} dBm" if r.rssi_dbm else ""
+        port = ""
+        if not r.connected:
+            port = (
+                f" (**{r.serial_error}**, retrying)" if r.serial_error else " (**port unplugged**)"
+            )
         lines.append(
-            f"Radio: {'**UP**' if r.alive else '**NO TELEMETRY**'}"
-            f"{'' if r.connected else ' (**port unplugged**)'}, "
+            f"Radio: {'**UP**' if r.alive else '**NO TELEMETRY**'}{port}, "
             f"{r.frames_per_s:.0f} frames/s, {r.bytes_per_s / 1000:.1f} kB/s in, "
             f"{r.tx_bytes_per_s / 1000:.1f} kB/s out{rssi}"
         )
@@ -32,6 +36,12 @@ def link_lines(st: LinkStatus, state: RobotState | None, truth: Truth | None) ->
             f"Radio errors: {r.checksum_errors} checksum, {r.lost_frames} lost; "
             f"round trip {r.rtt_ms:.0f} ms; port reopened {r.reopens}x"
         )
+        if r.ignored_frames:  # frames carrying no robot data, by XBee API type
+            parts = [f"0x{t.api_id:02X} x{t.count}" for t in r.ignored_types]
+            rest = r.ignored_frames - sum(t.count for t in r.ignored_types)
+            if rest > 0:
+                parts.append(f"other types x{rest}")
+            lines.append(f"Ignored frames: {', '.join(parts)}")
     if state is not None:
         lines += [
             f"Mode: {state.mode.name.lower()}, phase: {state.phase.name.lower()}",

@@ -119,10 +119,25 @@ class Truth:
     fallen: bool = wire("bool", doc="chassis touched the terrain", default=False)
 
 
+IGNORED_TYPES_SHOWN = 4
+"""How many ignored frame types ``LinkStats.ignored_types`` lists (the most frequent)."""
+
+
+@item
+@dataclass(frozen=True, kw_only=True, slots=True)
+class FrameTypeCount:
+    """Frames of one XBee API type, counted (an item of ``LinkStats.ignored_types``)."""
+
+    api_id: int = wire("u8", doc="XBee API frame type, e.g. 0x88 AT Command Response", default=0)
+    count: int = wire("u32", doc="frames of that type since the adapter started", default=0)
+
+
 @message(type_id=4, topic="link")
 @dataclass(frozen=True, kw_only=True, slots=True)
 class LinkStats:
-    """Radio link health, from the robot-side process (``hopper xbee``), 2 Hz."""
+    """Radio link health, from the robot-side process (``hopper xbee``), 2 Hz. Travels Zenoh
+    only, never the radio: 54 bytes encoded, up to 329 with every ignored type and the longest
+    ``serial_error``."""
 
     seq: int = wire("u32", doc="message counter", default=0)
     t: float = wire("f64", unit="s", doc="adapter's Unix time", default=0.0)
@@ -132,12 +147,31 @@ class LinkStats:
         "f32", unit="1/s", doc="radio frames received per second", default=0.0
     )
     bytes_per_s: float = wire("f32", unit="B/s", doc="bytes received per second", default=0.0)
-    tx_bytes_per_s: float = wire("f32", unit="B/s", doc="bytes sent per second", default=0.0)
+    tx_bytes_per_s: float = wire(
+        "f32", unit="B/s", doc="bytes written to the serial port per second", default=0.0
+    )
     checksum_errors: int = wire("u32", doc="frames dropped for bad checksums (total)", default=0)
     lost_frames: int = wire("u32", doc="telemetry frames missing from seq gaps (total)", default=0)
     rssi_dbm: float = wire("f32", unit="dBm", doc="last RSSI (0: not reported)", default=0.0)
     rtt_ms: float = wire("f32", unit="ms", doc="setpoints round trip, last", default=0.0)
     reopens: int = wire("u32", doc="times the serial port was reopened", default=0)
+    ignored_frames: int = wire(
+        "u32",
+        doc="well-formed radio frames carrying no robot data (0x88 AT responses, 0x83 I/O "
+        "samples, 0x8A modem status, unknown types), total",
+        default=0,
+    )
+    ignored_types: tuple[FrameTypeCount, ...] = wire(
+        "list",
+        item=FrameTypeCount,
+        doc=f"the ignored frames by type, the {IGNORED_TYPES_SHOWN} most frequent, most first",
+    )
+    serial_error: str = wire(
+        "str",
+        doc="why the serial port is not open, e.g. 'serial port /dev/ttyUSB0 not found' "
+        "('' while it is open)",
+        default="",
+    )
 
 
 @message(type_id=10, topic="cmd/velocity")

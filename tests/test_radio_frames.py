@@ -18,7 +18,7 @@ from digi.xbee.packets.common import (
     TransmitStatusPacket,
 )
 from digi.xbee.packets.common import ReceivePacket as DigiReceivePacket
-from digi.xbee.packets.raw import RX16Packet, TX16Packet, TXStatusPacket
+from digi.xbee.packets.raw import RX16Packet, RX64Packet, TX16Packet, TXStatusPacket
 
 from robot_link.radio._cobs import (
     CobsStreamDecoder,
@@ -30,6 +30,7 @@ from robot_link.radio._cobs import (
     decode_packet,
     encode_packet,
 )
+from robot_link.radio._link import Framing
 from robot_link.radio._salto1p import (
     SALTO1P_COMMANDS,
     decode_salto1p_payload,
@@ -43,6 +44,7 @@ from robot_link.radio._xbee_api import (
     ModemStatus,
     ReceivePacket,
     Rx16Packet,
+    Rx64Packet,
     TransmitRequest,
     TransmitStatus,
     Tx16Request,
@@ -167,6 +169,10 @@ CASES = [
         Rx16Packet(src16=u(A16), rssi=0x28, options=0x02, payload=PAYLOAD),
     ),
     (
+        RX64Packet(XBee64BitAddress(bytearray(A64)), 0x28, 0x02, rf_data=bytearray(PAYLOAD)),
+        Rx64Packet(src64=u(A64), rssi=0x28, options=0x02, payload=PAYLOAD),
+    ),
+    (
         TXStatusPacket(0x13, DigiTxStatus.NO_ACK),
         Tx16Status(frame_id=0x13, status=0x01),
     ),
@@ -180,7 +186,7 @@ IDS = [type(ours).__name__ for _, ours in CASES]
 
 def test_cases_cover_the_frame_table() -> None:
     assert sorted(type(ours).API_ID for _, ours in CASES) == sorted(FRAME_TYPES)
-    assert {0x10, 0x8B, 0x90, 0x01, 0x81} <= set(FRAME_TYPES)
+    assert {0x10, 0x8B, 0x90, 0x01, 0x81, 0x80} <= set(FRAME_TYPES)
 
 
 @pytest.mark.parametrize("escaped", [False, True], ids=["api1", "api2"])
@@ -214,6 +220,83 @@ def test_escaped_cases_really_escape() -> None:
 
 def test_rssi_is_minus_dbm() -> None:
     assert Rx16Packet(src16=1, rssi=0x28).rssi_dbm == -40
+    assert Rx64Packet(src64=1, rssi=0x28).rssi_dbm == -40
+
+
+# -- XBee API: 0x80, what an 802.15.4 module sends for a sender with MY = 0xFFFE ---------------
+
+# 0x80 RX Packet 64-bit Address, by hand: from 0013A200 40A1B2C3, RSSI 0x28 (-40 dBm), options
+# 0, RF data "hi". Frame data 80 | 00 13 A2 00 40 A1 B2 C3 | 28 | 00 | 68 69 is 13 bytes
+# (length 00 0D); its sum is 0x484, so the checksum is 0xFF - 0x84 = 0x7B.
+RX64_WIRE = bytes(
+    [0x7E, 0x00, 0x0D, 0x80, 0x00, 0x13, 0xA2, 0x00, 0x40, 0xA1, 0xB2, 0xC3, 0x28, 0x00]
+    + [0x68, 0x69, 0x7B]
+)
+RX64_FRAME = Rx64Packet(src64=0x0013A20040A1B2C3, rssi=0x28, options=0x00, payload=b"hi")
+# In API mode 2 the address byte 0x13 (XOFF) is escaped: 7D 33.
+RX64_WIRE_ESCAPED = RX64_WIRE[:4] + bytes([0x00, 0x7D, 0x33]) + RX64_WIRE[6:]
+# 0x88 AT Command Response, frame id 1, command "MY", status 0 (OK), value FF FE: data sum
+# 0x32C, checksum 0xFF - 0x2C = 0xD3.
+AT_RESPONSE_WIRE = bytes([0x7E, 0x00, 0x07, 0x88, 0x01, 0x4D, 0x59, 0x00, 0xFF, 0xFE, 0xD3])
+# 0x83 I/O sample from 16-bit 0x5678, RSSI 0x24, options 0, 1 sample, channels 00 01 (DIO0),
+# DIO0 high (00 01): data sum 0x178, checksum 0xFF - 0x78 = 0x87.
+IO_SAMPLE_WIRE = bytes([0x7E, 0x00, 0x0A, 0x83, 0x56, 0x78, 0x24, 0x00, 0x01, 0x00, 0x01, 0x00])
+IO_SAMPLE_WIRE += bytes([0x01, 0x87])
+# 0x8A Modem Status 0 (hardware reset): checksum 0xFF - 0x8A = 0x75.
+MODEM_RESET_WIRE = bytes([0x7E, 0x00, 0x02, 0x8A, 0x00, 0x75])
+
+
+def test_rx64_frame_built_byte_by_byte_decodes() -> None:
+    frame = decode_frame(RX64_WIRE, escaped=False)
+    assert frame == RX64_FRAME
+    assert frame.src64 == 0x0013A20040A1B2C3 and frame.rssi_dbm == -40 and frame.payload == b"hi"
+    assert decode_frame(RX64_WIRE_ESCAPED, escaped=True) == RX64_FRAME
+    assert encode_frame(RX64_FRAME, escaped=False) == RX64_WIRE
+    assert encode_frame(RX64_FRAME, escaped=True) == RX64_WIRE_ESCAPED
+    for escaped, wire in ((False, RX64_WIRE), (True, RX64_WIRE_ESCAPED)):
+        dec = XBeeStreamDecoder(escaped=escaped)
+        assert [f for i in range(len(wire)) for f in dec.feed(wire[i : i + 1])] == [RX64_FRAME]
+        assert (dec.invalid, dict(dec.ignored)) == (0, {})
+    # A 0x80 too short for its 10-byte header is an invalid frame, said so.
+    with pytest.raises(FrameError, match=r"0x80 Rx64Packet frame data is 5 bytes"):
+        decode_frame(bytes([0x7E, 0x00, 0x05, 0x80, 0, 0, 0, 0, 0x7F]), escaped=False)
+
+
+def test_ground_framing_delivers_rx64_payloads_with_their_rssi() -> None:
+    for mode, wire in (("1", RX64_WIRE), ("2", RX64_WIRE_ESCAPED)):
+        for cut in range(len(wire) + 1):
+            framing = Framing(mode, "ground", legacy=True)
+            got = framing.unwrap(wire[:cut]) + framing.unwrap(wire[cut:])
+            assert got == [(b"hi", None)], (mode, cut)
+            assert framing.counters.rssi_dbm == -40.0
+            assert framing.counters.ignored == {} and framing.counters.frames_in == 1
+
+
+def test_frames_without_robot_data_are_counted_by_type() -> None:
+    framing = Framing("1", "ground", legacy=True)
+    line = AT_RESPONSE_WIRE * 3 + IO_SAMPLE_WIRE + MODEM_RESET_WIRE + RX64_WIRE
+    assert framing.unwrap(line) == [(b"hi", None)]
+    c = framing.counters
+    assert c.ignored == {0x88: 3, 0x83: 1, 0x8A: 1}
+    assert c.ignored_total == 5
+    assert (c.frames_in, c.checksum_errors, c.garbage_bytes) == (1, 0, 0)
+    # The decoder alone: unknown types are ignored (by type), not invalid; known types that
+    # do not fit their layout are invalid.
+    dec = XBeeStreamDecoder(escaped=False)
+    assert dec.feed(AT_RESPONSE_WIRE + IO_SAMPLE_WIRE + GOLDEN) == [GOLDEN_FRAME]
+    assert dict(dec.ignored) == {0x88: 1, 0x83: 1} and dec.invalid == 0
+    # The module side (the emulator) has no use for what a module itself sends.
+    module = Framing("1", "module", legacy=True)
+    assert module.unwrap(RX64_WIRE + encode_frame(CASES[3][1], escaped=False)) == [(PAYLOAD, 0x11)]
+    assert module.counters.ignored == {0x80: 1}
+
+
+def test_bytes_count_as_sent_only_once_written() -> None:
+    framing = Framing("2", "ground", legacy=True)
+    wire = framing.wrap(b"payload")
+    assert (framing.counters.frames_out, framing.counters.bytes_out) == (0, 0)
+    framing.sent(len(wire))
+    assert (framing.counters.frames_out, framing.counters.bytes_out) == (1, len(wire))
 
 
 # -- XBee API: escaping, hand-worked --------------------------------------------------------
@@ -404,9 +487,11 @@ def test_stream_recovers_after_bit_flip(escaped: bool) -> None:
 
 def test_stream_counts_invalid_and_never_raises() -> None:
     unknown = b"\x7e\x00\x01\x42\xbd"  # good checksum, unknown API id
+    short = b"\x7e\x00\x02\x81\x00\x7e"  # good checksum, a 0x81 with 1 of its 4 header bytes
     dec = XBeeStreamDecoder(escaped=False)
-    assert dec.feed(unknown + GOLDEN) == [GOLDEN_FRAME]
-    assert dec.invalid == 1 and "0x42" in dec.last_error
+    assert dec.feed(unknown + short + GOLDEN) == [GOLDEN_FRAME]
+    assert dec.ignored == {0x42: 1}
+    assert dec.invalid == 1 and "0x81 Rx16Packet frame data is 2 bytes" in dec.last_error
     assert dec.feed("not bytes") == []  # type: ignore[arg-type]
 
 

@@ -24,10 +24,12 @@ from robot_link.radio._cobs import (
     encode_packet,
 )
 from robot_link.radio._xbee_api import (
+    FRAME_TYPES,
     FrameError,
     ModemStatus,
     ReceivePacket,
     Rx16Packet,
+    Rx64Packet,
     TransmitRequest,
     TransmitStatus,
     Tx16Request,
@@ -76,6 +78,7 @@ frames = st.one_of(
     st.builds(ReceivePacket, src64=u64, src16=u16, options=u8, payload=payloads),
     st.builds(Tx16Request, frame_id=u8, dest16=u16, options=u8, payload=payloads),
     st.builds(Rx16Packet, src16=u16, rssi=u8, options=u8, payload=payloads),
+    st.builds(Rx64Packet, src64=u64, rssi=u8, options=u8, payload=payloads),
     st.builds(Tx16Status, frame_id=u8, status=u8),
     st.builds(ModemStatus, status=u8),
 )
@@ -185,6 +188,8 @@ def test_fuzz_xbee_stream(escaped: bool) -> None:
                 assert decode_frame(encode_frame(frame, escaped=escaped), escaped=escaped) == frame
         dec.flush()
         assert dec.pending == 0
+        # frames of types we do not decode are counted by type, never as a known type
+        assert not set(dec.ignored) & set(FRAME_TYPES)
         # Valid frames between 0x7E-free noise, split anywhere: every frame comes back.
         clean = XBeeStreamDecoder(escaped=escaped)
         stream = b"".join(rng.randbytes(rng.randint(0, 5)).replace(b"\x7e", b"") + w for w in wires)

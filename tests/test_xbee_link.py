@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import os
 import select
+import struct
 import subprocess
 import sys
 import threading
@@ -273,3 +274,132 @@ def test_station_shows_the_radio_link(link):
     finally:
         station_link.close()
         link.relay.plug()
+
+
+# -- what a real 802.15.4 XBee sends besides 0x81 -----------------------------------------------
+
+
+def _api_frame(frame_data: bytes) -> bytes:
+    """An API mode 1 frame: 0x7E, length (big-endian), frame data, 0xFF - (sum & 0xFF)."""
+    return (
+        bytes([0x7E, len(frame_data) >> 8, len(frame_data) & 0xFF])
+        + frame_data
+        + bytes([0xFF - (sum(frame_data) & 0xFF)])
+    )
+
+
+def _telemetry_payload(seq: int) -> bytes:
+    """A TELEMETRY radio payload (docs/protocol.md) from raw fixed-point values: version 1,
+    type 0x01, seq, t 12.5 s = 12500 ms, mode 2 (hop), phase 1 (flight), flags 0, x 1234 mm,
+    z 456 mm, pitch 0, pitch rate 0, vx 500 mm/s, vz 0, leg 0.3 m = 30000 x 1e-5, tail 0,
+    hops 7, setpoint seq 0."""
+    raw = struct.pack(
+        "<BBHIBBBhhhhhhHhHH", 1, 0x01, seq, 12500, 2, 1, 0, 1234, 456, 0, 0, 500, 0, 30000, 0, 7, 0
+    )
+    assert len(raw) == 31
+    return raw
+
+
+def test_rx64_frames_deliver_telemetry_and_other_frames_are_counted_by_type():
+    """0x80 (a sender with MY = 0xFFFE) carries the robot's telemetry like 0x81; 0x88 AT
+    responses and 0x83 I/O samples are counted by type and shown in the station's HUD."""
+    from groundstation._hud import link_lines
+    from groundstation._link import RobotLink
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    os.set_blocking(master, False)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    adapter = _start(
+        ["xbee", "--serial", os.ttyname(slave), "--api-mode", "1", "--listen", endpoint]
+    )
+
+    def drain() -> None:  # the adapter's setpoints: keep its line from filling up
+        with contextlib.suppress(BlockingIOError):
+            while os.read(master, 4096):
+                pass
+
+    try:
+        with open_session(operator_side_config(connect=endpoint)) as session:
+            states: list[RobotState] = []
+            links: list[LinkStats] = []
+            session.declare_subscriber(
+                TOPICS.state, lambda s: states.append(decode(s.payload.to_bytes(), RobotState))
+            )
+            session.declare_subscriber(
+                TOPICS.link, lambda s: links.append(decode(s.payload.to_bytes(), LinkStats))
+            )
+            station_link = RobotLink(session, "salto")
+            deadline = time.monotonic() + 15
+            while not links:  # the adapter is up and we hear it
+                assert time.monotonic() < deadline and adapter.poll() is None, "no link stats"
+                drain()
+                time.sleep(0.05)
+            at_response = _api_frame(bytes([0x88, 0x01, 0x4D, 0x59, 0x00, 0xFF, 0xFE]))  # MY?
+            io_sample = _api_frame(bytes([0x83, 0x56, 0x78, 0x24, 0x00, 0x01, 0x00, 0x01, 0, 1]))
+            os.write(master, at_response * 3 + io_sample)
+            for seq in range(1, 6):
+                # 0x80: API id, 64-bit source 0013A200 40A1B2C3, RSSI 0x2D (-45 dBm), options 0
+                src64 = bytes([0x00, 0x13, 0xA2, 0x00, 0x40, 0xA1, 0xB2, 0xC3])
+                rx64 = _api_frame(
+                    bytes([0x80]) + src64 + bytes([0x2D, 0x00]) + _telemetry_payload(seq)
+                )
+                os.write(master, rx64)
+                time.sleep(0.02)
+
+            def counted() -> bool:
+                return bool(links) and links[-1].ignored_frames == 4 and len(states) == 5
+
+            while not counted():
+                assert time.monotonic() < deadline, (len(states), links[-1:])
+                drain()
+                time.sleep(0.05)
+            # the robot's telemetry arrived as state, field for field
+            st = states[-1]
+            assert (st.x, st.z, st.vx, st.hops) == pytest.approx((1.234, 0.456, 0.5, 7))
+            assert st.t == pytest.approx(12.5) and st.leg_length == pytest.approx(0.3)
+            stats = links[-1]
+            assert [(t.api_id, t.count) for t in stats.ignored_types] == [(0x88, 3), (0x83, 1)]
+            assert stats.rssi_dbm == -45.0 and stats.checksum_errors == 0
+            # and the station shows them
+            while (
+                station_link.status().radio is None
+                or not station_link.status().radio.ignored_frames
+            ):
+                assert time.monotonic() < deadline, "link stats at the station"
+                time.sleep(0.05)
+            lines = link_lines(station_link.status(), None, None)
+            assert "Ignored frames: 0x88 x3, 0x83 x1" in lines
+            radio = next(line for line in lines if line.startswith("Radio:"))
+            assert "RSSI -45 dBm" in radio
+            station_link.close()
+        assert adapter.poll() is None
+    finally:
+        adapter.terminate()
+        _, err = adapter.communicate(timeout=10)
+        os.close(master)
+        os.close(slave)
+    assert "Traceback" not in err, err
+
+
+def test_hud_lists_the_most_frequent_ignored_types_and_sums_the_rest():
+    from groundstation._hud import link_lines
+    from groundstation._link import LinkStatus
+    from robot_link.messages import FrameTypeCount
+
+    stats = LinkStats(
+        connected=True,
+        alive=True,
+        ignored_frames=12,
+        ignored_types=(
+            FrameTypeCount(api_id=0x88, count=5),
+            FrameTypeCount(api_id=0x8A, count=3),
+            FrameTypeCount(api_id=0x83, count=2),
+            FrameTypeCount(api_id=0x82, count=1),
+        ),
+    )
+    status = LinkStatus(True, 0.01, 100.0, 0, 0, stats)
+    lines = link_lines(status, None, None)
+    assert "Ignored frames: 0x88 x5, 0x8A x3, 0x83 x2, 0x82 x1, other types x1" in lines
+    quiet = LinkStatus(True, 0.01, 100.0, 0, 0, LinkStats(connected=True, alive=True))
+    assert not any(line.startswith("Ignored") for line in link_lines(quiet, None, None))

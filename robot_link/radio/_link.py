@@ -3,20 +3,25 @@ bytes in, payloads out (and back), so the adapter, the emulator and tests share 
 
 * API mode 1 / 2: the ground talks to its XBee in API frames: it sends Transmit Requests
   (0x10, or the legacy 802.15.4 0x01 with a 16-bit address) and receives Receive Packets
-  (0x90, or 0x81 with the RSSI) and Transmit Status (0x8B). The emulator plays the ground's
-  XBee module, the air and the robot at once, so it speaks the module's side of the same frames.
+  (0x90, or the legacy 0x81 / 0x80 with the RSSI: 0x80 when the robot's radio uses 64-bit
+  addressing) and Transmit Status (0x8B / 0x89). Any other frame the module sends (0x88 AT
+  Command Response, 0x83 I/O sample, 0x8A Modem Status, ...) carries no robot data: it is
+  counted in ``LinkCounters.ignored`` by type. The emulator plays the ground's XBee module,
+  the air and the robot at once, so it speaks the module's side of the same frames.
 * transparent: radios configured as a serial cable; payloads travel in COBS packets with a
   CRC-16, the same way in both directions.
 """
 
 from __future__ import annotations
 
+import collections
 from dataclasses import dataclass, field
 
 from ._cobs import CobsStreamDecoder, encode_packet
 from ._xbee_api import (
     ReceivePacket,
     Rx16Packet,
+    Rx64Packet,
     TransmitRequest,
     TransmitStatus,
     Tx16Request,
@@ -36,18 +41,31 @@ class LinkCounters:
     """What one end of the line has seen (cumulative)."""
 
     frames_in: int = 0
+    """Payloads received."""
     bytes_in: int = 0
+    """Bytes read from the line."""
     frames_out: int = 0
+    """Frames written to the line (counted by ``Framing.sent``, once the write succeeded)."""
     bytes_out: int = 0
+    """Bytes written to the line (likewise: a frame that was never written is not counted)."""
     checksum_errors: int = 0
     garbage_bytes: int = 0
     dropped_out: int = 0
     """Payloads not sent because the paced line was full."""
     rssi_dbm: float | None = None
-    """Signal strength of the last 0x81 frame, dBm (negative)."""
+    """Signal strength of the last 0x81 / 0x80 frame, dBm (negative)."""
     tx_failures: int = 0
     """Transmit Status frames reporting a failed delivery."""
+    ignored: dict[int, int] = field(default_factory=dict)
+    """Well-formed API frames that carry nothing for this end, by API id (e.g. ``{0x88: 3}``:
+    AT Command Responses; types the decoder does not know, and known ones this side has no
+    use for)."""
     extra: dict = field(default_factory=dict)
+
+    @property
+    def ignored_total(self) -> int:
+        """All ignored frames."""
+        return sum(self.ignored.values())
 
 
 class Framing:
@@ -77,11 +95,13 @@ class Framing:
             self._cobs = CobsStreamDecoder()
         else:
             self._xbee = XBeeStreamDecoder(escaped=api_mode == "2")
+            self._unused: collections.Counter[int] = collections.Counter()
+            """Frames of known types that carry nothing for this side, by API id."""
 
     def wrap(self, payload: bytes, *, rssi_dbm: float = -40.0, want_status: bool = False) -> bytes:
         """The bytes that carry ``payload`` from this end. Ground side: frame id 0 (the
         module then sends no Transmit Status, which would cost downlink bytes) unless
-        ``want_status``."""
+        ``want_status``. Nothing is counted here: call ``sent`` once the bytes are written."""
         if self.transparent:
             out = encode_packet(payload)
         elif self.side == "ground":
@@ -114,9 +134,12 @@ class Framing:
                     src64=0x0013A20000000001, src16=self.dest16, options=0x01, payload=payload
                 )
             out = encode_frame(frame, escaped=self.api_mode == "2")
-        self.counters.frames_out += 1
-        self.counters.bytes_out += len(out)
         return out
+
+    def sent(self, n_bytes: int, frames: int = 1) -> None:
+        """Count ``frames`` frames of ``n_bytes`` bytes in all as written to the line."""
+        self.counters.frames_out += frames
+        self.counters.bytes_out += n_bytes
 
     def transmit_status(self, frame_id: int, delivered: bool) -> bytes:
         """(module side) the status the module reports for a request with a frame id: 0x89
@@ -144,21 +167,23 @@ class Framing:
                 out.append((p, None))
             c.checksum_errors = self._cobs.crc_errors + self._cobs.framing_errors
         else:
+            ground = self.side == "ground"
             for frame in self._xbee.feed(data):
-                if isinstance(frame, TransmitStatus | Tx16Status):
+                if ground and isinstance(frame, Rx16Packet | Rx64Packet | ReceivePacket):
+                    if not isinstance(frame, ReceivePacket):
+                        c.rssi_dbm = -float(frame.rssi)
+                    out.append((frame.payload, None))
+                elif ground and isinstance(frame, TransmitStatus | Tx16Status):
                     failed = getattr(frame, "delivery_status", getattr(frame, "status", 0))
                     c.tx_failures += int(failed != 0)
-                    continue
-                if isinstance(frame, Rx16Packet):
-                    c.rssi_dbm = -float(frame.rssi)
-                ack = None
-                if isinstance(frame, TransmitRequest | Tx16Request) and frame.frame_id:
-                    ack = frame.frame_id
-                payload = getattr(frame, "payload", None)
-                if payload is not None:
-                    out.append((bytes(payload), ack))
+                elif not ground and isinstance(frame, TransmitRequest | Tx16Request):
+                    out.append((frame.payload, frame.frame_id or None))
+                else:  # e.g. 0x8A Modem Status: nothing for this end
+                    self._unused[frame.API_ID] += 1
             c.checksum_errors = self._xbee.checksum_errors
             c.garbage_bytes = self._xbee.garbage_bytes
+            if self._unused or self._xbee.ignored:
+                c.ignored = dict(self._xbee.ignored + self._unused)
         c.frames_in += len(out)
         return out
 

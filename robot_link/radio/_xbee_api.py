@@ -13,8 +13,14 @@ on the unescaped bytes. In mode 2 a raw 0x7E therefore only ever starts a frame;
 also appear inside a frame, so a mode-1 receiver can only resynchronise by trying the next 0x7E.
 
 The frame types are data (``FRAME_TYPES``: API id -> class, header layout). Units: addresses and
-ids are plain integers; ``Rx16Packet.rssi`` is the module's raw byte, the received power in -dBm
-(``rssi_dbm`` gives dBm, e.g. rssi 0x28 -> -40 dBm).
+ids are plain integers; ``Rx16Packet.rssi`` and ``Rx64Packet.rssi`` are the module's raw byte,
+the received power in -dBm (``rssi_dbm`` gives dBm, e.g. rssi 0x28 -> -40 dBm).
+
+Receive frames of the legacy 802.15.4 firmware: a module sends 0x81 (``Rx16Packet``) when the
+sender has a 16-bit address (its MY is not 0xFFFE) and 0x80 (``Rx64Packet``) when the sender
+uses 64-bit addressing (MY = 0xFFFE), so a receiver must take both. Frame types not in the
+table (0x88 AT Command Response, 0x83 I/O sample, ...) are counted by ``XBeeStreamDecoder`` in
+``ignored``, by type.
 
 Errors: constructing a frame with an out-of-range field raises ``ValueError``; ``encode_frame``
 raises ``FrameError`` on a payload over the limit; ``decode_frame`` raises only ``FrameError``;
@@ -23,6 +29,7 @@ raises ``FrameError`` on a payload over the limit; ``decode_frame`` raises only 
 
 from __future__ import annotations
 
+import collections
 import struct
 from dataclasses import dataclass, fields
 from typing import ClassVar
@@ -159,6 +166,27 @@ class Rx16Packet(_Frame):
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
+class Rx64Packet(_Frame):
+    """0x80 RX Packet with a 64-bit source (legacy 802.15.4): what a module sends instead of
+    0x81 when the sender uses 64-bit addressing (its MY = 0xFFFE).
+
+    Wire: API id 0x80, ``src64`` (8 bytes, big-endian), ``rssi``, ``options``, RF data.
+    ``rssi`` is the raw byte: received power in -dBm (0x28 = -40 dBm). ``options`` bit 1
+    address broadcast, bit 2 PAN broadcast."""
+
+    API_ID: ClassVar[int] = 0x80
+    src64: int
+    rssi: int = 0
+    options: int = 0
+    payload: bytes = b""
+
+    @property
+    def rssi_dbm(self) -> int:
+        """Received power in dBm (negative)."""
+        return -self.rssi
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
 class Tx16Status(_Frame):
     """0x89 TX Status (legacy 802.15.4), the answer to a 0x01 with ``frame_id`` != 0.
 
@@ -184,6 +212,7 @@ Frame = (
     | ReceivePacket
     | Tx16Request
     | Rx16Packet
+    | Rx64Packet
     | Tx16Status
     | ModemStatus
 )
@@ -252,6 +281,7 @@ FRAME_TYPES: dict[int, FrameLayout] = {
         _layout(ReceivePacket, (("src64", "Q"), ("src16", "H"), ("options", "B")), True),
         _layout(Tx16Request, (("frame_id", "B"), ("dest16", "H"), ("options", "B")), True),
         _layout(Rx16Packet, (("src16", "H"), ("rssi", "B"), ("options", "B")), True),
+        _layout(Rx64Packet, (("src64", "Q"), ("rssi", "B"), ("options", "B")), True),
         _layout(Tx16Status, (("frame_id", "B"), ("status", "B")), False),
         _layout(ModemStatus, (("status", "B"),), False),
     )
@@ -428,8 +458,11 @@ class XBeeStreamDecoder:
       a frame; mode 1: a bad checksum where a valid frame starts inside the bad one's span);
     - ``garbage_bytes``: bytes outside any frame (before a 0x7E, after a frame, or a 0x7E whose
       length field is 0 or longer than ``max_payload`` allows);
-    - ``invalid``: frames with a good checksum that do not decode (unknown API id, too short for
-      their type, payload over ``max_payload``); ``last_error`` says why.
+    - ``invalid``: frames of a known type with a good checksum that do not decode (too short
+      for their type, payload over ``max_payload``); ``last_error`` says why;
+    - ``ignored``: well-formed frames (good checksum) of a type not in ``FRAME_TYPES``, by API
+      id (e.g. ``{0x88: 3, 0x83: 1}``: AT Command Responses, I/O samples); not errors, but
+      nothing of theirs is returned.
 
     ``max_payload`` bounds the length field (``max_payload + MAX_HEADER``), so a corrupted
     length cannot make the decoder wait for up to 64 KiB. Mode 1 note: a 0x7E inside a frame is
@@ -450,6 +483,7 @@ class XBeeStreamDecoder:
         self.garbage_bytes = 0
         self.truncated = 0
         self.invalid = 0
+        self.ignored: collections.Counter[int] = collections.Counter()
         self.last_error = ""
         self._buf = bytearray()
 
@@ -511,6 +545,9 @@ class XBeeStreamDecoder:
         return nxt
 
     def _emit(self, data: bytes, out: list[Frame]) -> None:
+        if data[0] not in FRAME_TYPES:  # a frame of a type we do not decode: count its type
+            self.ignored[data[0]] += 1
+            return
         try:
             frame = decode_frame_data(data, max_payload=self.max_payload)
         except FrameError as exc:

@@ -37,6 +37,7 @@ from robot_link import (
     encode,
 )
 from robot_link.command_inbox import CommandInbox
+from robot_link.messages import IGNORED_TYPES_SHOWN, FrameTypeCount
 from robot_link.onboard import Brain, BrainParams, Target
 from robot_link.onboard.remote import GroundPlanner
 from robot_link.onboard.supervisor import SafetyParams, Supervisor
@@ -52,20 +53,44 @@ from robot_link.radio._payloads import (
     decode_radio,
     encode_radio,
 )
+from robot_link.radio._serial import serial_error_reason, serial_open_problem
 
 __all__ = ["SerialLink", "XBeeAdapter", "run_xbee"]
 
 
 class SerialLink:
-    """A serial port that survives being unplugged: a reader thread reopens it every
-    ``retry_s`` while it is gone; payloads go to a queue, writes fail softly."""
+    """A serial port that may be missing at the start and may disappear later (USB unplugged):
+    a reader thread opens it, and retries every ``retry_s`` while it cannot; payloads go to a
+    queue; writes fail softly and only bytes really written count as sent.
 
-    def __init__(self, port: str, baud: int, framing: Framing, *, retry_s: float = 0.3):
+    What happens to the port is said on stderr, one line per change, never once per retry::
+
+        hopper xbee: serial port /dev/ttyUSB0 not found; retrying every 0.5 s
+        hopper xbee: serial port /dev/ttyUSB0 open
+        hopper xbee: serial port /dev/ttyUSB0 lost (device disconnected?)
+        hopper xbee: serial port /dev/ttyUSB0 reopened
+
+    ``problem`` is why the port is not open right now ('' while it is), for the link stats."""
+
+    def __init__(
+        self,
+        port: str,
+        baud: int,
+        framing: Framing,
+        *,
+        retry_s: float = 0.5,
+        name: str = "hopper xbee",
+    ):
         self.port, self.baud, self.framing, self.retry_s = port, baud, framing, retry_s
+        self.name = name
         self.inbox: collections.deque[bytes] = collections.deque(maxlen=512)
         self.connected = False
         self.reopens = 0
+        self.problem = f"serial port {port} not opened yet"
         self.last_error = ""
+        self.unsent = 0
+        """Payloads not written because the port was not open."""
+        self._said = ""
         self._ser: serial.Serial | None = None
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -74,72 +99,105 @@ class SerialLink:
     def start(self) -> None:
         self._thread.start()
 
+    def _say(self, text: str) -> None:
+        print(f"{self.name}: {text}", file=sys.stderr, flush=True)
+
     def _open(self) -> None:
         # a write that cannot drain within 50 ms is dropped (counted), never a hang
-        self._ser = serial.Serial(self.port, self.baud, timeout=0.02, write_timeout=0.05)
+        ser = serial.Serial(self.port, self.baud, timeout=0.02, write_timeout=0.05)
+        with self._lock:
+            self._ser = ser
         self.connected = True
+        self.problem = ""
 
-    def _close(self, why: str) -> None:
+    def _close(self, why: str, *, quiet: bool = False) -> None:
         with self._lock:
             if self._ser is not None:
                 with contextlib.suppress(OSError, serial.SerialException):
                     self._ser.close()
             self._ser = None
-        if self.connected:
-            print(
-                f"xbee: serial link lost ({why}); reopening {self.port}",
-                file=sys.stderr,
-                flush=True,
-            )
-        self.connected = False
+            was_connected, self.connected = self.connected, False
         self.last_error = why
+        if was_connected:
+            self.problem = f"serial port {self.port} lost ({why})"
+            if not quiet:
+                self._say(self.problem)
+                self._said = ""  # the next problem opening it is news again
+
+    def _try_open(self, opened_before: bool) -> bool:
+        try:
+            self._open()
+        except (OSError, serial.SerialException, ValueError) as exc:
+            problem = serial_open_problem(self.port, exc)
+            self.problem = self.last_error = problem
+            if problem != self._said:
+                self._say(f"{problem}; retrying every {self.retry_s:g} s")
+                self._said = problem
+            return False
+        if opened_before:
+            self.reopens += 1
+        self._say(f"serial port {self.port} {'reopened' if opened_before else 'open'}")
+        self._said = ""
+        return True
 
     def _run(self) -> None:
-        first = True
+        opened_before = False
         while not self._stop.is_set():
-            if self._ser is None:
-                try:
-                    self._open()
-                    if not first:
-                        self.reopens += 1
-                        print(
-                            f"xbee: serial port {self.port} reopened", file=sys.stderr, flush=True
-                        )
-                    first = False
-                except (OSError, serial.SerialException) as exc:
-                    self.last_error = str(exc)
+            ser = self._ser
+            if ser is None:
+                if not self._try_open(opened_before):
                     self._stop.wait(self.retry_s)
                     continue
+                opened_before = True
+                continue
             try:
-                data = self._ser.read(4096)
+                data = ser.read(4096)
             except (OSError, serial.SerialException, TypeError, AttributeError) as exc:
-                self._close(str(exc))
+                if not self._stop.is_set():
+                    self._close(_read_error_text(exc))
+                continue
+            except Exception as exc:  # a bug guard: the link thread must not die silently
+                self._say(f"serial reader failed: {exc!r}; reopening the port")
+                self._close(repr(exc), quiet=True)
+                self._stop.wait(self.retry_s)
                 continue
             if data:
                 for payload, _ in self.framing.unwrap(data):
                     self.inbox.append(payload)
 
     def write(self, payload: bytes) -> bool:
+        """Write one payload; False (and nothing counted as sent) if it was not written."""
         wire = self.framing.wrap(payload)
         with self._lock:
             ser = self._ser
             if ser is None:
+                self.unsent += 1
                 return False
             try:
-                ser.write(wire)
-                return True
+                n = ser.write(wire)
             except serial.SerialTimeoutException:
                 self.framing.counters.dropped_out += 1
                 return False
             except (OSError, serial.SerialException) as exc:
-                err = str(exc)
+                err = _read_error_text(exc)
+            else:
+                self.framing.sent(len(wire) if n is None else n)
+                return True
         self._close(err)
         return False
 
     def close(self) -> None:
         self._stop.set()
         self._thread.join(timeout=2)
-        self._close("closed")
+        self._close("closed", quiet=True)
+
+
+def _read_error_text(exc: BaseException) -> str:
+    """pyserial's words for a port gone away, shortened."""
+    text = str(exc)
+    if "returned no data" in text:
+        return "device disconnected?"
+    return serial_error_reason(exc) if getattr(exc, "errno", None) else text
 
 
 class XBeeAdapter:
@@ -249,8 +307,9 @@ class XBeeAdapter:
         self.planner.brain.set_footholds(self._footholds if following else [])
         self.planner.hopping = self.supervisor.mode in (Mode.HOP, Mode.FOOTHOLDS)
         if self.protocol == "salto1p":
-            self._salto1p_mode(cmd.mode)
-            self._ack(cmd, True, decision.mode, decision.reason + " (salto1p: not acknowledged)")
+            sent = self._salto1p_mode(cmd.mode)
+            note = " (salto1p: not acknowledged)" if sent else f" (not sent: {self.link.problem})"
+            self._ack(cmd, sent, decision.mode, decision.reason + note)
             return
         # the robot's firmware holds the e-stop and the mode: ask it, acknowledge its answer
         radio_req = {ModeRequest.FOOTHOLDS: ModeRequest.HOP}.get(cmd.mode, cmd.mode)
@@ -272,12 +331,10 @@ class XBeeAdapter:
             if tries >= 5:
                 del self._pending_modes[seq]
                 self._pending_req.pop(seq, None)
-                self._ack(
-                    cmd,
-                    False,
-                    self.supervisor.mode,
-                    "the robot did not acknowledge (radio link down?)",
-                )
+                why = "the robot did not acknowledge (radio link down?)"
+                if not self.link.connected:
+                    why = f"not sent: {self.link.problem}"
+                self._ack(cmd, False, self.supervisor.mode, why)
                 continue
             self._radio_mode(seq, self._pending_req[seq])
 
@@ -289,7 +346,11 @@ class XBeeAdapter:
                 msg, f = decode_radio(payload)
             except RadioError as exc:
                 self.bad_messages += 1
-                print(f"xbee: dropped a bad radio payload: {exc}", file=sys.stderr, flush=True)
+                print(
+                    f"hopper xbee: dropped a bad radio payload: {exc}",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 continue
             if msg is TELEMETRY:
                 self._on_telemetry(f)
@@ -368,13 +429,14 @@ class XBeeAdapter:
         )
 
     # --- salto1p ---------------------------------------------------------------------------
-    def _salto1p_mode(self, req: ModeRequest) -> None:
+    def _salto1p_mode(self, req: ModeRequest) -> bool:
+        """Send what the firmware knows for ``req``; False if nothing could be written."""
         if req in (ModeRequest.HOP, ModeRequest.FOOTHOLDS, ModeRequest.CLEAR_ESTOP):
-            if req is not ModeRequest.CLEAR_ESTOP:
-                self.link.write(_salto1p.start_payload())
-        else:  # stop: never acknowledged by that firmware, so it is sent three times
-            for _ in range(3):
-                self.link.write(_salto1p.stop_payload())
+            if req is ModeRequest.CLEAR_ESTOP:
+                return True  # that firmware has no e-stop to clear: nothing to send
+            return self.link.write(_salto1p.start_payload())
+        # stop: never acknowledged by that firmware, so it is sent three times
+        return sum(self.link.write(_salto1p.stop_payload()) for _ in range(3)) > 0
 
     # --- the loop ------------------------------------------------------------------------------
     _clamped = False
@@ -415,6 +477,7 @@ class XBeeAdapter:
             "bytes_out": c.bytes_out,
         }
         self._rates = rates
+        ignored = sorted(c.ignored.items(), key=lambda kv: (-kv[1], kv[0]))
         self._pub["link"].put(
             encode(
                 LinkStats(
@@ -430,6 +493,12 @@ class XBeeAdapter:
                     rssi_dbm=c.rssi_dbm or 0.0,
                     rtt_ms=self.rtt_ms,
                     reopens=self.link.reopens,
+                    ignored_frames=min(c.ignored_total, 0xFFFFFFFF),
+                    ignored_types=tuple(
+                        FrameTypeCount(api_id=k, count=min(n, 0xFFFFFFFF))
+                        for k, n in ignored[:IGNORED_TYPES_SHOWN]
+                    ),
+                    serial_error="" if self.link.connected else self.link.problem[:255],
                 )
             )
         )
@@ -458,7 +527,7 @@ class XBeeAdapter:
             alive = self.alive
             if alive != was_alive and self.protocol == "hopper":
                 print(
-                    f"xbee: robot telemetry {'ALIVE' if alive else 'LOST'}",
+                    f"hopper xbee: robot telemetry {'ALIVE' if alive else 'LOST'}",
                     file=sys.stderr,
                     flush=True,
                 )
@@ -478,27 +547,38 @@ def run_xbee(args: argparse.Namespace) -> int:
     from robot_link import open_session, robot_side_config
 
     sys.setswitchinterval(0.0005)
+
+    def fail(text: str) -> int:
+        print(f"hopper xbee: error: {text}", file=sys.stderr, flush=True)
+        return 2
+
     legacy = args.protocol == "salto1p" or args.frames == "16"
     if args.protocol == "salto1p" and args.api_mode == "transparent":
-        print(
-            "hopper xbee: error: --protocol salto1p needs API frames (--api-mode 1 or 2)",
-            file=sys.stderr,
-        )
-        return 2
-    framing = Framing(args.api_mode, "ground", dest16=int(args.dest, 0), legacy=legacy)
+        return fail("--protocol salto1p needs API frames (--api-mode 1 or 2)")
+    try:
+        dest16 = int(args.dest, 0)
+    except ValueError:
+        dest16 = -1
+    if not 0 <= dest16 <= 0xFFFF:
+        return fail(f"--dest {args.dest!r} is not a 16-bit address (e.g. 0x0001, 0xFFFE)")
+    try:
+        serial.Serial().baudrate = args.baud
+    except ValueError as exc:
+        return fail(f"--baud {args.baud}: {exc}")
+    framing = Framing(args.api_mode, "ground", dest16=dest16, legacy=legacy)
     link = SerialLink(args.serial, args.baud, framing)
     cfg = robot_side_config(listen=args.listen, connect=args.connect, config_file=args.zenoh_config)
     with open_session(cfg) as session:
         adapter = XBeeAdapter(
             session, link, robot=args.robot, protocol=args.protocol, controller=args.controller
         )
-        link.start()
         print(
             f"XBee adapter: robot {args.robot!r} on {args.serial} at {args.baud} baud, "
             f"api mode {args.api_mode}, protocol {args.protocol}, listening on "
             f"{args.listen or 'tcp/127.0.0.1:7447'}",
             flush=True,
         )
+        link.start()
         try:
             adapter.run()
         finally:
