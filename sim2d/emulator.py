@@ -36,6 +36,7 @@ from robot_link.radio import (
     decode_radio,
     encode_radio,
 )
+from robot_link.radio._serial import serial_error_reason
 
 __all__ = ["Emulator", "run_emulate"]
 
@@ -120,9 +121,26 @@ class Emulator:
 
     def _write(self, data: bytes) -> None:
         try:
-            os.write(self.fd, data)
+            n = os.write(self.fd, data)
+        except BlockingIOError:  # the line's buffer is full: this frame is lost on the air
+            self.dropped_out += 1
+            return
         except OSError as exc:  # the other end went away: keep the robot running
-            self.read_error = str(exc)
+            self._line_error(exc)
+            return
+        self.framing.sent(n)
+
+    def _line_error(self, exc: OSError | None) -> None:
+        """Say once when the serial line starts failing (or fails differently), and once when
+        bytes arrive again (``exc`` None)."""
+        text = None if exc is None else serial_error_reason(exc)
+        if text == self.read_error:
+            return
+        if text is not None:
+            print(f"hopper emulate: serial line error: {text}", file=sys.stderr, flush=True)
+        elif self.read_error is not None:
+            print("hopper emulate: serial line working again", file=sys.stderr, flush=True)
+        self.read_error = text
 
     def _pump_in(self) -> None:
         try:
@@ -130,8 +148,10 @@ class Emulator:
         except BlockingIOError:
             return
         except OSError as exc:
-            self.read_error = str(exc)
+            self._line_error(exc)
             return
+        if data and self.read_error is not None:
+            self._line_error(None)
         data = self.air.damage(data) if data else data
         if not data:
             return
@@ -294,19 +314,46 @@ class Emulator:
                 start_wall = time.perf_counter() - (self.sim.t - start_sim)
 
 
+def _fail(text: str) -> int:
+    print(f"hopper emulate: error: {text}", file=sys.stderr, flush=True)
+    return 2
+
+
 def run_emulate(args: argparse.Namespace) -> int:
+    """Run the emulated robot until Ctrl-C or SIGTERM. Bad arguments (a serial port that
+    does not open, an unknown scenario, a bad baud rate) give one ``hopper emulate: error:``
+    line and exit status 2 before anything starts."""
+    import serial
+
     from robot_link import open_session, robot_side_config
+    from sim2d import SCENARIOS
 
     sys.setswitchinterval(0.0005)
+    if args.scenario not in SCENARIOS:
+        known = ", ".join(sorted(SCENARIOS))
+        return _fail(f"unknown scenario {args.scenario!r}; known: {known}")
+    try:
+        serial.Serial().baudrate = args.baud
+    except ValueError as exc:
+        return _fail(f"--baud {args.baud}: {exc}")
+    for name in ("loss", "bitflip"):
+        if not 0.0 <= getattr(args, name) <= 1.0:
+            return _fail(f"--{name} {getattr(args, name)} is not a probability in 0..1")
+    if not args.latency >= 0.0:
+        return _fail(f"--latency {args.latency} ms must be >= 0")
+    if not args.telemetry_hz > 0.0:
+        return _fail(f"--telemetry-hz {args.telemetry_hz} must be > 0")
+    port = None
     if args.pty:
         master, slave = os.openpty()
         tty.setraw(slave)  # no line discipline: bytes pass as they are
         print(f"SERIAL {os.ttyname(slave)}", flush=True)
         fd = master
     else:
-        import serial
-
-        port = serial.Serial(args.serial, args.baud, timeout=0)
+        try:
+            port = serial.Serial(args.serial, args.baud, timeout=0)
+        except (OSError, serial.SerialException) as exc:
+            return _fail(f"serial port {args.serial}: {serial_error_reason(exc)}")
         fd = port.fileno()
     air = _Air(args.loss, args.bitflip, args.latency / 1000.0, args.seed + 99)
     # the adapter (`hopper xbee`) is the robot's Zenoh face; the emulator only adds Truth,
@@ -338,4 +385,6 @@ def run_emulate(args: argparse.Namespace) -> int:
             emu.run()
         finally:
             truth_pub.undeclare()
+            if port is not None:
+                port.close()
     return 0
