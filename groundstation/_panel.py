@@ -33,6 +33,7 @@ class PanelHost(Protocol):
 
     def send_mode(self, client_id: int, request: ModeRequest) -> None: ...
 
+
 MODE_BUTTONS = (
     ("Stand", ModeRequest.STAND, "Stop hopping and stand"),
     ("Hop", ModeRequest.HOP, "Hop (in place unless driven)"),

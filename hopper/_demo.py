@@ -53,6 +53,21 @@ def _stop_all(children: list[subprocess.Popen], grace_s: float = 2.0) -> None:
 
 def run_demo(args: argparse.Namespace) -> int:
     """Start sim + station, open the page, wait for Ctrl-C/SIGTERM or a child's exit."""
+    from sim2d import SCENARIOS  # validate before starting anything
+
+    if args.scenario not in SCENARIOS:
+        known = ", ".join(sorted(SCENARIOS))
+        print(
+            f"hopper demo: error: unknown scenario {args.scenario!r}; known: {known}",
+            file=sys.stderr,
+        )
+        return 2
+    from hopper._run import web_port_problem
+
+    problem = web_port_problem("127.0.0.1", args.port)
+    if problem:
+        print(f"hopper demo: error: {problem}", file=sys.stderr)
+        return 2
     sim_args = ["sim", "--robot", args.robot, "--scenario", args.scenario]
     sim_args += ["--seed", str(args.seed), "--listen", args.listen]
     sim_args += ["--controller", args.controller, "--estimation", args.estimation]
@@ -79,16 +94,13 @@ def run_demo(args: argparse.Namespace) -> int:
             time.sleep(0.2)
         failed = [c for c in children if c.returncode not in (None, 0)]
         if failed:
-            print(
-                f"hopper demo: a child exited with code {failed[0].returncode}; stopping",
-                file=sys.stderr,
-            )
-            return 1
+            code = failed[0].returncode
+            print(f"hopper demo: error: a child exited with code {code}; stopping", file=sys.stderr)
+            return 2 if code == 2 else 1
         return 0
     except KeyboardInterrupt:
         return 130
     finally:
-        # Ignore further Ctrl-C while tearing down so no child is orphaned.
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        # Further Ctrl-C while tearing down is ignored (hopper.cli's handler interrupts
+        # once), so no child is orphaned.
         _stop_all(children)

@@ -4,8 +4,10 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import math
+import socket
 import sys
 
 from robot_link import open_session, operator_side_config, robot_side_config
@@ -51,6 +53,22 @@ def run_sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def web_port_problem(host: str, port: int) -> str | None:
+    """Why the station could not serve on HOST:PORT (None if it can): checked before viser
+    starts, because viser would quietly serve on the next port instead."""
+    if port == 0:
+        return None
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind((host, port))
+        except OSError as exc:
+            if exc.errno == errno.EADDRINUSE:
+                return f"port {port} is in use (another station?); choose --port, or --port 0"
+            return f"cannot serve on {host}:{port}: {exc.strerror or exc}"
+    return None
+
+
 def run_station(args: argparse.Namespace) -> int:
     """Serve the ground station page until Ctrl-C or SIGTERM.
 
@@ -64,6 +82,10 @@ def run_station(args: argparse.Namespace) -> int:
         print("hopper station: error: --cert and --key go together", file=sys.stderr)
         return 2
     tls = bool(args.cert)
+    problem = web_port_problem(args.host, args.port)
+    if problem:
+        print(f"hopper station: error: {problem}", file=sys.stderr)
+        return 2
     warning = exposure_warning(args.host, tls)
     if warning:
         print(warning, file=sys.stderr, flush=True)
@@ -76,6 +98,12 @@ def run_station(args: argparse.Namespace) -> int:
         station = GroundStation(session, robot=args.robot, host=host, port=port)
         relay = None
         try:
+            if not tls and port != 0 and station.server.get_port() != port:
+                # viser quietly takes the next free port: a second station there would be a
+                # second pilot of the same robot, which nobody asked for.
+                msg = f"port {port} is in use (another station?); choose --port, or --port 0"
+                print(f"hopper station: error: {msg}", file=sys.stderr)
+                return 2
             url = station.url
             if tls:
                 try:
@@ -95,30 +123,52 @@ def run_station(args: argparse.Namespace) -> int:
     return 0
 
 
-def _json_safe(value: object) -> object:
-    """NaN/inf are not JSON: report them as null."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
+def json_safe(value: object) -> object:
+    """VALUE ready for JSON: floats rounded to 6 decimals (no ``5.7250000000000005``),
+    NaN/inf as null, through lists and dicts."""
     if isinstance(value, float):
-        return round(value, 6)
+        return round(value, 6) if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
     return value
 
 
 def run_experiment(args: argparse.Namespace) -> int:
-    """Run one experiment; progress lines first, the result (JSON with --json) last."""
+    """Run one experiment: progress on stderr; on stdout only the result (one JSON line with
+    --json, the Markdown table with ``all --markdown``, else one line per key)."""
     from sim2d.experiments import EXPERIMENTS
 
     result = EXPERIMENTS[args.experiment].run(args)
-    if args.json:
-        print(json.dumps({k: _json_safe(v) for k, v in result.items()}), flush=True)
+    table = result.pop("markdown", None)
+    if getattr(args, "markdown", False) and table is not None:
+        print(table, flush=True)
+    elif args.json:
+        print(json.dumps(json_safe(result)), flush=True)
     else:
         for key, value in result.items():
-            print(f"{key:24s} {_json_safe(value)}")
+            print(f"{key:24s} {json_safe(value)}")
+    return 0
+
+
+def run_fit_raibert(args: argparse.Namespace) -> int:
+    """``hopper fit-raibert``: the two lookup tables (JSON with --json)."""
+    from sim2d.fit_raibert import format_tables, measure_tables
+
+    res = measure_tables(args.seed)
+    print(json.dumps(json_safe(res)) if args.json else format_tables(res), flush=True)
     return 0
 
 
 def run_bench(args: argparse.Namespace) -> int:
     """``hopper bench``: one JSON object with --json, else one aligned line per number."""
+    if args.what == "soak":  # minute-by-minute rows, not one number per key
+        from benches.soak import bench_soak, format_soak
+
+        report = bench_soak(minutes=args.minutes)
+        print(json.dumps(report) if args.json else format_soak(report))
+        return 0
     from benches import run_benches
 
     results = run_benches(args.what, seconds=args.seconds, port=args.port)

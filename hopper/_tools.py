@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import itertools
 import json
 import math
@@ -14,8 +15,11 @@ from typing import Any
 import zenoh
 
 from robot_link import (
+    Ack,
     DecodeError,
     MessageError,
+    ModeCommand,
+    VelocityCommand,
     decode,
     encode,
     from_json_dict,
@@ -24,6 +28,7 @@ from robot_link import (
     operator_side_config,
     to_json_dict,
 )
+from robot_link.onboard.supervisor import SafetyParams
 
 EXIT_BAD_INPUT = 2
 
@@ -32,9 +37,22 @@ def _session_config(args: argparse.Namespace) -> zenoh.Config:
     return operator_side_config(connect=args.connect, config_file=args.zenoh_config)
 
 
-def _fail(message: str, code: int = EXIT_BAD_INPUT) -> int:
-    print(f"hopper: error: {message}", file=sys.stderr, flush=True)
+def _fail(command: str, message: str, code: int = EXIT_BAD_INPUT) -> int:
+    print(f"hopper {command}: error: {message}", file=sys.stderr, flush=True)
     return code
+
+
+def check_echo_key(key: str) -> None:
+    """Raise :class:`MessageError` unless KEY can carry hopper messages: a known
+    ``hopper/ROBOT/TOPIC`` (or ``.../info``), or a key expression with wildcards under
+    ``hopper/``."""
+    if key.endswith("/info") and key.count("/") == 2 and key.startswith("hopper/"):
+        return
+    if "*" in key:
+        if not (key.startswith("hopper/") or key in ("**", "hopper/**")):
+            raise MessageError(f"{key!r} matches no hopper key (they start with hopper/)")
+        return
+    message_type_for_key(key)
 
 
 def _format_line(msg: Any, as_json: bool) -> str:
@@ -50,7 +68,11 @@ def _format_line(msg: Any, as_json: bool) -> str:
 def run_echo(args: argparse.Namespace) -> int:
     """Subscribe to ``args.key`` and print each decoded message on its own line."""
     if args.count is not None and args.count < 1:
-        return _fail("--count must be at least 1")
+        return _fail("echo", "--count must be at least 1")
+    try:
+        check_echo_key(args.key)
+    except MessageError as exc:
+        return _fail("echo", str(exc))
     if args.key.endswith("/info"):
         return _echo_info(args)
     samples: queue.SimpleQueue[tuple[str, bytes]] = queue.SimpleQueue()
@@ -80,15 +102,32 @@ def run_echo(args: argparse.Namespace) -> int:
                 received += 1
         finally:
             sub.undeclare()
+        hint = "" if received else _silence_hint(session, args.key)
     if args.count is not None and received < args.count:
         return _fail(
+            "echo",
             f"timeout: {received} of {args.count} messages on {args.key} in {args.timeout} s"
-            + ("" if received else " (is the robot side running? try `hopper demo`)"),
+            + hint,
             code=1,
         )
     if args.count is None and received == 0:
-        return _fail(f"timeout: nothing on {args.key} in {args.timeout} s", code=1)
+        return _fail("echo", f"timeout: nothing on {args.key} in {args.timeout} s{hint}", code=1)
     return 0
+
+
+def _silence_hint(session: zenoh.Session, key: str) -> str:
+    """Why nothing may have arrived: no robot side at all, or one that is up but silent."""
+    parts = key.split("/")
+    robot = parts[1] if len(parts) > 1 and parts[0] == "hopper" and parts[1] else "*"
+    alive = [
+        str(r.ok.key_expr)
+        for r in session.liveliness().get(f"hopper/{robot}/alive", timeout=0.5)
+        if r.ok is not None
+    ]
+    if not alive:
+        return " (no robot side is up: start one, e.g. `hopper demo` or `hopper sim`)"
+    names = ", ".join(sorted(a.split("/")[1] for a in alive))
+    return f" (robot side {names} is up but sent nothing on this key: check its output)"
 
 
 def _echo_info(args: argparse.Namespace) -> int:
@@ -102,7 +141,7 @@ def _echo_info(args: argparse.Namespace) -> int:
                     print(text if args.json else json.dumps(json.loads(text), indent=2))
                     return 0
             time.sleep(0.2)  # not connected yet, or no queryable yet
-    return _fail(f"timeout: no answer from {args.key} in {timeout} s", code=1)
+    return _fail("echo", f"timeout: no answer from {args.key} in {timeout} s", code=1)
 
 
 def _reject_constant(name: str) -> float:
@@ -135,14 +174,16 @@ def _field_names(cls: type) -> set[str]:
 def run_pub(args: argparse.Namespace) -> int:
     """Publish the message built from ``args.json`` once, or at ``--rate`` for ``--duration``."""
     if args.rate is not None and not (math.isfinite(args.rate) and args.rate > 0):
-        return _fail("--rate must be a positive number of Hz")
+        return _fail("pub", "--rate must be a positive number of Hz")
     if args.duration is not None and args.rate is None:
-        return _fail("--duration needs --rate")
+        return _fail("pub", "--duration needs --rate")
     try:
         msg = parse_message(args.key, args.json, seq=1)  # validate before connecting
     except MessageError as exc:
-        return _fail(str(exc))
+        return _fail("pub", str(exc))
     with open_session(_session_config(args)) as session:
+        if isinstance(msg, VelocityCommand):
+            _warn_clamps(session, args.key, msg)
         pub = session.declare_publisher(args.key)
         deadline = time.monotonic() + 3.0
         while not pub.matching_status.matching and time.monotonic() < deadline:
@@ -150,8 +191,10 @@ def run_pub(args: argparse.Namespace) -> int:
         if not pub.matching_status.matching:
             print(f"hopper pub: warning: no subscriber for {args.key} (yet)", file=sys.stderr)
         if args.rate is None:
+            if isinstance(msg, ModeCommand):
+                return _put_and_print_ack(session, pub, args.key, msg)
             pub.put(encode(msg))
-            if "cmd/velocity" in args.key:
+            if isinstance(msg, VelocityCommand):
                 print(
                     "hopper pub: note: the robot hops in place 0.3 s after the last velocity "
                     "command; use --rate 20 to keep it moving",
@@ -170,3 +213,74 @@ def run_pub(args: argparse.Namespace) -> int:
             time.sleep(max(0.0, start + (n + 1) * period - time.monotonic()))
         time.sleep(0.05)
     return 0
+
+
+ACK_WAIT_S = 2.0
+"""How long ``hopper pub`` waits for the robot's Ack of a mode command, s."""
+
+
+def _robot_key(key: str, suffix: str) -> str:
+    """``hopper/ROBOT/SUFFIX`` for the robot of KEY (``hopper/ROBOT/...``)."""
+    return "/".join(key.split("/")[:2] + [suffix])
+
+
+def _put_and_print_ack(
+    session: zenoh.Session, pub: zenoh.Publisher, key: str, msg: ModeCommand
+) -> int:
+    """Send a mode command and print the robot's answer: exit 0 if accepted, 1 if refused or
+    unanswered (the command may still have arrived: the robot side may be down)."""
+    acks: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+    sub = session.declare_subscriber(
+        _robot_key(key, "ack"), lambda s: acks.put(s.payload.to_bytes())
+    )
+    try:
+        pub.put(encode(msg))
+        deadline = time.monotonic() + ACK_WAIT_S
+        while (remaining := deadline - time.monotonic()) > 0:
+            try:
+                ack = decode(acks.get(timeout=remaining))
+            except queue.Empty:
+                break
+            except DecodeError:
+                continue
+            if isinstance(ack, Ack) and ack.command_seq == msg.seq:
+                verdict = "accepted" if ack.accepted else "refused"
+                reason = f" ({ack.reason})" if ack.reason else ""
+                print(
+                    f"Ack: {msg.mode.name.lower()} {verdict}, mode {ack.mode.name.lower()}{reason}",
+                    flush=True,
+                )
+                return 0 if ack.accepted else 1
+    finally:
+        sub.undeclare()
+    return _fail("pub", f"no Ack from the robot in {ACK_WAIT_S:g} s (is it running?)", code=1)
+
+
+def _robot_limits(session: zenoh.Session, key: str) -> dict[str, float]:
+    """The robot's command limits from its ``info`` (the defaults if it does not answer)."""
+    limits = {"vx_max": SafetyParams.vx_max, "vz_min": SafetyParams.vz_min}
+    limits["vz_max"] = SafetyParams.vz_max
+    for reply in session.get(_robot_key(key, "info"), timeout=1.0):
+        if reply.ok is not None:
+            with contextlib.suppress(ValueError, KeyError, TypeError):  # an odd info: defaults
+                limits |= json.loads(reply.ok.payload.to_bytes())["limits"]
+            break
+    return limits
+
+
+def _warn_clamps(session: zenoh.Session, key: str, msg: VelocityCommand) -> None:
+    """Say which values the robot will clamp to its limits (it clamps, and reports it)."""
+    lim = _robot_limits(session, key)
+    vx = min(max(msg.vx, -lim["vx_max"]), lim["vx_max"])
+    vz = min(max(msg.vz, lim["vz_min"]), lim["vz_max"])
+    for name, value, kept, allowed in (
+        ("vx", msg.vx, vx, f"|vx| <= {lim['vx_max']:g} m/s"),
+        ("vz", msg.vz, vz, f"{lim['vz_min']:g} <= vz <= {lim['vz_max']:g} m/s"),
+    ):
+        if kept != value:
+            print(
+                f"hopper pub: warning: {name} {value:g} m/s is outside the robot's limits "
+                f"({allowed}): it will be clamped to {kept:g} m/s",
+                file=sys.stderr,
+                flush=True,
+            )

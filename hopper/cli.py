@@ -14,6 +14,40 @@ from collections.abc import Sequence
 from robot_link import DEFAULT_ENDPOINT, DEFAULT_ROBOT, SessionError
 
 
+class _HelpFormatter(argparse.HelpFormatter):
+    """Every option's help ends with its default, unless it says it already."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if (
+            action.option_strings
+            and "default" not in text
+            and default is not None
+            and default is not False
+            and default != argparse.SUPPRESS
+        ):
+            text += f" (default {default})"
+        return text
+
+
+class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        kwargs.setdefault("formatter_class", _HelpFormatter)
+        super().__init__(*args, **kwargs)
+
+
+def _port(text: str) -> int:
+    """An argparse type: a TCP port, 0 meaning any free one."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a port number: {text!r}") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{port} is not a port (0-65535; 0: any free port)")
+    return port
+
+
 def _add_zenoh_options(p: argparse.ArgumentParser, *, robot_side: bool) -> None:
     g = p.add_argument_group("zenoh")
     if robot_side:
@@ -56,13 +90,17 @@ def _add_robot_option(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="hopper", description="Hopper Ground Station: simulator, station and tools."
     )
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = parser.add_subparsers(
+        dest="command", required=True, metavar="COMMAND", parser_class=_Parser
+    )
 
     p = sub.add_parser("demo", help="start the simulator and the ground station together")
-    p.add_argument("--port", type=int, default=8080, help="web page port (default 8080)")
+    p.add_argument(
+        "--port", type=_port, default=8080, help="web page port; 0: any free one (default 8080)"
+    )
     _add_robot_option(p)
     p.add_argument("--scenario", default="flat", help="simulator scenario (default flat)")
     p.add_argument("--seed", type=int, default=0, help="simulator random seed")
@@ -88,7 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("station", help="run the ground station web page (operator side)")
     _add_robot_option(p)
-    p.add_argument("--port", type=int, default=8080, help="web page port (default 8080)")
+    p.add_argument(
+        "--port", type=_port, default=8080, help="web page port; 0: any free one (default 8080)"
+    )
     p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
     p.add_argument("--cert", metavar="PEM", help="TLS certificate: serve the page over https")
     p.add_argument("--key", metavar="PEM", help="TLS private key (with --cert)")
@@ -122,11 +162,14 @@ def build_parser() -> argparse.ArgumentParser:
         "what",
         nargs="?",
         default="all",
-        choices=["all", "sim", "codec", "zenoh", "station", "link"],
-        help="which benchmark (default all: sim, codec, zenoh; station needs Chromium)",
+        choices=["all", "sim", "codec", "zenoh", "station", "link", "soak"],
+        help="which benchmark (default all: sim, codec, zenoh; station and soak need Chromium)",
     )
+    p.add_argument("--minutes", type=float, default=30.0, help="soak: minutes to run (default 30)")
     p.add_argument("--seconds", type=float, default=10.0, help="simulated seconds to time")
-    p.add_argument("--port", type=int, default=7499, help="loopback port for the Zenoh bench")
+    p.add_argument(
+        "--port", type=_port, default=7499, help="loopback port for the Zenoh bench (default 7499)"
+    )
     p.add_argument("--json", action="store_true", help="one JSON object")
 
     p = sub.add_parser("xbee", help="the real robot over a serial XBee radio (robot side)")
@@ -153,7 +196,12 @@ def build_parser() -> argparse.ArgumentParser:
         default="hopper",
         help="hopper: this project's firmware; salto1p: the original lab firmware",
     )
-    p.add_argument("--controller", choices=["dfphc", "raibert"], default="dfphc")
+    p.add_argument(
+        "--controller",
+        choices=["dfphc", "raibert"],
+        default="dfphc",
+        help="velocity controller of the brain: deadbeat (thesis ch. 2) or Raibert",
+    )
     _add_zenoh_options(p, robot_side=True)
 
     p = sub.add_parser("emulate", help="the simulated robot behind a serial line")
@@ -162,10 +210,15 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--serial", metavar="PORT", help="use a real serial port")
     _add_robot_option(p)
     p.add_argument("--baud", type=int, default=57600, help="paced line rate (default 57600)")
-    p.add_argument("--api-mode", choices=["1", "2", "transparent"], default="2")
+    p.add_argument(
+        "--api-mode",
+        choices=["1", "2", "transparent"],
+        default="2",
+        help="as for hopper xbee: XBee API mode 1, escaped mode 2, or transparent (COBS)",
+    )
     p.add_argument("--frames", choices=["16", "64"], default="16", help="as for hopper xbee")
     p.add_argument("--scenario", default="flat", help="terrain scenario (default flat)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same run)")
     p.add_argument("--loss", type=float, default=0.0, help="probability a frame is lost")
     p.add_argument(
         "--bitflip", type=float, default=0.0, help="probability a byte has a bit flipped"
@@ -196,26 +249,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
     # Light: no pymunk until an experiment runs.
-    from sim2d.experiments import EXPERIMENTS, add_experiment_arguments
+    from sim2d.experiments import EXPERIMENTS, add_experiment_arguments, help_line
 
     p = sub.add_parser("experiment", help="reproduce a thesis figure headless, print JSON")
-    esub = p.add_subparsers(dest="experiment", required=True, metavar="NAME")
-    for name, module in EXPERIMENTS.items():
-        e = esub.add_parser(name, help=(module.__doc__ or "").strip().splitlines()[0])
+    esub = p.add_subparsers(dest="experiment", required=True, metavar="NAME", parser_class=_Parser)
+    for name in EXPERIMENTS:
+        e = esub.add_parser(name, help=help_line(name), description=help_line(name) + ".")
         add_experiment_arguments(e, name)
     return parser
 
 
 def _install_sigterm_as_interrupt() -> None:
-    """SIGTERM ends a process like Ctrl-C, so ``finally`` blocks close Zenoh sessions."""
+    """SIGTERM ends a process like Ctrl-C, so ``finally`` blocks close Zenoh sessions.
 
-    def raise_interrupt(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
+    Only the first stop request interrupts; later ones are ignored by the handler itself.
+    Ctrl-C reaches a `hopper demo` child from the terminal and then again as its parent's
+    SIGTERM, and a second interrupt inside the first one's cleanup (a lock being restored)
+    ends in a traceback. (Switching to SIG_IGN instead would race with a signal already
+    pending: "Signal 15 ignored due to race condition".)
+    """
+    interrupted = False
 
-    signal.signal(signal.SIGTERM, raise_interrupt)
+    def interrupt_once(signum: int, frame: object) -> None:
+        nonlocal interrupted
+        if not interrupted:
+            interrupted = True
+            raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, interrupt_once)
     # A shell starts background jobs with SIGINT ignored, and Python keeps that: restore
     # Ctrl-C so `kill -INT` stops a backgrounded `hopper demo` too.
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGINT, interrupt_once)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -252,7 +316,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             return run_fit_dfphc(args)
         if args.command == "fit-raibert":
-            from sim2d.fit_raibert import run_fit_raibert
+            from hopper._run import run_fit_raibert
 
             return run_fit_raibert(args)
         if args.command == "experiment":

@@ -366,10 +366,28 @@ def _fields_from_json(
             kwargs[name] = value
         else:
             kwargs[name] = _scalar_from_json(s, value, f"{where}.{name}")
-    try:
-        return make(**kwargs)
-    except TypeError as exc:  # a field without default left out
-        raise MessageError(f"{where}: {exc}") from None
+    missing = [
+        f.name
+        for f in dataclasses.fields(make)
+        if f.name not in kwargs
+        and f.default is dataclasses.MISSING
+        and f.default_factory is dataclasses.MISSING
+    ]
+    if missing:
+        raise MessageError(f"{where}: missing field(s) " + ", ".join(_with_choices(known, missing)))
+    return make(**kwargs)
+
+
+def _with_choices(known: Mapping[str, _FieldSpec], names: list[str]) -> list[str]:
+    """Field names, each enum one followed by the values it takes."""
+    out = []
+    for name in names:
+        enum_type = known[name].enum_type
+        if enum_type is None:
+            out.append(name)
+        else:
+            out.append(f"{name} (one of {', '.join(m.name.lower() for m in enum_type)})")
+    return out
 
 
 def from_json_dict(cls: type[T], data: Any) -> T:

@@ -20,14 +20,12 @@ last two windows. The printed tables are the defaults of
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import random
 
 import numpy as np
 
-__all__ = ["PUSHES", "hop_in_place", "measure_tables", "run_fit_raibert"]
+__all__ = ["PUSHES", "format_tables", "hop_in_place", "measure_tables"]
 
 PUSHES = (15.0, 19.0, 23.0, 27.0, 31.0, 35.0)
 """Push-off motor angles above the touchdown angle, rad: takeoff vz ~1.9 to ~4.4 m/s, the
@@ -111,17 +109,14 @@ def _literal(pairs) -> str:
     return "(\n" + "".join(f"    ({a!r}, {b!r}),\n" for a, b in pairs) + ")"
 
 
-def run_fit_raibert(args: argparse.Namespace) -> int:
-    res = measure_tables(args.seed)
-    if args.json:
-        print(json.dumps(res))
-        return 0
-    print("push (rad)  steady vz (m/s)  vz std  stance (s)  contact (s)  hops  steady")
+def format_tables(res: dict) -> str:
+    """The measured runs and both tables as Python literals, for the source."""
+    lines = ["push (rad)  steady vz (m/s)  vz std  stance (s)  contact (s)  hops  steady"]
     for r in res["runs"]:
-        print(
+        lines.append(
             f"{r['push']:9.1f}  {r['vz']:15.3f}  {r['vz_std']:6.3f}  {r['stance_s']:10.4f}  "
             f"{r['contact_s']:11.4f}  {r['hops']:4d}  {r['steady']}"
         )
-    print("RAIBERT_PUSH_TABLE = " + _literal(res["push_table"]))
-    print("RAIBERT_STANCE_TABLE = " + _literal(res["stance_table"]))
-    return 0
+    lines.append("RAIBERT_PUSH_TABLE = " + _literal(res["push_table"]))
+    lines.append("RAIBERT_STANCE_TABLE = " + _literal(res["stance_table"]))
+    return "\n".join(lines)

@@ -8,6 +8,7 @@ experiment by adding a module and an entry to ``EXPERIMENTS``.
 from __future__ import annotations
 
 import argparse
+import re
 
 from . import (
     chair_desk,
@@ -40,6 +41,19 @@ EXPERIMENTS = {
 """Experiment name -> module (or Experiment) with ``add_arguments`` and ``run``."""
 
 
+def help_line(name: str) -> str:
+    """The one-sentence help of experiment NAME, from its docstring, as plain text."""
+    doc = (EXPERIMENTS[name].__doc__ or name).strip().split("\n\n")[0]
+    text = " ".join(doc.split())
+    if text.startswith("``hopper experiment") and "``: " in text:
+        text = text.split("``: ", 1)[1]  # the command's name: argparse shows it already
+    if text.startswith(f"{name}: "):
+        text = text[len(name) + 2 :]
+    text = text.replace("``", "")
+    sentence = re.split(r"\.\s+(?=[A-Z])", text, maxsplit=1)[0].rstrip(".")
+    return sentence[:1].upper() + sentence[1:]
+
+
 def add_experiment_arguments(parser: argparse.ArgumentParser, name: str) -> None:
     """The options of ``hopper experiment NAME``: the shared ones, then the experiment's."""
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -58,4 +72,4 @@ def parse_experiment_args(name: str, argv: list[str]) -> argparse.Namespace:
 
 EXPERIMENTS["all"] = summary.table_experiment(dict(EXPERIMENTS), parse_experiment_args)
 
-__all__ = ["EXPERIMENTS", "add_experiment_arguments", "parse_experiment_args"]
+__all__ = ["EXPERIMENTS", "add_experiment_arguments", "help_line", "parse_experiment_args"]

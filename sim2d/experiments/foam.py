@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 
 import numpy as np
 
@@ -55,9 +56,9 @@ def run_on(scenario: str, seed: int, duration: float) -> dict:
 
 def run(args: argparse.Namespace) -> dict:
     foam = run_on("foam", args.seed, args.duration)
-    print(f"foam: {foam}", flush=True)
+    print(f"foam: {foam}", file=sys.stderr, flush=True)
     rigid = run_on("flat", args.seed, args.duration)
-    print(f"rigid: {rigid}", flush=True)
+    print(f"rigid: {rigid}", file=sys.stderr, flush=True)
     return {
         "experiment": "foam",
         "seed": args.seed,

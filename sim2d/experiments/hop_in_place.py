@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import math
 import statistics
+import sys
 
 __all__ = ["add_arguments", "measure_hopping", "measure_pitch_settle", "run"]
 
@@ -87,11 +88,11 @@ def measure_pitch_settle(*, seed: int = 0, tilt_deg: float = 10.0, band_deg: flo
 def run(args: argparse.Namespace) -> dict:
     seed = args.seed
     main = measure_hopping(args.vz, args.hops, seed=seed)
-    print(f"hop-in-place vz={args.vz}: {main}", flush=True)
+    print(f"hop-in-place vz={args.vz}: {main}", file=sys.stderr, flush=True)
     low = measure_hopping(1.0, 6, seed=seed, wide_limits=True)
-    print(f"lowest takeoff: {low}", flush=True)
+    print(f"lowest takeoff: {low}", file=sys.stderr, flush=True)
     high = measure_hopping(8.0, 6, seed=seed, wide_limits=True)
-    print(f"highest takeoff: {high}", flush=True)
+    print(f"highest takeoff: {high}", file=sys.stderr, flush=True)
     settle = measure_pitch_settle(seed=seed)
     out = {"experiment": "hop-in-place", "seed": seed, "vz_cmd": args.vz}
     out |= {k: v for k, v in main.items() if k != "hops"}

@@ -12,6 +12,7 @@ predicted_angle_limit_rad, predicted_velocity_limit_mps`` (thesis: +-0.040 rad, 
 from __future__ import annotations
 
 import argparse
+import sys
 
 __all__ = ["add_arguments", "balances", "run"]
 
@@ -64,7 +65,7 @@ def run(args: argparse.Namespace) -> dict:
         _limit(lambda e: balances(vz, angle_error=e, seed=seed), 0.2),
         _limit(lambda e: balances(vz, angle_error=-e, seed=seed), 0.2),
     )
-    print(f"angle limit {angle:.4f} rad", flush=True)
+    print(f"angle limit {angle:.4f} rad", file=sys.stderr, flush=True)
     velocity = min(
         _limit(lambda e: balances(vz, velocity_error=e, seed=seed), 1.0),
         _limit(lambda e: balances(vz, velocity_error=-e, seed=seed), 1.0),

@@ -62,7 +62,7 @@ def leap_and_land(sim, start) -> tuple[bool, float]:
 
 def add_precision_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--line-foot", action="store_true", help="chapter 4's bar foot (a pin)")
-    p.add_argument("--jumps", type=int, default=10)
+    p.add_argument("--jumps", type=int, default=10, help="leaps to make")
     p.add_argument("--a", type=float, default=30.0, help="lean scale a, rad/s^2")
     p.add_argument("--T", type=float, default=0.07, help="lean time scale T, s")
     p.add_argument("--rc", type=float, default=3.38, help="liftoff leg speed, m/s")

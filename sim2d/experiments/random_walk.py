@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import math
 import random
+import sys
 
 import numpy as np
 
@@ -39,7 +40,12 @@ SWEEP_FOOTHOLDS = 30
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--controller", choices=["dfphc", "raibert"], default="dfphc")
+    p.add_argument(
+        "--controller",
+        choices=["dfphc", "raibert"],
+        default="dfphc",
+        help="velocity controller: deadbeat (thesis ch. 2) or the Raibert baseline",
+    )
     p.add_argument("--footholds", type=int, default=95, help="footholds (default 95)")
     p.add_argument(
         "--angle-noise-deg", type=float, default=0.58, help="touchdown angle error std, degrees"
@@ -102,7 +108,11 @@ def run(args: argparse.Namespace) -> dict:
                 "raibert", SWEEP_FOOTHOLDS, args.seed + 7919, args.angle_noise_deg, cand
             )
             score = float(np.std(e)) + 0.5 * falls if len(e) else math.inf
-            print(f"raibert K={cand:.3f} s: std {np.std(e):.3f} m, falls {falls}", flush=True)
+            print(
+                f"raibert K={cand:.3f} s: std {np.std(e):.3f} m, falls {falls}",
+                file=sys.stderr,
+                flush=True,
+            )
             if best is None or score < best[0]:
                 best = (score, cand)
         k = best[1]

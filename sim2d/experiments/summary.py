@@ -1,5 +1,5 @@
 """``hopper experiment all [--markdown]``: run every experiment with its defaults and print
-the thesis-vs-ours table (the README carries its output)."""
+the thesis-vs-ours table (docs/experiments.md carries its output)."""
 
 from __future__ import annotations
 
@@ -185,7 +185,7 @@ def table_experiment(
 ) -> Experiment:
     """The ``all`` entry: runs EXPERIMENTS (each with the arguments PARSE_ARGS gives it)."""
     return Experiment(
-        (__doc__ or "").strip().splitlines()[0],
+        " ".join((__doc__ or "").split()),
         add_arguments,
         lambda args: run(args, experiments, parse_args),
     )
@@ -198,9 +198,9 @@ def run(
 ) -> dict:
     lines = ["| figure | thesis | ours | command |", "|---|---|---|---|"]
     results = {}
-    for name, extra, rows in ROWS:
+    for i, (name, extra, rows) in enumerate(ROWS, 1):
         sub = parse_args(name, ["--seed", str(args.seed), *extra])
-        print(f"running {name} {' '.join(extra)}", file=sys.stderr, flush=True)
+        print(f"[{i}/{len(ROWS)}] {name} {' '.join(extra)}", file=sys.stderr, flush=True)
         res = experiments[name].run(sub)
         results[" ".join([name, *extra])] = res
         cmd = f"`hopper experiment {' '.join([name, *extra])} --json`"
@@ -210,6 +210,6 @@ def run(
                 value = ", ".join(f"{v:+.3f}" for v in value) + " m"
             ours = "n/a" if value is None else fmt.format(value)
             lines.append(f"| {figure} | {thesis} | {ours} | {cmd} |")
-    if args.markdown:
-        print("\n".join(lines))
-    return {"experiment": "all", "seed": args.seed, "results": results}
+    # The table is the whole of stdout with --markdown (the command prints it).
+    table = "\n".join(lines)
+    return {"experiment": "all", "seed": args.seed, "results": results, "markdown": table}
