@@ -157,7 +157,8 @@ class Driver:
                         }
                     )
         for action in actions:
-            # E-stop from anyone watching (one action, DESIGN.md safety); the rest pilot only.
+            # E-stop from anyone watching (one action, docs/architecture.md "Safety rules");
+            # the rest pilot only.
             if action == "estop" or pilot:
                 self.action(client_id, action)
 

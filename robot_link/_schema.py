@@ -22,8 +22,9 @@ import struct
 from collections.abc import Callable, Mapping
 from typing import Any, TypeVar
 
-PROTOCOL_VERSION = 1
-"""Version byte at the start of every encoded message; bump on any layout change."""
+PROTOCOL_VERSION = 2
+"""Version byte at the start of every encoded message; bump on any layout change (2: LinkStats
+gained the ignored-frame counts and the serial error)."""
 
 _HEADER = struct.Struct("<BB")
 

@@ -177,7 +177,8 @@ class LinkStats:
 @message(type_id=10, topic="cmd/velocity")
 @dataclass(frozen=True, kw_only=True, slots=True)
 class VelocityCommand:
-    """Commanded liftoff velocity, station -> robot; stale after 0.3 s (DESIGN.md safety)."""
+    """Commanded liftoff velocity, station -> robot; stale after 0.3 s (docs/architecture.md,
+    "Safety rules")."""
 
     seq: int = wire(
         "u32", doc="sender's counter; older seq than the last seen is dropped", default=0

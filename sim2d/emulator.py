@@ -35,8 +35,8 @@ from robot_link.radio import (
     RadioError,
     decode_radio,
     encode_radio,
+    serial_error_reason,
 )
-from robot_link.radio._serial import serial_error_reason
 
 __all__ = ["Emulator", "run_emulate"]
 

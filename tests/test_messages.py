@@ -128,7 +128,7 @@ def test_random_bytes_raise_only_decode_error(cls, junk):
 
 def test_velocity_command_frame_built_byte_by_byte():
     frame = (
-        bytes([1, 10])  # version 1, VelocityCommand
+        bytes([2, 10])  # protocol version 2, VelocityCommand
         + struct.pack("<I", 7)  # seq
         + struct.pack("<d", 1700000000.25)  # t_sent, Unix s
         + struct.pack("<ffff", 0.5, 0.0, 3.0, 0.0)  # vx, vy, vz, yaw_rate

@@ -1,4 +1,4 @@
-"""The brain's command rules (DESIGN.md safety), with the times passed in."""
+"""The brain's command rules (docs/architecture.md, "Safety rules"), with the times passed in."""
 
 from __future__ import annotations
 

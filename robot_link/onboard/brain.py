@@ -84,7 +84,7 @@ class BrainParams:
     gravity: float = 9.81
     """g, m/s^2."""
     vx_max: float = 1.5
-    """Largest commanded |vx| in velocity mode, m/s (DESIGN.md limit)."""
+    """Largest commanded |vx| in velocity mode, m/s (docs/architecture.md, "Safety rules")."""
     vx_per_vz: float = 0.5
     """Section 3.3 joystick limit: |vx| <= vx_per_vz * vz, 1 (low hops, slow hops)."""
     vz_min: float = 1.9

@@ -27,7 +27,7 @@ class SafetyParams:
     """Watchdog budgets and command limits."""
 
     command_budget_s: float = 0.3
-    """Oldest acceptable velocity command on arrival, s (DESIGN.md)."""
+    """Oldest acceptable velocity command on arrival, s (docs/architecture.md, "Safety rules")."""
     hold_timeout_s: float = 0.3
     """Without a fresh command for this long the robot hops in place, s."""
     vx_max: float = 1.5

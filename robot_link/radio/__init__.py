@@ -36,6 +36,7 @@ from robot_link.radio._salto1p import (
     stop_payload,
     velocity_payload,
 )
+from robot_link.radio._serial import serial_error_reason, serial_open_problem
 from robot_link.radio._xbee_api import (
     FRAME_TYPES,
     Frame,
@@ -97,5 +98,7 @@ __all__ = [
     "encode_packet",
     "start_payload",
     "stop_payload",
+    "serial_error_reason",
+    "serial_open_problem",
     "velocity_payload",
 ]

@@ -16,7 +16,8 @@ Commands implemented here (the table ``SALTO1P_COMMANDS``):
 - ``start`` 0x9A and ``stop`` 0xA0, no data. The firmware never acknowledges them, so a sender
   repeats stop ``SALTO1P_STOP_REPEATS`` times.
 
-Frames: x forward, y left, z up (DESIGN.md); velocities in m/s, yaw rate in rad/s about +z.
+Frames: x forward, y left, z up (docs/architecture.md); velocities in m/s, yaw rate in rad/s
+about +z.
 Values are rounded to the nearest count; NaN, infinities and values outside int16 raise
 ``ValueError`` naming the field. Pure code, no I/O.
 """
