@@ -8,7 +8,9 @@
   path) vs the same put delivered within one session (the Zenoh floor);
 * ``station`` (only when asked: it drives headless Chromium): the station's CPU share at full
   telemetry with 1 and 3 browsers, bytes/s per browser, gamepad-to-robot latency;
-* ``link`` (only when asked): the XBee line at each rate, adapter and emulator over a pty.
+* ``link`` (only when asked): the XBee line at each rate, adapter and emulator over a pty;
+* ``record`` (only when asked): the flight recorder's sustained rate against the live rate;
+* ``soak`` (only when asked; ``hopper bench soak``): the demo driven for minutes.
 """
 
 from __future__ import annotations
@@ -33,6 +35,10 @@ def run_benches(what: str, *, seconds: float, port: int) -> dict[str, float]:
         from benches.link import bench_link
 
         results |= bench_link(min(seconds, 4.0))
+    if what == "record":  # not in "all": a demo for the live rate, then the sustained rate
+        from benches.record import bench_record
+
+        results |= bench_record()
     return results
 
 

@@ -66,7 +66,7 @@ def _latencies(pub_session: zenoh.Session, sub_session: zenoh.Session, n: int) -
     deadline = time.monotonic() + 3.0
     while not pub.matching_status.matching and time.monotonic() < deadline:
         time.sleep(0.01)
-    payload = b"\x01\x0a" + bytes(28)  # a VelocityCommand's size
+    payload = b"\x02\x0a" + bytes(28)  # a VelocityCommand's size (version 2, type 10)
     out = []
     for _ in range(n):
         got.clear()

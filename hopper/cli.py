@@ -157,12 +157,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, help="publish repeatedly at this rate, Hz")
     p.add_argument("--duration", type=float, help="with --rate: stop after S seconds")
     _add_zenoh_options(p, robot_side=False)
+    p = sub.add_parser("record", help="record a robot's keys to an MCAP flight log")
+    _add_robot_option(p)
+    p.add_argument("--out", metavar="FILE", help="MCAP file (default logs/ROBOT-START.mcap)")
+    p.add_argument("--duration", type=float, help="stop after S seconds (default: Ctrl-C)")
+    p.add_argument(
+        "--repair",
+        metavar="FILE",
+        help="instead of recording: rewrite a log cut short (killed recorder) as a whole one",
+    )
+    _add_zenoh_options(p, robot_side=False)
+
+    p = sub.add_parser("replay", help="replay a flight log as a robot side (like hopper sim)")
+    p.add_argument("file", metavar="FILE", help="an MCAP flight log")
+    p.add_argument("--speed", type=float, default=1.0, help="playback speed factor")
+    p.add_argument("--start", type=float, default=0.0, help="start S seconds into the log")
+    p.add_argument("--loop", action="store_true", help="start again at the end")
+    _add_zenoh_options(p, robot_side=True)
+
+    p = sub.add_parser("report", help="write a flight log's review as one offline HTML page")
+    p.add_argument("file", metavar="FILE", help="an MCAP flight log")
+    p.add_argument("--out", metavar="HTML", help="output page (default FILE with .html)")
+
     p = sub.add_parser("bench", help="print speed numbers beside same-run baselines")
     p.add_argument(
         "what",
         nargs="?",
         default="all",
-        choices=["all", "sim", "codec", "zenoh", "station", "link", "soak"],
+        choices=["all", "sim", "codec", "zenoh", "station", "link", "soak", "record"],
         help="which benchmark (default all: sim, codec, zenoh; station and soak need Chromium)",
     )
     p.add_argument("--minutes", type=float, default=30.0, help="soak: minutes to run (default 30)")
@@ -303,6 +325,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             from hopper._run import run_bench
 
             return run_bench(args)
+        if args.command == "record":
+            from flightlog.record import run_record
+
+            return run_record(args)
+        if args.command == "replay":
+            from flightlog.replay import run_replay
+
+            return run_replay(args)
+        if args.command == "report":
+            from flightlog.report import run_report
+
+            return run_report(args)
         if args.command == "xbee":
             from robot_link.radio.adapter import run_xbee
 

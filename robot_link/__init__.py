@@ -12,6 +12,7 @@ from robot_link._schema import (
     describe,
     encode,
     from_json_dict,
+    json_schema,
     to_json_dict,
     validate,
 )
@@ -64,6 +65,7 @@ __all__ = [
     "describe",
     "encode",
     "from_json_dict",
+    "json_schema",
     "message_type_for_key",
     "open_session",
     "operator_side_config",

@@ -403,6 +403,49 @@ def from_json_dict(cls: type[T], data: Any) -> T:
     return msg
 
 
+def _field_schema(f: _FieldSpec) -> dict[str, Any]:
+    desc = f.doc + (f" [{f.unit}]" if f.unit else "")
+    if f.kind == "list":
+        _, item_specs = _ITEM_STRUCTS[f.item]
+        return {
+            "type": "array",
+            "description": desc,
+            "maxItems": _MAX_LIST,
+            "items": _object_schema(f.item.__name__, f.item.__doc__ or "", item_specs),
+        }
+    if f.kind == "enum":
+        names = [m.name.lower() for m in f.enum_type]
+        return {"type": "string", "enum": names, "description": desc}
+    if f.kind == "str":
+        return {"type": "string", "maxLength": _MAX_STR, "description": desc}
+    if f.kind == "bool":
+        return {"type": "boolean", "description": desc}
+    if f.kind in _INT_RANGES:
+        lo, hi = _INT_RANGES[f.kind]
+        return {"type": "integer", "minimum": lo, "maximum": hi, "description": desc}
+    return {"type": "number", "description": desc}  # f32/f64: finite (JSON has no NaN)
+
+
+def _object_schema(title: str, doc: str, specs: tuple[_FieldSpec, ...]) -> dict[str, Any]:
+    return {
+        "title": title,
+        "description": " ".join(doc.split()),
+        "type": "object",
+        "properties": {f.name: _field_schema(f) for f in specs},
+        "required": [f.name for f in specs],
+        "additionalProperties": False,
+    }
+
+
+def json_schema(cls: type) -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) of a message's JSON form (:func:`to_json_dict`), from
+    its declaration: every field with its unit in the description, enums by name, integer
+    ranges, list and string limits. Used for the flight log's MCAP channels."""
+    spec = _spec_of(cls)
+    schema = _object_schema(cls.__name__, spec.doc, spec.fields)
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", **schema}
+
+
 def describe(cls: type) -> list[dict[str, str]]:
     """Rows of the protocol table for one message: name, wire type, unit, meaning."""
     spec = _spec_of(cls)

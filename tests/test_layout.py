@@ -10,17 +10,26 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("benches", "groundstation", "hopper", "robot_link", "sim2d", "web_assets")
+PACKAGES = (
+    "benches",
+    "flightlog",
+    "groundstation",
+    "hopper",
+    "robot_link",
+    "sim2d",
+    "web_assets",
+)
 ALLOWED = {
     "robot_link": set(),
     "sim2d": {"robot_link"},
-    "groundstation": {"robot_link", "web_assets"},
+    "flightlog": {"robot_link"},
+    "groundstation": {"robot_link", "web_assets", "flightlog"},
     "web_assets": set(),
-    "benches": {"robot_link", "sim2d", "groundstation", "web_assets"},
-    "hopper": {"robot_link", "sim2d", "groundstation", "benches"},
+    "benches": {"robot_link", "sim2d", "groundstation", "web_assets", "flightlog"},
+    "hopper": {"robot_link", "sim2d", "groundstation", "benches", "flightlog"},
 }
-"""Which of our packages each may import: groundstation -> robot_link <- sim2d, the
-command line and the benches on top."""
+"""Which of our packages each may import: groundstation -> robot_link <- sim2d, the flight
+log beside the link (the station records), the command line and the benches on top."""
 
 
 def _modules() -> dict[str, Path]:

@@ -140,7 +140,7 @@ def test_velocity_command_frame_built_byte_by_byte():
 
 def test_foothold_plan_frame_built_byte_by_byte():
     frame = (
-        bytes([1, 11])
+        bytes([2, 11])  # protocol version 2, FootholdPlan
         + struct.pack("<Id", 3, 2.0)
         + bytes([2])  # two footholds
         + struct.pack("<fffff", 0.5, 0.0, 0.0, 0.0, 3.0)
@@ -202,3 +202,20 @@ def test_enum_json_uses_names():
         from_json_dict(ModeCommand, {"mode": "fly"})
     with pytest.raises(MessageError, match="mode"):
         from_json_dict(ModeCommand, {})
+
+
+def test_json_schemas_come_from_the_catalogue_and_hold_its_json_form():
+    import jsonschema
+
+    from robot_link import json_schema
+
+    for cls in CATALOGUE:
+        schema = json_schema(cls)
+        jsonschema.Draft202012Validator.check_schema(schema)
+        assert set(schema["properties"]) == set(cls.__dataclass_fields__)
+    state = to_json_dict(RobotState(seq=3, t=1.5, x=0.25, mode=Mode.HOP))
+    jsonschema.validate(state, json_schema(RobotState))
+    assert "[m]" in json_schema(RobotState)["properties"]["x"]["description"]  # units shown
+    for bad in ({**state, "mode": "fly"}, {**state, "seq": -1}, {**state, "extra": 1}):
+        with pytest.raises(jsonschema.ValidationError):
+            jsonschema.validate(bad, json_schema(RobotState))
