@@ -5,3 +5,29 @@ Format: one MCAP channel per key (topic = the full key, e.g. ``hopper/salto/stat
 Schema per message type generated from robot_link's catalogue, JSON messages (the catalogue's
 JSON form); log time = receive time, publish time = the message's own time.
 """
+
+from flightlog._format import (
+    FORMAT_VERSION,
+    INFO_SCHEMA_NAME,
+    LogMessage,
+    LogWriter,
+    info_key,
+    is_complete,
+    publish_time_ns,
+    read_info,
+    read_log,
+    read_metadata,
+)
+
+__all__ = [
+    "FORMAT_VERSION",
+    "INFO_SCHEMA_NAME",
+    "LogMessage",
+    "LogWriter",
+    "info_key",
+    "is_complete",
+    "publish_time_ns",
+    "read_info",
+    "read_log",
+    "read_metadata",
+]
