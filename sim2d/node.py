@@ -237,6 +237,14 @@ class SimNode:
         if self.supervisor.mode is Mode.FOOTHOLDS:
             return  # the footholds set the velocity
         sp = self.supervisor.setpoint(time.time())
+        if self._onboard and self.supervisor.mode is Mode.HOP:
+            # Idle means station-keeping: with no fresh command the robot holds the spot
+            # where commands stopped instead of hopping at vx = 0, which drifts.
+            ctl = self.sim.controller
+            if not sp.fresh and ctl.holding is None:
+                ctl.hold_position(sp.vz)
+            elif sp.fresh and ctl.holding is not None:
+                ctl.set_footholds([])
         self._setpoint_clamped = sp.clamped or self.sim.set_command(vx=sp.vx, vz=sp.vz)[2]
 
     def _next(self, name: str) -> int:

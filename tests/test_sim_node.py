@@ -118,19 +118,23 @@ def test_foothold_plan_is_followed_and_reported_in_hop_events(node_and_station):
         assert "no foothold plan" in ack.reason
         time.sleep(0.05)
     assert ack.accepted and ack.mode.name == "FOOTHOLDS"
-    # within a few hops, touchdowns report the target and land near it
+    # within a few hops, touchdowns report the target and land near it (before, while no
+    # command came, they reported the spot the robot held: station-keeping)
     deadline = time.monotonic() + 8
     targeted = []
+    held = []
     while len(targeted) < 2 and time.monotonic() < deadline:
         sample = hops.try_recv()
         if sample is None:
             time.sleep(0.02)
             continue
         ev = decode(sample.payload.to_bytes(), HopEvent)
-        if ev.has_target:
+        if ev.has_target and ev.target_x == pytest.approx(0.4):
             targeted.append(ev)
+        elif ev.has_target:
+            held.append(ev)
     assert len(targeted) == 2
-    assert all(ev.target_x == pytest.approx(0.4) for ev in targeted)
+    assert held and all(abs(ev.target_x) < 0.1 for ev in held)  # near the start, x = 0
     assert all(abs(ev.error_x) < 0.25 for ev in targeted), targeted
     assert targeted[-1].error_x == pytest.approx(targeted[-1].foot_x - 0.4, abs=1e-5)
 
@@ -168,3 +172,22 @@ def test_land_then_leap_to_a_foothold(node_and_station):
     tr = decode(truths.recv().payload.to_bytes(), Truth)
     assert tr.in_stance and not tr.fallen and node.sim.controller.standing
     assert abs(tr.foot_x - 0.3) < 0.03 and abs(x0) < 0.25
+
+
+def test_idle_robot_keeps_its_station():
+    """No command for 120 s (simulated, as fast as the machine runs): the robot holds its
+    spot within 2 cm, where a zero-velocity command drifted ~1.3 m (station-keeping)."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    with open_session(robot_side_config(listen=endpoint)) as robot:
+        node = SimNode(robot, NodeOptions(realtime=False))
+        try:
+            node.run(duration=2.0)  # the drop and the first hops
+            x0 = node.sim.truth().x
+            held = node.sim.controller.holding
+            node.run(duration=120.0)
+            truth = node.sim.truth()
+        finally:
+            node.close()
+    assert held is not None and abs(held.x - x0) < 0.05
+    assert not truth.fallen
+    assert abs(truth.x - x0) <= 0.02, truth.x - x0

@@ -185,8 +185,21 @@ class OnboardController:
         return self.brain.set_velocity(vx, vz)
 
     def set_footholds(self, targets: list[Target]) -> None:
-        """Follow these footholds (empty list: velocity mode)."""
+        """Follow these footholds (empty list: velocity mode); ends station-keeping."""
+        self.holding = None
         self.brain.set_footholds(targets)
+
+    def hold_position(self, vz: float) -> Target:
+        """Station-keeping: hop onto the spot where the robot is now (its own estimate of the
+        CG's x, the last foothold's height; takeoff vz ``vz``, m/s) until ``set_footholds``.
+
+        A zero-velocity command drifts (each hop's small velocity error adds up: ~1 cm/s
+        here); a foothold under the robot is held by the foot placement controller instead,
+        as well as the estimate allows (motion capture: millimetres; dead reckoning drifts
+        with it)."""
+        self.holding = Target(self.x, self.foot[1], vz)
+        self.brain.set_footholds([self.holding])
+        return self.holding
 
     def set_estop(self, on: bool) -> None:
         self.estop = bool(on)
@@ -239,6 +252,10 @@ class OnboardController:
         self.vz = 0.0
         self.leg_length = self.fw.td_leg_length
         self.foot = (0.0, 0.0)
+        if getattr(self, "holding", None) is not None:
+            self.brain.set_footholds([])  # the held spot was in the forgotten frame
+        self.holding: Target | None = None
+        """The spot held while no command comes (:meth:`hold_position`), or None."""
         self.pitch_td = 0.0
         self.v_lo = (math.nan, math.nan)
         self._gyro_sum = 0.0
