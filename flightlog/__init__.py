@@ -18,12 +18,16 @@ from flightlog._format import (
     read_log,
     read_metadata,
 )
+from flightlog.record import Recorder, RecordStatus, default_log_path
 
 __all__ = [
     "FORMAT_VERSION",
     "INFO_SCHEMA_NAME",
     "LogMessage",
     "LogWriter",
+    "RecordStatus",
+    "Recorder",
+    "default_log_path",
     "info_key",
     "is_complete",
     "publish_time_ns",

@@ -38,6 +38,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from robot_link import (
+    CATALOGUE,
     PROTOCOL_VERSION,
     from_json_dict,
     json_schema,
@@ -129,8 +130,10 @@ class LogMessage:
 class LogWriter:
     """Writes the format above to a binary stream (a file opened ``"wb"``).
 
-    The caller decides when chunks close: :meth:`flush_due` says whether the open chunk's
-    first message is older than ``chunk_seconds`` (by log time); :meth:`flush` closes it.
+    ``metadata`` entries replace those of the ``hopper`` record (``hopper record --repair``
+    keeps the original's). The caller decides when chunks close: :meth:`flush_due` says
+    whether the open chunk's first message is older than ``chunk_seconds`` (by log time);
+    :meth:`flush` closes it.
     Write errors (``OSError``) propagate; the stream is then not a complete log.
     """
 
@@ -144,6 +147,7 @@ class LogWriter:
         compression: CompressionType = CompressionType.ZSTD,
         chunk_seconds: float = CHUNK_SECONDS,
         chunk_max_bytes: int = CHUNK_MAX_BYTES,
+        metadata: dict[str, str] | None = None,
     ) -> None:
         self.stream = stream
         self.robot = robot
@@ -165,7 +169,8 @@ class LogWriter:
                 "recorder": recorder,
                 "protocol_version": str(PROTOCOL_VERSION),
                 "format_version": FORMAT_VERSION,
-            },
+            }
+            | (metadata or {}),
         )
         self.stream.flush()
 
@@ -205,11 +210,14 @@ class LogWriter:
         self, key: str, schema_name: str, data: dict[str, Any], log_ns: int, publish_ns: int
     ) -> int:
         """Write an already-converted JSON form (``hopper record --repair``, tests): the
-        schema is the catalogue's for SCHEMA_NAME's key, or the loose info schema."""
+        schema is the catalogue's class named SCHEMA_NAME (else KEY's), or the loose info
+        schema for ``RobotInfo``. Times in Unix ns; the log time used is returned."""
         if schema_name == INFO_SCHEMA_NAME:
             schema = INFO_SCHEMA
         else:
-            schema = json_schema(message_type_for_key(key))
+            by_name = {cls.__name__: cls for cls in CATALOGUE}
+            cls = by_name.get(schema_name) or message_type_for_key(key)
+            schema = json_schema(cls)
         cid = self._channel_id(key, schema_name, schema)
         seq = data.get("seq", 0) if isinstance(data.get("seq"), int) else 0
         return self._add(cid, log_ns, dumps(data), publish_ns, seq)
