@@ -16,9 +16,13 @@ import zenoh
 
 from robot_link import (
     Ack,
+    Answered,
     DecodeError,
+    FootholdPlan,
+    LeaseRequest,
     MessageError,
     ModeCommand,
+    ModeRequest,
     VelocityCommand,
     decode,
     encode,
@@ -28,7 +32,9 @@ from robot_link import (
     operator_side_config,
     to_json_dict,
 )
+from robot_link.lease_link import LeaseClient, pub_name
 from robot_link.onboard.supervisor import SafetyParams
+from robot_link.topics import robot_of_key
 
 EXIT_BAD_INPUT = 2
 
@@ -148,70 +154,147 @@ def _reject_constant(name: str) -> float:
     raise ValueError(f"{name} is not a finite number")
 
 
-def parse_message(key: str, text: str, seq: int) -> Any:
-    """Build the message for ``key`` from JSON text; seq and send time filled when absent.
+def parse_message(key: str, text: str, seq: int, defaults: dict[str, Any] | None = None) -> Any:
+    """Build the message for ``key`` from JSON text; seq and send time filled when absent, and
+    the fields of ``defaults`` the JSON does not give (e.g. the lease token and the sender).
 
     Raises :class:`MessageError` with a message that names what is wrong.
     """
     cls = message_type_for_key(key)
+    data = _json_object(text, cls)
+    if "seq" not in data:
+        data["seq"] = seq
+    if "t_sent" in _field_names(cls) and "t_sent" not in data:
+        data["t_sent"] = time.time()
+    for name, value in (defaults or {}).items():
+        if name in _field_names(cls):
+            data.setdefault(name, value)
+    return from_json_dict(cls, data)
+
+
+def _json_object(text: str, cls: type) -> dict[str, Any]:
     try:
         data = json.loads(text, parse_constant=_reject_constant)
     except ValueError as exc:
         raise MessageError(f"not valid JSON: {exc}") from None
     if not isinstance(data, dict):
         raise MessageError(f"expected a JSON object of {cls.__name__} fields")
-    if "seq" not in data:
-        data["seq"] = seq
-    if "t_sent" in _field_names(cls) and "t_sent" not in data:
-        data["t_sent"] = time.time()
-    return from_json_dict(cls, data)
+    return data
 
 
 def _field_names(cls: type) -> set[str]:
     return set(getattr(cls, "__dataclass_fields__", {}))
 
 
+EXIT_PILOTED = 3
+"""``hopper pub``: another client holds the robot's pilot lease (use --take)."""
+EXIT_CONTROL_TAKEN = 4
+"""``hopper pub --rate``: the lease was taken over (or lost) while it ran."""
+LEASE_WAIT_S = 2.0
+"""How long ``hopper pub`` waits for the robot's answer to its lease request, s."""
+
+
+def _needs_lease(msg: Any) -> bool:
+    """Velocity, foothold and mode commands need the pilot lease; E-stop does not."""
+    if isinstance(msg, ModeCommand):
+        return msg.mode is not ModeRequest.ESTOP
+    return isinstance(msg, VelocityCommand | FootholdPlan)
+
+
+def _get_lease(lease: LeaseClient, take: bool) -> int | None:
+    """Acquire (or with ``take``, take over) the lease; an exit code if that failed."""
+    ack = lease.take(LEASE_WAIT_S) if take else lease.acquire(LEASE_WAIT_S)
+    if ack is None:
+        return _fail(
+            "pub",
+            f"no answer to the lease request on {lease.topics.cmd_lease} in {LEASE_WAIT_S:g} s "
+            "(is the robot side running?)",
+            code=1,
+        )
+    if not ack.accepted:
+        deadline = time.monotonic() + 1.0  # LeaseState comes at 2 Hz: it says since when
+        while (lease.state is None or not lease.state.holder) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        who = lease.holder_text() if lease.state and lease.state.holder else ack.reason
+        return _fail(
+            "pub", f"{lease.robot} is {who}: use --take to take control", code=EXIT_PILOTED
+        )
+    if ack.reason.startswith("control taken from"):
+        print(f"hopper pub: {ack.reason}", file=sys.stderr, flush=True)
+    return None
+
+
 def run_pub(args: argparse.Namespace) -> int:
-    """Publish the message built from ``args.json`` once, or at ``--rate`` for ``--duration``."""
+    """Publish the message built from ``args.json`` once, or at ``--rate`` for ``--duration``.
+
+    Commands that need the pilot lease (all but E-stop) take it first when it is free (with
+    ``--take`` whoever holds it) and release it at the end; a lease held by another client is
+    exit 3, a lease taken over during ``--rate`` exit 4."""
     if args.rate is not None and not (math.isfinite(args.rate) and args.rate > 0):
         return _fail("pub", "--rate must be a positive number of Hz")
     if args.duration is not None and args.rate is None:
         return _fail("pub", "--duration needs --rate")
+    name = pub_name()
     try:
         msg = parse_message(args.key, args.json, seq=1)  # validate before connecting
+        given = _json_object(args.json, type(msg))
     except MessageError as exc:
         return _fail("pub", str(exc))
+    robot = robot_of_key(args.key)
     with open_session(_session_config(args)) as session:
+        lease = None
+        if _needs_lease(msg) and "lease" not in given:  # a token given in the JSON goes as is
+            lease = LeaseClient(session, robot, name=name)
+        try:
+            if lease is not None and (code := _get_lease(lease, args.take)) is not None:
+                return code
+            return _publish(session, args, lease, name)
+        finally:
+            if lease is not None:
+                lease.close()  # releases the lease if it still holds it
+
+
+def _publish(
+    session: zenoh.Session, args: argparse.Namespace, lease: LeaseClient | None, name: str
+) -> int:
+    defaults: dict[str, Any] = {"sender": name, "client": name, "name": name}
+    if lease is not None:
+        defaults |= lease.credentials()
+        defaults["client"] = lease.client_id
+    msg = parse_message(args.key, args.json, seq=1, defaults=defaults)
+    if isinstance(msg, VelocityCommand):
+        _warn_clamps(session, args.key, msg)
+    pub = session.declare_publisher(args.key)
+    deadline = time.monotonic() + 3.0
+    while not pub.matching_status.matching and time.monotonic() < deadline:
+        time.sleep(0.01)
+    if not pub.matching_status.matching:
+        print(f"hopper pub: warning: no subscriber for {args.key} (yet)", file=sys.stderr)
+    if args.rate is None:
+        if isinstance(msg, ModeCommand | LeaseRequest):
+            return _put_and_print_ack(session, pub, args.key, msg)
+        pub.put(encode(msg))
         if isinstance(msg, VelocityCommand):
-            _warn_clamps(session, args.key, msg)
-        pub = session.declare_publisher(args.key)
-        deadline = time.monotonic() + 3.0
-        while not pub.matching_status.matching and time.monotonic() < deadline:
-            time.sleep(0.01)
-        if not pub.matching_status.matching:
-            print(f"hopper pub: warning: no subscriber for {args.key} (yet)", file=sys.stderr)
-        if args.rate is None:
-            if isinstance(msg, ModeCommand):
-                return _put_and_print_ack(session, pub, args.key, msg)
-            pub.put(encode(msg))
-            if isinstance(msg, VelocityCommand):
-                print(
-                    "hopper pub: note: the robot hops in place 0.3 s after the last velocity "
-                    "command; use --rate 20 to keep it moving",
-                    file=sys.stderr,
-                )
-            time.sleep(0.1)  # let the put leave before the session closes
-            return 0
-        period = 1.0 / args.rate
-        end = math.inf if args.duration is None else time.monotonic() + args.duration
-        start = time.monotonic()
-        for n in itertools.count():
-            now = time.monotonic()
-            if now >= end:
-                break
-            pub.put(encode(parse_message(args.key, args.json, seq=n + 1)))
-            time.sleep(max(0.0, start + (n + 1) * period - time.monotonic()))
-        time.sleep(0.05)
+            print(
+                "hopper pub: note: the robot hops in place 0.3 s after the last velocity "
+                "command; use --rate 20 to keep it moving",
+                file=sys.stderr,
+            )
+            time.sleep(0.3)  # keep the lease while the command is in force
+        time.sleep(0.1)  # let the put leave before the session closes
+        return 0
+    period = 1.0 / args.rate
+    end = math.inf if args.duration is None else time.monotonic() + args.duration
+    start = time.monotonic()
+    for n in itertools.count():
+        if lease is not None and not lease.held:
+            return _fail("pub", lease.lost or "lease lost", code=EXIT_CONTROL_TAKEN)
+        now = time.monotonic()
+        if now >= end:
+            break
+        pub.put(encode(parse_message(args.key, args.json, seq=n + 1, defaults=defaults)))
+        time.sleep(max(0.0, start + (n + 1) * period - time.monotonic()))
+    time.sleep(0.05)
     return 0
 
 
@@ -225,14 +308,19 @@ def _robot_key(key: str, suffix: str) -> str:
 
 
 def _put_and_print_ack(
-    session: zenoh.Session, pub: zenoh.Publisher, key: str, msg: ModeCommand
+    session: zenoh.Session, pub: zenoh.Publisher, key: str, msg: ModeCommand | LeaseRequest
 ) -> int:
-    """Send a mode command and print the robot's answer: exit 0 if accepted, 1 if refused or
-    unanswered (the command may still have arrived: the robot side may be down)."""
+    """Send a mode command (or a lease request) and print the robot's answer: exit 0 if
+    accepted, 1 if refused or unanswered (the command may still have arrived: the robot side
+    may be down)."""
     acks: queue.SimpleQueue[bytes] = queue.SimpleQueue()
     sub = session.declare_subscriber(
         _robot_key(key, "ack"), lambda s: acks.put(s.payload.to_bytes())
     )
+    if isinstance(msg, ModeCommand):
+        answers, whom, what = Answered.MODE, msg.sender, msg.mode.name.lower()
+    else:
+        answers, whom, what = Answered.LEASE, msg.client, f"lease {msg.action.name.lower()}"
     try:
         pub.put(encode(msg))
         deadline = time.monotonic() + ACK_WAIT_S
@@ -243,11 +331,16 @@ def _put_and_print_ack(
                 break
             except DecodeError:
                 continue
-            if isinstance(ack, Ack) and ack.command_seq == msg.seq:
+            if (
+                isinstance(ack, Ack)
+                and ack.command_seq == msg.seq
+                and ack.answers is answers
+                and ack.client == whom
+            ):
                 verdict = "accepted" if ack.accepted else "refused"
                 reason = f" ({ack.reason})" if ack.reason else ""
                 print(
-                    f"Ack: {msg.mode.name.lower()} {verdict}, mode {ack.mode.name.lower()}{reason}",
+                    f"Ack: {what} {verdict}, mode {ack.mode.name.lower()}{reason}",
                     flush=True,
                 )
                 return 0 if ack.accepted else 1

@@ -156,6 +156,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("json", help="message fields as JSON, e.g. '{\"vx\": 0.5}'")
     p.add_argument("--rate", type=float, help="publish repeatedly at this rate, Hz")
     p.add_argument("--duration", type=float, help="with --rate: stop after S seconds")
+    p.add_argument(
+        "--take",
+        action="store_true",
+        help="take the pilot lease over from whoever holds it (without: exit 3 if held)",
+    )
     _add_zenoh_options(p, robot_side=False)
     p = sub.add_parser("record", help="record a robot's keys to an MCAP flight log")
     _add_robot_option(p)

@@ -16,17 +16,18 @@ from collections.abc import Callable
 import zenoh
 
 from robot_link._schema import DecodeError, decode
-from robot_link.messages import FootholdPlan, ModeCommand, VelocityCommand
+from robot_link.messages import FootholdPlan, LeaseRequest, ModeCommand, VelocityCommand
 from robot_link.topics import Topics
 
 __all__ = ["CommandInbox"]
 
 
 class CommandInbox:
-    """Subscribes to cmd/velocity, cmd/mode and cmd/footholds of ``topics``.
+    """Subscribes to cmd/velocity, cmd/mode, cmd/footholds and cmd/lease of ``topics``.
 
-    ``on_velocity(cmd, arrived_unix_s)``, ``on_mode(cmd)``, ``on_footholds(plan)`` run on the
-    thread that calls :meth:`drain`. ``name`` prefixes the stderr lines.
+    ``on_velocity(cmd, arrived_unix_s)``, ``on_mode(cmd)``, ``on_footholds(plan)``,
+    ``on_lease(request, arrived_unix_s)`` run on the thread that calls :meth:`drain`. ``name``
+    prefixes the stderr lines.
     """
 
     def __init__(
@@ -37,6 +38,7 @@ class CommandInbox:
         on_velocity: Callable[[VelocityCommand, float], object],
         on_mode: Callable[[ModeCommand], object],
         on_footholds: Callable[[FootholdPlan], object],
+        on_lease: Callable[[LeaseRequest, float], object],
         name: str,
     ) -> None:
         self.name = name
@@ -47,6 +49,7 @@ class CommandInbox:
             topics.cmd_velocity: (VelocityCommand, lambda m, at: on_velocity(m, at)),
             topics.cmd_mode: (ModeCommand, lambda m, at: on_mode(m)),
             topics.cmd_footholds: (FootholdPlan, lambda m, at: on_footholds(m)),
+            topics.cmd_lease: (LeaseRequest, lambda m, at: on_lease(m, at)),
         }
         self._subs = [session.declare_subscriber(k, self._enqueue) for k in self._routes]
 

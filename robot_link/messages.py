@@ -42,6 +42,43 @@ class ModeRequest(enum.IntEnum):
     CLEAR_ESTOP = 7
 
 
+class LeaseAction(enum.IntEnum):
+    """What a client asks of the robot's pilot lease (LeaseRequest)."""
+
+    ACQUIRE = 1
+    """Become the pilot if nobody is (refused while another client holds the lease)."""
+    TAKE = 2
+    """Become the pilot whoever holds the lease now (explicit takeover; the holder is told)."""
+    RELEASE = 3
+    """Give the lease up (refused unless this client holds it)."""
+    HEARTBEAT = 4
+    """The holder is still there: without one for ``lapse_s`` (1 s) the lease lapses."""
+
+
+class LeaseChange(enum.IntEnum):
+    """How the pilot lease last changed hands (LeaseState)."""
+
+    NONE = 0
+    """Nobody has held it since the robot side started."""
+    GRANTED = 1
+    """Acquired while free."""
+    TAKEN = 2
+    """Taken over from the previous holder."""
+    RELEASED = 3
+    """Given up by its holder."""
+    LAPSED = 4
+    """Its holder sent no heartbeat for the lapse time (gone, frozen or cut off)."""
+
+
+class Answered(enum.IntEnum):
+    """What an Ack answers."""
+
+    MODE = 1
+    """A ModeCommand."""
+    LEASE = 2
+    """A LeaseRequest."""
+
+
 class Phase(enum.IntEnum):
     """Gait phase as the robot's estimator sees it."""
 
@@ -188,6 +225,18 @@ class VelocityCommand:
     vy: float = wire("f32", unit="m/s", doc="liftoff velocity, world y (3D robots)", default=0.0)
     vz: float = wire("f32", unit="m/s", doc="takeoff vertical velocity", default=3.0)
     yaw_rate: float = wire("f32", unit="rad/s", doc="yaw rate (3D robots)", default=0.0)
+    lease: int = wire(
+        "u32",
+        doc="the sender's pilot lease token (Ack.lease of its grant); without the current one "
+        "the robot drops the command and counts it (E-stop needs none)",
+        default=0,
+    )
+    sender: str = wire(
+        "str",
+        doc="who sent it, for people (e.g. 'pub@host pid 1234'); named in LeaseState when "
+        "the command is dropped",
+        default="",
+    )
 
 
 @item
@@ -210,6 +259,18 @@ class FootholdPlan:
     seq: int = wire("u32", doc="sender's counter", default=0)
     t_sent: float = wire("f64", unit="s", doc="sender's Unix time", default=0.0)
     footholds: tuple[Foothold, ...] = wire("list", item=Foothold, doc="targets in order")
+    lease: int = wire(
+        "u32",
+        doc="the sender's pilot lease token (Ack.lease of its grant); without the current one "
+        "the robot drops the command and counts it (E-stop needs none)",
+        default=0,
+    )
+    sender: str = wire(
+        "str",
+        doc="who sent it, for people (e.g. 'pub@host pid 1234'); named in LeaseState when "
+        "the command is dropped",
+        default="",
+    )
 
 
 @message(type_id=12, topic="cmd/mode")
@@ -220,16 +281,98 @@ class ModeCommand:
     seq: int = wire("u32", doc="sender's counter, echoed in the Ack", default=0)
     t_sent: float = wire("f64", unit="s", doc="sender's Unix time", default=0.0)
     mode: ModeRequest = wire("enum", enum_type=ModeRequest, doc="requested mode")
+    lease: int = wire(
+        "u32",
+        doc="the sender's pilot lease token (Ack.lease of its grant); without the current one "
+        "the robot drops the command and counts it (E-stop needs none)",
+        default=0,
+    )
+    sender: str = wire(
+        "str",
+        doc="who sent it, for people (e.g. 'pub@host pid 1234'); named in LeaseState when "
+        "the command is dropped",
+        default="",
+    )
 
 
 @message(type_id=13, topic="ack")
 @dataclass(frozen=True, kw_only=True, slots=True)
 class Ack:
-    """Robot -> station answer to a ModeCommand."""
+    """Robot -> station answer to a ModeCommand or a LeaseRequest (one Ack each)."""
 
     seq: int = wire("u32", doc="message counter", default=0)
     t: float = wire("f64", unit="s", doc="robot clock", default=0.0)
-    command_seq: int = wire("u32", doc="seq of the ModeCommand answered", default=0)
+    command_seq: int = wire("u32", doc="seq of the request answered", default=0)
     accepted: bool = wire("bool", doc="the request was carried out", default=False)
     mode: Mode = wire("enum", enum_type=Mode, doc="mode after the request", default=Mode.IDLE)
     reason: str = wire("str", doc="why, when not accepted or when it matters", default="")
+    answers: Answered = wire(
+        "enum", enum_type=Answered, doc="what was answered", default=Answered.MODE
+    )
+    client: str = wire(
+        "str",
+        doc="whom: the LeaseRequest's client id, or the ModeCommand's sender (with "
+        "command_seq it names the request: every client counts its own seq)",
+        default="",
+    )
+    lease: int = wire(
+        "u32",
+        doc="an accepted acquire, take or heartbeat: the lease token the client's commands "
+        "must carry (0 otherwise)",
+        default=0,
+    )
+
+
+@message(type_id=14, topic="cmd/lease")
+@dataclass(frozen=True, kw_only=True, slots=True)
+class LeaseRequest:
+    """A client asks for, takes over, keeps or gives up the robot's pilot lease; answered by
+    an Ack (answers lease, the token in Ack.lease). docs/architecture.md, "Safety rules"."""
+
+    seq: int = wire("u32", doc="sender's counter, echoed in the Ack", default=0)
+    t_sent: float = wire("f64", unit="s", doc="sender's Unix time", default=0.0)
+    action: LeaseAction = wire("enum", enum_type=LeaseAction, doc="what is asked")
+    client: str = wire(
+        "str",
+        doc="the client's unique id (one per process or browser, e.g. 'pub@host pid 1234 "
+        "#1f2e'); the lease belongs to it",
+        default="",
+    )
+    name: str = wire(
+        "str",
+        doc="the client's name for people, e.g. 'station@host:8080 browser 3', 'pub@host pid 1234'",
+        default="",
+    )
+
+
+@message(type_id=15, topic="lease")
+@dataclass(frozen=True, kw_only=True, slots=True)
+class LeaseState:
+    """Who pilots the robot, robot side -> everyone: on every change and at 2 Hz."""
+
+    seq: int = wire("u32", doc="message counter", default=0)
+    t: float = wire("f64", unit="s", doc="robot clock", default=0.0)
+    t_unix: float = wire("f64", unit="s", doc="the robot side's Unix time", default=0.0)
+    holder: str = wire("str", doc="the holder's client id ('' when free)", default="")
+    holder_name: str = wire("str", doc="the holder's name ('' when free)", default="")
+    since: float = wire(
+        "f64", unit="s", doc="robot clock when the holder got the lease (or it freed)", default=0.0
+    )
+    since_unix: float = wire("f64", unit="s", doc="the same instant, Unix time", default=0.0)
+    change: LeaseChange = wire(
+        "enum",
+        enum_type=LeaseChange,
+        doc="how the lease last changed hands",
+        default=LeaseChange.NONE,
+    )
+    previous_name: str = wire(
+        "str", doc="the holder before the last change ('' if none)", default=""
+    )
+    rejected: int = wire(
+        "u32",
+        doc="commands dropped for not carrying the current lease token, since start",
+        default=0,
+    )
+    last_rejected: str = wire(
+        "str", doc="the sender of the last dropped command ('' if none)", default=""
+    )

@@ -51,6 +51,16 @@ class Topics:
         return self.key("ack")
 
     @property
+    def cmd_lease(self) -> str:
+        """Pilot lease requests (acquire, take, release, heartbeat), answered on ``ack``."""
+        return self.key("cmd/lease")
+
+    @property
+    def lease(self) -> str:
+        """The robot side's pilot lease: who holds it, since when, rejected commands."""
+        return self.key("lease")
+
+    @property
     def link(self) -> str:
         """Radio link statistics (robot-side radio adapters only)."""
         return self.key("link")
@@ -64,6 +74,18 @@ class Topics:
     def alive(self) -> str:
         """Liveliness token of the robot-side process."""
         return self.key("alive")
+
+
+ALIVE_PATTERN = "hopper/*/alive"
+"""Liveliness key expression matching every robot side's token (finding robots)."""
+
+
+def robot_of_key(key: str) -> str:
+    """The robot id of ``hopper/{robot}/...``."""
+    parts = key.split("/")
+    if len(parts) < 3 or parts[0] != "hopper" or not parts[1]:
+        raise MessageError(f"{key!r} is not a hopper/ROBOT/... key")
+    return parts[1]
 
 
 def message_type_for_key(key: str) -> type:

@@ -1,7 +1,9 @@
 """The simulator process: sim2d physics + onboard stack behind the robot's Zenoh API.
 
 Publishes RobotState and Truth every control tick (200 Hz by default), a HopEvent per
-touchdown and an Ack per ModeCommand; takes VelocityCommand and ModeCommand; answers
+touchdown, an Ack per ModeCommand and LeaseRequest, and LeaseState (the pilot lease, kept
+here: ``robot_link.lease_link.LeaseDesk``); takes VelocityCommand, FootholdPlan and
+ModeCommand from the lease holder only (E-stop from anyone) and LeaseRequest; answers
 ``hopper/{robot}/info`` with the robot description and terrain geometry; holds the liveliness
 token ``hopper/{robot}/alive``. Subscriber callbacks only queue the raw bytes: decoding and the
 supervisor run on the simulation thread, so a slow callback never delays the session.
@@ -11,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import secrets
 import sys
 import threading
 import time
@@ -33,7 +36,9 @@ from robot_link import (
     encode,
 )
 from robot_link.command_inbox import CommandInbox
+from robot_link.lease_link import LeaseDesk, lease_info
 from robot_link.onboard import BrainParams, FirmwareParams, OnboardController, Target
+from robot_link.onboard.lease import PilotLease
 from robot_link.onboard.supervisor import SafetyParams, Supervisor
 from sim2d import Simulation, terrain_geometry
 
@@ -89,7 +94,8 @@ class SimNode:
         self._footholds: list[Target] = []
         limits = self.sim.controller.params  # one source for the robot's command limits
         self.supervisor = Supervisor(
-            SafetyParams(vx_max=limits.vx_max, vz_min=limits.vz_min, vz_max=limits.vz_max)
+            SafetyParams(vx_max=limits.vx_max, vz_min=limits.vz_min, vz_max=limits.vz_max),
+            lease=PilotLease(first_token=secrets.randbits(32)),
         )
         self._setpoint_clamped = False
         self._publish_errors = 0
@@ -101,12 +107,14 @@ class SimNode:
         self._pub_truth = session.declare_publisher(t.truth)
         self._pub_hop = session.declare_publisher(t.hop)
         self._pub_ack = session.declare_publisher(t.ack)
+        self.lease = LeaseDesk(session, t, self.supervisor, clock=lambda: self.sim.t, ack=self._ack)
         self._commands = CommandInbox(
             session,
             t,
             on_velocity=self.supervisor.on_velocity,
             on_mode=self._on_mode,
             on_footholds=self._on_footholds,
+            on_lease=self.lease.on_request,
             name="sim",
         )
         self._info = session.declare_queryable(t.info, self._answer_info)
@@ -139,6 +147,7 @@ class SimNode:
             "estimation": self.options.estimation,
             "footholds": self.options.controller != "reference",
             "friction_mu": self.sim.params.foot_friction * self.sim.params.ground_friction,
+            "lease": lease_info(self.supervisor.lease.params),
             "t": self.sim.t,
         }
 
@@ -156,6 +165,7 @@ class SimNode:
             if duration is not None and self.sim.t - start_sim >= duration:
                 break
             self._commands.drain()
+            self.lease.tick()
             self._apply_setpoint()
             self.sim.step(dt)
             try:
@@ -171,7 +181,10 @@ class SimNode:
                     start_wall = time.perf_counter() - (self.sim.t - start_sim)
 
     def _on_footholds(self, plan: FootholdPlan) -> None:
-        """Keep the latest plan; follow it at once when already in foothold mode."""
+        """Keep the latest plan (the lease holder's only); follow it at once when already in
+        foothold mode."""
+        if not self.supervisor.authorize(plan):
+            return
         self._footholds = [Target(f.x, f.z, f.vz) for f in plan.footholds]
         if self.supervisor.mode is Mode.FOOTHOLDS and self._onboard:
             self.sim.controller.set_footholds(self._footholds)
@@ -184,7 +197,12 @@ class SimNode:
         n = len(self._footholds) if self._onboard else 0
         previous = self.supervisor.mode
         decision = self.supervisor.on_mode(cmd, footholds=n)
-        if cmd.mode is ModeRequest.FOOTHOLDS and not self._onboard and not self.supervisor.estop:
+        if (
+            cmd.mode is ModeRequest.FOOTHOLDS
+            and not self._onboard
+            and not self.supervisor.estop
+            and not decision.unauthorized
+        ):
             decision = type(decision)(
                 False,
                 self.supervisor.mode,
@@ -205,15 +223,18 @@ class SimNode:
                 # A simulator convenience, like a handler picking the robot up.
                 self.sim.reset(x=truth.x)
             self.sim.set_hopping(hopping)
-        ack = Ack(
-            seq=self._next("ack"),
-            t=self.sim.t,
+        self._ack(
             command_seq=cmd.seq,
             accepted=decision.accepted,
             mode=decision.mode,
             reason=decision.reason,
+            client=cmd.sender,
         )
-        self._pub_ack.put(encode(ack))
+
+    def _ack(self, **fields) -> None:
+        """Publish an Ack (a ModeCommand's or, through the lease desk, a LeaseRequest's)."""
+        fields.setdefault("mode", self.supervisor.mode)
+        self._pub_ack.put(encode(Ack(seq=self._next("ack"), t=self.sim.t, **fields)))
 
     def _leap(self, decision, previous: Mode):
         """LEAP: from standing, to the plan's first foothold (chapter 4); refused (mode
@@ -322,3 +343,4 @@ class SimNode:
         self._alive.undeclare()
         self._info.undeclare()
         self._commands.close()
+        self.lease.close()

@@ -14,9 +14,14 @@ from hypothesis import strategies as st
 from robot_link import (
     CATALOGUE,
     PROTOCOL_VERSION,
+    Ack,
+    Answered,
     DecodeError,
     Foothold,
     FootholdPlan,
+    LeaseAction,
+    LeaseRequest,
+    LeaseState,
     MessageError,
     Mode,
     ModeCommand,
@@ -72,8 +77,13 @@ def _f32(value: float) -> float:
 
 
 def _sample(cls):
-    """A valid instance with defaults (ModeCommand's mode has none)."""
-    return cls(mode=ModeRequest.HOP) if cls is ModeCommand else cls()
+    """A valid instance with defaults (ModeCommand's mode and LeaseRequest's action have
+    none)."""
+    if cls is ModeCommand:
+        return cls(mode=ModeRequest.HOP)
+    if cls is LeaseRequest:
+        return cls(action=LeaseAction.ACQUIRE)
+    return cls()
 
 
 @pytest.mark.parametrize("cls", MESSAGES, ids=lambda c: c.__name__)
@@ -128,23 +138,28 @@ def test_random_bytes_raise_only_decode_error(cls, junk):
 
 def test_velocity_command_frame_built_byte_by_byte():
     frame = (
-        bytes([2, 10])  # protocol version 2, VelocityCommand
+        bytes([3, 10])  # protocol version 3, VelocityCommand
         + struct.pack("<I", 7)  # seq
         + struct.pack("<d", 1700000000.25)  # t_sent, Unix s
         + struct.pack("<ffff", 0.5, 0.0, 3.0, 0.0)  # vx, vy, vz, yaw_rate
+        + struct.pack("<I", 0xC0FFEE)  # lease token
+        + bytes([3])
+        + b"pub"  # sender
     )
-    msg = VelocityCommand(seq=7, t_sent=1700000000.25, vx=0.5, vz=3.0)
+    msg = VelocityCommand(seq=7, t_sent=1700000000.25, vx=0.5, vz=3.0, lease=0xC0FFEE, sender="pub")
     assert decode(frame) == msg
     assert encode(msg) == frame
 
 
 def test_foothold_plan_frame_built_byte_by_byte():
     frame = (
-        bytes([2, 11])  # protocol version 2, FootholdPlan
+        bytes([3, 11])  # protocol version 3, FootholdPlan
         + struct.pack("<Id", 3, 2.0)
         + bytes([2])  # two footholds
         + struct.pack("<fffff", 0.5, 0.0, 0.0, 0.0, 3.0)
         + struct.pack("<fffff", 1.0, 0.0, 0.43, 0.0, 3.5)
+        + struct.pack("<I", 9)  # lease token
+        + bytes([0])  # no sender name
     )
     plan = decode(frame)
     assert plan == FootholdPlan(
@@ -154,7 +169,47 @@ def test_foothold_plan_frame_built_byte_by_byte():
             Foothold(x=0.5),
             Foothold(x=1.0, z=struct.unpack("<f", struct.pack("<f", 0.43))[0], vz=3.5),
         ),
+        lease=9,
     )
+
+
+def test_mode_command_ack_and_lease_frames_built_byte_by_byte():
+    mode = (
+        bytes([3, 12])  # protocol version 3, ModeCommand
+        + struct.pack("<Id", 5, 2.5)  # seq, t_sent
+        + bytes([ModeRequest.ESTOP])
+        + struct.pack("<I", 0)  # no lease: E-stop needs none
+        + bytes([1])
+        + b"w"
+    )
+    assert decode(mode) == ModeCommand(seq=5, t_sent=2.5, mode=ModeRequest.ESTOP, sender="w")
+    ack = Ack(
+        seq=1,
+        t=0.5,
+        command_seq=4,
+        accepted=True,
+        mode=Mode.HOP,
+        reason="",
+        answers=Answered.LEASE,
+        client="c",
+        lease=77,
+    )
+    assert encode(ack) == (
+        bytes([3, 13])
+        + struct.pack("<IdI?B", 1, 0.5, 4, True, Mode.HOP)
+        + bytes([0])  # reason
+        + bytes([Answered.LEASE, 1])
+        + b"c"
+        + struct.pack("<I", 77)
+    )
+    req = LeaseRequest(seq=2, t_sent=1.0, action=LeaseAction.TAKE, client="id", name="me")
+    assert encode(req) == (
+        bytes([3, 14]) + struct.pack("<Id", 2, 1.0) + bytes([LeaseAction.TAKE, 2]) + b"id"
+        + bytes([2]) + b"me"
+    )  # fmt: skip
+    state = LeaseState(seq=1, holder="id", holder_name="me", rejected=3, last_rejected="x")
+    raw = encode(state)
+    assert raw[:2] == bytes([3, 15]) and decode(raw) == state
 
 
 def test_nan_and_bad_enum_in_bytes_are_decode_errors():

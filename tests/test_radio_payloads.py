@@ -132,6 +132,7 @@ def test_salto1p_profile_sends_velocity_at_50_hz_and_stop_three_times(tmp_path):
         open_session,
         operator_side_config,
     )
+    from robot_link.lease_link import LeaseClient
     from robot_link.radio._salto1p import decode_salto1p_payload
 
     master, slave = os.openpty()
@@ -191,7 +192,15 @@ def test_salto1p_profile_sends_velocity_at_50_hz_and_stop_three_times(tmp_path):
             station_link.close()
             pub = s.declare_publisher(Topics("salto").cmd_mode)
             time.sleep(0.3)
-            pub.put(encode(ModeCommand(seq=1, t_sent=time.time(), mode=ModeRequest.STAND)))
+            lease = LeaseClient(s, "salto", name="test")  # stand needs the pilot lease
+            assert lease.acquire() is not None and lease.held
+            pub.put(
+                encode(
+                    ModeCommand(
+                        seq=1, t_sent=time.time(), mode=ModeRequest.STAND, **lease.credentials()
+                    )
+                )
+            )
             deadline = time.monotonic() + 3
             stops = 0
             while time.monotonic() < deadline and stops < 3:

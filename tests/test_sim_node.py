@@ -11,6 +11,7 @@ import zenoh
 
 from robot_link import (
     Ack,
+    Answered,
     ModeCommand,
     ModeRequest,
     RobotState,
@@ -22,6 +23,7 @@ from robot_link import (
     operator_side_config,
     robot_side_config,
 )
+from robot_link.lease_link import LeaseClient
 from sim2d.node import NodeOptions, SimNode
 from tests.helpers import free_port
 
@@ -42,6 +44,26 @@ def node_and_station():
             node.stop()
             thread.join(timeout=5)
             node.close()
+
+
+@pytest.fixture
+def pilot(node_and_station):
+    """The station session holding the robot's pilot lease (commands carry its token)."""
+    _, station = node_and_station
+    lease = LeaseClient(station, "salto", name="test station")
+    assert lease.acquire() is not None and lease.held
+    try:
+        yield lease
+    finally:
+        lease.close()
+
+
+def mode_ack(acks) -> Ack:
+    """The next Ack of a ModeCommand (lease requests are answered on the same key)."""
+    while True:
+        ack = decode(acks.recv().payload.to_bytes(), Ack)
+        if ack.answers is Answered.MODE:
+            return ack
 
 
 def _next_state(sub) -> RobotState:
@@ -77,42 +99,63 @@ def test_bad_command_bytes_are_dropped_counted_and_survived(node_and_station, ca
     assert after.seq > before.seq and after.cmd_vx == 0.0 and not after.estop
 
 
-def test_mode_command_is_acknowledged_with_its_seq(node_and_station):
+def test_mode_command_is_acknowledged_with_its_seq(node_and_station, pilot):
     node, station = node_and_station
     topics = Topics("salto")
-    acks = station.declare_subscriber(topics.ack, zenoh.handlers.FifoChannel(8))
+    acks = station.declare_subscriber(topics.ack, zenoh.handlers.RingChannel(64))
     pub = station.declare_publisher(topics.cmd_mode)
     wait_until_matched(pub)
-    pub.put(encode(ModeCommand(seq=77, t_sent=time.time(), mode=ModeRequest.LEAP)))
-    ack = decode(acks.recv().payload.to_bytes(), Ack)
+    pub.put(
+        encode(
+            ModeCommand(seq=77, t_sent=time.time(), mode=ModeRequest.LEAP, **pilot.credentials())
+        )
+    )
+    ack = mode_ack(acks)
     assert ack.command_seq == 77 and not ack.accepted and "no foothold plan" in ack.reason
 
 
-def test_foothold_plan_is_followed_and_reported_in_hop_events(node_and_station):
+def test_foothold_plan_is_followed_and_reported_in_hop_events(node_and_station, pilot):
     from robot_link import Foothold, FootholdPlan, HopEvent
 
     node, station = node_and_station
     topics = Topics("salto")
-    acks = station.declare_subscriber(topics.ack, zenoh.handlers.FifoChannel(8))
+    acks = station.declare_subscriber(topics.ack, zenoh.handlers.RingChannel(64))
     hops = station.declare_subscriber(topics.hop, zenoh.handlers.FifoChannel(64))
     mode_pub = station.declare_publisher(topics.cmd_mode)
     plan_pub = station.declare_publisher(topics.cmd_footholds)
     wait_until_matched(mode_pub, plan_pub)
     # no plan yet: refused with a reason
-    mode_pub.put(encode(ModeCommand(seq=1, t_sent=time.time(), mode=ModeRequest.FOOTHOLDS)))
-    ack = decode(acks.recv().payload.to_bytes(), Ack)
+    mode_pub.put(
+        encode(
+            ModeCommand(
+                seq=1, t_sent=time.time(), mode=ModeRequest.FOOTHOLDS, **pilot.credentials()
+            )
+        )
+    )
+    ack = mode_ack(acks)
     assert not ack.accepted and "no foothold plan" in ack.reason
     deadline = time.monotonic() + 8
     while node.sim.hop_count < 3:  # hopping steadily after the initial drop
         assert time.monotonic() < deadline
         time.sleep(0.05)
-    plan = FootholdPlan(seq=1, t_sent=time.time(), footholds=(Foothold(x=0.4), Foothold(x=0.4)))
+    plan = FootholdPlan(
+        seq=1,
+        t_sent=time.time(),
+        footholds=(Foothold(x=0.4), Foothold(x=0.4)),
+        **pilot.credentials(),
+    )
     plan_pub.put(encode(plan))
     # the plan and the mode travel on different keys: like an operator, ask again until the
     # robot has the plan (it answers "no foothold plan received" until then)
     for seq in range(2, 40):
-        mode_pub.put(encode(ModeCommand(seq=seq, t_sent=time.time(), mode=ModeRequest.FOOTHOLDS)))
-        ack = decode(acks.recv().payload.to_bytes(), Ack)
+        mode_pub.put(
+            encode(
+                ModeCommand(
+                    seq=seq, t_sent=time.time(), mode=ModeRequest.FOOTHOLDS, **pilot.credentials()
+                )
+            )
+        )
+        ack = mode_ack(acks)
         if ack.accepted:
             break
         assert "no foothold plan" in ack.reason
@@ -139,25 +182,37 @@ def test_foothold_plan_is_followed_and_reported_in_hop_events(node_and_station):
     assert targeted[-1].error_x == pytest.approx(targeted[-1].foot_x - 0.4, abs=1e-5)
 
 
-def test_land_then_leap_to_a_foothold(node_and_station):
+def test_land_then_leap_to_a_foothold(node_and_station, pilot):
     from robot_link import Foothold, FootholdPlan, Truth
 
     node, station = node_and_station
     topics = Topics("salto")
-    acks = station.declare_subscriber(topics.ack, zenoh.handlers.FifoChannel(8))
+    acks = station.declare_subscriber(topics.ack, zenoh.handlers.RingChannel(64))
     truths = station.declare_subscriber(topics.truth, zenoh.handlers.RingChannel(1))
     mode_pub = station.declare_publisher(topics.cmd_mode)
     plan_pub = station.declare_publisher(topics.cmd_footholds)
     wait_until_matched(mode_pub, plan_pub)
     while node.sim.hop_count < 2:
         time.sleep(0.05)
-    mode_pub.put(encode(ModeCommand(seq=1, t_sent=time.time(), mode=ModeRequest.LAND)))
-    assert decode(acks.recv().payload.to_bytes(), Ack).accepted
-    plan_pub.put(encode(FootholdPlan(seq=1, t_sent=time.time(), footholds=(Foothold(x=0.3),))))
+    mode_pub.put(
+        encode(ModeCommand(seq=1, t_sent=time.time(), mode=ModeRequest.LAND, **pilot.credentials()))
+    )
+    assert mode_ack(acks).accepted
+    plan_pub.put(
+        encode(
+            FootholdPlan(
+                seq=1, t_sent=time.time(), footholds=(Foothold(x=0.3),), **pilot.credentials()
+            )
+        )
+    )
     time.sleep(0.1)
     if not node.sim.controller.standing:  # still coming down: a leap is refused, with why
-        mode_pub.put(encode(ModeCommand(seq=9, t_sent=time.time(), mode=ModeRequest.LEAP)))
-        ack = decode(acks.recv().payload.to_bytes(), Ack)
+        mode_pub.put(
+            encode(
+                ModeCommand(seq=9, t_sent=time.time(), mode=ModeRequest.LEAP, **pilot.credentials())
+            )
+        )
+        ack = mode_ack(acks)
         assert not ack.accepted and "must stand first" in ack.reason
     deadline = time.monotonic() + 6
     while not node.sim.controller.standing:
@@ -165,8 +220,10 @@ def test_land_then_leap_to_a_foothold(node_and_station):
         time.sleep(0.05)
     time.sleep(1.0)
     x0 = decode(truths.recv().payload.to_bytes(), Truth).foot_x
-    mode_pub.put(encode(ModeCommand(seq=2, t_sent=time.time(), mode=ModeRequest.LEAP)))
-    ack = decode(acks.recv().payload.to_bytes(), Ack)
+    mode_pub.put(
+        encode(ModeCommand(seq=2, t_sent=time.time(), mode=ModeRequest.LEAP, **pilot.credentials()))
+    )
+    ack = mode_ack(acks)
     assert ack.accepted and ack.mode.name == "LEAP", ack
     time.sleep(3.0)
     tr = decode(truths.recv().payload.to_bytes(), Truth)

@@ -1,15 +1,32 @@
-"""The brain's command rules (docs/architecture.md, "Safety rules"), with the times passed in."""
+"""The brain's command rules (docs/architecture.md, "Safety rules"), with the times passed in.
+The commands here come from the lease holder (the lease itself: tests/test_lease.py)."""
 
 from __future__ import annotations
 
-from robot_link import Mode, ModeCommand, ModeRequest, VelocityCommand
+import functools
+
+from robot_link import LeaseAction, LeaseRequest, Mode, ModeCommand, ModeRequest, VelocityCommand
+from robot_link.onboard.lease import LeaseParams, PilotLease
 from robot_link.onboard.supervisor import SafetyParams, Supervisor
 
 T0 = 1_700_000_000.0
 
 
+def piloted(params: SafetyParams | None = None) -> tuple[Supervisor, type, type]:
+    """A supervisor whose lease one client holds (and never lapses here), with the velocity
+    and mode command classes bound to its token."""
+    sup = Supervisor(params or SafetyParams(), lease=PilotLease(LeaseParams(lapse_s=1e9)))
+    req = LeaseRequest(action=LeaseAction.ACQUIRE, client="pilot", name="pilot")
+    token = sup.on_lease(req, T0, 0.0).token
+    return (
+        sup,
+        functools.partial(VelocityCommand, lease=token),
+        functools.partial(ModeCommand, lease=token),
+    )
+
+
 def test_fresh_command_is_followed_then_hop_in_place_after_timeout():
-    sup = Supervisor()
+    sup, VelocityCommand, _ = piloted()
     assert sup.on_velocity(VelocityCommand(t_sent=T0, vx=0.5, vz=3.2), now=T0 + 0.01)
     sp = sup.setpoint(T0 + 0.1)
     assert (sp.vx, sp.vz, sp.fresh) == (0.5, 3.2, True)
@@ -18,7 +35,7 @@ def test_fresh_command_is_followed_then_hop_in_place_after_timeout():
 
 
 def test_stale_and_out_of_order_commands_are_dropped():
-    sup = Supervisor()
+    sup, VelocityCommand, _ = piloted()
     assert not sup.on_velocity(VelocityCommand(t_sent=T0, vx=1.0), now=T0 + 0.5)
     assert sup.on_velocity(VelocityCommand(t_sent=T0 + 1.0, vx=0.2), now=T0 + 1.01)
     assert not sup.on_velocity(VelocityCommand(t_sent=T0 + 0.9, vx=0.9), now=T0 + 1.02)
@@ -27,7 +44,7 @@ def test_stale_and_out_of_order_commands_are_dropped():
 
 
 def test_out_of_range_is_clamped_and_reported():
-    sup = Supervisor(SafetyParams(vx_max=1.5, vz_min=1.9, vz_max=4.4))
+    sup, VelocityCommand, _ = piloted(SafetyParams(vx_max=1.5, vz_min=1.9, vz_max=4.4))
     sup.on_velocity(VelocityCommand(t_sent=T0, vx=9.0, vz=0.5), now=T0)
     sp = sup.setpoint(T0)
     assert (sp.vx, sp.vz, sp.clamped) == (1.5, 1.9, True)
@@ -37,7 +54,7 @@ def test_out_of_range_is_clamped_and_reported():
 
 
 def test_estop_latches_until_cleared():
-    sup = Supervisor()
+    sup, _, ModeCommand = piloted()
     assert sup.on_mode(ModeCommand(mode=ModeRequest.ESTOP)).mode is Mode.ESTOP
     refused = sup.on_mode(ModeCommand(mode=ModeRequest.HOP))
     assert not refused.accepted and "clear it first" in refused.reason
@@ -48,7 +65,7 @@ def test_estop_latches_until_cleared():
 
 
 def test_modes_that_need_footholds_are_refused_without_a_plan():
-    sup = Supervisor()
+    sup, _, ModeCommand = piloted()
     for req in (ModeRequest.LEAP, ModeRequest.FOOTHOLDS):
         decision = sup.on_mode(ModeCommand(mode=req))
         assert not decision.accepted and "no foothold plan" in decision.reason

@@ -27,6 +27,7 @@ from robot_link import (
     open_session,
     operator_side_config,
 )
+from robot_link.lease_link import LeaseClient
 from tests.helpers import free_port
 
 TOPICS = Topics("salto")
@@ -176,9 +177,13 @@ def test_state_at_100_hz_and_the_robot_follows_vx(link):
     # drive forward through the radio: vx 0.5 m/s for 4 s
     x0 = link.truths[-1].x
     pub = link.session.declare_publisher(TOPICS.cmd_velocity)
+    lease = LeaseClient(link.session, "salto", name="test station")  # the adapter keeps it
+    assert lease.acquire() is not None and lease.held
     for i in range(80):
-        pub.put(encode(VelocityCommand(seq=i + 1, t_sent=time.time(), vx=0.5, vz=3.0)))
+        cmd = VelocityCommand(seq=i + 1, t_sent=time.time(), vx=0.5, vz=3.0, **lease.credentials())
+        pub.put(encode(cmd))
         time.sleep(0.05)
+    lease.close()
     assert link.truths[-1].x - x0 > 0.8
     assert link.states[-1][1].cmd_vx == pytest.approx(0.5)
     stats = link.links[-1]

@@ -11,7 +11,11 @@ Rules:
   nominal vz);
 * commands outside the robot's limits are clamped and the clamp is reported;
 * E-stop latches until an explicit CLEAR_ESTOP; while latched, every other mode request is
-  refused (with a reason in the Ack).
+  refused (with a reason in the Ack);
+* the pilot lease (:mod:`robot_link.onboard.lease`): velocity, foothold and mode commands
+  without the current lease token are dropped and counted; E-stop is accepted from anyone,
+  clearing it needs the lease; when the holder changes (take, release, lapse) the command in
+  force ends at once, so the no-command rules apply.
 """
 
 from __future__ import annotations
@@ -19,7 +23,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from robot_link.messages import Mode, ModeCommand, ModeRequest, VelocityCommand
+from robot_link.messages import (
+    FootholdPlan,
+    LeaseRequest,
+    Mode,
+    ModeCommand,
+    ModeRequest,
+    VelocityCommand,
+)
+from robot_link.onboard.lease import LeaseDecision, PilotLease
 
 
 @dataclass(frozen=True)
@@ -61,6 +73,8 @@ class ModeDecision:
     accepted: bool
     mode: Mode
     reason: str
+    unauthorized: bool = False
+    """Refused because the command did not carry the current lease token."""
 
 
 @dataclass
@@ -68,6 +82,7 @@ class Supervisor:
     """Velocity gate, E-stop latch and mode requests. State lives here; times come in."""
 
     params: SafetyParams = field(default_factory=SafetyParams)
+    lease: PilotLease = field(default_factory=PilotLease)
     mode: Mode = Mode.HOP
     estop: bool = False
     dropped_stale: int = 0
@@ -78,8 +93,44 @@ class Supervisor:
     _vz: float | None = None
     _clamped: bool = False
 
+    # -- the pilot lease ----------------------------------------------------------------------
+
+    def on_lease(self, req: LeaseRequest, now: float, t_robot: float) -> LeaseDecision:
+        """Apply a LeaseRequest that arrived at Unix time ``now`` (robot clock ``t_robot``)."""
+        decision = self.lease.request(
+            req.action, req.client, req.name, now_unix=now, now_robot=t_robot
+        )
+        if decision.changed:
+            self._end_command()
+        return decision
+
+    def tick(self, now: float, t_robot: float) -> bool:
+        """Let a silent holder's lease lapse; True if it lapsed now (publish the state)."""
+        if self.lease.lapse(now, t_robot):
+            self._end_command()
+            return True
+        return False
+
+    def authorize(self, cmd: VelocityCommand | FootholdPlan | ModeCommand) -> bool:
+        """Whether ``cmd`` carries the current lease token (E-stop needs none); a command that
+        does not is counted in ``lease.rejected``."""
+        if isinstance(cmd, ModeCommand) and cmd.mode is ModeRequest.ESTOP:
+            return True
+        return self.lease.authorize(cmd.lease, cmd.sender)
+
+    def _end_command(self) -> None:
+        """The holder changed: nothing the previous one sent stays in force, and the new one
+        starts its own ordering (its clock may differ)."""
+        self._last_arrival = -math.inf
+        self._last_sent = -math.inf
+
+    # -- commands -----------------------------------------------------------------------------
+
     def on_velocity(self, cmd: VelocityCommand, now: float) -> bool:
-        """Take a velocity command that arrived at Unix time ``now``; False if dropped."""
+        """Take a velocity command that arrived at Unix time ``now``; False if dropped (no
+        lease, stale or out of order)."""
+        if not self.authorize(cmd):
+            return False
         p = self.params
         age = now - cmd.t_sent
         if age > p.command_budget_s or cmd.t_sent < self._last_sent:
@@ -104,10 +155,15 @@ class Supervisor:
         """Apply a mode request; the result is what the Ack says. ``footholds``: how many
         footholds the latest FootholdPlan holds (FOOTHOLDS mode needs at least one)."""
         req = cmd.mode
-        if req is ModeRequest.ESTOP:
+        if req is ModeRequest.ESTOP:  # from anyone, lease or not
             self.estop = True
             self.mode = Mode.ESTOP
             return ModeDecision(True, self.mode, "e-stop latched")
+        if not self.authorize(cmd):
+            # the Ack's reason carries no time: a Unix "now" is not passed to mode requests
+            who = self.lease.holder
+            why = "nobody holds the lease" if who is None else f"piloted by {who.name}"
+            return ModeDecision(False, self.mode, f"not the pilot: {why}", unauthorized=True)
         if req is ModeRequest.CLEAR_ESTOP:
             if not self.estop:
                 return ModeDecision(True, self.mode, "no e-stop was latched")

@@ -1,7 +1,8 @@
 """``hopper xbee``: the real robot's Zenoh face, over a serial XBee radio.
 
-It exposes exactly the simulator's Zenoh API (state, hop, ack, info, alive; cmd/velocity,
-cmd/mode, cmd/footholds) plus ``link`` statistics, and runs the brain (per-hop planning, DFPHC,
+It exposes exactly the simulator's Zenoh API (state, hop, ack, lease, info, alive;
+cmd/velocity, cmd/mode, cmd/footholds, cmd/lease: the pilot lease is kept here, in its
+supervisor) plus ``link`` statistics, and runs the brain (per-hop planning, DFPHC,
 SHOVE, footholds) on this side of the radio: TELEMETRY and STANCE_EVENTs come in, SETPOINTS go
 out at 50 Hz, MODE commands are acknowledged and retried. The serial port disappearing (USB
 unplugged) is survived: link lost is reported, the port is reopened, nothing restarts.
@@ -17,6 +18,7 @@ import argparse
 import collections
 import contextlib
 import json
+import secrets
 import sys
 import threading
 import time
@@ -37,8 +39,10 @@ from robot_link import (
     encode,
 )
 from robot_link.command_inbox import CommandInbox
+from robot_link.lease_link import LeaseDesk, lease_info
 from robot_link.messages import IGNORED_TYPES_SHOWN, FrameTypeCount
 from robot_link.onboard import Brain, BrainParams, Target
+from robot_link.onboard.lease import PilotLease
 from robot_link.onboard.remote import GroundPlanner
 from robot_link.onboard.supervisor import SafetyParams, Supervisor
 from robot_link.radio import _salto1p
@@ -216,19 +220,24 @@ class XBeeAdapter:
         self.link = link
         self.protocol = protocol
         self.robot = robot
-        self.supervisor = Supervisor(SafetyParams())
+        self.supervisor = Supervisor(
+            SafetyParams(), lease=PilotLease(first_token=secrets.randbits(32))
+        )
         self.planner = GroundPlanner(Brain(BrainParams(controller=controller)))
         self._session = session
         self._pub = {
             name: session.declare_publisher(getattr(t, name))
             for name in ("state", "hop", "ack", "link")
         }
+        # The adapter's clock for Ack.t and LeaseState.t is its Unix time.
+        self.lease = LeaseDesk(session, t, self.supervisor, clock=time.time, ack=self._ack_fields)
         self._commands = CommandInbox(
             session,
             t,
             on_velocity=self.supervisor.on_velocity,
             on_mode=self._on_mode,
             on_footholds=self._on_footholds,
+            on_lease=self.lease.on_request,
             name="xbee",
         )
         self._info = session.declare_queryable(t.info, self._answer_info)
@@ -264,6 +273,7 @@ class XBeeAdapter:
             "limits": {"vx_max": p.vx_max, "vz_min": p.vz_min, "vz_max": p.vz_max},
             "vz_nominal": p.vz_nominal,
             "has_truth": False,
+            "lease": lease_info(self.supervisor.lease.params),
             "telemetry": self.protocol == "hopper",
             "footholds": self.protocol == "hopper",
             "notes": (
@@ -279,23 +289,21 @@ class XBeeAdapter:
         return self._seq[name]
 
     def _on_footholds(self, plan: FootholdPlan) -> None:
+        if not self.supervisor.authorize(plan):  # the lease holder's plans only
+            return
         self._footholds = [Target(f.x, f.z, f.vz) for f in plan.footholds]
         if self.supervisor.mode is Mode.FOOTHOLDS:
             self.planner.brain.set_footholds(self._footholds)
 
     def _ack(self, cmd: ModeCommand, accepted: bool, mode: Mode, reason: str) -> None:
-        self._pub["ack"].put(
-            encode(
-                Ack(
-                    seq=self._next("ack"),
-                    t=time.time(),
-                    command_seq=cmd.seq,
-                    accepted=accepted,
-                    mode=mode,
-                    reason=reason,
-                )
-            )
+        self._ack_fields(
+            command_seq=cmd.seq, accepted=accepted, mode=mode, reason=reason, client=cmd.sender
         )
+
+    def _ack_fields(self, **fields) -> None:
+        """Publish an Ack (a ModeCommand's or, through the lease desk, a LeaseRequest's)."""
+        fields.setdefault("mode", self.supervisor.mode)
+        self._pub["ack"].put(encode(Ack(seq=self._next("ack"), t=time.time(), **fields)))
 
     def _on_mode(self, cmd: ModeCommand) -> None:
         n = len(self._footholds) if self.protocol == "hopper" else 0
@@ -518,6 +526,7 @@ class XBeeAdapter:
             if duration is not None and time.monotonic() - t0 >= duration:
                 break
             self._commands.drain()
+            self.lease.tick()
             self._handle_radio()
             self._retry_modes()
             if n % 2 == 0:
@@ -539,6 +548,7 @@ class XBeeAdapter:
         self._alive.undeclare()
         self._info.undeclare()
         self._commands.close()
+        self.lease.close()
         for p in self._pub.values():
             p.undeclare()
 

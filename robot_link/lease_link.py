@@ -1,0 +1,325 @@
+"""The pilot lease over Zenoh (docs/architecture.md, "Safety rules").
+
+* :class:`LeaseDesk`, robot side (the simulator node, the XBee adapter): answers each
+  LeaseRequest on ``cmd/lease`` with an Ack through the process's own ack function, lets a
+  silent holder's lease lapse, publishes LeaseState on ``lease`` at every change and at
+  ``STATE_HZ``. It runs on the process's own loop (requests come through its CommandInbox).
+* :class:`LeaseClient`, one client of one robot (``hopper pub``, a script, each browser of a
+  station): asks for the lease, heartbeats while it holds it, stamps commands with its token,
+  and notices losing it (taken over, lapsed) from the refused heartbeat or the LeaseState.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import secrets
+import socket
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+import zenoh
+
+from robot_link._schema import DecodeError, decode, encode
+from robot_link.messages import (
+    Ack,
+    Answered,
+    LeaseAction,
+    LeaseChange,
+    LeaseRequest,
+    LeaseState,
+)
+from robot_link.onboard.lease import LeaseParams
+from robot_link.onboard.supervisor import Supervisor
+from robot_link.topics import Topics
+
+__all__ = ["STATE_HZ", "LeaseClient", "LeaseDesk", "lease_info", "pub_name", "since_text"]
+
+STATE_HZ = 2.0
+"""LeaseState messages per second besides the ones sent at each change."""
+REJECTED_NEWS_S = 0.1
+"""A change of the rejected-command count alone is published at most this often, s."""
+
+
+def lease_info(params: LeaseParams) -> dict[str, float]:
+    """The ``"lease"`` entry of a robot side's ``info``: how clients keep the lease."""
+    return {"lapse_s": params.lapse_s, "heartbeat_s": params.heartbeat_s}
+
+
+def since_text(unix_s: float) -> str:
+    """A Unix time as the local wall clock, ``14:03:27``."""
+    return time.strftime("%H:%M:%S", time.localtime(unix_s))
+
+
+def pub_name(tool: str = "pub") -> str:
+    """The name of a command-line client: ``pub@HOST pid 1234``."""
+    return f"{tool}@{socket.gethostname()} pid {os.getpid()}"
+
+
+class LeaseDesk:
+    """The robot side's lease desk. ``clock()`` is the robot clock (s); ``ack(**fields)``
+    publishes an Ack the process completes (seq, t, mode) from ``command_seq``, ``accepted``,
+    ``reason``, ``answers``, ``client`` and ``lease``."""
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        topics: Topics,
+        supervisor: Supervisor,
+        *,
+        clock: Callable[[], float],
+        ack: Callable[..., None],
+    ) -> None:
+        self.supervisor = supervisor
+        self._clock = clock
+        self._ack = ack
+        self._pub = session.declare_publisher(topics.lease)
+        self._seq = itertools.count(1)
+        self._next_periodic = 0.0
+        self._last_publish = 0.0
+        self._published_rejected = 0
+
+    @property
+    def lease(self):
+        return self.supervisor.lease
+
+    def on_request(self, req: LeaseRequest, arrived: float) -> None:
+        """A LeaseRequest that arrived at Unix time ``arrived``: decide, answer, publish."""
+        decision = self.supervisor.on_lease(req, arrived, self._clock())
+        self._ack(
+            command_seq=req.seq,
+            accepted=decision.accepted,
+            reason=decision.reason,
+            answers=Answered.LEASE,
+            client=req.client,
+            lease=decision.token,
+        )
+        if decision.changed:
+            self.publish()
+
+    def tick(self, now: float | None = None) -> None:
+        """From the process's loop: lapse a silent holder, publish when due."""
+        now = time.time() if now is None else now
+        lapsed = self.supervisor.tick(now, self._clock())
+        rejected_news = (
+            self.lease.rejected != self._published_rejected
+            and now - self._last_publish >= REJECTED_NEWS_S
+        )
+        if lapsed or rejected_news or now >= self._next_periodic:
+            self.publish(now)
+
+    def state(self, now: float | None = None) -> LeaseState:
+        lease = self.lease
+        h = lease.holder
+        return LeaseState(
+            seq=next(self._seq),
+            t=self._clock(),
+            t_unix=time.time() if now is None else now,
+            holder=h.client if h else "",
+            holder_name=h.name if h else "",
+            since=lease.since,
+            since_unix=lease.since_unix,
+            change=lease.change,
+            previous_name=lease.previous_name,
+            rejected=min(lease.rejected, 0xFFFFFFFF),
+            last_rejected=lease.last_rejected[:255],
+        )
+
+    def publish(self, now: float | None = None) -> None:
+        now = time.time() if now is None else now
+        self._pub.put(encode(self.state(now)))
+        self._last_publish = now
+        self._next_periodic = now + 1.0 / STATE_HZ
+        self._published_rejected = self.lease.rejected
+
+    def close(self) -> None:
+        self._pub.undeclare()
+
+
+class LeaseClient:
+    """One client's hold on one robot's pilot lease.
+
+    ``name`` is for people (``station@host:8080 browser 3``, :func:`pub_name`); the client id
+    adds a random suffix so that a restarted client is a new one. While it holds the lease a
+    thread sends a heartbeat every ``heartbeat_s``. Zenoh callbacks only decode and store.
+    ``lost`` says why a held lease was lost (``control taken by NAME``, ``lease lapsed``...)
+    until the next grant.
+    """
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        robot: str,
+        *,
+        name: str,
+        client_id: str | None = None,
+        heartbeat_s: float = LeaseParams.heartbeat_s,
+    ) -> None:
+        self.topics = t = Topics(robot)
+        self.robot = robot
+        self.name = name
+        self.client_id = client_id or f"{name} #{secrets.token_hex(3)}"
+        self.heartbeat_s = heartbeat_s
+        self.state: LeaseState | None = None
+        """The robot's newest LeaseState."""
+        self.token = 0
+        """The token of the lease this client holds (0: it holds none)."""
+        self.lost: str | None = None
+        self._granted_t = -1.0
+        self._cond = threading.Condition()
+        self._acks: dict[int, Ack] = {}
+        self._seq = itertools.count(1)
+        self._send_lock = threading.Lock()
+        self._pub = session.declare_publisher(t.cmd_lease)
+        self._subs = [
+            session.declare_subscriber(t.ack, self._on_ack),
+            session.declare_subscriber(t.lease, self._on_state),
+        ]
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._heartbeats, name="lease", daemon=True)
+        self._thread.start()
+
+    # -- reading ------------------------------------------------------------------------------
+
+    @property
+    def held(self) -> bool:
+        """This client holds the lease (as far as it knows: a grant not yet lost)."""
+        return self.token != 0
+
+    def credentials(self) -> dict[str, Any]:
+        """The fields a command of this client carries: ``lease`` and ``sender``."""
+        return {"lease": self.token, "sender": self.name}
+
+    def holder_text(self) -> str:
+        """``piloted by NAME since 14:03:27`` or ``free``, from the newest LeaseState."""
+        st = self.state
+        if st is None:
+            return "lease state unknown (no LeaseState from the robot yet)"
+        if not st.holder:
+            return "free"
+        return f"piloted by {st.holder_name} since {since_text(st.since_unix)}"
+
+    # -- requests -----------------------------------------------------------------------------
+
+    def send(self, action: LeaseAction) -> int:
+        """Send one request; its seq (the Ack comes to :meth:`wait`)."""
+        with self._send_lock:
+            seq = next(self._seq)
+            req = LeaseRequest(
+                seq=seq, t_sent=time.time(), action=action, client=self.client_id, name=self.name
+            )
+            self._pub.put(encode(req))
+        return seq
+
+    def wait(self, seq: int, timeout: float) -> Ack | None:
+        """The Ack of request ``seq``, or None after ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while seq not in self._acks:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    return None
+                self._cond.wait(remaining)
+            return self._acks.pop(seq)
+
+    def ask(self, action: LeaseAction, timeout: float = 2.0, *, retry_s: float = 0.5) -> Ack | None:
+        """Send ``action`` and wait for its Ack, resending every ``retry_s`` (the first request
+        of a new session may go out before the robot's subscriber matched it)."""
+        deadline = time.monotonic() + timeout
+        while not self._pub.matching_status.matching and time.monotonic() < deadline:
+            time.sleep(0.01)  # a fresh session: the robot's subscriber is not matched yet
+        while (remaining := deadline - time.monotonic()) > 0:
+            ack = self.wait(self.send(action), min(retry_s, remaining))
+            if ack is not None:
+                return ack
+        return None
+
+    def acquire(self, timeout: float = 2.0) -> Ack | None:
+        return self.ask(LeaseAction.ACQUIRE, timeout)
+
+    def take(self, timeout: float = 2.0) -> Ack | None:
+        return self.ask(LeaseAction.TAKE, timeout)
+
+    def release(self, timeout: float = 1.0) -> Ack | None:
+        """Give the lease up (if held); the Ack, or None."""
+        if not self.held:
+            return None
+        self.token = 0
+        return self.wait(self.send(LeaseAction.RELEASE), timeout)
+
+    def wait_held(self, timeout: float) -> bool:
+        """Wait until this client holds the lease (e.g. after a non-blocking ``send``)."""
+        deadline = time.monotonic() + timeout
+        while not self.held and time.monotonic() < deadline:
+            time.sleep(0.01)
+        return self.held
+
+    # -- callbacks (Zenoh threads: decode and store only) --------------------------------------
+
+    def _on_ack(self, sample: zenoh.Sample) -> None:
+        try:
+            ack = decode(sample.payload.to_bytes(), Ack)
+        except DecodeError:
+            return
+        if ack.answers is not Answered.LEASE or ack.client != self.client_id:
+            return
+        with self._cond:
+            if ack.accepted and ack.lease:
+                if self.token != ack.lease:
+                    self._granted_t = ack.t
+                    self.lost = None
+                self.token = ack.lease
+            elif not ack.accepted and self.token and ack.reason.startswith("lease lost"):
+                self.token = 0
+                self.lost = ack.reason
+            self._acks[ack.command_seq] = ack
+            if len(self._acks) > 64:
+                self._acks.pop(next(iter(self._acks)))
+            self._cond.notify_all()
+
+    def _on_state(self, sample: zenoh.Sample) -> None:
+        try:
+            st = decode(sample.payload.to_bytes(), LeaseState)
+        except DecodeError:
+            return
+        with self._cond:
+            self.state = st
+            if self.token and st.holder != self.client_id and st.t >= self._granted_t:
+                self.token = 0
+                self.lost = _loss_reason(st)
+
+    def _heartbeats(self) -> None:
+        while not self._stop.wait(self.heartbeat_s):
+            st = self.state
+            # also when the robot says this client holds it but the grant's Ack was missed:
+            # the heartbeat's Ack carries the token
+            if self.token or (st is not None and st.holder == self.client_id):
+                try:
+                    self.send(LeaseAction.HEARTBEAT)
+                except zenoh.ZError:  # the session is closing
+                    return
+
+    def close(self, *, release: bool = True) -> None:
+        """Stop the heartbeats (releasing a held lease first unless told not to). Closing
+        twice is closing once."""
+        if self._stop.is_set():
+            return
+        if release:
+            self.release(timeout=0.5)
+        self._stop.set()
+        self._thread.join(timeout=2)
+        for sub in self._subs:
+            sub.undeclare()
+        self._pub.undeclare()
+
+
+def _loss_reason(st: LeaseState) -> str:
+    if st.holder and st.change is LeaseChange.TAKEN:
+        return f"control taken by {st.holder_name}"
+    if st.holder:
+        return f"the lease is now held by {st.holder_name}"
+    if st.change is LeaseChange.LAPSED:
+        return "lease lapsed (no heartbeat reached the robot for a second)"
+    return "lease released"

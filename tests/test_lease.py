@@ -1,0 +1,176 @@
+"""The robot side's pilot lease (robot_link/onboard/lease.py and the supervisor's use of it),
+pure code with the times passed in."""
+
+from __future__ import annotations
+
+from robot_link import (
+    FootholdPlan,
+    LeaseAction,
+    LeaseChange,
+    LeaseRequest,
+    Mode,
+    ModeCommand,
+    ModeRequest,
+    VelocityCommand,
+)
+from robot_link.onboard.lease import LeaseParams, PilotLease
+from robot_link.onboard.supervisor import Supervisor
+
+T0 = 1_700_000_000.0
+ACQUIRE, TAKE, RELEASE, HEARTBEAT = (
+    LeaseAction.ACQUIRE,
+    LeaseAction.TAKE,
+    LeaseAction.RELEASE,
+    LeaseAction.HEARTBEAT,
+)
+
+
+def ask(lease: PilotLease, action: LeaseAction, client: str, t: float = T0):
+    return lease.request(action, client, f"name of {client}", now_unix=t, now_robot=t - T0)
+
+
+def test_acquire_is_granted_while_free_and_refused_while_held():
+    lease = PilotLease(LeaseParams(lapse_s=100.0), first_token=41)
+    a = ask(lease, ACQUIRE, "a")
+    assert a.accepted and a.changed and a.token == 41
+    assert lease.holder.client == "a" and lease.holder.name == "name of a"
+    assert lease.change is LeaseChange.GRANTED and lease.since_unix == T0
+    b = ask(lease, ACQUIRE, "b", T0 + 5)
+    assert not b.accepted and not b.changed and b.token == 0
+    assert b.reason == "piloted by name of a for 5 s"
+    assert lease.holder.client == "a"
+    again = ask(lease, ACQUIRE, "a", T0 + 0.5)  # a repeat (its Ack lost): same token
+    assert again.accepted and not again.changed and again.token == 41
+
+
+def test_take_moves_the_lease_with_a_new_token_and_names_the_old_holder():
+    lease = PilotLease(LeaseParams(lapse_s=100.0), first_token=7)
+    ask(lease, ACQUIRE, "a")
+    took = ask(lease, TAKE, "b", T0 + 2)
+    assert took.accepted and took.changed and took.token == 8
+    assert took.reason == "control taken from name of a"
+    assert lease.holder.client == "b" and lease.change is LeaseChange.TAKEN
+    assert lease.previous_name == "name of a" and lease.since_unix == T0 + 2
+    assert ask(lease, TAKE, "c", T0 + 3).token == 9  # from anyone, again
+    free = PilotLease(first_token=1)
+    assert ask(free, TAKE, "a").accepted and free.change is LeaseChange.GRANTED
+
+
+def test_release_by_the_holder_only():
+    lease = PilotLease()
+    ask(lease, ACQUIRE, "a")
+    refused = ask(lease, RELEASE, "b")
+    assert not refused.accepted and "not the holder" in refused.reason
+    assert lease.holder.client == "a"
+    done = ask(lease, RELEASE, "a", T0 + 1)
+    assert done.accepted and done.changed and lease.holder is None
+    assert lease.change is LeaseChange.RELEASED and lease.previous_name == "name of a"
+    assert ask(lease, ACQUIRE, "b", T0 + 2).accepted  # free again
+
+
+def test_the_lease_lapses_without_heartbeats():
+    lease = PilotLease(LeaseParams(lapse_s=1.0))
+    token = ask(lease, ACQUIRE, "a").token
+    for k in range(1, 9):  # a heartbeat every 0.25 s keeps it
+        hb = ask(lease, HEARTBEAT, "a", T0 + 0.25 * k)
+        assert hb.accepted and hb.token == token
+    assert not lease.lapse(T0 + 2.0 + 0.99, 2.99)
+    assert lease.holder is not None
+    assert lease.lapse(T0 + 2.0 + 1.01, 3.01)
+    assert lease.holder is None and lease.change is LeaseChange.LAPSED
+    assert lease.previous_name == "name of a"
+    # the lapsed holder's next heartbeat is refused: it learns it lost the lease
+    late = ask(lease, HEARTBEAT, "a", T0 + 3.1)
+    assert not late.accepted and late.reason.startswith("lease lost")
+    # a heartbeat from a client that does not hold it is refused too
+    ask(lease, ACQUIRE, "b", T0 + 4)
+    assert not ask(lease, HEARTBEAT, "a", T0 + 4.1).accepted
+
+
+def test_a_request_arriving_after_the_lapse_sees_the_lease_free():
+    lease = PilotLease(LeaseParams(lapse_s=1.0))
+    ask(lease, ACQUIRE, "a")
+    b = ask(lease, ACQUIRE, "b", T0 + 1.5)  # nobody checked in between: lapse first
+    assert b.accepted and lease.holder.client == "b" and lease.change is LeaseChange.GRANTED
+
+
+def test_tokens_check_commands_and_count_the_rest_with_their_sender():
+    lease = PilotLease(first_token=0xFFFFFFFF)
+    assert not lease.authorize(0, "early bird")  # nobody holds it: every command is refused
+    token = ask(lease, ACQUIRE, "a").token
+    assert token == 0xFFFFFFFF
+    assert lease.authorize(token, "name of a")
+    assert not lease.authorize(0, "")
+    assert lease.last_rejected == "a sender with no name"
+    assert not lease.authorize(token - 1, "pub@h pid 9")
+    assert (lease.rejected, lease.last_rejected) == (3, "pub@h pid 9")
+    took = ask(lease, TAKE, "b")
+    assert took.token == 1  # wrapped past 0: a token is never 0
+    assert not lease.authorize(token, "name of a")  # the old holder's token is dead
+    assert lease.authorize(1, "name of b")
+
+
+def test_a_request_without_a_client_id_is_refused():
+    lease = PilotLease()
+    assert not lease.request(ACQUIRE, "", "x", now_unix=T0, now_robot=0.0).accepted
+    assert lease.holder is None
+
+
+def granted(sup: Supervisor, client: str = "a", t: float = T0) -> int:
+    req = LeaseRequest(action=LeaseAction.ACQUIRE, client=client, name=client)
+    d = sup.on_lease(req, t, t - T0)
+    assert d.accepted
+    return d.token
+
+
+def test_supervisor_drops_commands_without_the_current_token():
+    sup = Supervisor()
+    vel = VelocityCommand(t_sent=T0, vx=0.5, sender="rogue")
+    assert not sup.on_velocity(vel, now=T0 + 0.01)
+    token = granted(sup)
+    assert sup.on_velocity(VelocityCommand(t_sent=T0, vx=0.5, lease=token), now=T0 + 0.01)
+    assert sup.setpoint(T0 + 0.02).vx == 0.5
+    assert not sup.authorize(FootholdPlan(lease=token + 1, sender="old plan"))
+    assert sup.authorize(FootholdPlan(lease=token))
+    stand = sup.on_mode(ModeCommand(mode=ModeRequest.STAND, lease=0, sender="x"))
+    assert (
+        not stand.accepted and stand.unauthorized and stand.reason == "not the pilot: piloted by a"
+    )
+    assert sup.mode is Mode.HOP
+    assert sup.on_mode(ModeCommand(mode=ModeRequest.STAND, lease=token)).accepted
+    assert sup.lease.rejected == 3 and sup.lease.last_rejected == "x"
+
+
+def test_estop_from_anyone_latches_and_clearing_it_needs_the_lease():
+    sup = Supervisor()
+    token = granted(sup)
+    # a client without the lease stops the robot
+    stop = sup.on_mode(ModeCommand(mode=ModeRequest.ESTOP, sender="watcher"))
+    assert stop.accepted and sup.estop and sup.mode is Mode.ESTOP
+    assert sup.lease.rejected == 0  # not a rejected command
+    # ... but cannot clear it, nor can anyone but the holder
+    clear = sup.on_mode(ModeCommand(mode=ModeRequest.CLEAR_ESTOP, sender="watcher"))
+    assert not clear.accepted and sup.estop
+    assert not sup.on_mode(ModeCommand(mode=ModeRequest.HOP, lease=token)).accepted  # latched
+    assert sup.on_mode(ModeCommand(mode=ModeRequest.CLEAR_ESTOP, lease=token)).accepted
+    assert not sup.estop
+    # with nobody holding the lease, an E-stop still latches
+    sup.on_lease(LeaseRequest(action=LeaseAction.RELEASE, client="a"), T0 + 1, 1.0)
+    assert sup.on_mode(ModeCommand(mode=ModeRequest.ESTOP)).accepted and sup.estop
+
+
+def test_a_takeover_or_lapse_ends_the_command_in_force_at_once():
+    sup = Supervisor()
+    a = granted(sup, "a")
+    assert sup.on_velocity(VelocityCommand(t_sent=T0, vx=1.0, lease=a), now=T0)
+    assert sup.setpoint(T0 + 0.1).fresh
+    b = sup.on_lease(LeaseRequest(action=LeaseAction.TAKE, client="b"), T0 + 0.1, 0.1).token
+    sp = sup.setpoint(T0 + 0.11)  # not 0.3 s later: now
+    assert (sp.fresh, sp.vx) == (False, 0.0)
+    assert not sup.on_velocity(VelocityCommand(t_sent=T0 + 0.12, vx=1.0, lease=a), now=T0 + 0.12)
+    # the new holder's clock may be behind the old one's: its commands are not "out of order"
+    assert sup.on_velocity(VelocityCommand(t_sent=T0 + 0.05, vx=0.3, lease=b), now=T0 + 0.13)
+    assert sup.setpoint(T0 + 0.14).vx == 0.3
+    assert not sup.tick(T0 + 0.9, 0.9)
+    assert sup.tick(T0 + 1.2, 1.2)  # b sent no heartbeat since its take at T0 + 0.1
+    assert sup.lease.holder is None and not sup.setpoint(T0 + 1.21).fresh
