@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from flightlog import RecordStatus
 from groundstation._gamepad import BUTTON_DEADMAN, PRESSED
 from groundstation._link import LinkStatus
 from robot_link import Ack, RobotState, Truth
@@ -53,6 +54,23 @@ def link_lines(st: LinkStatus, state: RobotState | None, truth: Truth | None) ->
     if truth is not None and truth.fallen:
         lines.append("Robot: **FALLEN** (press Hop to pick it up)")
     return lines
+
+
+def recording_line(st: RecordStatus | None) -> str:
+    """The flight log: ``Recording logs/salto-....mcap (1.2 MB)``, or its problem in bold."""
+    if st is None:
+        return "Recording: off"
+    size = f"{st.bytes_written / 1e6:.1f} MB"
+    if st.failed:
+        return f"Recording: **{st.last_error}** ({st.file}, {size} kept)"
+    if not st.writing:
+        return f"Recorded {st.file} ({size})"
+    line = f"Recording {st.file} ({size})"
+    if st.dropped:
+        line += f", **{st.dropped} messages dropped**"
+    if st.bad:
+        line += f", {st.bad} undecodable"
+    return line
 
 
 def ack_line(ack: Ack | None, request: str | None) -> str:

@@ -11,10 +11,12 @@ import sys
 import threading
 import time
 import traceback
+from collections.abc import Callable
 
 import viser
 import zenoh
 
+from flightlog import RecordStatus
 from groundstation import _hud
 from groundstation._assets import run_page_script
 from groundstation._bridge import InputBridge, MessageGuard
@@ -24,6 +26,7 @@ from groundstation._link import RobotLink
 from groundstation._overlays import Overlays
 from groundstation._panel import ClientPanel
 from groundstation._planner import FootholdPlanner
+from groundstation._replay import ReplayControls
 from groundstation._scene import RobotPose, RobotScene
 from groundstation._trace import StationTrace
 from robot_link import ModeRequest
@@ -46,8 +49,12 @@ class GroundStation:
         host: str = "127.0.0.1",
         port: int = 8080,
         plots: bool = True,
+        recording: Callable[[], RecordStatus] | None = None,
     ) -> None:
+        self.recording = recording
+        """The flight recorder's status, shown in the HUD (None: not recording); settable."""
         self.link = RobotLink(session, robot)
+        self.replay = ReplayControls(session, self.link)  # a replayed robot: banner, no commands
         self.server = viser.ViserServer(
             host=host, port=port, label=f"Hopper: {robot}", verbose=False
         )
@@ -226,23 +233,28 @@ class GroundStation:
             self.footholds.refresh()  # the first foothold becomes a leap once the robot stands
         state = self.link.state
         truth = self.link.fresh_truth()
-        status = "  \n".join(_hud.link_lines(self.link.status(), state, truth))
+        lines = _hud.link_lines(self.link.status(), state, truth)
+        lines.append(_hud.recording_line(self.recording() if self.recording else None))
+        status = "  \n".join(lines)
         ack = self.link.last_ack
         ack_text = _hud.ack_line(ack, self._mode_requests.get(ack.command_seq) if ack else None)
         pilot = self.lease.holder
+        replay_line = self.replay.hud_line()
         for panel in self.panels():
             panel.status_text.content = status
             panel.ack_text.content = ack_text
-            panel.input_text.content = _hud.input_line(
+            panel.input_text.content = replay_line or _hud.input_line(
                 self.driver.client(panel.id),
                 panel.id == pilot,
                 pilot,
                 self.driver.active,
                 dropped_messages=self.guard.dropped(panel.id),
             )
+        self.replay.update(self.panels())
 
     def close(self) -> None:
         self._stop.set()
+        self.replay.close()
         self.link.close()
         self.server.stop()
         if self.trace is not None:

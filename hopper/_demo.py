@@ -83,6 +83,7 @@ def run_demo(args: argparse.Namespace) -> int:
             str(args.port),
             "--connect",
             args.listen,
+            *(["--no-record"] if args.no_record else ["--record", args.record]),
             stdout=subprocess.PIPE,
             text=True,
         )

@@ -9,8 +9,14 @@ import json
 import math
 import socket
 import sys
+from typing import TYPE_CHECKING
 
 from robot_link import open_session, operator_side_config, robot_side_config
+
+if TYPE_CHECKING:
+    import zenoh
+
+    from flightlog import Recorder
 
 
 def run_sim(args: argparse.Namespace) -> int:
@@ -69,6 +75,22 @@ def web_port_problem(host: str, port: int) -> str | None:
     return None
 
 
+def _start_recorder(args: argparse.Namespace, session: zenoh.Session) -> Recorder | None:
+    """The station's flight recorder on its own session (None with --no-record): a log per
+    session in --record DIR. Its trouble is a HUD line and a stderr line, never an exit."""
+    if getattr(args, "no_record", True):
+        return None
+    from flightlog import Recorder, default_log_path
+    from flightlog.record import ignore_file_size_signal
+
+    ignore_file_size_signal()  # a file-size limit must not kill the station
+    path = default_log_path(args.robot, args.record)
+    recorder = Recorder(session, path, robot=args.robot, name="hopper station")
+    if recorder.status().writing:
+        print(f"Flight log: {path}", flush=True)
+    return recorder
+
+
 def run_station(args: argparse.Namespace) -> int:
     """Serve the ground station page until Ctrl-C or SIGTERM.
 
@@ -96,7 +118,7 @@ def run_station(args: argparse.Namespace) -> int:
         # With TLS viser itself stays on loopback (any free port); the relay is the door.
         host, port = ("127.0.0.1", 0) if tls else (args.host, args.port)
         station = GroundStation(session, robot=args.robot, host=host, port=port)
-        relay = None
+        relay = recorder = None
         try:
             if not tls and port != 0 and station.server.get_port() != port:
                 # viser quietly takes the next free port: a second station there would be a
@@ -114,9 +136,14 @@ def run_station(args: argparse.Namespace) -> int:
                     print(f"hopper station: error: cannot serve TLS: {exc}", file=sys.stderr)
                     return 2
                 url = f"https://{args.host}:{relay.port}"
+            recorder = _start_recorder(args, session)
+            if recorder is not None:
+                station.recording = recorder.status
             print(f"Ground station: {url}", flush=True)
             station.run()
         finally:
+            if recorder is not None:
+                recorder.close()  # finishes the log: indexes and summary
             if relay is not None:
                 relay.close()
             station.close()

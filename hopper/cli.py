@@ -89,6 +89,17 @@ def _add_robot_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", default=DEFAULT_ROBOT, help="robot id in the keys (default salto)")
 
 
+def _add_record_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("flight log")
+    g.add_argument(
+        "--record",
+        metavar="DIR",
+        default="logs",
+        help="record the session to DIR/ROBOT-START.mcap (default logs)",
+    )
+    g.add_argument("--no-record", action="store_true", help="do not record a flight log")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="hopper", description="Hopper Ground Station: simulator, station and tools."
@@ -114,6 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--fast", action="store_true", help=argparse.SUPPRESS)
     _add_sim_control_options(p)
+    _add_record_options(p)
 
     p = sub.add_parser("sim", help="run the simulated robot (robot side)")
     _add_robot_option(p)
@@ -137,6 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="ENDPOINT",
         help="also listen on this Zenoh endpoint (tools that want to see the station's commands)",
     )
+    _add_record_options(p)
     _add_zenoh_options(p, robot_side=False)
 
     p = sub.add_parser("echo", help="print decoded messages of a key, one per line")
