@@ -463,7 +463,9 @@ def run_record(args: argparse.Namespace) -> int:
         return 2
     ignore_file_size_signal()
     path = Path(args.out) if args.out else default_log_path(args.robot)
-    cfg = operator_side_config(connect=args.connect, config_file=args.zenoh_config)
+    cfg = operator_side_config(
+        connect=args.connect, listen=getattr(args, "listen", None), config_file=args.zenoh_config
+    )
     with open_session(cfg) as session:
         recorder = Recorder(session, path, robot=args.robot, name="hopper record")
         if not recorder.status().writing:

@@ -184,6 +184,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="instead of recording: rewrite a log cut short (killed recorder) as a whole one",
     )
+    p.add_argument(
+        "--listen",
+        metavar="ENDPOINT",
+        help="also listen here: the robot side does not forward other peers' commands, so "
+        "tools whose commands should be recorded connect here (or connect the recorder to "
+        "the station's --listen)",
+    )
     _add_zenoh_options(p, robot_side=False)
 
     p = sub.add_parser("replay", help="replay a flight log as a robot side (like hopper sim)")

@@ -165,8 +165,20 @@ def session(tmp_path_factory) -> Session:
     try:
         ep = demo.endpoint
         whole = tmp / "whole.mcap"
+        # Commands reach a recorder only over a direct link (the simulator does not forward
+        # between peers): the publisher connects to the recorder's --listen too.
+        rec_ep = f"tcp/127.0.0.1:{free_port()}"
+        duration = str(SESSION_S + 4)
         rec = _popen(
-            "record", "--out", str(whole), "--duration", str(SESSION_S + 4), "--connect", ep
+            "record",
+            "--out",
+            str(whole),
+            "--duration",
+            duration,
+            "--connect",
+            ep,
+            "--listen",
+            rec_ep,
         )
         procs.append(rec)
         assert rec.stdout.readline().startswith("Recording: ")
@@ -177,7 +189,9 @@ def session(tmp_path_factory) -> Session:
         limited = tmp / "limited" / "big.mcap"
         small = _popen("record", "--out", str(limited), "--connect", ep, fsize=FSIZE_LIMIT)
         procs.append(small)
-        assert demo.hopper("pub", "hopper/salto/cmd/mode", '{"mode": "hop"}').returncode == 0
+        both = f"{ep},{rec_ep}"
+        mode = hopper("pub", "hopper/salto/cmd/mode", '{"mode": "hop"}', "--connect", both)
+        assert mode.returncode == 0, mode.stderr
         start = time.monotonic()
         pub = _popen(
             "pub",
@@ -188,7 +202,7 @@ def session(tmp_path_factory) -> Session:
             "--duration",
             str(SESSION_S),
             "--connect",
-            ep,
+            both,
         )
         procs.append(pub)
         limited_out, limited_err = small.communicate(timeout=40)
