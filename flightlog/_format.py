@@ -28,7 +28,7 @@ import dataclasses
 import datetime as _dt
 import json
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
@@ -91,9 +91,12 @@ def publish_time_ns(msg: Any) -> int:
     return int(round(t * 1e9))
 
 
+_ENCODER = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
+
+
 def dumps(data: Any) -> bytes:
-    """The log's JSON text (compact, UTF-8)."""
-    return json.dumps(data, separators=(",", ":"), allow_nan=False).encode()
+    """The log's JSON text (compact, UTF-8): ``json.dumps`` with one encoder made once."""
+    return _ENCODER.encode(data).encode()
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -174,14 +177,15 @@ class LogWriter:
         )
         self.stream.flush()
 
-    def _schema_id(self, name: str, schema: dict[str, Any]) -> int:
+    def _schema_id(self, name: str, schema: Callable[[], dict[str, Any]]) -> int:
         sid = self._schemas.get(name)
         if sid is None:
-            sid = self._writer.register_schema(name, SCHEMA_ENCODING, dumps(schema))
+            sid = self._writer.register_schema(name, SCHEMA_ENCODING, dumps(schema()))
             self._schemas[name] = sid
         return sid
 
-    def _channel_id(self, key: str, schema_name: str, schema: dict[str, Any]) -> int:
+    def _channel_id(self, key: str, schema_name: str, schema: Callable[[], dict[str, Any]]) -> int:
+        """KEY's channel, registered (with SCHEMA_NAME's schema, made by SCHEMA) if new."""
         cid = self._channels.get(key)
         if cid is None:
             sid = self._schema_id(schema_name, schema)
@@ -202,7 +206,9 @@ class LogWriter:
         """Write robot_link message MSG received on KEY at LOG_NS (Unix ns); the log time
         used (see the module doc)."""
         cls = type(msg)
-        cid = self._channel_id(key, cls.__name__, json_schema(cls))
+        cid = self._channels.get(key) or self._channel_id(
+            key, cls.__name__, lambda: json_schema(cls)
+        )
         data = dumps(to_json_dict(msg))
         return self._add(cid, log_ns, data, publish_time_ns(msg), getattr(msg, "seq", 0))
 
@@ -212,12 +218,13 @@ class LogWriter:
         """Write an already-converted JSON form (``hopper record --repair``, tests): the
         schema is the catalogue's class named SCHEMA_NAME (else KEY's), or the loose info
         schema for ``RobotInfo``. Times in Unix ns; the log time used is returned."""
-        if schema_name == INFO_SCHEMA_NAME:
-            schema = INFO_SCHEMA
-        else:
+
+        def schema() -> dict[str, Any]:
+            if schema_name == INFO_SCHEMA_NAME:
+                return INFO_SCHEMA
             by_name = {cls.__name__: cls for cls in CATALOGUE}
-            cls = by_name.get(schema_name) or message_type_for_key(key)
-            schema = json_schema(cls)
+            return json_schema(by_name.get(schema_name) or message_type_for_key(key))
+
         cid = self._channel_id(key, schema_name, schema)
         seq = data.get("seq", 0) if isinstance(data.get("seq"), int) else 0
         return self._add(cid, log_ns, dumps(data), publish_ns, seq)
@@ -226,7 +233,7 @@ class LogWriter:
         """Write the robot's description once (later calls are ignored)."""
         if self.info_written:
             return
-        cid = self._channel_id(info_key(self.robot), INFO_SCHEMA_NAME, INFO_SCHEMA)
+        cid = self._channel_id(info_key(self.robot), INFO_SCHEMA_NAME, lambda: INFO_SCHEMA)
         self._add(cid, log_ns, dumps(info), log_ns, 0)
         self.info_written = True
 

@@ -224,10 +224,17 @@ class Recorder:
     # -- Zenoh side: enqueue only ---------------------------------------------------------
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
+        self.enqueue(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
+
+    def enqueue(self, key: str, payload: bytes, receive_ns: int) -> bool:
+        """What a Zenoh callback does: queue the encoded PAYLOAD received on KEY at RECEIVE_NS
+        (Unix ns) for the writer thread; False (and one more dropped) if the queue is full.
+        Public for the benches, which feed the writer without Zenoh."""
         if len(self._queue) >= self._queue_max:
             self._dropped += 1
-            return
-        self._queue.append((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
+            return False
+        self._queue.append((key, payload, receive_ns))
+        return True
 
     def _ask_info(self) -> None:
         key = info_key(self.robot)
