@@ -285,6 +285,44 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--connect", metavar="ENDPOINT", help="also connect to this endpoint")
     p.add_argument("--zenoh-config", metavar="FILE", help="a full Zenoh JSON5 config")
 
+    p = sub.add_parser("router", help="a Zenoh router for stations and tools on other machines")
+    p.add_argument(
+        "--listen",
+        metavar="ENDPOINT",
+        action="append",
+        help="endpoint to listen on, repeatable (default tcp/127.0.0.1:7446; e.g. "
+        "tcp/0.0.0.0:7446 for other machines)",
+    )
+    p.add_argument(
+        "--connect", metavar="ENDPOINT", action="append", help="also connect to this endpoint"
+    )
+    p.add_argument(
+        "--zenoh-config",
+        metavar="FILE",
+        help="a full Zenoh JSON5 config (e.g. hopper secure init's router.json5); --listen and "
+        "--connect override its endpoints",
+    )
+
+    p = sub.add_parser("secure", help="TLS certificates, passwords and access-control configs")
+    ssub = p.add_subparsers(dest="secure", required=True, metavar="ACTION", parser_class=_Parser)
+    e = ssub.add_parser(
+        "init",
+        help="write a CA, the router's certificate, users and Zenoh configs into DIR",
+        description="Write into DIR: ca.pem, router-cert.pem, users.txt (robot, pilot, watcher "
+        "with generated passwords), router.json5, robot.json5, pilot.json5, watcher.json5. "
+        "Files with secrets are mode 600.",
+    )
+    e.add_argument("dir", metavar="DIR", help="folder for the files (created if missing)")
+    e.add_argument(
+        "--host",
+        metavar="NAME/IP",
+        action="append",
+        help="a name or address of the robot host for the router's certificate, repeatable; "
+        "the router listens on each IP (default localhost and 127.0.0.1)",
+    )
+    e.add_argument("--port", type=_port, default=7446, help="the router's TLS port")
+    e.add_argument("--force", action="store_true", help="replace an existing setup in DIR")
+
     p = sub.add_parser("fit-dfphc", help="fit the deadbeat controller to simulated stances")
     p.add_argument("--out", metavar="FILE", help="coefficient file (default: the committed one)")
     p.add_argument("--processes", type=int, help="worker processes (default: one per core)")
@@ -386,6 +424,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             from hopper._tools import run_echo
 
             return run_echo(args)
+        if args.command == "router":
+            from robot_link.router import run_router
+
+            return run_router(args)
+        if args.command == "secure":
+            from robot_link.secure import run_secure
+
+            return run_secure(args)
         if args.command == "pub":
             from hopper._tools import run_pub
 
@@ -394,7 +440,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except SessionError as exc:
         print(f"hopper {args.command}: error: {exc}", file=sys.stderr)
-        return 1
+        return 2
     raise AssertionError(args.command)
 
 

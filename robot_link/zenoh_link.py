@@ -8,6 +8,7 @@ loopback unless a config file says so (docs/architecture.md, "Libraries").
 from __future__ import annotations
 
 import contextlib
+import ipaddress
 import json
 import re
 from collections.abc import Iterator
@@ -17,6 +18,9 @@ import zenoh
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 """Where the robot side listens by default."""
+
+ROUTER_ENDPOINT = "tcp/127.0.0.1:7446"
+"""Where ``hopper router`` listens by default (robot_link/router.py)."""
 
 LEASE_MS = 1000
 """Transport lease: a peer that goes silent is declared gone (liveliness dropped) after 1 s."""
@@ -81,15 +85,53 @@ def robot_side_config(
     )
 
 
+def endpoint_host(endpoint: str) -> str:
+    """The host of a Zenoh endpoint: ``tcp/10.0.0.2:7446`` -> ``10.0.0.2``,
+    ``tls/[::1]:7446`` -> ``::1``, ``tls/localhost:7446#iface=lo`` -> ``localhost``."""
+    address = endpoint.split("/", 1)[-1].split("?")[0].split("#")[0]
+    host = address.rsplit(":", 1)[0] if ":" in address else address
+    return host.strip("[]")
+
+
+def _is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
 def operator_side_config(
     *, connect: str | None = None, listen: str | None = None, config_file: str | None = None
 ) -> zenoh.Config:
-    """Config of the station and the tools: connects to ``connect`` (default 127.0.0.1:7447)."""
+    """Config of the station and the tools: connects to ``connect`` (default 127.0.0.1:7447).
+
+    One ``connect`` endpoint beyond this machine (not loopback) and no ``listen`` make a Zenoh
+    *client*: across machines the operator side joins the robot host's ``hopper router``,
+    and a router relays between clients and peers but not from one peer to another (checked
+    with eclipse-zenoh 1.10: two peers connected only through a router never hear each other,
+    gossip on or off). A client must reach its endpoint when it opens, so an unreachable
+    robot host is a :class:`SessionError` at once instead of silence. On loopback, or with
+    several endpoints (a radio adapter and the emulator's Truth), it stays a peer.
+    """
     if config_file is None:
         connect = connect or DEFAULT_ENDPOINT
+        endpoints = _endpoints(connect) or []
+        if listen is None and len(endpoints) == 1 and not _is_loopback(endpoint_host(endpoints[0])):
+            cfg = zenoh_config(connect=endpoints, listen=[])
+            cfg.insert_json5("mode", '"client"')
+            return cfg
     return zenoh_config(
         listen=_endpoints(listen), connect=_endpoints(connect), config_file=config_file
     )
+
+
+def _named(reason: str) -> str:
+    """``Unable to connect to any of [Single(tcp/a:1)]!`` -> ``tcp/a:1``."""
+    text = reason.removeprefix("Unable to connect to any of").strip(" !.")
+    text = re.sub(r"Single\((.*?)\)", r"\1", text.split("]")[0] + "]")
+    return text.strip("[] ") or reason
 
 
 class SessionError(RuntimeError):
@@ -107,9 +149,18 @@ def open_session(cfg: zenoh.Config) -> Iterator[zenoh.Session]:
         session = zenoh.open(cfg)
     except zenoh.ZError as exc:
         hint = ""
+        reason = str(exc).split(" at /")[0].strip()  # drop the Rust source location
         if "Address already in use" in str(exc):
             hint = " (another hopper sim or demo is listening there: stop it or use --listen)"
-        reason = str(exc).split(" at /")[0]  # drop the Rust source location
+        elif "Unable to connect" in str(exc):
+            from robot_link.secure import explain_refusal
+
+            why = explain_refusal(cfg) or (
+                f"{_named(reason)} accepted "
+                "no Zenoh session (is hopper router, or the robot side, running there and "
+                "reachable from here?)"
+            )
+            raise SessionError(f"cannot connect: {why}") from None
         raise SessionError(f"cannot open the Zenoh session: {reason}{hint}") from None
     try:
         yield session

@@ -92,6 +92,6 @@ def test_sim_on_a_busy_endpoint_says_so():
         busy.listen()
         port = busy.getsockname()[1]
         result = hopper("sim", "--listen", f"tcp/127.0.0.1:{port}")
-    assert result.returncode == 1
+    assert result.returncode == 2
     assert "Address already in use" in result.stderr
     assert "Traceback" not in result.stderr
