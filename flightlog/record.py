@@ -113,21 +113,30 @@ class RecordStatus:
     failed: bool = False
 
     @property
-    def megabytes(self) -> float:
-        return self.bytes_written / 1e6
+    def size(self) -> str:
+        """The bytes written for people: ``850 B``, ``34 kB``, ``1.2 MB``, ``2.05 GB``."""
+        return format_size(self.bytes_written)
 
     def text(self) -> str:
-        """One line: ``logs/salto-....mcap: 1234 messages, 1.2 MB, 0 dropped``, and the
-        problem if any."""
-        line = (
-            f"{self.file}: {self.messages_written} messages, {self.megabytes:.1f} MB, "
-            f"{self.dropped} dropped"
-        )
+        """One line: ``logs/salto-....mcap: 1234 messages, 1.2 MB, 0 dropped`` (the problem
+        itself is said once, when it happens)."""
+        line = f"{self.file}: {self.messages_written} messages, {self.size}, {self.dropped} dropped"
         if self.bad:
             line += f", {self.bad} undecodable"
-        if self.last_error:
-            line += f"; {self.last_error}"
+        if self.failed:
+            line += " (ended early, see above)"
         return line
+
+
+def format_size(n_bytes: int) -> str:
+    """``850 B``, ``34 kB``, ``1.2 MB``, ``2.05 GB`` (powers of 1000)."""
+    if n_bytes < 1000:
+        return f"{n_bytes} B"
+    if n_bytes < 1_000_000:
+        return f"{n_bytes / 1e3:.0f} kB"
+    if n_bytes < 1_000_000_000:
+        return f"{n_bytes / 1e6:.1f} MB"
+    return f"{n_bytes / 1e9:.2f} GB"
 
 
 def _stderr_reporter(prefix: str) -> Callable[[str], None]:
@@ -331,9 +340,9 @@ class Recorder:
             return self._status.bytes_written
 
     def _write_failed(self, exc: OSError) -> None:
-        size = self._status.bytes_written
+        size = format_size(self._status.bytes_written)
         self._fail(
-            f"recording {self.path} stopped: {describe_os_error(exc)} after {size / 1e6:.1f} MB; "
+            f"recording {self.path} stopped: {describe_os_error(exc)} after {size}; "
             f"the robot is not affected; what was written reads back "
             f"(hopper record --repair {self.path} makes it a whole file)"
         )
@@ -505,6 +514,7 @@ __all__ = [
     "Recorder",
     "default_log_path",
     "describe_os_error",
+    "format_size",
     "ignore_file_size_signal",
     "repair",
     "run_record",

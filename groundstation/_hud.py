@@ -60,7 +60,7 @@ def recording_line(st: RecordStatus | None) -> str:
     """The flight log: ``Recording logs/salto-....mcap (1.2 MB)``, or its problem in bold."""
     if st is None:
         return "Recording: off"
-    size = f"{st.bytes_written / 1e6:.1f} MB"
+    size = st.size
     if st.failed:
         return f"Recording: **{st.last_error}** ({st.file}, {size} kept)"
     if not st.writing:

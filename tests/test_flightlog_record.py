@@ -314,7 +314,7 @@ def test_the_demo_station_records_its_session_by_default(session):
     assert meta["recorder"] == "hopper station"
     counts = collections.Counter(m.key for m in read_log(session.demo_log))
     assert counts["hopper/salto/state"] >= 200 * SESSION_S * 0.9, counts
-    assert counts["hopper/salto/cmd/velocity"] > 0, counts
+    assert counts["hopper/salto/hop"] >= 20 and counts["hopper/salto/info"] == 1, counts
 
 
 def test_a_sigkilled_recorder_reads_back_up_to_its_last_second(session):
@@ -414,7 +414,7 @@ def test_a_folder_that_cannot_be_made_is_a_status_and_one_line(tmp_path):
     assert st.failed and not st.writing and "not a directory" in st.last_error
     assert len(lines) == 1 and lines[0] == st.last_error
     hud = recording_line(st)
-    assert hud.startswith("Recording: **cannot write") and hud.endswith("0.0 MB kept)")
+    assert hud.startswith("Recording: **cannot write") and hud.endswith("0 B kept)")
 
 
 def test_a_full_queue_drops_counts_and_says_so_once(tmp_path):
@@ -437,9 +437,14 @@ def test_a_full_queue_drops_counts_and_says_so_once(tmp_path):
             pub.put(encode(RobotState(seq=i)))
         time.sleep(0.5)
         live = rec.status()
+        # The session's own puts (a station's commands) are recorded too.
+        station.put("hopper/salto/cmd/velocity", encode(VelocityCommand(seq=7, t_sent=1.0)))
+        time.sleep(0.3)
         st = rec.close()
     assert st.dropped > 0 and st.messages_written > 0
-    assert st.messages_written + st.dropped == 3000
+    assert st.messages_written + st.dropped == 3001
+    cmds = [m for m in read_log(tmp_path / "q.mcap") if m.topic == "cmd/velocity"]
+    assert [m.data["seq"] for m in cmds] == [7]
     assert "**" in recording_line(live) and "dropped" in recording_line(live)
     drops = [line for line in lines if "queue full" in line]
     assert len(drops) == 1, lines
