@@ -1,12 +1,14 @@
 """Who commands the robot and what: the pilot's gamepad, keyboard or on-screen controls.
 
-Every browser streams input frames (``_bridge``); only the pilot's (``_lease``) become
-velocity commands. Sources, first that is active wins: gamepad with the deadman held, a held
-W/S key, the on-screen Drive switch. Commands go out at once when they change (the latency
-the operator feels) and at ``RESEND_HZ`` while unchanged (the robot holds a command 0.3 s);
-when the active source goes away (deadman released, pad lost, tab hidden, key up, Drive off,
-lease lost, browser gone or silent for ``STALE_S``) one zero command goes out at once,
-instead of leaving the robot on the old command until its own timeout.
+Every browser streams input frames (``_bridge``); only the pilot's (``_lease``: the browser
+holding the robot's pilot lease) become velocity commands, carrying its lease token.
+Sources, first that is active wins: gamepad with the deadman held, a held W/S key, the
+on-screen Drive switch. Commands go out at once when they change (the latency the operator
+feels) and at ``RESEND_HZ`` while unchanged (the robot holds a command 0.3 s); when the active
+source goes away (deadman released, pad lost, tab hidden, key up, Drive off, lease handed to
+another browser here, browser gone or silent for ``STALE_S``) one zero command goes out at
+once, instead of leaving the robot on the old command until its own timeout (when the lease
+goes to a client elsewhere, the robot itself ends the old pilot's command).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from groundstation._gamepad import (
     PadSettings,
     parse_frame,
 )
-from groundstation._lease import PilotLease
+from groundstation._lease import LeaseView
 from groundstation._link import RobotLink
 from robot_link import ModeRequest, VelocityCommand
 
@@ -68,7 +70,7 @@ class Driver:
     def __init__(
         self,
         link: RobotLink,
-        lease: PilotLease,
+        lease: LeaseView,
         *,
         send_mode: Callable[[int, ModeRequest], None] | None = None,
         on_action: Callable[[int, str], None] | None = None,
@@ -218,7 +220,11 @@ class Driver:
                 c = self.client(new)
                 c.armed = c.frame_command is None
                 c.frame_command = None
-            self._apply(None)
+                self._apply(None)  # a zero, with the new pilot's token
+            else:
+                # No browser here holds the lease: a command would be dropped (and counted) by
+                # the robot, which ended the old pilot's command itself when the lease moved.
+                self._active = None
 
     def _apply(self, cmd: DriveCommand | None) -> None:
         now = time.monotonic()
@@ -244,7 +250,11 @@ class Driver:
 
     def _send(self, cmd: DriveCommand) -> None:
         self.last_command = self.link.send_velocity(
-            cmd.vx, cmd.vz, vy=cmd.vy, yaw_rate=cmd.yaw_rate
+            cmd.vx,
+            cmd.vz,
+            vy=cmd.vy,
+            yaw_rate=cmd.yaw_rate,
+            **self.lease.credentials(self.lease.holder),
         )
         self._last_sent = cmd
         self._last_send_time = time.monotonic()

@@ -5,7 +5,8 @@ from __future__ import annotations
 from flightlog import RecordStatus
 from groundstation._gamepad import BUTTON_DEADMAN, PRESSED
 from groundstation._link import LinkStatus
-from robot_link import Ack, RobotState, Truth
+from robot_link import Ack, LeaseChange, LeaseState, RobotState, Truth
+from robot_link.lease_link import since_text
 
 
 def link_lines(st: LinkStatus, state: RobotState | None, truth: Truth | None) -> list[str]:
@@ -83,11 +84,32 @@ def ack_line(ack: Ack | None, request: str | None) -> str:
     return f"Last ack: {verdict}{asked}, mode {ack.mode.name.lower()}{reason}"
 
 
+def lease_lines(state: LeaseState | None) -> list[str]:
+    """The robot's pilot lease, the same for every browser of every station: who pilots since
+    when, and the commands the robot dropped for not carrying the lease."""
+    if state is None:
+        return ["Pilot: unknown (no lease state from the robot)"]
+    if state.holder:
+        lines = [f"Pilot: {state.holder_name} since {since_text(state.since_unix)}"]
+    else:
+        why = {
+            LeaseChange.LAPSED: f" ({state.previous_name}'s lease lapsed)",
+            LeaseChange.RELEASED: f" ({state.previous_name} released it)",
+        }.get(state.change, "")
+        lines = [f"Pilot: nobody{why}"]
+    if state.rejected:
+        lines.append(
+            f"Rejected commands: **{state.rejected}** (not the pilot; last from "
+            f"{state.last_rejected})"
+        )
+    return lines
+
+
 def input_line(
-    client_input, is_pilot: bool, pilot_id: int | None, active, *, dropped_messages: int = 0
+    client_input, is_pilot: bool, pilot: str | None, active, *, dropped_messages: int = 0
 ) -> str:
-    """This browser's gamepad / keyboard state and whether it commands; ``dropped_messages``:
-    its malformed viser messages the station dropped."""
+    """This browser's gamepad / keyboard state and whether it commands; ``pilot``: who does
+    (None: nobody); ``dropped_messages``: its malformed viser messages the station dropped."""
     frame = client_input.pad.last
     if frame is None:
         pad = "no input yet"
@@ -109,6 +131,5 @@ def input_line(
                 f"Commanding ({active.source}): vx {active.vx:.2f}, vz {active.vz:.2f} m/s"
             )
     else:
-        who = "nobody" if pilot_id is None else f"browser {pilot_id}"
-        lines.append(f"View only: the pilot is {who}")
+        lines.append(f"View only: the pilot is {pilot or 'nobody'}")
     return "  \n".join(lines)

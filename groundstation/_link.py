@@ -14,6 +14,7 @@ import zenoh
 
 from robot_link import (
     Ack,
+    Answered,
     DecodeError,
     Foothold,
     FootholdPlan,
@@ -149,7 +150,7 @@ class RobotLink:
 
     def _on_ack(self, sample: zenoh.Sample) -> None:
         msg = self._decode(sample, Ack)
-        if msg is not None:
+        if msg is not None and msg.answers is Answered.MODE:  # lease Acks: groundstation._lease
             self.last_ack = msg
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
@@ -195,28 +196,51 @@ class RobotLink:
         return self._cmd_seq
 
     def send_velocity(
-        self, vx: float, vz: float, *, vy: float = 0.0, yaw_rate: float = 0.0
+        self,
+        vx: float,
+        vz: float,
+        *,
+        vy: float = 0.0,
+        yaw_rate: float = 0.0,
+        lease: int = 0,
+        sender: str = "",
     ) -> VelocityCommand:
         """Publish a liftoff velocity command (m/s, yaw rate rad/s) with seq and send time."""
         with self._send_lock:
             cmd = VelocityCommand(
-                seq=self._next_seq(), t_sent=time.time(), vx=vx, vy=vy, vz=vz, yaw_rate=yaw_rate
+                seq=self._next_seq(),
+                t_sent=time.time(),
+                vx=vx,
+                vy=vy,
+                vz=vz,
+                yaw_rate=yaw_rate,
+                lease=lease,
+                sender=sender,
             )
             self._pub_velocity.put(encode(cmd))
         return cmd
 
-    def send_mode(self, mode: ModeRequest) -> ModeCommand:
-        """Publish a mode request; the robot answers with an Ack (``last_ack``)."""
+    def send_mode(self, mode: ModeRequest, *, lease: int = 0, sender: str = "") -> ModeCommand:
+        """Publish a mode request; the robot answers with an Ack (``last_ack``). ``lease``:
+        the pilot's lease token (an E-stop needs none); ``sender``: who asks."""
         with self._send_lock:
-            cmd = ModeCommand(seq=self._next_seq(), t_sent=time.time(), mode=mode)
+            cmd = ModeCommand(
+                seq=self._next_seq(), t_sent=time.time(), mode=mode, lease=lease, sender=sender
+            )
             self._pub_mode.put(encode(cmd))
         return cmd
 
-    def send_footholds(self, footholds: Sequence[Foothold]) -> FootholdPlan:
+    def send_footholds(
+        self, footholds: Sequence[Foothold], *, lease: int = 0, sender: str = ""
+    ) -> FootholdPlan:
         """Publish the whole foothold queue (it replaces the robot's previous plan)."""
         with self._send_lock:
             plan = FootholdPlan(
-                seq=self._next_seq(), t_sent=time.time(), footholds=tuple(footholds)
+                seq=self._next_seq(),
+                t_sent=time.time(),
+                footholds=tuple(footholds),
+                lease=lease,
+                sender=sender,
             )
             self._pub_footholds.put(encode(plan))
         return plan

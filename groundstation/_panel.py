@@ -15,7 +15,7 @@ from robot_link import ModeRequest
 
 if TYPE_CHECKING:
     from groundstation._drive import Driver
-    from groundstation._lease import PilotLease
+    from groundstation._lease import RobotLease
     from groundstation._planner import FootholdPlanner
     from groundstation._plots import TelemetryPlots
 
@@ -25,7 +25,7 @@ class PanelHost(Protocol):
     not import it, so the two modules depend one way)."""
 
     driver: Driver
-    lease: PilotLease
+    lease: RobotLease
     plots: TelemetryPlots | None
     footholds: FootholdPlanner | None
 
@@ -138,12 +138,12 @@ class ClientPanel:
 
     # -- updates from the station ---------------------------------------------------------
 
-    def set_role(self, is_pilot: bool, pilot_id: int | None) -> None:
+    def set_role(self, is_pilot: bool, pilot: str | None) -> None:
         """Enable the commanding controls for the pilot only."""
         if is_pilot:
             self.role_text.content = "**You are the pilot** (this browser commands the robot)"
         else:
-            who = "nobody" if pilot_id is None else f"browser {pilot_id}"
+            who = pilot or "nobody"  # the robot's lease holder, here or elsewhere
             self.role_text.content = f"**View only**: the pilot is {who}. E-STOP still works."
         self.take_button.visible = not is_pilot
         for h in self._commanding:

@@ -29,7 +29,7 @@ from groundstation._footholds import (
     surfaces,
 )
 from groundstation._gamepad import Limits
-from groundstation._lease import PilotLease
+from groundstation._lease import LeaseView
 from groundstation._link import RobotLink
 from robot_link import Foothold, Mode, ModeRequest, Phase
 
@@ -98,7 +98,7 @@ class FootholdPlanner:
         self,
         server: viser.ViserServer,
         link: RobotLink,
-        lease: PilotLease,
+        lease: LeaseView,
         *,
         send_mode: Callable[[int, ModeRequest], None],
         notify: Callable[[int, str, str], None],
@@ -247,7 +247,8 @@ class FootholdPlanner:
                 )
                 return
             plan = self._link.send_footholds(
-                [Foothold(x=f.x, y=f.y, z=f.z, vz=f.vz) for f in self.queue]
+                [Foothold(x=f.x, y=f.y, z=f.z, vz=f.vz) for f in self.queue],
+                **self._lease.credentials(client_id),
             )
             self._sent = list(self.queue)
             self._sent_seq = plan.seq

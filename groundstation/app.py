@@ -7,6 +7,7 @@ lease (``_lease``), gamepad/keyboard input (``_bridge`` -> ``_drive``), the HUD 
 
 from __future__ import annotations
 
+import socket
 import sys
 import threading
 import time
@@ -21,7 +22,7 @@ from groundstation import _hud
 from groundstation._assets import run_page_script
 from groundstation._bridge import InputBridge, MessageGuard
 from groundstation._drive import Driver
-from groundstation._lease import PilotLease
+from groundstation._lease import RobotLease
 from groundstation._link import RobotLink
 from groundstation._overlays import Overlays
 from groundstation._panel import ClientPanel
@@ -67,7 +68,14 @@ class GroundStation:
         self.server.initial_camera.look_at = (0.5, 0.0, 0.35)
         self._stop = threading.Event()
         self._terrain_drawn = False
-        self.lease = PilotLease()
+        # The robot side keeps the pilot lease; this station asks for it for its browsers.
+        self.lease = RobotLease(
+            session, robot, name=f"station@{socket.gethostname()}:{self.server.get_port()}"
+        )
+        self._taking: set[int] = set()
+        """Browsers that asked to take control (told "You have control" when it comes)."""
+        self._roles: dict[int, tuple[bool, str | None]] = {}
+        """What each panel was last told: pilot or not, and who pilots."""
         self.driver = Driver(
             self.link, self.lease, send_mode=self.send_mode, on_action=self._after_action
         )
@@ -113,10 +121,10 @@ class GroundStation:
         panel = ClientPanel(client, self)
         with self._panels_lock:
             self._panels[client.client_id] = panel
-        if not self.lease.acquire_if_free(client.client_id):
-            panel.set_role(False, self.lease.holder)
-        else:
-            panel.set_role(True, client.client_id)
+        self._set_role(panel, False, self.lease.pilot_text())
+        # the first browser pilots if nobody does, here or elsewhere: the robot decides, and
+        # the answer comes through RobotLease.poll
+        self.lease.acquire_if_free(client.client_id)
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         with self._panels_lock:
@@ -124,25 +132,41 @@ class GroundStation:
         # The drive loop runs here, not in the browser: a pilot gone stops commanding now.
         self.driver.forget(client.client_id)
         self.footholds.forget(client.client_id)
-        self.lease.release(client.client_id)
+        self.lease.forget(client.client_id)  # releases its lease, if it holds it
+        self._taking.discard(client.client_id)
+        self._roles.pop(client.client_id, None)
+
+    def _set_role(self, panel: ClientPanel, is_pilot: bool, pilot: str | None) -> None:
+        self._roles[panel.id] = (is_pilot, pilot)
+        panel.set_role(is_pilot, pilot)
 
     def take_control(self, client_id: int) -> None:
-        """The explicit takeover of the pilot lease by browser ``client_id``."""
+        """The explicit takeover of the pilot lease by browser ``client_id``, from whoever
+        holds it (a browser here or at another station, ``hopper pub``...)."""
+        self._taking.add(client_id)
         self.lease.take(client_id)
 
     def _lease_changed(self, old: int | None, new: int | None) -> None:
+        """The browser of this station holding the lease changed (RobotLease.poll)."""
         with self._panels_lock:
             panels = dict(self._panels)
+        pilot = self.lease.browser_name(new) if new is not None else self.lease.pilot_text()
         for cid, panel in panels.items():
-            panel.set_role(cid == new, new)
-        if old is not None and old in panels and new is not None:
+            self._set_role(panel, cid == new, pilot)
+        if old is not None and old in panels:
+            why = self.lease.lost_reason(old) or "lease lost"
+            if why.startswith("control taken by"):  # by anyone, anywhere
+                title, body = why[0].upper() + why[1:], "This page is now view only."
+            else:
+                title, body = (
+                    "Lease lost",
+                    f"{why[0].upper() + why[1:]}: this page is now view only.",
+                )
             panels[old].client.add_notification(
-                "Control taken",
-                f"Browser {new} took the pilot lease: this page is now view only.",
-                color="orange",
-                auto_close_seconds=10.0,
+                title, body, color="orange", auto_close_seconds=10.0
             )
-        if old is not None and new is not None and new in panels:
+        if new is not None and new in panels and new in self._taking:
+            self._taking.discard(new)
             panels[new].client.add_notification(
                 "You have control",
                 "This browser now commands the robot; a deadman already held must be pressed"
@@ -157,7 +181,7 @@ class GroundStation:
         """A mode request from a browser's panel; only the pilot's go out (E-stop: anyone)."""
         if request is not ModeRequest.ESTOP and not self.lease.is_pilot(client_id):
             return
-        cmd = self.link.send_mode(request)
+        cmd = self.link.send_mode(request, **self.lease.credentials(client_id))
         self._mode_requests[cmd.seq] = request.name.lower()
         if len(self._mode_requests) > 64:
             self._mode_requests.pop(next(iter(self._mode_requests)))
@@ -185,6 +209,7 @@ class GroundStation:
             try:
                 if now >= next_drive:
                     next_drive = now + 1.0 / DRIVE_TICK_HZ
+                    self.lease.poll()  # grants and losses of the robot's lease, then drive
                     self.driver.tick()
                 if now >= next_scene:
                     next_scene = now + 1.0 / SCENE_RATE_HZ
@@ -234,19 +259,23 @@ class GroundStation:
         state = self.link.state
         truth = self.link.fresh_truth()
         lines = _hud.link_lines(self.link.status(), state, truth)
+        lines += _hud.lease_lines(self.lease.state)
         lines.append(_hud.recording_line(self.recording() if self.recording else None))
         status = "  \n".join(lines)
         ack = self.link.last_ack
         ack_text = _hud.ack_line(ack, self._mode_requests.get(ack.command_seq) if ack else None)
         pilot = self.lease.holder
+        pilot_text = self.lease.pilot_text()  # the robot's holder, wherever it is
         replay_line = self.replay.hud_line()
         for panel in self.panels():
+            if panel.id != pilot and self._roles.get(panel.id) != (False, pilot_text):
+                self._set_role(panel, False, pilot_text)  # the lease moved between others
             panel.status_text.content = status
             panel.ack_text.content = ack_text
             panel.input_text.content = replay_line or _hud.input_line(
                 self.driver.client(panel.id),
                 panel.id == pilot,
-                pilot,
+                pilot_text,
                 self.driver.active,
                 dropped_messages=self.guard.dropped(panel.id),
             )
@@ -255,6 +284,7 @@ class GroundStation:
     def close(self) -> None:
         self._stop.set()
         self.replay.close()
+        self.lease.close()  # releases the lease of a browser still here
         self.link.close()
         self.server.stop()
         if self.trace is not None:

@@ -188,6 +188,11 @@ class LeaseClient:
         """This client holds the lease (as far as it knows: a grant not yet lost)."""
         return self.token != 0
 
+    @property
+    def granted_at(self) -> float:
+        """Robot clock of the grant of the token held (its Ack's time), s."""
+        return self._granted_t
+
     def credentials(self) -> dict[str, Any]:
         """The fields a command of this client carries: ``lease`` and ``sender``."""
         return {"lease": self.token, "sender": self.name}
@@ -235,6 +240,11 @@ class LeaseClient:
             if ack is not None:
                 return ack
         return None
+
+    def ask_later(self, action: LeaseAction, timeout: float = 2.0) -> None:
+        """:meth:`ask` on a thread of its own: for callers that must not wait (the answer
+        shows in :attr:`held` and :attr:`state`)."""
+        threading.Thread(target=self.ask, args=(action, timeout), daemon=True).start()
 
     def acquire(self, timeout: float = 2.0) -> Ack | None:
         return self.ask(LeaseAction.ACQUIRE, timeout)

@@ -7,10 +7,10 @@ from types import SimpleNamespace
 import pytest
 import viser
 
-from groundstation._lease import PilotLease
 from groundstation._planner import FootholdPlanner
 from robot_link import Foothold, ModeRequest
 from tests.test_footholds import CAMERA, STEP, ray_to
+from tests.test_station_drive import LocalLease
 
 
 class FakeLink:
@@ -18,12 +18,14 @@ class FakeLink:
 
     def __init__(self) -> None:
         self.plans: list[tuple[Foothold, ...]] = []
+        self.tokens: list[int] = []
 
     def fresh_truth(self):
         return SimpleNamespace(foot_x=0.0, foot_z=0.0)
 
-    def send_footholds(self, footholds):
+    def send_footholds(self, footholds, *, lease=0, sender=""):
         self.plans.append(tuple(footholds))
+        self.tokens.append(lease)
         return SimpleNamespace(seq=len(self.plans))
 
 
@@ -33,7 +35,7 @@ def planner(request):
     # the step by default. ``clock`` is the time of the terrain as the station draws it.
     terrain = getattr(request, "param", STEP)
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    link, lease, notes, modes = FakeLink(), PilotLease(), [], []
+    link, lease, notes, modes = FakeLink(), LocalLease(), [], []
     clock = SimpleNamespace(t=0.0)
     lease.acquire_if_free(1)
     p = FootholdPlanner(

@@ -1,4 +1,5 @@
-"""Gamepad mapping, input-frame validation, hold buttons and the pilot lease (pure code)."""
+"""Gamepad mapping, input-frame validation and hold buttons (pure code). The pilot lease, now
+kept by the robot side: tests/test_lease.py."""
 
 from __future__ import annotations
 
@@ -16,7 +17,6 @@ from groundstation._gamepad import (
     parse_frame,
     shape_axis,
 )
-from groundstation._lease import PilotLease
 
 
 def frame(axes=(0, 0, 0, 0), pressed=(), t_ms=1000.0, visible=True, keys=(), values=None):
@@ -128,17 +128,6 @@ def test_limits_from_info_ignore_bad_fields():
     info = {"planar": False, "limits": {"vx_max": 1.2, "vz_min": "x", "vz_max": math.inf}}
     assert Limits.from_info(info) == Limits(vx_max=1.2, planar=False)
     assert Limits.from_info(None) == Limits()
-
-
-def test_lease_first_come_explicit_takeover_and_release():
-    lease, changes = PilotLease(), []
-    lease.on_change(lambda old, new: changes.append((old, new)))
-    assert lease.acquire_if_free(1) and not lease.acquire_if_free(2)
-    assert lease.is_pilot(1) and not lease.is_pilot(2)
-    assert lease.take(2) == 1 and lease.is_pilot(2)
-    assert not lease.release(1)  # not the holder: nothing happens
-    assert lease.release(2) and lease.holder is None
-    assert changes == [(None, 1), (1, 2), (2, None)]
 
 
 def test_a_frame_that_is_not_text_is_an_error():

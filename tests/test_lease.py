@@ -43,6 +43,24 @@ def test_acquire_is_granted_while_free_and_refused_while_held():
     assert again.accepted and not again.changed and again.token == 41
 
 
+def test_lease_first_come_explicit_takeover_and_release():
+    """What the station's own lease did (tests/test_gamepad.py before the lease moved to the
+    robot side), with the robot's lease."""
+    lease, changes = PilotLease(LeaseParams(lapse_s=100.0)), []
+
+    def note(decision):
+        if decision.changed:
+            changes.append(lease.holder.client if lease.holder else None)
+        return decision
+
+    assert note(ask(lease, ACQUIRE, "1")).accepted and not note(ask(lease, ACQUIRE, "2")).accepted
+    assert lease.holder.client == "1"
+    assert note(ask(lease, TAKE, "2")).accepted and lease.previous_name == "name of 1"
+    assert not note(ask(lease, RELEASE, "1")).accepted  # not the holder: nothing happens
+    assert note(ask(lease, RELEASE, "2")).accepted and lease.holder is None
+    assert changes == ["1", "2", None]
+
+
 def test_take_moves_the_lease_with_a_new_token_and_names_the_old_holder():
     lease = PilotLease(LeaseParams(lapse_s=100.0), first_token=7)
     ask(lease, ACQUIRE, "a")

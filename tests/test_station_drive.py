@@ -1,5 +1,6 @@
 """The station's drive arbitration with a recording link: who commands, zero at once,
-staleness, re-arming after a takeover, E-stop from anyone."""
+staleness, re-arming after a takeover, E-stop from anyone. The robot's lease is faked here
+(``LocalLease``: grants at once, as the robot side would); the real one: tests/test_lease*.py."""
 
 from __future__ import annotations
 
@@ -10,8 +11,51 @@ import pytest
 
 from groundstation._drive import STALE_S, Driver
 from groundstation._gamepad import InputError
-from groundstation._lease import PilotLease
 from robot_link import ModeRequest
+
+
+class LocalLease:
+    """The lease view the driver reads (groundstation._lease.LeaseView), granted at once as
+    the robot side would: the first asking browser holds it, ``take`` moves it, ``release``
+    frees it; each grant a new token."""
+
+    def __init__(self) -> None:
+        self.holder: int | None = None
+        self.token = 0
+        self._listeners = []
+
+    def is_pilot(self, client_id):
+        return client_id is not None and client_id == self.holder
+
+    def credentials(self, client_id):
+        token = self.token if self.is_pilot(client_id) else 0
+        return {"lease": token, "sender": f"browser {client_id}"}
+
+    def on_change(self, listener):
+        self._listeners.append(listener)
+
+    def _set(self, new):
+        old, self.holder = self.holder, new
+        self.token += 1
+        for listener in self._listeners:
+            listener(old, new)
+
+    def acquire_if_free(self, client_id):
+        if self.holder is None:
+            self._set(client_id)
+        return self.holder == client_id
+
+    def take(self, client_id):
+        old = self.holder
+        if old != client_id:
+            self._set(client_id)
+        return old
+
+    def release(self, client_id):
+        if self.holder == client_id:
+            self._set(None)
+            return True
+        return False
 
 
 class RecordingLink:
@@ -20,11 +64,14 @@ class RecordingLink:
     def __init__(self) -> None:
         self.velocity: list[tuple[float, float]] = []
         self.modes: list[ModeRequest] = []
+        self.tokens: list[int] = []
+        """The lease token each velocity command carried."""
 
-    def send_velocity(self, vx, vz, *, vy=0.0, yaw_rate=0.0):
+    def send_velocity(self, vx, vz, *, vy=0.0, yaw_rate=0.0, lease=0, sender=""):
         self.velocity.append((vx, vz))
+        self.tokens.append(lease)
 
-    def send_mode(self, mode):
+    def send_mode(self, mode, *, lease=0, sender=""):
         self.modes.append(mode)
 
 
@@ -40,7 +87,7 @@ def pad(vx_axis=0.0, held=(), t_ms=None):
 
 @pytest.fixture
 def rig():
-    link, lease = RecordingLink(), PilotLease()
+    link, lease = RecordingLink(), LocalLease()
     return link, lease, Driver(link, lease)
 
 
@@ -56,6 +103,7 @@ def test_only_the_pilot_commands_and_release_sends_zero_once(rig):
     drv.on_frame(1, pad(-1.0))  # deadman released
     drv.on_frame(1, pad(-1.0))
     assert link.velocity[1:] == [(0.0, 3.0)]
+    assert link.tokens == [lease.token, lease.token]  # every command carries the pilot's token
 
 
 def test_a_silent_browser_stops_commanding_after_the_stale_time(rig):
@@ -95,6 +143,7 @@ def test_losing_the_lease_or_leaving_stops_the_command(rig):
     drv.on_frame(1, pad(-1.0, held=[4]))
     lease.take(2)
     assert link.velocity[-1] == (0.0, 3.0)
+    assert link.tokens[-1] == lease.token  # the zero goes out as the new pilot's
     drv.on_frame(2, pad(-1.0))
     drv.on_frame(2, pad(-0.5, held=[4]))
     n = len(link.velocity)
@@ -147,11 +196,11 @@ def test_latency_trace_ties_a_pad_change_to_the_command_it_sent():
     from robot_link import VelocityCommand
 
     class SeqLink(RecordingLink):
-        def send_velocity(self, vx, vz, *, vy=0.0, yaw_rate=0.0):
+        def send_velocity(self, vx, vz, *, vy=0.0, yaw_rate=0.0, lease=0, sender=""):
             super().send_velocity(vx, vz)
             return VelocityCommand(seq=len(self.velocity), t_sent=time.time(), vx=vx, vz=vz)
 
-    link, lease = SeqLink(), PilotLease()
+    link, lease = SeqLink(), LocalLease()
     drv = Driver(link, lease)
     traced = []
     drv.trace = traced.append
@@ -209,3 +258,18 @@ def test_bench_counts_a_change_the_page_never_polled_with_the_state_that_replace
     assert out["pad_latency_p50_ms"] == pytest.approx(94.0)
     assert out["pad_over_50ms_pct"] == pytest.approx(200.0 / 3)
     assert out["pad_poll_p50_ms"] == pytest.approx((4.0 + 90.0) / 2)
+
+
+def test_the_lease_going_elsewhere_sends_nothing_the_robot_would_drop(rig):
+    """When no browser of this station holds the lease any more (taken by another station or
+    ``hopper pub``, or lapsed) the driver stops at once without a command: it would carry no
+    valid token, and the robot already ended the old pilot's command itself."""
+    link, lease, drv = rig
+    lease.acquire_if_free(1)
+    drv.on_frame(1, pad(-1.0, held=[4]))
+    n = len(link.velocity)
+    lease.release(1)  # as RobotLease.poll reports a lease gone to a client elsewhere
+    assert len(link.velocity) == n and drv.active is None
+    drv.on_frame(1, pad(-1.0, held=[4]))
+    drv.tick()
+    assert len(link.velocity) == n
