@@ -71,6 +71,8 @@ class RobotLink:
         self.alive = False
         self.bad_messages = 0
         self.lost = 0
+        self.refused = 0
+        """Commands built but not sent because the robot side is a replay."""
         self._state_arrival = 0.0
         self._truth_arrival = 0.0
         self._arrivals: collections.deque[float] = collections.deque(maxlen=1000)
@@ -191,6 +193,19 @@ class RobotLink:
 
     # -- commanding ---------------------------------------------------------------------------
 
+    @property
+    def read_only(self) -> bool:
+        """The robot side is a replay of a flight log (its info says ``"kind": "replay"``):
+        the send methods below build their command but do not publish it."""
+        info = self.info
+        return isinstance(info, dict) and info.get("kind") == "replay"
+
+    def _put(self, pub: zenoh.Publisher, msg: object) -> None:
+        if self.read_only:
+            self.refused += 1
+            return
+        pub.put(encode(msg))
+
     def _next_seq(self) -> int:
         self._cmd_seq += 1
         return self._cmd_seq
@@ -205,7 +220,8 @@ class RobotLink:
         lease: int = 0,
         sender: str = "",
     ) -> VelocityCommand:
-        """Publish a liftoff velocity command (m/s, yaw rate rad/s) with seq and send time."""
+        """Publish a liftoff velocity command (m/s, yaw rate rad/s) with seq and send time
+        (not to a replay: :attr:`read_only`)."""
         with self._send_lock:
             cmd = VelocityCommand(
                 seq=self._next_seq(),
@@ -217,7 +233,7 @@ class RobotLink:
                 lease=lease,
                 sender=sender,
             )
-            self._pub_velocity.put(encode(cmd))
+            self._put(self._pub_velocity, cmd)
         return cmd
 
     def send_mode(self, mode: ModeRequest, *, lease: int = 0, sender: str = "") -> ModeCommand:
@@ -227,7 +243,7 @@ class RobotLink:
             cmd = ModeCommand(
                 seq=self._next_seq(), t_sent=time.time(), mode=mode, lease=lease, sender=sender
             )
-            self._pub_mode.put(encode(cmd))
+            self._put(self._pub_mode, cmd)
         return cmd
 
     def send_footholds(
@@ -242,7 +258,7 @@ class RobotLink:
                 lease=lease,
                 sender=sender,
             )
-            self._pub_footholds.put(encode(plan))
+            self._put(self._pub_footholds, plan)
         return plan
 
     def close(self) -> None:

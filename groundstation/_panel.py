@@ -63,6 +63,9 @@ class ClientPanel:
         self.clear_button = gui.add_button("Clear E-stop", hint="Release the latched E-stop")
         self.clear_button.on_click(lambda _: station.send_mode(self.id, ModeRequest.CLEAR_ESTOP))
         self._commanding: list = [self.clear_button]
+        self.read_only = False
+        """The robot side is a replay: no command control is enabled, E-STOP included."""
+        self._role: tuple[bool, str | None] = (False, None)
         with gui.add_folder("Mode"):
             for label, request, hint in MODE_BUTTONS:
                 b = gui.add_button(label, hint=hint)
@@ -139,19 +142,30 @@ class ClientPanel:
     # -- updates from the station ---------------------------------------------------------
 
     def set_role(self, is_pilot: bool, pilot: str | None) -> None:
-        """Enable the commanding controls for the pilot only."""
-        if is_pilot:
+        """Enable the commanding controls for the pilot only (for nobody while read only)."""
+        self._role = (is_pilot, pilot)
+        commanding = is_pilot and not self.read_only
+        if self.read_only:
+            self.role_text.content = "**Replay**: a recording plays; nothing commands the robot"
+        elif is_pilot:
             self.role_text.content = "**You are the pilot** (this browser commands the robot)"
         else:
             who = pilot or "nobody"  # the robot's lease holder, here or elsewhere
             self.role_text.content = f"**View only**: the pilot is {who}. E-STOP still works."
-        self.take_button.visible = not is_pilot
+        self.take_button.visible = not is_pilot and not self.read_only
+        self.estop_button.disabled = self.read_only
         for h in self._commanding:
-            h.disabled = not is_pilot
-        if not is_pilot and self.drive.value:
+            h.disabled = not commanding
+        if not commanding and self.drive.value:
             self.drive.value = False
         if self.footholds is not None:
-            self.footholds.set_enabled(is_pilot)
+            self.footholds.set_enabled(commanding)
+
+    def set_read_only(self, on: bool) -> None:
+        """A replay (on: every command control off) or a live robot again (as the lease
+        says)."""
+        self.read_only = on
+        self.set_role(*self._role)
 
     def drop_drive(self) -> None:
         """Untick Drive (after an E-stop: driving resumes only by a new decision)."""
