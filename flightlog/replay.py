@@ -1,10 +1,11 @@
 """``hopper replay FILE``: a flight log played back as a robot side, like ``hopper sim``.
 
 It republishes the robot-to-station keys of the log (state, truth, hop, ack, link; never
-``cmd/*``) in the catalogue's binary form at their recorded pace (log-time spacing / speed),
-holds the liveliness token ``hopper/{robot}/alive`` and answers ``hopper/{robot}/info`` with
-the recorded description marked ``"kind": "replay"``, so the station and ``hopper echo`` see
-it like a live robot. It takes no commands.
+``cmd/*``, nor the pilot lease: no ``lease`` state and no Ack of a lease request, since a
+recording grants nobody the lease) in the catalogue's binary form at their recorded pace
+(log-time spacing / speed), holds the liveliness token ``hopper/{robot}/alive`` and answers
+``hopper/{robot}/info`` with the recorded description marked ``"kind": "replay"``, so the
+station and ``hopper echo`` see it like a live robot. It takes no commands.
 
 Its own keys are JSON and sit outside ``hopper/{robot}/**`` (so a recorder or an echo of
 ``hopper/salto/**``, which decode the binary catalogue, never meet them):
@@ -411,7 +412,10 @@ class Replayer:
 
     def _publish(self, key: str, data: bytes) -> None:
         try:
-            msg = from_json_dict(self._types[key], json.loads(data))
+            fields = json.loads(data)
+            if self._types[key] is Ack and fields.get("answers") == "lease":
+                return  # a recorded lease grant must not look like one to a live client
+            msg = from_json_dict(self._types[key], fields)
             self._pubs[key].put(encode(msg))
         except (ValueError, MessageError) as exc:
             self.bad += 1

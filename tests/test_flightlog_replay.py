@@ -23,6 +23,9 @@ import zenoh
 
 from flightlog import LogWriter, read_log
 from robot_link import (
+    Ack,
+    Answered,
+    LeaseState,
     ModeCommand,
     ModeRequest,
     RobotState,
@@ -263,8 +266,10 @@ def test_info_says_replay_and_control_pauses_seeks_speeds_and_loops(
 def test_the_replay_keys_stay_outside_the_robots_keys_and_no_command_is_replayed(
     tmp_path, replay_of
 ):
-    """A log that holds commands too: only robot-side keys come back; ``hopper echo`` of
-    ``hopper/salto/**`` and the recorder meet nothing they cannot decode."""
+    """A log that holds commands and the pilot lease too: only the robot's telemetry and
+    the answers to mode commands come back (no command, no lease state, no lease grant);
+    ``hopper echo`` of ``hopper/salto/**`` and the recorder meet nothing they cannot
+    decode."""
     path = tmp_path / "with-commands.mcap"
     t0 = time.time_ns()
     with path.open("wb") as f:
@@ -275,11 +280,18 @@ def test_the_replay_keys_stay_outside_the_robots_keys_and_no_command_is_replayed
             w.write_message("hopper/salto/state", RobotState(seq=i + 1, t=i / 100, x=i / 1000), ns)
             vel = VelocityCommand(seq=i + 1, t_sent=ns / 1e9, vx=0.5)
             w.write_message("hopper/salto/cmd/velocity", vel, ns + 1)
+            if i % 25 == 0:  # every 0.25 s: a mode Ack, a lease grant, the lease state
+                n = i // 25 + 1
+                w.write_message("hopper/salto/ack", Ack(seq=2 * n, command_seq=n), ns + 2)
+                grant = Ack(seq=2 * n + 1, answers=Answered.LEASE, client="me", lease=7)
+                w.write_message("hopper/salto/ack", grant, ns + 3)
+                lease = LeaseState(seq=n, t=i / 100, holder="me", holder_name="a station")
+                w.write_message("hopper/salto/lease", lease, ns + 4)
         mode = ModeCommand(seq=1, t_sent=t0 / 1e9, mode=ModeRequest.HOP)
         w.write_message("hopper/salto/cmd/mode", mode, t0 + 5)
         w.finish(end_ns=t0 + 3_000_000_000)
     replay = replay_of(path, "--loop")
-    assert "(state)" in replay.banner
+    assert "(ack, state)" in replay.banner
     echo = subprocess.Popen(
         [*HOPPER, "echo", "hopper/salto/**", "--count", "60", "--timeout", "15"]
         + ["--connect", replay.endpoint],
@@ -294,11 +306,16 @@ def test_the_replay_keys_stay_outside_the_robots_keys_and_no_command_is_replayed
     out, err = echo.communicate(timeout=20)
     assert echo.returncode == 0, err
     assert err == ""  # nothing undecodable
-    assert all(line.startswith("RobotState ") for line in out.splitlines())
+    assert {line.split()[0] for line in out.splitlines()} <= {"RobotState", "Ack"}
     assert rec.returncode == 0, rec.stderr
-    keys = {m.key for m in read_log(rec_path)}
-    assert keys == {"hopper/salto/state", "hopper/salto/info"}
-    info = next(m.data for m in read_log(rec_path) if m.key == "hopper/salto/info")
+    messages = list(read_log(rec_path))
+    assert {m.key for m in messages} == {
+        "hopper/salto/state",
+        "hopper/salto/ack",
+        "hopper/salto/info",
+    }
+    assert {m.data["answers"] for m in messages if m.key == "hopper/salto/ack"} == {"mode"}
+    info = next(m.data for m in messages if m.key == "hopper/salto/info")
     assert info["kind"] == "replay"
 
 
