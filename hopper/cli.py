@@ -197,7 +197,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", metavar="FILE", help="an MCAP flight log")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed factor")
     p.add_argument("--start", type=float, default=0.0, help="start S seconds into the log")
-    p.add_argument("--loop", action="store_true", help="start again at the end")
+    p.add_argument(
+        "--loop", action="store_true", help="start again at the end (without it: pause there)"
+    )
     _add_zenoh_options(p, robot_side=True)
 
     p = sub.add_parser("report", help="write a flight log's review as one offline HTML page")
