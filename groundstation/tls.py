@@ -1,18 +1,106 @@
-"""TLS in front of viser: ``hopper station --cert --key`` serves the page over https/wss.
+"""The door in front of viser: TLS (``hopper station --cert --key``) and the access token.
 
-viser 1.1 has no TLS option (its websockets server is created without an SSL context), and
-browsers give the Gamepad API only to secure contexts (https, or http on localhost). So the
-station binds viser to loopback and runs this small TLS-terminating TCP relay on the public
-address: every byte is passed through unchanged, HTTP and the websocket alike.
+viser 1.1 has no TLS option (its websockets server is created without an SSL context) and no
+HTTP route API, and browsers give the Gamepad API only to secure contexts (https, or http on
+localhost). So when the page is served beyond loopback or over TLS, the station binds viser
+to loopback and runs this relay on the public address. Every byte is passed through
+unchanged, HTTP and the websocket alike, except that with a token the first request of each
+connection is checked first (as Jupyter does: ``http://HOST:PORT/?token=...``):
+
+- a ``hopper_token_PORT`` cookie with the token: the connection is passed through;
+- ``?token=`` with the token: a 303 redirect to the same address without it, setting that
+  cookie (HttpOnly, SameSite=Lax), so viser's own asset and websocket requests carry it (a
+  websocket upgrade with the token in its query passes as it is);
+- anything else: HTTP 403 with a page naming the fix, and the connection is closed.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import hmac
+import html
 import ipaddress
+import secrets
+import socket
 import ssl
 import threading
+from http.cookies import CookieError, SimpleCookie
+from urllib.parse import parse_qsl, urlencode, urlsplit, urlunsplit
+
+MAX_HEAD = 65536
+"""Longest request head (request line + headers) the token check reads, bytes (asyncio's
+stream default)."""
+
+
+def new_token() -> str:
+    """A fresh access token (URL-safe, 192 bits)."""
+    return secrets.token_urlsafe(24)
+
+
+def cookie_name(port: int) -> str:
+    """The token cookie of the page on PORT (cookies do not tell ports apart)."""
+    return f"hopper_token_{port}"
+
+
+def check_request(head: bytes, token: str, port: int) -> tuple[str, str | None]:
+    """Judge the first request HEAD of a connection: ``("pass", None)``,
+    ``("redirect", location)`` (valid ``?token=``: drop it, set the cookie) or
+    ``("deny", None)``."""
+    try:
+        text = head.decode("latin-1")
+        request_line, *header_lines = text.split("\r\n")
+        method, target, _version = request_line.split(" ", 2)
+    except ValueError:
+        return "deny", None
+    headers: dict[str, str] = {}
+    for line in header_lines:
+        name, sep, value = line.partition(":")
+        if sep:
+            headers.setdefault(name.strip().lower(), value.strip())
+    cookies = SimpleCookie()
+    with contextlib.suppress(CookieError):
+        cookies.load(headers.get("cookie", ""))
+    morsel = cookies.get(cookie_name(port))
+    if morsel is not None and hmac.compare_digest(morsel.value.encode(), token.encode()):
+        return "pass", None
+    parts = urlsplit(target)
+    query = parse_qsl(parts.query, keep_blank_values=True)
+    given = [v for k, v in query if k == "token"]
+    if given and hmac.compare_digest(given[0].encode(), token.encode()):
+        if headers.get("upgrade", "").lower() == "websocket" or method != "GET":
+            return "pass", None
+        rest = urlencode([(k, v) for k, v in query if k != "token"])
+        return "redirect", urlunsplit(("", "", parts.path or "/", rest, ""))
+    return "deny", None
+
+
+def _forbidden_page(url_hint: str) -> bytes:
+    body = (
+        "<!doctype html><meta charset=utf-8><title>Hopper ground station: token needed"
+        "</title><body style='font-family:sans-serif;max-width:40em;margin:3em auto'>"
+        "<h1>403: this ground station needs its access token</h1>"
+        "<p>The page commands a robot and is served beyond its machine's loopback, so it "
+        "opens only with the address <code>hopper station</code> printed when it started, "
+        f"which ends in <code>?token=...</code>: <code>{html.escape(url_hint)}</code>.</p>"
+        "<p>Ask whoever runs the station for that address (it is also in the station's "
+        "terminal), or run the station with <code>--host 127.0.0.1</code> and reach it "
+        "through an SSH tunnel, which needs no token.</p></body>"
+    ).encode()
+    head = (
+        "HTTP/1.1 403 Forbidden\r\nContent-Type: text/html; charset=utf-8\r\n"
+        f"Content-Length: {len(body)}\r\nConnection: close\r\nCache-Control: no-store\r\n\r\n"
+    ).encode()
+    return head + body
+
+
+def _redirect(location: str, cookie: str, secure: bool) -> bytes:
+    flags = "; Secure" if secure else ""
+    return (
+        f"HTTP/1.1 303 See Other\r\nLocation: {location}\r\n"
+        f"Set-Cookie: {cookie}; Path=/; HttpOnly; SameSite=Lax{flags}\r\n"
+        "Content-Length: 0\r\nConnection: close\r\nCache-Control: no-store\r\n\r\n"
+    ).encode()
 
 
 def is_loopback(host: str) -> bool:
@@ -31,7 +119,8 @@ def exposure_warning(host: str, tls: bool) -> str | None:
         return None
     text = (
         f"WARNING: the ground station page is served on {host}: anyone who can reach this "
-        "address can watch the robot, and take control of it."
+        "address and has the page's token (the URL below) can watch the robot, and take "
+        "control of it."
     )
     if not tls:
         text += (
@@ -46,17 +135,26 @@ class TlsRelay:
     """Accepts TLS on ``host:port`` and relays each connection to ``127.0.0.1:target_port``.
 
     Without ``cert`` it relays plain TCP (``hopper bench station`` counts each browser's
-    bytes this way: ``bytes_to_client``)."""
+    bytes this way: ``bytes_to_client``). With ``token`` each connection's first request
+    must carry it (see the module docstring); ``denied`` counts the 403s."""
 
     def __init__(
-        self, host: str, port: int, target_port: int, cert: str | None, key: str | None
+        self,
+        host: str,
+        port: int,
+        target_port: int,
+        cert: str | None,
+        key: str | None,
+        token: str | None = None,
     ) -> None:
         self._ctx = None
         if cert is not None:
             self._ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
             self._ctx.load_cert_chain(cert, key)  # raises here, before anything is served
         self._target = target_port
+        self._token = token
         self.bytes_to_client = 0
+        self.denied = 0
         self._loop = asyncio.new_event_loop()
         self._server: asyncio.Server | None = None
         started = threading.Event()
@@ -66,7 +164,7 @@ class TlsRelay:
             asyncio.set_event_loop(self._loop)
             try:
                 self._server = self._loop.run_until_complete(
-                    asyncio.start_server(self._handle, host, port, ssl=self._ctx)
+                    asyncio.start_server(self._handle, host, port, ssl=self._ctx, limit=MAX_HEAD)
                 )
             except OSError as exc:
                 errors.append(exc)
@@ -82,12 +180,52 @@ class TlsRelay:
             raise errors[0]
         self.port = self._server.sockets[0].getsockname()[1]
 
+    async def _gate(
+        self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter
+    ) -> bytes | None:
+        """Read the first request head and judge it: the bytes to forward, or None (a 403 or
+        a redirect was answered, or the client went away)."""
+        try:
+            head = await asyncio.wait_for(reader.readuntil(b"\r\n\r\n"), timeout=30.0)
+        except (asyncio.IncompleteReadError, asyncio.LimitOverrunError, TimeoutError):
+            head = None
+        except (ConnectionError, ssl.SSLError, OSError):
+            return None
+        verdict, location = check_request(head, self._token, self.port) if head else ("deny", None)
+        if verdict == "pass":
+            return head
+        if verdict == "redirect":
+            cookie = f"{cookie_name(self.port)}={self._token}"
+            answer = _redirect(location or "/", cookie, secure=self._ctx is not None)
+        else:
+            self.denied += 1
+            scheme = "https" if self._ctx is not None else "http"
+            answer = _forbidden_page(f"{scheme}://HOST:{self.port}/?token=...")
+        with contextlib.suppress(ConnectionError, ssl.SSLError, OSError):
+            writer.write(answer)
+            await writer.drain()
+        with contextlib.suppress(Exception):
+            writer.close()
+        return None
+
     async def _handle(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        first = b""
+        if self._token is not None:
+            try:
+                passed = await self._gate(reader, writer)
+            except asyncio.CancelledError:
+                writer.close()
+                return
+            if passed is None:
+                return
+            first = passed
         try:
             up_r, up_w = await asyncio.open_connection("127.0.0.1", self._target)
         except OSError:
             writer.close()
             return
+        if first:
+            up_w.write(first)
 
         async def pipe(src: asyncio.StreamReader, dst: asyncio.StreamWriter, down: bool) -> None:
             try:
@@ -126,3 +264,13 @@ class TlsRelay:
         if self._loop.is_running():
             asyncio.run_coroutine_threadsafe(shutdown(), self._loop)
         self._thread.join(timeout=2.0)
+
+
+def page_url(host: str, port: int, *, tls: bool, token: str | None) -> str:
+    """The address to print: ``http(s)://HOST:PORT/?token=...``; a wildcard host (0.0.0.0,
+    ::) is shown as this machine's name, which other machines can use."""
+    shown = socket.gethostname() if host in ("0.0.0.0", "::", "") else host
+    if ":" in shown:
+        shown = f"[{shown}]"
+    scheme = "https" if tls else "http"
+    return f"{scheme}://{shown}:{port}/" + (f"?token={token}" if token else "")

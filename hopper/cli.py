@@ -145,6 +145,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cert", metavar="PEM", help="TLS certificate: serve the page over https")
     p.add_argument("--key", metavar="PEM", help="TLS private key (with --cert)")
     p.add_argument(
+        "--token",
+        help="access token the page asks for (in its URL, as ?token=...); default: none on "
+        "loopback, a new random one for any other --host",
+    )
+    p.add_argument(
         "--listen",
         metavar="ENDPOINT",
         help="also listen on this Zenoh endpoint (tools that want to see the station's commands)",

@@ -1,0 +1,354 @@
+"""Many machines: `hopper router` on the robot host relays to processes in another network
+namespace (tests/netns.py), through router restarts and a fault-injecting proxy
+(tests/faults.py)."""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import statistics
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from collections.abc import Iterator
+
+import pytest
+
+from tests.faults import FaultProxy, Lines
+from tests.helpers import free_port, hopper, stop_process_tree
+from tests.netns import Lab, make_lab, netns_unavailable
+
+ROUTER_PORT = 7446
+
+
+@pytest.fixture
+def lab() -> Iterator[Lab]:
+    reason = netns_unavailable()
+    if reason:
+        pytest.skip(reason)
+    with make_lab() as lab:
+        yield lab
+
+
+class Procs:
+    """Processes a test started, stopped (SIGINT, then SIGKILL) however it ends."""
+
+    def __init__(self) -> None:
+        self.all: list[subprocess.Popen] = []
+
+    def add(self, proc: subprocess.Popen) -> subprocess.Popen:
+        self.all.append(proc)
+        return proc
+
+    def stop(self) -> None:
+        for p in reversed(self.all):
+            stop_process_tree(p)
+
+
+@pytest.fixture
+def procs() -> Iterator[Procs]:
+    p = Procs()
+    try:
+        yield p
+    finally:
+        p.stop()
+
+
+def start_router(lab: Lab, procs: Procs) -> subprocess.Popen:
+    """`hopper router` in the robot namespace: on its loopback (for the robot side), on the
+    direct link to the ops namespace, and on its root-side address (for a proxy)."""
+    router = procs.add(
+        lab.robot.hopper(
+            "router",
+            "--listen",
+            f"tcp/127.0.0.1:{ROUTER_PORT}",
+            "--listen",
+            f"tcp/{lab.robot.direct}:{ROUTER_PORT}",
+            "--listen",
+            f"tcp/{lab.robot.addr}:{ROUTER_PORT}",
+        )
+    )
+    line = router.stdout.readline()
+    assert line.startswith("Router: listening on tcp/127.0.0.1:7446"), line + router.stderr.read()
+    return router
+
+
+def start_sim(lab: Lab, procs: Procs) -> subprocess.Popen:
+    """`hopper sim` in the robot namespace, connected to the router on its loopback (a peer;
+    it listens on its own loopback too). 50 Hz of state is plenty here and light on CI."""
+    sim = procs.add(
+        lab.robot.hopper("sim", "--rate", "50", "--connect", f"tcp/127.0.0.1:{ROUTER_PORT}")
+    )
+    assert sim.stdout.readline().startswith("Simulator:")
+    return sim
+
+
+def echo_states(lab: Lab, procs: Procs, endpoint: str) -> tuple[subprocess.Popen, Lines]:
+    """`hopper echo --json` of the robot's state in the ops namespace, running."""
+    proc = procs.add(lab.ops.hopper("echo", "hopper/salto/state", "--json", "--connect", endpoint))
+    return proc, Lines(proc)
+
+
+def station_url(station: subprocess.Popen) -> str:
+    """The URL a starting `hopper station` prints (its stderr in the failure if none)."""
+    line = next((x for x in station.stdout if x.startswith("Ground station: ")), None)
+    if line is None:
+        station.wait(timeout=10)
+        raise AssertionError(f"station printed no URL: {station.stderr.read()}")
+    return line.split(": ", 1)[1].strip()
+
+
+def seq(line: str) -> int | None:
+    try:
+        return json.loads(line)["seq"]
+    except (ValueError, KeyError, TypeError):
+        return None
+
+
+def test_router_restart_warns_and_exits_cleanly_on_loopback():
+    # No namespace needed: the command's own behaviour. Ctrl-C: exit 0, no traceback.
+    port = free_port()
+    router = subprocess.Popen(
+        [sys.executable, "-m", "hopper", "router", "--listen", f"tcp/127.0.0.1:{port}"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert router.stdout.readline().strip() == f"Router: listening on tcp/127.0.0.1:{port}"
+        time.sleep(0.5)
+        router.send_signal(signal.SIGINT)
+        out, err = router.communicate(timeout=10)
+    finally:
+        stop_process_tree(router)
+    assert router.returncode == 0, err
+    assert "Router: stopped" in out
+    assert "Traceback" not in err and err.strip() == "", err
+
+
+def test_router_on_a_busy_port_is_one_line_and_exit_2():
+    import socket
+
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        result = hopper("router", "--listen", f"tcp/127.0.0.1:{busy.getsockname()[1]}")
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("hopper router: error:"), result.stderr
+    assert "Address already in use" in lines[0]
+
+
+def test_a_station_beyond_loopback_with_nothing_there_says_so():
+    # An operator side connecting beyond loopback is a Zenoh client: nothing there is one
+    # line and exit 2, not a station quietly waiting. 10.255.255.1 is on no route here...
+    # unless something answers for every address, so only the exit code and the line's
+    # form are checked.
+    result = hopper(
+        "echo", "hopper/salto/state", "--count", "1", "--connect", "tcp/10.255.255.1:7446"
+    )
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("hopper echo: error: cannot connect:"), lines
+
+
+def test_router_relays_the_robot_side_to_another_machine(lab, procs):
+    start_router(lab, procs)
+    start_sim(lab, procs)
+    direct = f"tcp/{lab.robot.direct}:{ROUTER_PORT}"
+    result = lab.ops.run(
+        [
+            sys.executable,
+            "-m",
+            "hopper",
+            "echo",
+            "hopper/salto/state",
+            "--count",
+            "3",
+            "--timeout",
+            "30",
+            "--json",
+            "--connect",
+            direct,
+        ]
+    )
+    assert result.returncode == 0, result.stderr
+    seqs = [seq(line) for line in result.stdout.splitlines()]
+    assert len(seqs) == 3 and all(s is not None for s in seqs)
+    # The robot's info (a query) crosses the router too.
+    result = lab.ops.run(
+        [sys.executable, "-m", "hopper", "echo", "hopper/salto/info", "--connect", direct]
+    )
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["kind"] == "simulator"
+
+
+def test_station_in_the_other_namespace_serves_with_its_token(lab, procs):
+    start_router(lab, procs)
+    start_sim(lab, procs)
+    port = 8080  # the ops namespace is empty: the default port is free there
+    station = procs.add(
+        lab.ops.hopper(
+            "station",
+            "--host",
+            lab.ops.addr,
+            "--robot",
+            "salto",
+            "--no-record",
+            "--connect",
+            f"tcp/{lab.robot.direct}:{ROUTER_PORT}",
+        )
+    )
+    url = station_url(station)
+    m = re.fullmatch(rf"http://{re.escape(lab.ops.addr)}:{port}/\?token=([\w-]+)", url)
+    assert m, url
+    bare = f"http://{lab.ops.addr}:{port}/"
+    with pytest.raises(urllib.error.HTTPError) as refused:
+        urllib.request.urlopen(bare, timeout=10)
+    assert refused.value.code == 403
+    assert "?token=" in refused.value.read().decode()
+    # With the token: 303 to the bare address with a cookie, then the page (urllib keeps
+    # no cookies by itself: a cookie jar, like a browser).
+    import http.cookiejar
+
+    jar = http.cookiejar.CookieJar()
+    opener = urllib.request.build_opener(urllib.request.HTTPCookieProcessor(jar))
+    with opener.open(url, timeout=10) as page:
+        assert page.status == 200
+        assert page.url == bare
+        assert b"<html" in page.read(4096).lower()
+    assert [c.name for c in jar] == [f"hopper_token_{port}"]
+
+
+@pytest.mark.browser
+def test_station_across_the_router_shows_the_robot_in_a_browser(lab, procs):
+    from tests.test_browser_gamepad import CHROMIUM, CHROMIUM_ARGS, open_page
+
+    start_router(lab, procs)
+    start_sim(lab, procs)
+    station = procs.add(
+        lab.ops.hopper(
+            "station",
+            "--host",
+            lab.ops.addr,
+            "--robot",
+            "salto",
+            "--no-record",
+            "--connect",
+            f"tcp/{lab.robot.direct}:{ROUTER_PORT}",
+        )
+    )
+    url = station_url(station)
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+        try:
+            # open_page waits for "Link: ALIVE": the robot's states reach this page from
+            # another namespace, through the router, the station and the token's relay.
+            page = open_page(browser, url, pad=False)
+            page.get_by_text(re.compile(r"Mode: hop")).first.wait_for(timeout=30_000)
+        finally:
+            browser.close()
+
+
+def test_the_robot_side_reconnects_through_a_router_restart(lab, procs):
+    router = start_router(lab, procs)
+    sim = start_sim(lab, procs)
+    echo, lines = echo_states(lab, procs, f"tcp/{lab.robot.direct}:{ROUTER_PORT}")
+    assert lines.wait_for(lambda line: seq(line) is not None, timeout=30), echo.stderr
+    # The router stops (Ctrl-C: a clean exit) and states stop.
+    router.send_signal(signal.SIGINT)
+    out, err = router.communicate(timeout=10)
+    assert router.returncode == 0 and "Traceback" not in err, err
+    time.sleep(1.5)  # in-flight states drain
+    stopped = time.monotonic()
+    time.sleep(2.0)
+    assert lines.count_since(stopped) == 0
+    assert sim.poll() is None and echo.poll() is None  # both keep running
+    # A new router on the same endpoints: the robot side (a peer retrying its connect
+    # endpoint) and the echo (a client) come back by themselves.
+    start_router(lab, procs)
+    restarted = time.monotonic()
+    line = lines.wait_for(lambda line: seq(line) is not None, timeout=30, since=restarted)
+    assert line is not None, "no state after the router restarted"
+    gap = next(t for t, x in lines.items if t > restarted) - restarted
+    print(f"states again {gap:.2f} s after the new router started")
+    assert sim.poll() is None and echo.poll() is None
+
+
+def _arrivals(lines: Lines) -> dict[int, float]:
+    out: dict[int, float] = {}
+    for t, line in lines.items:
+        s = seq(line)
+        if s is not None:
+            out.setdefault(s, t)
+    return out
+
+
+def test_states_cross_a_jittery_link_and_the_added_latency_shows(lab, procs):
+    """Two echoes in the ops namespace, one on the direct link and one through the proxy
+    (50 ms + up to 200 ms of jitter): every state still arrives, later by what the proxy
+    adds. Numbers are printed (`pytest -s`), the bounds are loose (CI is loaded)."""
+    start_router(lab, procs)
+    start_sim(lab, procs)
+    with FaultProxy((lab.ops.gateway, 0), (lab.robot.addr, ROUTER_PORT)) as proxy:
+        proxy.set_delay(latency_ms=50, jitter_ms=200)
+        _, direct = echo_states(lab, procs, f"tcp/{lab.robot.direct}:{ROUTER_PORT}")
+        _, slow = echo_states(lab, procs, f"tcp/{lab.ops.gateway}:{proxy.port}")
+        assert direct.wait_for(lambda line: seq(line) is not None, timeout=30)
+        assert slow.wait_for(lambda line: seq(line) is not None, timeout=30)
+        time.sleep(8.0)
+        a, b = _arrivals(direct), _arrivals(slow)
+    common = sorted(set(a) & set(b))
+    # Every state the direct echo saw in the middle of the window also came through the
+    # proxy (TCP: late, never lost).
+    middle = [s for s in sorted(a) if common and common[0] <= s <= common[-1]]
+    assert len(common) >= 0.98 * len(middle) and len(common) > 100, (len(common), len(middle))
+    added = sorted((b[s] - a[s]) * 1000 for s in common)
+    p10, p50, p90 = (added[int(len(added) * q)] for q in (0.1, 0.5, 0.9))
+    print(f"added latency through the proxy: p10 {p10:.0f} ms, p50 {p50:.0f} ms, p90 {p90:.0f} ms")
+    assert p50 > 50  # the proxy's fixed 50 ms plus some of its jitter
+    assert p90 - p10 > 20  # jitter shows as spread
+    assert statistics.median(added) < 2000
+
+
+def test_a_cut_link_comes_back_by_itself_after_restore(lab, procs):
+    """Through the proxy: cut (connections closed, new ones refused), states stop; restore,
+    and the echo (a Zenoh client) reconnects by itself."""
+    start_router(lab, procs)
+    start_sim(lab, procs)
+    with FaultProxy((lab.ops.gateway, 0), (lab.robot.addr, ROUTER_PORT)) as proxy:
+        echo, lines = echo_states(lab, procs, f"tcp/{lab.ops.gateway}:{proxy.port}")
+        assert lines.wait_for(lambda line: seq(line) is not None, timeout=30)
+        # A stall shorter than the 1 s transport lease: the link stays up (no new
+        # connection) and states come again after it. Zenoh drops what its queues cannot
+        # hold meanwhile (states go with congestion control "drop"): printed, not asserted.
+        before = max(_arrivals(lines))
+        proxy.stall(0.5)
+        stalled = time.monotonic()
+        time.sleep(2.0)
+        assert lines.count_since(stalled + 0.5) > 0
+        after = _arrivals(lines)
+        missing = sum(1 for s in range(before, max(after)) if s not in after)
+        print(f"0.5 s stall: {missing} of {max(after) - before} states dropped, link kept")
+        assert proxy.connections == 1
+        # A stall beyond the lease ends the session; the client opens a new one by itself.
+        proxy.stall(2.0)
+        stalled = time.monotonic()
+        assert lines.wait_for(lambda line: seq(line) is not None, timeout=30, since=stalled + 2)
+        print(f"2 s stall: {proxy.connections - 1} new connection(s), states again")
+        proxy.cut()
+        time.sleep(1.0)
+        cut_at = time.monotonic()
+        time.sleep(2.0)
+        assert lines.count_since(cut_at) == 0
+        assert echo.poll() is None
+        proxy.restore()
+        restored = time.monotonic()
+        line = lines.wait_for(lambda line: seq(line) is not None, timeout=30, since=restored)
+        assert line is not None, "no state after the link was restored"
+        assert proxy.connections >= 2
