@@ -94,16 +94,20 @@ def _start_recorder(args: argparse.Namespace, session: zenoh.Session) -> Recorde
 def run_station(args: argparse.Namespace) -> int:
     """Serve the ground station page until Ctrl-C or SIGTERM.
 
-    ``--host`` other than loopback prints a warning (the page commands the robot);
-    ``--cert/--key`` serve it over TLS through a relay in front of viser (viser has no TLS).
+    ``--host`` other than loopback prints a warning (the page commands the robot) and gates
+    the page with an access token (``--token``, default a new one), printed in the URL;
+    ``--cert/--key`` serve it over TLS. Both go through a relay in front of viser
+    (groundstation/tls.py: viser has no TLS and no HTTP route API).
     """
     from groundstation import GroundStation
-    from groundstation.tls import TlsRelay, exposure_warning
+    from groundstation.tls import TlsRelay, exposure_warning, is_loopback, new_token, page_url
 
     if bool(args.cert) != bool(args.key):
         print("hopper station: error: --cert and --key go together", file=sys.stderr)
         return 2
     tls = bool(args.cert)
+    token = getattr(args, "token", None) or (None if is_loopback(args.host) else new_token())
+    door = tls or token is not None  # the relay in front of viser
     problem = web_port_problem(args.host, args.port)
     if problem:
         print(f"hopper station: error: {problem}", file=sys.stderr)
@@ -115,27 +119,34 @@ def run_station(args: argparse.Namespace) -> int:
         connect=args.connect, listen=args.listen, config_file=args.zenoh_config
     )
     with open_session(cfg) as session:
-        # With TLS viser itself stays on loopback (any free port); the relay is the door.
-        host, port = ("127.0.0.1", 0) if tls else (args.host, args.port)
+        # With TLS or a token viser itself stays on loopback (any free port); the relay is
+        # the door.
+        host, port = ("127.0.0.1", 0) if door else (args.host, args.port)
         station = GroundStation(session, robot=args.robot, host=host, port=port)
         relay = recorder = None
         try:
-            if not tls and port != 0 and station.server.get_port() != port:
+            if not door and port != 0 and station.server.get_port() != port:
                 # viser quietly takes the next free port: a second station there would be a
                 # second pilot of the same robot, which nobody asked for.
                 msg = f"port {port} is in use (another station?); choose --port, or --port 0"
                 print(f"hopper station: error: {msg}", file=sys.stderr)
                 return 2
             url = station.url
-            if tls:
+            if door:
                 try:
                     relay = TlsRelay(
-                        args.host, args.port, station.server.get_port(), args.cert, args.key
+                        args.host,
+                        args.port,
+                        station.server.get_port(),
+                        args.cert,
+                        args.key,
+                        token=token,
                     )
                 except (OSError, ValueError) as exc:
-                    print(f"hopper station: error: cannot serve TLS: {exc}", file=sys.stderr)
+                    what = "TLS" if tls else f"on {args.host}:{args.port}"
+                    print(f"hopper station: error: cannot serve {what}: {exc}", file=sys.stderr)
                     return 2
-                url = f"https://{args.host}:{relay.port}"
+                url = page_url(args.host, relay.port, tls=tls, token=token)
             recorder = _start_recorder(args, session)
             if recorder is not None:
                 station.recording = recorder.status
