@@ -1,8 +1,9 @@
 """``hopper bench record``: the flight recorder's sustained rate against the live rate.
 
 * **live**: a real ``hopper sim`` (what the demo's robot side publishes) recorded by a real
-  ``hopper record`` process for ``LIVE_S`` seconds: messages/s and bytes/s received, the
-  recorder's CPU (% of one core, from /proc, start-up excluded), the log's bytes per hour;
+  ``hopper record`` process for ``LIVE_S`` seconds: messages/s and JSON kB/s received, the
+  recorder's CPU (% of one core, from /proc, start-up excluded) beside the floor (a process
+  with a bare Zenoh subscription on the same traffic), the log's bytes per hour;
 * **zenoh**: a publisher process putting state + truth pairs over loopback Zenoh (congestion
   control BLOCK: nothing lost before the recorder) into an in-process :class:`Recorder`, first
   paced at ``RATIO_TARGET`` x the live rate (it must lose nothing: ``zenoh_paced_lost``), then
@@ -12,6 +13,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import socket
 import subprocess
@@ -57,6 +59,22 @@ _PUBLISHER = textwrap.dedent(
 )
 
 
+_FLOOR = textwrap.dedent(
+    """
+    import sys, time
+    from robot_link import open_session, operator_side_config
+    with open_session(operator_side_config(connect=sys.argv[1])) as s:
+        sub = s.declare_subscriber("hopper/salto/**", lambda sample: None)
+        print("ready", flush=True)
+        try:
+            time.sleep(600)
+        except KeyboardInterrupt:
+            pass
+    """
+)
+"""The floor: a process whose only work is a Zenoh subscription with a no-op callback."""
+
+
 def _port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -78,7 +96,7 @@ def _live(tmp: Path) -> dict[str, float]:
     """A real sim recorded by a real ``hopper record``: rate, CPU, bytes per hour."""
     endpoint = f"tcp/127.0.0.1:{_port()}"
     sim = _hopper("sim", "--listen", endpoint, stdout=subprocess.PIPE, text=True)
-    rec = None
+    rec = floor = None
     try:
         sim.stdout.readline()  # "Simulator: ..." once it listens
         out = tmp / "live.mcap"
@@ -93,14 +111,18 @@ def _live(tmp: Path) -> dict[str, float]:
             text=True,
         )
         rec.stdout.readline()  # "Recording: ..."
+        floor = subprocess.Popen(
+            [sys.executable, "-c", _FLOOR, endpoint], stdout=subprocess.PIPE, text=True
+        )
+        floor.stdout.readline()
         time.sleep(2.0)  # past imports, session and info
-        cpu0, t0 = _cpu_s(rec.pid), time.monotonic()
+        cpu0, floor0, t0 = _cpu_s(rec.pid), _cpu_s(floor.pid), time.monotonic()
         time.sleep(LIVE_S)
-        cpu1, t1 = _cpu_s(rec.pid), time.monotonic()
+        cpu1, floor1, t1 = _cpu_s(rec.pid), _cpu_s(floor.pid), time.monotonic()
         rec.send_signal(2)  # SIGINT: finish the file
         rec.wait(timeout=20)
     finally:
-        for p in (rec, sim):
+        for p in (rec, floor, sim):
             if p is not None and p.poll() is None:
                 p.send_signal(2)
                 try:
@@ -113,8 +135,11 @@ def _live(tmp: Path) -> dict[str, float]:
     return {
         "live_msgs_per_s": len(msgs) / span_s,
         "live_recorder_cpu_pct": 100.0 * (cpu1 - cpu0) / (t1 - t0),
+        "live_zenoh_floor_cpu_pct": 100.0 * (floor1 - floor0) / (t1 - t0),
         "live_log_mb_per_hour": out.stat().st_size / span_s * 3600 / 1e6,
-        "live_json_kb_per_s": sum(len(str(m.data)) for m in msgs) / span_s / 1e3,
+        "live_json_kb_per_s": sum(len(json.dumps(m.data, separators=(",", ":"))) for m in msgs)
+        / span_s
+        / 1e3,
     }
 
 
@@ -135,7 +160,7 @@ def _through_zenoh(tmp: Path, rate: float, n: int, name: str) -> dict[str, float
             t0 = time.monotonic()
             pub.stdin.write("go\n")
             pub.stdin.flush()
-            pub.stdout.readline()  # the publisher's own time
+            pub_s = float(pub.stdout.readline())  # the publisher's own time
             while rec.status().messages_written + rec.status().dropped < n:
                 if time.monotonic() - t0 > 120:
                     break
@@ -147,6 +172,7 @@ def _through_zenoh(tmp: Path, rate: float, n: int, name: str) -> dict[str, float
         pub.wait()
     written = sum(1 for m in read_log(tmp / f"{name}.mcap") if not m.is_info)
     return {
+        f"zenoh_{name}_offered_msgs_per_s": n / pub_s,
         f"zenoh_{name}_msgs_per_s": written / elapsed,
         f"zenoh_{name}_mb_per_s": st.bytes_written / elapsed / 1e6,
         f"zenoh_{name}_lost": float(n - written),
@@ -179,8 +205,11 @@ def _writer_ceiling(tmp: Path) -> dict[str, float]:
 
 
 def bench_record() -> dict[str, float]:
-    """The numbers above; ``*_ratio``: sustained / live; ``load_1min``: the machine's load
-    average when it started (os.getloadavg)."""
+    """The numbers above; ``*_ratio``: sustained / live (``zenoh_paced_ratio``: the rate the
+    publisher offered, all of it recorded when ``zenoh_paced_lost`` is 0);
+    ``live_recorder_own_cpu_pct``: the recorder's CPU above the floor (a bare subscriber's,
+    the Zenoh receive a station already pays); ``load_1min``: the machine's load average at
+    the start and the end (os.getloadavg)."""
     results: dict[str, float] = {"load_1min": os.getloadavg()[0]}
     with tempfile.TemporaryDirectory(prefix="hopper-bench-record-") as d:
         tmp = Path(d)
@@ -190,7 +219,10 @@ def bench_record() -> dict[str, float]:
         results |= _through_zenoh(tmp, live * RATIO_TARGET, n_paced, "paced")
         results |= _through_zenoh(tmp, 0.0, BURST_N, "burst")
         results |= _writer_ceiling(tmp)
-    results["zenoh_paced_ratio"] = results["zenoh_paced_msgs_per_s"] / live
+    results["live_recorder_own_cpu_pct"] = (
+        results["live_recorder_cpu_pct"] - results["live_zenoh_floor_cpu_pct"]
+    )
+    results["zenoh_paced_ratio"] = results["zenoh_paced_offered_msgs_per_s"] / live
     results["zenoh_burst_ratio"] = results["zenoh_burst_msgs_per_s"] / live
     results["writer_ratio"] = results["writer_msgs_per_s"] / live
     results["load_1min_end"] = os.getloadavg()[0]
