@@ -260,6 +260,15 @@ class Recorder:
     # -- writer thread --------------------------------------------------------------------
 
     def _run(self) -> None:
+        try:
+            self._record()
+        except Exception as exc:  # a bug here must be said, not end the thread silently
+            self._fail(f"recorder stopped: {exc!r}; the robot is not affected")
+            self._writer = None
+            self._close_file()
+            self._undeclare()
+
+    def _record(self) -> None:
         reported_drops = 0
         while True:
             stopping = self._stop.wait(WAKE_S)
@@ -289,7 +298,12 @@ class Recorder:
         try:
             while self._queue:
                 key, payload, ns = self._queue.popleft()
-                self._write_one(writer, key, payload, ns)
+                try:
+                    self._write_one(writer, key, payload, ns)
+                except OSError:
+                    raise
+                except Exception as exc:  # one odd message must not end the recording
+                    self._bad(key, repr(exc))
             if writer.flush_due(time.time_ns()):
                 writer.flush()
         except OSError as exc:

@@ -439,6 +439,8 @@ def test_a_full_queue_drops_counts_and_says_so_once(tmp_path):
         live = rec.status()
         # The session's own puts (a station's commands) are recorded too.
         station.put("hopper/salto/cmd/velocity", encode(VelocityCommand(seq=7, t_sent=1.0)))
+        for _ in range(2):  # bytes that are no message: counted, said once, not written
+            pub.put(b"\x01\x01 truncated")
         time.sleep(0.3)
         st = rec.close()
     assert st.dropped > 0 and st.messages_written > 0
@@ -448,4 +450,5 @@ def test_a_full_queue_drops_counts_and_says_so_once(tmp_path):
     assert "**" in recording_line(live) and "dropped" in recording_line(live)
     drops = [line for line in lines if "queue full" in line]
     assert len(drops) == 1, lines
+    assert st.bad == 2 and sum("undecodable message on hopper/salto/state" in x for x in lines) == 1
     assert is_complete(tmp_path / "q.mcap")
