@@ -278,7 +278,7 @@ def _is_complete(f: IO[bytes]) -> bool:
         return False
     finally:
         f.seek(0)
-    return summary is not None and bool(summary.chunk_indexes)
+    return summary is not None
 
 
 def _stream_records(f: IO[bytes]) -> Iterator[Any]:
@@ -345,6 +345,15 @@ def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
             if isinstance(record, Metadata):
                 out[record.name] = dict(record.metadata)
     return out
+
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+def is_mcap(path: str | Path) -> bool:
+    """True when the file at PATH starts as an MCAP file (its magic bytes)."""
+    with open(path, "rb") as f:
+        return f.read(len(MCAP_MAGIC)) == MCAP_MAGIC
 
 
 def is_complete(path: str | Path) -> bool:

@@ -34,6 +34,7 @@ from flightlog._format import (
     LogWriter,
     info_key,
     is_complete,
+    is_mcap,
     read_log,
     read_metadata,
 )
@@ -463,6 +464,9 @@ def _run_repair(args: argparse.Namespace) -> int:
     if not src.is_file():
         print(f"hopper record: error: no log at {src}", file=sys.stderr)
         return 2
+    if not is_mcap(src):
+        print(f"hopper record: error: {src} is not an MCAP flight log", file=sys.stderr)
+        return 2
     dst = Path(args.out) if args.out else src.with_name(src.stem + ".repaired.mcap")
     if dst.resolve() == src.resolve():
         print("hopper record: error: --out must differ from the file repaired", file=sys.stderr)
@@ -519,7 +523,10 @@ def run_record(args: argparse.Namespace) -> int:
         except KeyboardInterrupt:
             pass
         status = recorder.close()
-    print(f"hopper record: finished {status.text()}", file=sys.stderr, flush=True)
+    nothing = ""
+    if status.messages_written == 0 and not status.failed:
+        nothing = f" (nothing arrived on hopper/{args.robot}/**: is the robot side up?)"
+    print(f"hopper record: finished {status.text()}{nothing}", file=sys.stderr, flush=True)
     return 1 if status.failed else 0
 
 
