@@ -182,7 +182,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_zenoh_options(p, robot_side=False)
     p = sub.add_parser("record", help="record a robot's keys to an MCAP flight log")
     _add_robot_option(p)
-    p.add_argument("--out", metavar="FILE", help="MCAP file (default logs/ROBOT-START.mcap)")
+    p.add_argument(
+        "--out",
+        metavar="FILE",
+        help="MCAP file (default logs/ROBOT-START.mcap; with --repair: FILE.repaired.mcap)",
+    )
     p.add_argument("--duration", type=float, help="stop after S seconds (default: Ctrl-C)")
     p.add_argument(
         "--repair",
