@@ -151,7 +151,9 @@ class Recorder:
     """Records ``hopper/{robot}/**`` and the robot's info (once) to PATH on SESSION.
 
     ``name`` goes into the log's metadata (``recorder``) and starts the stderr lines;
-    ``report`` receives each new problem as one line (default: stderr). The constructor never
+    ``report`` receives each new problem as one line (default: stderr); ``queue_max``: messages
+    waiting for the writer before drops; ``chunk_seconds``: how old (s) a chunk's first
+    message gets before the chunk is closed and pushed to the file. The constructor never
     raises for file trouble: an unwritable folder is a status and a line, and nothing is
     subscribed. ``close()`` finishes the file (indexes, summary).
     """
