@@ -222,14 +222,14 @@ class ReplayControls:
             del self._panels[cid]
         stale = time.monotonic() - self._status_arrival > STATUS_STALE_S
         for panel in panels:
+            if panel.read_only != active:  # checked every time: a failed update heals
+                panel.set_read_only(active)
             shown = self._panels.get(panel.id)
             if active and shown is None:
                 shown = self._panels[panel.id] = ReplayPanel(panel, self, info)
-                panel.set_read_only(True)
             elif not active and shown is not None:
-                shown.remove()
                 del self._panels[panel.id]
-                panel.set_read_only(False)
+                shown.remove()
                 continue
             if shown is not None:
                 shown.show(self.status, stale)
