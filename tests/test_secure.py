@@ -351,3 +351,50 @@ def test_loopback_needs_no_token():
         assert _get(url)[0] == 200
     finally:
         stop_process_tree(station)
+
+
+@pytest.mark.browser
+def test_a_pilot_station_commands_and_a_watcher_station_only_watches(setup):
+    """Stations on the secure files, in headless Chromium: both see the robot; the pilot's
+    mode buttons are answered, the watcher's page never gets the lease (its lease request
+    is dropped at the router), so its command buttons stay disabled."""
+    from playwright.sync_api import sync_playwright
+
+    from tests.test_browser_gamepad import CHROMIUM, CHROMIUM_ARGS, open_page
+
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+        try:
+            for who in ("pilot", "watcher"):
+                station, url = _start_station_with(setup.cfg(who))
+                try:
+                    page = open_page(browser, url, pad=False)  # waits for "Link: ALIVE"
+                    stand = page.get_by_role("button", name="Stand", exact=True)
+                    if who == "pilot":
+                        stand.click()
+                        page.get_by_text("Last ack: accepted to stand").wait_for(timeout=20_000)
+                        page.get_by_role("button", name="Hop", exact=True).click()
+                        page.get_by_text("Last ack: accepted to hop").wait_for(timeout=20_000)
+                    else:
+                        page.wait_for_timeout(3000)
+                        assert stand.is_disabled()
+                        assert setup.state()["mode"] == "hop"
+                finally:
+                    stop_process_tree(station)
+        finally:
+            browser.close()
+
+
+def _start_station_with(config: str) -> tuple[subprocess.Popen, str]:
+    station = subprocess.Popen(
+        [sys.executable, "-m", "hopper", "station", "--port", str(free_port()), "--no-record"]
+        + ["--robot", "salto", "--zenoh-config", config],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    line = next((x for x in station.stdout if x.startswith("Ground station: ")), None)
+    if line is None:
+        stop_process_tree(station)
+        raise AssertionError(f"no URL: {station.stderr.read()}")
+    return station, line.split(": ", 1)[1].strip()
