@@ -142,17 +142,29 @@ def test_router_on_a_busy_port_is_one_line_and_exit_2():
     assert "Address already in use" in lines[0]
 
 
-def test_a_station_beyond_loopback_with_nothing_there_says_so():
-    # An operator side connecting beyond loopback is a Zenoh client: nothing there is one
-    # line and exit 2, not a station quietly waiting. 10.255.255.1 is on no route here...
-    # unless something answers for every address, so only the exit code and the line's
-    # form are checked.
-    result = hopper(
-        "echo", "hopper/salto/state", "--count", "1", "--connect", "tcp/10.255.255.1:7446"
+def test_a_tool_beyond_loopback_with_no_router_there_says_so(lab):
+    # An operator side connecting beyond loopback is a Zenoh client: no router there is one
+    # line and exit 2 at once, not a tool quietly waiting.
+    result = lab.ops.run(
+        [
+            sys.executable,
+            "-m",
+            "hopper",
+            "echo",
+            "hopper/salto/state",
+            "--count",
+            "1",
+            "--connect",
+            f"tcp/{lab.robot.direct}:{ROUTER_PORT}",
+        ]  # fmt: skip
     )
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("hopper echo: error: cannot connect:"), lines
+    assert len(lines) == 1, lines
+    assert lines[0] == (
+        f"hopper echo: error: cannot connect: nothing answers at {lab.robot.direct}:"
+        f"{ROUTER_PORT} (Connection refused): is hopper router running there?"
+    )
 
 
 def test_router_relays_the_robot_side_to_another_machine(lab, procs):
