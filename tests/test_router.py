@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import re
 import signal
+import socket
 import statistics
 import subprocess
 import sys
@@ -202,11 +203,12 @@ def test_station_in_the_other_namespace_serves_with_its_token(lab, procs):
     start_router(lab, procs)
     start_sim(lab, procs)
     port = 8080  # the ops namespace is empty: the default port is free there
+    # --host 0.0.0.0 inside the ops namespace: every interface of that namespace only.
     station = procs.add(
         lab.ops.hopper(
             "station",
             "--host",
-            lab.ops.addr,
+            "0.0.0.0",
             "--robot",
             "salto",
             "--no-record",
@@ -215,9 +217,11 @@ def test_station_in_the_other_namespace_serves_with_its_token(lab, procs):
         )
     )
     url = station_url(station)
-    m = re.fullmatch(rf"http://{re.escape(lab.ops.addr)}:{port}/\?token=([\w-]+)", url)
+    # The URL names this machine (a wildcard address is not one a browser can open).
+    m = re.fullmatch(rf"http://{re.escape(socket.gethostname())}:{port}/\?token=([\w-]+)", url)
     assert m, url
     bare = f"http://{lab.ops.addr}:{port}/"
+    url = f"{bare}?token={m.group(1)}"
     with pytest.raises(urllib.error.HTTPError) as refused:
         urllib.request.urlopen(bare, timeout=10)
     assert refused.value.code == 403
