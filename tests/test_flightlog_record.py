@@ -79,11 +79,14 @@ class Lines:
             self.lines.append(line.rstrip("\n"))
 
     def wait_for(self, text: str, timeout: float) -> str | None:
+        """The first line holding TEXT; None after TIMEOUT s or once the pipe closed."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            for line in self.lines:
+            for line in list(self.lines):
                 if text in line:
                     return line
+            if not self._thread.is_alive():  # the process is gone
+                return None
             time.sleep(0.05)
         return None
 
