@@ -82,10 +82,11 @@ class Lines:
         """The first line holding TEXT; None after TIMEOUT s or once the pipe closed."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
+            alive = self._thread.is_alive()  # before the scan: no last line missed
             for line in list(self.lines):
                 if text in line:
                     return line
-            if not self._thread.is_alive():  # the process is gone
+            if not alive:  # the process is gone
                 return None
             time.sleep(0.05)
         return None
