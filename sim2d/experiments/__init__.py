@@ -2,12 +2,14 @@
 
 Each experiment is a module with ``add_arguments(parser)`` and ``run(args) -> dict``; the
 ``hopper experiment NAME`` command prints progress lines and, last, one JSON object. Add an
-experiment by adding a module and an entry to ``EXPERIMENTS``.
+experiment by adding a module and an entry to ``EXPERIMENTS``. Every entry also takes
+``--seeds A-B [--jobs N]`` (statistics over seeds, :mod:`._seeds`).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import re
 
 from . import (
@@ -23,6 +25,7 @@ from . import (
     step_teleop,
     summary,
 )
+from ._seeds import parse_seed_range, run_seeds
 
 EXPERIMENTS = {
     "hop-in-place": hop_in_place,
@@ -41,6 +44,25 @@ EXPERIMENTS = {
 """Experiment name -> module (or Experiment) with ``add_arguments`` and ``run``."""
 
 
+class _Seeded:
+    """An EXPERIMENTS entry that runs once (``--seed``) or over seeds (``--seeds``)."""
+
+    def __init__(self, name: str, entry) -> None:
+        self.name = name
+        self.entry = entry
+        self.__doc__ = entry.__doc__
+        self.add_arguments = entry.add_arguments
+
+    def run(self, args: argparse.Namespace) -> dict:
+        if getattr(args, "seeds", None) is None:
+            return self.entry.run(args)
+        args.json = True  # over seeds the last line is always the one JSON object
+        return run_seeds(self.name, args)
+
+
+EXPERIMENTS = {name: _Seeded(name, entry) for name, entry in EXPERIMENTS.items()}
+
+
 def help_line(name: str) -> str:
     """The one-sentence help of experiment NAME, from its docstring, as plain text."""
     doc = (EXPERIMENTS[name].__doc__ or name).strip().split("\n\n")[0]
@@ -56,7 +78,21 @@ def help_line(name: str) -> str:
 
 def add_experiment_arguments(parser: argparse.ArgumentParser, name: str) -> None:
     """The options of ``hopper experiment NAME``: the shared ones, then the experiment's."""
-    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    seeds = parser.add_mutually_exclusive_group()
+    seeds.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    seeds.add_argument(
+        "--seeds",
+        type=parse_seed_range,
+        metavar="A-B",
+        help="run seeds A to B (inclusive) in parallel; last line: per_seed and summary",
+    )
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        metavar="N",
+        help=f"worker processes with --seeds (default: one per core, {os.cpu_count()})",
+    )
     parser.add_argument("--json", action="store_true", help="last line: one JSON object")
     EXPERIMENTS[name].add_arguments(parser)
 
@@ -70,6 +106,7 @@ def parse_experiment_args(name: str, argv: list[str]) -> argparse.Namespace:
     return args
 
 
+# ``all --seeds`` runs each row's experiment over the seeds itself (summary.run)
 EXPERIMENTS["all"] = summary.table_experiment(dict(EXPERIMENTS), parse_experiment_args)
 
 __all__ = ["EXPERIMENTS", "add_experiment_arguments", "help_line", "parse_experiment_args"]

@@ -1,5 +1,7 @@
 """``hopper experiment all [--markdown]``: run every experiment with its defaults and print
-the thesis-vs-ours table (docs/experiments.md carries its output)."""
+the thesis-vs-ours table (docs/experiments.md carries its output). With ``--seeds A-B`` each
+row's experiment runs over those seeds in parallel and the table shows the medians (booleans:
+how many seeds were true)."""
 
 from __future__ import annotations
 
@@ -196,20 +198,46 @@ def run(
     experiments: Mapping[str, Experiment],
     parse_args: Callable[[str, list[str]], argparse.Namespace],
 ) -> dict:
+    from ._seeds import run_seeds
+
+    seeds = getattr(args, "seeds", None)
     lines = ["| figure | thesis | ours | command |", "|---|---|---|---|"]
     results = {}
     for i, (name, extra, rows) in enumerate(ROWS, 1):
-        sub = parse_args(name, ["--seed", str(args.seed), *extra])
+        shared = ["--sensors", args.sensors] if getattr(args, "sensors", None) else []
+        if seeds is None:
+            sub = parse_args(name, ["--seed", str(args.seed), *shared, *extra])
+        else:
+            span = f"{seeds[0]}-{seeds[-1]}"
+            sub = parse_args(name, ["--seeds", span, *shared, *extra])
+            if getattr(args, "jobs", None):
+                sub.jobs = args.jobs
         print(f"[{i}/{len(ROWS)}] {name} {' '.join(extra)}", file=sys.stderr, flush=True)
-        res = experiments[name].run(sub)
+        res = experiments[name].run(sub) if seeds is None else run_seeds(name, sub)
         results[" ".join([name, *extra])] = res
-        cmd = f"`hopper experiment {' '.join([name, *extra])} --json`"
+        opts = " ".join([name, *extra, *shared] + ([f"--seeds {span}"] if seeds else []))
+        cmd = f"`hopper experiment {opts} --json`"
         for figure, thesis, key, fmt in rows:
-            value = res.get(key)
+            value = res.get(key) if seeds is None else _median(res["summary"].get(key))
+            if isinstance(value, str):
+                lines.append(f"| {figure} | {thesis} | {value} | {cmd} |")
+                continue
             if isinstance(value, list):
                 value = ", ".join(f"{v:+.3f}" for v in value) + " m"
             ours = "n/a" if value is None else fmt.format(value)
             lines.append(f"| {figure} | {thesis} | {ours} | {cmd} |")
     # The table is the whole of stdout with --markdown (the command prints it).
     table = "\n".join(lines)
+    if seeds is not None:
+        args.json = True
+        return {"experiment": "all", "seeds": seeds, "results": results, "markdown": table}
     return {"experiment": "all", "seed": args.seed, "results": results, "markdown": table}
+
+
+def _median(stat: dict | None):
+    """The table's value from a summary entry: the median, or "k of n" for a boolean."""
+    if stat is None:
+        return None
+    if "true" in stat:
+        return f"{stat['true']} of {stat['of']} seeds"
+    return stat["median"]
