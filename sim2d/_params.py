@@ -8,7 +8,7 @@ from dataclasses import dataclass, field, replace
 from robot_link.onboard.leg_model import LegParams
 from robot_link.onboard.raibert import RaibertParams
 
-from ._sensors import SensorParams
+from ._sensors import SensorParams, default_sensor_params
 
 __all__ = ["SimParams"]
 
@@ -89,8 +89,9 @@ class SimParams:
     """Leg length at start and after reset, m (operating length 0.2275)."""
     drop_height: float = 0.15
     """Foot clearance above the terrain at start / reset, m."""
-    sensors: SensorParams = field(default_factory=SensorParams)
-    """IMU and encoder ranges, resolutions and noise."""
+    sensors: SensorParams = field(default_factory=default_sensor_params)
+    """IMU and encoder ranges, resolutions, noise and imperfections: the current sensor model
+    (``sim2d._sensors.use_sensor_model``; "ideal" unless changed, ``--sensors``)."""
     attitude_noise: float = math.radians(0.05)
     """Noise of the attitude estimate the controller gets, rad (stand-in for the firmware's
     gyro integration, which is the onboard-stack issue)."""

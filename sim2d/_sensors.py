@@ -6,6 +6,14 @@ simulator's true quantities into those readings: white noise, a per-run gyro bia
 at full scale and quantisation to the converter's least significant bit. The spring twist is
 not a separate sensor: firmware computes it from the motor and leg encoders, and so do we.
 
+Two models (``SENSOR_MODELS``): "ideal" (the above only: :class:`SensorParams` defaults) and
+"realistic" (:meth:`SensorParams.realistic`), which adds the imperfections of an MPU-6000 /
+ICM-20602 class IMU on a hopping robot, each drawn per run from the seed: gyro scale-factor
+error, accelerometer cross-axis sensitivity, gyro bias random walk, gyro g-sensitivity,
+ringing of the chassis after each touchdown impact (thesis section 3.1: "large vibrations
+induced by the high-impact landing"; shocks can saturate the gyro), IMU-to-leg misalignment
+and encoder zero offsets. :func:`use_sensor_model` picks the model new ``SimParams`` get.
+
 Per-tick code: ``math`` and ``random.Random`` only (no numpy on scalars, see
 docs/architecture.md, "Libraries"). The random generator is the simulation's seeded one, so a
 seed fixes every noise sample.
@@ -17,9 +25,18 @@ import math
 import random
 from dataclasses import dataclass
 
-__all__ = ["SensorParams", "SensorReading", "Sensors"]
+__all__ = [
+    "SENSOR_MODELS",
+    "SensorParams",
+    "SensorReading",
+    "Sensors",
+    "default_sensor_params",
+    "sensor_model",
+    "use_sensor_model",
+]
 
 _TWO_PI = 2.0 * math.pi
+_G = 9.81
 
 
 @dataclass(frozen=True)
@@ -44,6 +61,101 @@ class SensorParams:
     """Accelerometer white noise std per sample, m/s^2."""
     encoder_bits: int = 14
     """Magnetic encoder resolution per turn (leg crank, leg motor, tail), bits."""
+
+    # --- imperfections ("realistic"; 0 = absent). Per-run values are drawn from the seed. ---
+    gyro_scale_tolerance: float = 0.0
+    """Gyro scale-factor error, fraction, drawn uniform in +-this per run (MPU-6000 datasheet:
+    sensitivity scale factor tolerance +-3 %; realistic 0.03)."""
+    accel_cross_axis_tolerance: float = 0.0
+    """Accelerometer cross-axis sensitivity, fraction of the other in-plane axis, drawn uniform
+    in +-this per axis (MPU-6000 / ICM-20602: +-2 %; realistic 0.02). The gyro's +-2 % cross
+    axis multiplies the roll and yaw rates, which are zero in this planar model: left out."""
+    gyro_rate_random_walk: float = 0.0
+    """Gyro bias random walk, rad/s per sqrt(s) (rate random walk plus the in-run drift as
+    the motors warm the board; MPU-6000 class Allan deviations put the bias instability near
+    0.005 deg/s, its temperature coefficient at +-0.03 deg/s/K over a few kelvin in a run;
+    realistic 0.006 deg/s/sqrt(s), calibrated on Fig. 3.7, docs/experiments.md)."""
+    gyro_g_sensitivity: float = 0.0
+    """Gyro linear-acceleration sensitivity, rad/s per g, drawn uniform in +-this per in-plane
+    axis, acting on the specific force minus the 1 g it had when the bias was calibrated at
+    rest (MPU-6000 datasheet: 0.1 deg/s/g; realistic 0.1 deg/s/g). At the 14 g of stance
+    (Fig. 1.4) that is up to 1.3 deg/s for 70 ms, every hop."""
+    ring_trigger: float = 4.0 * _G
+    """Specific force magnitude that starts the impact ringing, m/s^2 (4 g: above the 1 g at
+    rest and in flight's 0 g, below the ~14 g of stance, Fig. 1.4); re-armed below 2 g."""
+    ring_gyro_amplitude: float = 0.0
+    """Gyro ringing amplitude after a touchdown impact, rad/s (drawn in [0.5, 1] x this, with
+    a random phase, per impact). Thesis section 3.1: landing vibrations large enough that
+    shocks can saturate the +-2000 deg/s gyro; realistic 800 deg/s (calibrated on Fig. 3.7)."""
+    ring_accel_amplitude: float = 0.0
+    """Accelerometer ringing amplitude along b_z after a touchdown impact, m/s^2 (realistic
+    8 g: on top of the stance's ~14 g it saturates the 16 g accelerometer, section 3.1)."""
+    ring_frequency: float = 180.0
+    """Chassis ringing frequency, Hz (a carbon-fibre frame mode below the 500 Hz Nyquist
+    limit of the 1 kHz samples; estimate, no figure gives it)."""
+    ring_decay: float = 0.008
+    """Ringing decay time constant, s (a few cycles, gone well within the 70 ms stance)."""
+    imu_misalignment_std: float = 0.0
+    """Std of the IMU-to-leg misalignment about y, rad, per run (hand-assembled board;
+    section 3.5: the estimator compensates small IMU mounting angle errors; realistic 1 deg).
+    It tilts the accelerometer reading, hence the initial attitude, by that angle."""
+    encoder_offset_std: float = 0.0
+    """Std of each encoder's zero offset (crank, motor, tail), rad, per run (zero set by hand
+    at calibration; realistic 0.5 deg, about 23 LSB of the 14-bit encoder)."""
+
+    @classmethod
+    def realistic(cls) -> SensorParams:
+        """The "realistic" model: ideal's noise plus the imperfections above at the values
+        their docstrings give (MPU-6000 / ICM-20602 class datasheets; thesis section 3.1)."""
+        return cls(
+            gyro_scale_tolerance=0.03,
+            accel_cross_axis_tolerance=0.02,
+            gyro_rate_random_walk=math.radians(0.006),
+            gyro_g_sensitivity=math.radians(0.1) / _G,
+            ring_gyro_amplitude=math.radians(800.0),
+            ring_accel_amplitude=8.0 * _G,
+            imu_misalignment_std=math.radians(1.0),
+            encoder_offset_std=math.radians(0.5),
+        )
+
+    @property
+    def imperfect(self) -> bool:
+        """True if any imperfection is on (their per-run values are then drawn)."""
+        return any(
+            (
+                self.gyro_scale_tolerance,
+                self.accel_cross_axis_tolerance,
+                self.gyro_rate_random_walk,
+                self.gyro_g_sensitivity,
+                self.ring_gyro_amplitude,
+                self.ring_accel_amplitude,
+                self.imu_misalignment_std,
+                self.encoder_offset_std,
+            )
+        )
+
+
+SENSOR_MODELS = {"ideal": SensorParams, "realistic": SensorParams.realistic}
+"""Sensor model name -> SensorParams factory (``--sensors`` of every experiment)."""
+
+_model = ["ideal"]
+
+
+def use_sensor_model(name: str) -> None:
+    """Make NAME ("ideal" or "realistic") the sensors every new ``SimParams()`` gets."""
+    if name not in SENSOR_MODELS:
+        raise ValueError(f"unknown sensor model {name!r}: one of {', '.join(SENSOR_MODELS)}")
+    _model[0] = name
+
+
+def sensor_model() -> str:
+    """The model :func:`default_sensor_params` builds ("ideal" unless changed)."""
+    return _model[0]
+
+
+def default_sensor_params() -> SensorParams:
+    """SensorParams of the current model (``SimParams.sensors``' default)."""
+    return SENSOR_MODELS[_model[0]]()
 
 
 @dataclass(slots=True)
@@ -93,9 +205,35 @@ class Sensors:
         self._rng = rng
         self._gear = gear_ratio
         self.gyro_bias = rng.gauss(0.0, params.gyro_bias_std) if params.gyro_bias_std else 0.0
-        """This run's gyro bias, rad/s."""
+        """This run's gyro bias, rad/s (it random-walks with ``gyro_rate_random_walk``)."""
         self._enc_lsb = _TWO_PI / (1 << params.encoder_bits)
         self.reading = SensorReading()
+        # per-run imperfections, from their own generator (seeded from the run's) so that the
+        # ideal model's draws stay what they were
+        p = params
+        self._imperfect = p.imperfect
+        self.gyro_scale = 1.0
+        self.accel_cross = (0.0, 0.0)
+        self.g_sensitivity = (0.0, 0.0)
+        self.misalignment = 0.0
+        self.encoder_offsets = (0.0, 0.0, 0.0)
+        self._ring_t0 = -math.inf
+        self._ring = (0.0, 0.0, 0.0)  # gyro amplitude, accel amplitude, phase
+        self._ring_armed = False
+        self._t_last: float | None = None
+        if self._imperfect:
+            r = random.Random(rng.getrandbits(64))
+            self._irng = r
+            self.gyro_scale = 1.0 + r.uniform(-1.0, 1.0) * p.gyro_scale_tolerance
+            cx = p.accel_cross_axis_tolerance
+            self.accel_cross = (r.uniform(-cx, cx), r.uniform(-cx, cx))
+            gs = p.gyro_g_sensitivity
+            self.g_sensitivity = (r.uniform(-gs, gs), r.uniform(-gs, gs))
+            self.misalignment = r.gauss(0.0, p.imu_misalignment_std)
+            e = p.encoder_offset_std
+            self.encoder_offsets = (r.gauss(0.0, e), r.gauss(0.0, e), r.gauss(0.0, e))
+            self._cos_m = math.cos(self.misalignment)
+            self._sin_m = math.sin(self.misalignment)
 
     def read(
         self,
@@ -112,12 +250,18 @@ class Sensors:
         g = self._rng.gauss
         r = self.reading
         r.t = t
+        ax = specific_force_x
+        az = specific_force_z
+        if self._imperfect:
+            rate_y, ax, az = self._imperfections(t, rate_y, ax, az)
+            o = self.encoder_offsets
+            crank_angle += o[0]
+            motor_angle += o[1]
+            tail_angle += o[2]
         w = rate_y + self.gyro_bias
         if p.gyro_noise:
             w += g(0.0, p.gyro_noise)
         r.gyro_y = _quantise(w, p.gyro_range, p.gyro_bits)
-        ax = specific_force_x
-        az = specific_force_z
         if p.accel_noise:
             ax += g(0.0, p.accel_noise)
             az += g(0.0, p.accel_noise)
@@ -129,3 +273,42 @@ class Sensors:
         r.tail_angle = round(tail_angle / lsb) * lsb
         r.spring_twist = r.motor_angle / self._gear - r.crank_angle
         return r
+
+    def _imperfections(
+        self, t: float, rate_y: float, fx: float, fz: float
+    ) -> tuple[float, float, float]:
+        """The realistic model's gyro rate and accelerometer axes before noise and the
+        converter (scale, g-sensitivity, bias walk, impact ringing, misalignment, cross axis)."""
+        p = self.params
+        r = self._irng
+        # bias random walk since the last sample
+        if self._t_last is not None and p.gyro_rate_random_walk and t > self._t_last:
+            self.gyro_bias += r.gauss(0.0, p.gyro_rate_random_walk * math.sqrt(t - self._t_last))
+        self._t_last = t
+        # the IMU is tilted by the misalignment relative to the leg's body frame
+        c, s = self._cos_m, self._sin_m
+        fx, fz = c * fx - s * fz, s * fx + c * fz
+        gx, gz = self.g_sensitivity
+        w = self.gyro_scale * rate_y + gx * fx + gz * (fz - _G)
+        # impact ringing: starts when the specific force first exceeds ring_trigger
+        mag = math.hypot(fx, fz)
+        if self._ring_armed and mag > p.ring_trigger:
+            self._ring_armed = False
+            self._ring_t0 = t
+            k = r.uniform(0.5, 1.0)
+            self._ring = (
+                k * p.ring_gyro_amplitude,
+                k * p.ring_accel_amplitude,
+                r.uniform(0.0, _TWO_PI),
+            )
+        elif mag < 2.0 * _G:
+            self._ring_armed = True
+        age = t - self._ring_t0
+        if age < 6.0 * p.ring_decay:
+            env = math.exp(-age / p.ring_decay)
+            ag, aa, phase = self._ring
+            osc = env * math.sin(_TWO_PI * p.ring_frequency * age + phase)
+            w += ag * osc
+            fz += aa * osc
+        cx, cz = self.accel_cross
+        return w, fx + cx * fz, fz + cz * fx

@@ -27,6 +27,10 @@ from . import (
 )
 from ._seeds import parse_seed_range, run_seeds
 
+DEFAULT_SENSORS = "ideal"
+"""``--sensors`` default. "ideal" until "realistic" is calibrated on Fig. 3.7 (see
+docs/experiments.md, "Sensor models")."""
+
 EXPERIMENTS = {
     "hop-in-place": hop_in_place,
     "random-walk": random_walk,
@@ -55,7 +59,16 @@ class _Seeded:
 
     def run(self, args: argparse.Namespace) -> dict:
         if getattr(args, "seeds", None) is None:
-            return self.entry.run(args)
+            from sim2d._sensors import use_sensor_model
+
+            model = getattr(args, "sensors", None) or DEFAULT_SENSORS
+            use_sensor_model(model)
+            try:
+                result = self.entry.run(args)
+            finally:
+                use_sensor_model("ideal")
+            result["sensors"] = model
+            return result
         args.json = True  # over seeds the last line is always the one JSON object
         return run_seeds(self.name, args)
 
@@ -94,6 +107,13 @@ def add_experiment_arguments(parser: argparse.ArgumentParser, name: str) -> None
         help=f"worker processes with --seeds (default: one per core, {os.cpu_count()})",
     )
     parser.add_argument("--json", action="store_true", help="last line: one JSON object")
+    parser.add_argument(
+        "--sensors",
+        choices=("realistic", "ideal"),
+        default=DEFAULT_SENSORS,
+        help="sensor model: realistic (datasheet imperfections, drawn from the seed) or ideal "
+        f"(noise, bias, quantisation only); default {DEFAULT_SENSORS}",
+    )
     EXPERIMENTS[name].add_arguments(parser)
 
 

@@ -126,6 +126,7 @@ def run_seeds(name: str, args: argparse.Namespace) -> dict:
     return {
         "experiment": name,
         "seeds": seeds,
+        "sensors": getattr(args, "sensors", None),
         "per_seed": per_seed,
         "summary": summarise(per_seed),
     }

@@ -230,7 +230,13 @@ def run(
     table = "\n".join(lines)
     if seeds is not None:
         args.json = True
-        return {"experiment": "all", "seeds": seeds, "results": results, "markdown": table}
+        return {
+            "experiment": "all",
+            "seeds": seeds,
+            "sensors": getattr(args, "sensors", None),
+            "results": results,
+            "markdown": table,
+        }
     return {"experiment": "all", "seed": args.seed, "results": results, "markdown": table}
 
 
