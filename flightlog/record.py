@@ -100,7 +100,8 @@ class RecordStatus:
     a full queue; ``bad``: payloads that did not decode; ``last_error``: the latest problem
     (None while all is well); ``writing``: still recording (False after a write or open
     error, or once closed); ``info``: the robot's description is in the log; ``failed``: the
-    recording ended on an error (open or write).
+    recording ended on an error (open or write); ``problem``: that error in a few words, for
+    the HUD (``stopped: disk full (ENOSPC)``).
     """
 
     file: str
@@ -112,6 +113,7 @@ class RecordStatus:
     writing: bool = True
     info: bool = False
     failed: bool = False
+    problem: str | None = None
 
     @property
     def size(self) -> str:
@@ -201,7 +203,8 @@ class Recorder:
             )
         except OSError as exc:
             where = self.path.parent if not self.path.parent.is_dir() else self.path
-            self._fail(f"cannot write {where}: {describe_os_error(exc)}; not recording")
+            why = describe_os_error(exc)
+            self._fail(f"cannot write {where}: {why}; not recording", f"cannot write: {why}")
             self._close_file()
             return
         self._update(bytes_written=self._tell())
@@ -223,9 +226,9 @@ class Recorder:
         with self._lock:
             self._status = dataclasses.replace(self._status, **changes)
 
-    def _fail(self, problem: str) -> None:
-        """A problem that ends the recording: status, one line."""
-        self._update(last_error=problem, writing=False, failed=True)
+    def _fail(self, problem: str, short: str) -> None:
+        """A problem that ends the recording: status (SHORT for the HUD), one line."""
+        self._update(last_error=problem, problem=short, writing=False, failed=True)
         self._report(problem)
 
     def _warn(self, problem: str) -> None:
@@ -266,7 +269,7 @@ class Recorder:
         try:
             self._record()
         except Exception as exc:  # a bug here must be said, not end the thread silently
-            self._fail(f"recorder stopped: {exc!r}; the robot is not affected")
+            self._fail(f"recorder stopped: {exc!r}; the robot is not affected", "stopped: a bug")
             self._writer = None
             self._close_file()
             self._undeclare()
@@ -358,10 +361,12 @@ class Recorder:
 
     def _write_failed(self, exc: OSError) -> None:
         size = format_size(self._status.bytes_written)
+        why = describe_os_error(exc)
         self._fail(
-            f"recording {self.path} stopped: {describe_os_error(exc)} after {size}; "
+            f"recording {self.path} stopped: {why} after {size}; "
             f"the robot is not affected; what was written reads back "
-            f"(hopper record --repair {self.path} makes it a whole file)"
+            f"(hopper record --repair {self.path} makes it a whole file)",
+            f"stopped: {why}",
         )
         self._writer = None
         self._close_file()

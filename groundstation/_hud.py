@@ -63,7 +63,7 @@ def recording_line(st: RecordStatus | None) -> str:
         return "Recording: off"
     size = st.size
     if st.failed:
-        return f"Recording: **{st.last_error}** ({st.file}, {size} kept)"
+        return f"Recording: **{st.problem or st.last_error}** ({st.file}, {size} kept)"
     if not st.writing:
         return f"Recorded {st.file} ({size})"
     line = f"Recording {st.file} ({size})"

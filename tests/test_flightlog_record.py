@@ -418,7 +418,8 @@ def test_a_folder_that_cannot_be_made_is_a_status_and_one_line(tmp_path):
     assert st.failed and not st.writing and "not a directory" in st.last_error
     assert len(lines) == 1 and lines[0] == st.last_error
     hud = recording_line(st)
-    assert hud.startswith("Recording: **cannot write") and hud.endswith("0 B kept)")
+    assert hud.startswith("Recording: **cannot write: not a directory (ENOTDIR)** (")
+    assert hud.endswith("0 B kept)"), hud
 
 
 def test_a_full_queue_drops_counts_and_says_so_once(tmp_path):
@@ -456,3 +457,42 @@ def test_a_full_queue_drops_counts_and_says_so_once(tmp_path):
     assert len(drops) == 1, lines
     assert st.bad == 2 and sum("undecodable message on hopper/salto/state" in x for x in lines) == 1
     assert is_complete(tmp_path / "q.mcap")
+
+
+_EFBIG_CHILD = """
+import json, resource, signal, sys, time
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+resource.setrlimit(resource.RLIMIT_FSIZE, (32 * 1024, 32 * 1024))
+from flightlog import Recorder
+from groundstation._hud import recording_line
+from robot_link import RobotState, encode, open_session, zenoh_config
+lines = []
+with open_session(zenoh_config()) as s:
+    rec = Recorder(s, sys.argv[1], report=lines.append, chunk_seconds=0.2)
+    for i in range(3000):  # its own session's puts are recorded (a station's commands too)
+        s.put("hopper/salto/state", encode(RobotState(seq=i, t=i * 0.005, x=0.001 * i)))
+        time.sleep(0.001)
+        if rec.status().failed:
+            break
+    live = rec.status()
+    st = rec.close()
+print(json.dumps({"lines": lines, "failed": st.failed, "error": st.last_error,
+                  "hud": recording_line(live), "written": st.messages_written}))
+"""
+
+
+def test_a_file_size_limit_shows_in_the_status_and_the_hud(tmp_path):
+    """In a child under RLIMIT_FSIZE (SIGXFSZ ignored): writes fail with EFBIG; the status and
+    the HUD line say so, in bold, and one line was reported."""
+    path = tmp_path / "small.mcap"
+    result = subprocess.run(
+        [sys.executable, "-c", _EFBIG_CHILD, str(path)], capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == 0, result.stderr
+    out = json.loads(result.stdout)
+    assert out["failed"] and "file size limit reached (EFBIG)" in out["error"], out
+    assert len(out["lines"]) == 1 and out["lines"][0] == out["error"]
+    hud = out["hud"]
+    assert hud.startswith("Recording: **stopped: file size limit reached (EFBIG)** ("), hud
+    assert hud.endswith(" kB kept)"), hud
+    assert 0 < len(list(read_log(path))) <= out["written"]
