@@ -17,3 +17,9 @@ def run_page_script(server: viser.ViserServer, name: str) -> None:
     """
     message = _messages.RunJavascriptMessage(source=read_asset(name))
     server.gui._websock_interface.queue_message(message)
+
+
+def run_script(target: viser.ViserServer | viser.ClientHandle, source: str) -> None:
+    """Run JavaScript ``source`` in every page of a server (present and future: replayed to
+    each new client, in order) or in one browser (a ClientHandle), by the same message."""
+    target.gui._websock_interface.queue_message(_messages.RunJavascriptMessage(source=source))

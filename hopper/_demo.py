@@ -1,7 +1,9 @@
-"""``hopper demo``: the simulator and the station as two child processes.
+"""``hopper demo``: the simulator and the station as two child processes (with ``--robots N``,
+N simulators: salto, salto2, ...).
 
 Each child has its own Zenoh session (the simulator listens on 127.0.0.1:7447, the station
-connects to it). Ctrl-C or SIGTERM stops both: they get SIGTERM, then SIGKILL after 2 s.
+connects to it; further simulators listen on the next ports, the station connects to all and
+serves a page per robot). Ctrl-C or SIGTERM stops both: they get SIGTERM, then SIGKILL after 2 s.
 """
 
 from __future__ import annotations
@@ -51,6 +53,20 @@ def _stop_all(children: list[subprocess.Popen], grace_s: float = 2.0) -> None:
             c.wait()
 
 
+def robot_endpoints(robot: str, listen: str, n: int) -> list[tuple[str, str]] | str:
+    """The simulated robots of ``hopper demo --robots N``: ROBOT on ``listen``, ROBOT2 on the
+    next port, ... (or why not: an endpoint without a port)."""
+    if n == 1:
+        return [(robot, listen)]
+    head, sep, port = listen.rpartition(":")
+    if not sep or not port.isdigit() or int(port) + n - 1 > 65535:
+        return (
+            f"--robots {n} needs --listen PROTO/HOST:PORT with room for {n} ports, not {listen!r}"
+        )
+    names = [robot] + [f"{robot}{k}" for k in range(2, n + 1)]
+    return [(name, f"{head}:{int(port) + k}") for k, name in enumerate(names)]
+
+
 def run_demo(args: argparse.Namespace) -> int:
     """Start sim + station, open the page, wait for Ctrl-C/SIGTERM or a child's exit."""
     from sim2d import SCENARIOS  # validate before starting anything
@@ -68,21 +84,30 @@ def run_demo(args: argparse.Namespace) -> int:
     if problem:
         print(f"hopper demo: error: {problem}", file=sys.stderr)
         return 2
-    sim_args = ["sim", "--robot", args.robot, "--scenario", args.scenario]
-    sim_args += ["--seed", str(args.seed), "--listen", args.listen]
-    sim_args += ["--controller", args.controller, "--estimation", args.estimation]
-    if args.fast:
-        sim_args.append("--fast")
-    children = [_child(*sim_args)]
+    robots = robot_endpoints(args.robot, args.listen, getattr(args, "robots", 1))
+    if isinstance(robots, str):
+        print(f"hopper demo: error: {robots}", file=sys.stderr)
+        return 2
+    children = []
+    for robot, endpoint in robots:
+        sim_args = ["sim", "--robot", robot, "--scenario", args.scenario]
+        sim_args += ["--seed", str(args.seed), "--listen", endpoint]
+        sim_args += ["--controller", args.controller, "--estimation", args.estimation]
+        if args.fast:
+            sim_args.append("--fast")
+        children.append(_child(*sim_args))
+        if len(robots) > 1:
+            print(f"hopper demo: robot {robot!r} listens on {endpoint}", flush=True)
+    # One robot: the station serves it; several: it serves every robot it sees (a picker).
+    which = ["--robot", args.robot] if len(robots) == 1 else []
     try:
         station = _child(
             "station",
-            "--robot",
-            args.robot,
+            *which,
             "--port",
             str(args.port),
             "--connect",
-            args.listen,
+            ",".join(endpoint for _, endpoint in robots),
             *(["--no-record"] if args.no_record else ["--record", args.record]),
             stdout=subprocess.PIPE,
             text=True,

@@ -11,7 +11,7 @@ import socket
 import sys
 from typing import TYPE_CHECKING
 
-from robot_link import open_session, operator_side_config, robot_side_config
+from robot_link import DEFAULT_ROBOT, open_session, operator_side_config, robot_side_config
 
 if TYPE_CHECKING:
     import zenoh
@@ -119,6 +119,9 @@ def run_station(args: argparse.Namespace) -> int:
         connect=args.connect, listen=args.listen, config_file=args.zenoh_config
     )
     with open_session(cfg) as session:
+        if args.robot is None and _loopback_only(args):
+            return _run_fleet(args, session)  # every robot it sees, a page each
+        args.robot = args.robot or DEFAULT_ROBOT  # beyond loopback: one robot, one door
         # With TLS or a token viser itself stays on loopback (any free port); the relay is
         # the door.
         host, port = ("127.0.0.1", 0) if door else (args.host, args.port)
@@ -158,6 +161,53 @@ def run_station(args: argparse.Namespace) -> int:
             if relay is not None:
                 relay.close()
             station.close()
+    return 0
+
+
+def _loopback_only(args: argparse.Namespace) -> bool:
+    """The page stays on this machine, without TLS or a page token (the fleet's condition)."""
+    from groundstation.tls import is_loopback
+
+    return not args.cert and not getattr(args, "token", None) and is_loopback(args.host)
+
+
+def _run_fleet(args: argparse.Namespace, session: zenoh.Session) -> int:
+    """``hopper station`` without ``--robot``: a page (a GroundStation, its own viser server)
+    for every robot it sees, the first (salto if it is up) on ``--port``, each next one on a
+    free port, all with a robot picker. Loopback only for now (the TLS relay and the page
+    token guard one page): beyond it ``hopper station`` serves one robot, salto by default."""
+    from groundstation import GroundStation
+    from groundstation.fleet import Fleet, Served, discover_robots
+
+    def serve(robot: str, port: int) -> Served | None:
+        station = GroundStation(session, robot=robot, host=args.host, port=port)
+        if port != 0 and station.server.get_port() != port:
+            station.close()
+            msg = f"port {port} is in use (another station?); choose --port, or --port 0"
+            print(f"hopper station: error: {msg}", file=sys.stderr)
+            return None
+        recorder = _start_recorder(argparse.Namespace(**{**vars(args), "robot": robot}), session)
+        if recorder is not None:
+            station.recording = recorder.status
+
+        def close() -> None:
+            if recorder is not None:
+                recorder.close()
+            station.close()
+
+        return Served(robot, station, station.server.get_port(), station.url, close)
+
+    robots = discover_robots(session, timeout_s=1.5, prefer=DEFAULT_ROBOT)
+    primary = DEFAULT_ROBOT if DEFAULT_ROBOT in robots or not robots else robots[0]
+    fleet = Fleet(session, serve)
+    try:
+        first = fleet.add(primary, args.port)
+        if first is None:
+            return 2
+        print(f"Ground station: {first.url}", flush=True)
+        fleet.run()
+    finally:
+        fleet.close()
     return 0
 
 

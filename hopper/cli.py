@@ -48,6 +48,17 @@ def _port(text: str) -> int:
     return port
 
 
+def _robot_count(text: str) -> int:
+    """An argparse type: how many simulated robots (1 to 9)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of robots: {text!r}") from None
+    if not 1 <= n <= 9:
+        raise argparse.ArgumentTypeError(f"{n} robots: 1 to 9")
+    return n
+
+
 def _add_zenoh_options(p: argparse.ArgumentParser, *, robot_side: bool) -> None:
     g = p.add_argument_group("zenoh")
     if robot_side:
@@ -113,6 +124,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--port", type=_port, default=8080, help="web page port; 0: any free one (default 8080)"
     )
     _add_robot_option(p)
+    p.add_argument(
+        "--robots",
+        type=_robot_count,
+        default=1,
+        help="simulated robots: ROBOT, ROBOT2, ROBOT3... each its own hopper sim listening on "
+        "the next port after --listen's; the station serves them all (default 1)",
+    )
     p.add_argument("--scenario", default="flat", help="simulator scenario (default flat)")
     p.add_argument("--seed", type=int, default=0, help="simulator random seed")
     p.add_argument("--headless", action="store_true", help="do not open a browser")
@@ -137,7 +155,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_zenoh_options(p, robot_side=True)
 
     p = sub.add_parser("station", help="run the ground station web page (operator side)")
-    _add_robot_option(p)
+    p.add_argument(
+        "--robot",
+        help="robot id in the keys (default: every robot the station sees, a page each with a "
+        "robot picker, served on loopback)",
+    )
     p.add_argument(
         "--port", type=_port, default=8080, help="web page port; 0: any free one (default 8080)"
     )
