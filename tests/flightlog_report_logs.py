@@ -26,6 +26,7 @@ from robot_link import (
     operator_side_config,
     robot_side_config,
 )
+from robot_link.lease_link import LeaseClient
 from tests.helpers import free_port
 
 
@@ -54,21 +55,24 @@ def record_sim_flight(path: Path, *, scenario: str = "flat") -> None:
             time.sleep(0.02)
         thread = threading.Thread(target=node.run, daemon=True)
         thread.start()
+        lease = LeaseClient(station, "salto", name="tests")  # commands need the pilot lease
+        assert lease.acquire() is not None and lease.held, "no pilot lease"
+        pilot = lease.credentials()
         seq = {"v": 0, "m": 0}
 
         def send_mode(request: ModeRequest) -> None:
             seq["m"] += 1
-            mode.put(encode(ModeCommand(seq=seq["m"], t_sent=time.time(), mode=request)))
+            mode.put(encode(ModeCommand(seq=seq["m"], t_sent=time.time(), mode=request, **pilot)))
 
         try:
             end = time.monotonic() + 2.5  # drive forward at 0.4 m/s, 20 Hz commands
             while time.monotonic() < end:
                 seq["v"] += 1
-                vel.put(encode(VelocityCommand(seq=seq["v"], t_sent=time.time(), vx=0.4)))
+                vel.put(encode(VelocityCommand(seq=seq["v"], t_sent=time.time(), vx=0.4, **pilot)))
                 time.sleep(0.05)
             x = node.sim.truth().x
             footholds = tuple(Foothold(x=x + 0.25 * (i + 1)) for i in range(4))
-            plan.put(encode(FootholdPlan(seq=1, t_sent=time.time(), footholds=footholds)))
+            plan.put(encode(FootholdPlan(seq=1, t_sent=time.time(), footholds=footholds, **pilot)))
             time.sleep(0.1)
             send_mode(ModeRequest.FOOTHOLDS)
             time.sleep(3.0)
@@ -79,6 +83,7 @@ def record_sim_flight(path: Path, *, scenario: str = "flat") -> None:
             send_mode(ModeRequest.HOP)
             time.sleep(1.5)
         finally:
+            lease.close()
             node.stop()
             thread.join(timeout=5)
             time.sleep(0.2)  # the last samples reach the recorder
