@@ -13,6 +13,9 @@ import sys
 import time
 
 from robot_link import (
+    Ack,
+    Answered,
+    DecodeError,
     LinkStats,
     ModeCommand,
     ModeRequest,
@@ -22,6 +25,7 @@ from robot_link import (
     open_session,
     operator_side_config,
 )
+from robot_link.lease_link import LeaseClient
 
 __all__ = ["bench_link"]
 
@@ -79,7 +83,7 @@ def _one(baud: int, seconds: float, telemetry_hz: float) -> dict[str, float]:
             s.declare_subscriber(
                 topics.link, lambda x: links.append(decode(x.payload.to_bytes(), LinkStats))
             )
-            s.declare_subscriber(topics.ack, lambda x: acks.append(time.monotonic()))
+            s.declare_subscriber(topics.ack, lambda x: _mode_ack(x, acks))
             deadline = time.monotonic() + 15
             while len(states) < 50 and time.monotonic() < deadline:
                 time.sleep(0.05)
@@ -87,16 +91,22 @@ def _one(baud: int, seconds: float, telemetry_hz: float) -> dict[str, float]:
             time.sleep(seconds)
             rate = (len(states) - n0) / (time.monotonic() - t0)
             pub = s.declare_publisher(topics.cmd_mode)
+            lease = LeaseClient(s, topics.robot, name="hopper bench link")  # modes need it
+            lease.acquire()
             rtts = []
             for i in range(10):
                 k = len(acks)
                 sent = time.monotonic()
-                pub.put(encode(ModeCommand(seq=i + 1, t_sent=time.time(), mode=ModeRequest.HOP)))
+                cmd = ModeCommand(
+                    seq=i + 1, t_sent=time.time(), mode=ModeRequest.HOP, **lease.credentials()
+                )
+                pub.put(encode(cmd))
                 while len(acks) == k and time.monotonic() - sent < 1.0:
                     time.sleep(0.001)
                 if len(acks) > k:
                     rtts.append((acks[-1] - sent) * 1e3)
                 time.sleep(0.05)
+            lease.close()
     finally:
         for p in (xb, emu):
             p.terminate()
@@ -129,3 +139,13 @@ def bench_link(seconds: float = 4.0) -> dict[str, float]:
 if __name__ == "__main__":  # pragma: no cover
     print(bench_link(), file=sys.stderr)
     os._exit(0)
+
+
+def _mode_ack(sample, acks: list[float]) -> None:
+    """Arrival time of an Ack of a mode command (lease requests are answered on the key too)."""
+    try:
+        ack = decode(sample.payload.to_bytes(), Ack)
+    except DecodeError:
+        return
+    if ack.answers is Answered.MODE:
+        acks.append(time.monotonic())
