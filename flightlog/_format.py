@@ -161,6 +161,9 @@ class LogWriter:
         self._chunk_first_ns: int | None = None
         self._last_log_ns = 0
         self.messages = 0
+        """Messages added (some may still be in the open chunk, in memory)."""
+        self.flushed_messages = 0
+        """Messages in chunks pushed to the stream (after :meth:`flush` or :meth:`finish`)."""
         self.info_written = False
         self.finished = False
         self._writer.start(profile="", library="hopper flightlog")
@@ -248,6 +251,7 @@ class LogWriter:
         """Close the open chunk (if any) and push it to the OS: readable after a SIGKILL."""
         self._writer.flush()
         self._chunk_first_ns = None
+        self.flushed_messages = self.messages
 
     def finish(self, *, end_ns: int, dropped: int = 0, errors: str = "") -> None:
         """Write the end metadata, indexes and summary: a complete file. Does not close."""
@@ -263,6 +267,7 @@ class LogWriter:
         )
         self._writer.finish()
         self.stream.flush()
+        self.flushed_messages = self.messages
         self.finished = True
 
 

@@ -96,7 +96,8 @@ class RecordStatus:
     """A snapshot of a recorder, for the HUD and progress lines.
 
     ``file``: the log's path; ``bytes_written``: bytes pushed to the file (B);
-    ``messages_written``: messages in it (the info included); ``dropped``: messages lost to
+    ``messages_written``: messages in it (the info included; those of the chunk still open, up
+    to a second's worth, are not counted yet); ``dropped``: messages lost to
     a full queue; ``bad``: payloads that did not decode; ``last_error``: the latest problem
     (None while all is well); ``writing``: still recording (False after a write or open
     error, or once closed); ``info``: the robot's description is in the log; ``failed``: the
@@ -300,7 +301,7 @@ class Recorder:
         if writer is None:
             self._queue.clear()
             return False
-        written = writer.messages
+        written = writer.flushed_messages
         try:
             while self._queue:
                 key, payload, ns = self._queue.popleft()
@@ -315,9 +316,9 @@ class Recorder:
         except OSError as exc:
             self._write_failed(exc)
             return False
-        if writer.messages != written:
+        if writer.flushed_messages != written:
             self._update(
-                messages_written=writer.messages,
+                messages_written=writer.flushed_messages,
                 bytes_written=self._tell(),
                 info=writer.info_written,
             )
@@ -385,7 +386,7 @@ class Recorder:
                     errors=self._status.last_error or "",
                 )
                 self._update(
-                    messages_written=writer.messages,
+                    messages_written=writer.flushed_messages,
                     bytes_written=self._tell(),
                     info=writer.info_written,
                 )

@@ -495,4 +495,6 @@ def test_a_file_size_limit_shows_in_the_status_and_the_hud(tmp_path):
     hud = out["hud"]
     assert hud.startswith("Recording: **stopped: file size limit reached (EFBIG)** ("), hud
     assert hud.endswith(" kB kept)"), hud
-    assert 0 < len(list(read_log(path))) <= out["written"]
+    # What reads back: at least what the status counted (a chunk can land whole just before
+    # the write that failed, so the file may hold a little more).
+    assert len(list(read_log(path))) >= out["written"] > 0
