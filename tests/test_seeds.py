@@ -42,3 +42,27 @@ def test_seed_and_seeds_are_exclusive():
     res = hopper("experiment", "landing-limits", "--seed", "1", "--seeds", "0-1", timeout=30)
     assert res.returncode == 2
     assert "not allowed with" in res.stderr
+
+
+_ALL_ONE_ROW = """
+from sim2d.experiments import EXPERIMENTS, parse_experiment_args, summary
+
+if __name__ == "__main__":
+    row = [r for r in summary.ROWS if r[0] == "dead-reckoning"][0]
+    summary.ROWS = (("dead-reckoning", ["--duration", "3"], row[2]),)
+    args = parse_experiment_args("all", ["--seeds", "0-2", "--markdown"])
+    print(EXPERIMENTS["all"].run(args)["markdown"])
+"""
+
+
+def test_all_over_seeds_tabulates_the_medians(tmp_path):
+    import subprocess
+    import sys
+
+    script = tmp_path / "all_one_row.py"
+    script.write_text(_ALL_ONE_ROW)
+    res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    table = res.stdout
+    assert "| 200 s onboard only: fell | no (Fig. 3.7) | 0 of 3 seeds |" in table
+    assert "`hopper experiment dead-reckoning --duration 3 --seeds 0-2 --json`" in table

@@ -215,7 +215,8 @@ def run(
         print(f"[{i}/{len(ROWS)}] {name} {' '.join(extra)}", file=sys.stderr, flush=True)
         res = experiments[name].run(sub) if seeds is None else run_seeds(name, sub)
         results[" ".join([name, *extra])] = res
-        opts = " ".join([name, *extra, *shared] + ([f"--seeds {span}"] if seeds else []))
+        shown = shared if shared and shared[1] != parse_args(name, []).sensors else []
+        opts = " ".join([name, *extra, *shown] + ([f"--seeds {span}"] if seeds else []))
         cmd = f"`hopper experiment {opts} --json`"
         for figure, thesis, key, fmt in rows:
             value = res.get(key) if seeds is None else _median(res["summary"].get(key))
@@ -237,7 +238,13 @@ def run(
             "results": results,
             "markdown": table,
         }
-    return {"experiment": "all", "seed": args.seed, "results": results, "markdown": table}
+    return {
+        "experiment": "all",
+        "seed": args.seed,
+        "sensors": getattr(args, "sensors", None),
+        "results": results,
+        "markdown": table,
+    }
 
 
 def _median(stat: dict | None):
