@@ -161,12 +161,11 @@ def _through_zenoh(tmp: Path, rate: float, n: int, name: str) -> dict[str, float
             pub.stdin.write("go\n")
             pub.stdin.flush()
             pub_s = float(pub.stdout.readline())  # the publisher's own time
-            while rec.status().messages_written + rec.status().dropped < n:
-                if time.monotonic() - t0 > 120:
-                    break
-                time.sleep(0.02)
+            sent = time.monotonic()
+            while (rec.received < n or rec.pending) and time.monotonic() - sent < 10:
+                time.sleep(0.005)
+            st = rec.close()  # the last messages written, the file finished
             elapsed = time.monotonic() - t0
-            st = rec.close()
     finally:
         pub.kill()
         pub.wait()
@@ -194,10 +193,10 @@ def _writer_ceiling(tmp: Path) -> dict[str, float]:
         t0 = time.monotonic()
         for i, (key, payload) in enumerate(payloads):
             rec.enqueue(key, payload, now + i * 2_500_000)
-        while rec.status().messages_written < WRITER_N and time.monotonic() - t0 < 120:
-            time.sleep(0.01)
+        while rec.pending and time.monotonic() - t0 < 120:
+            time.sleep(0.005)
+        st = rec.close()  # the last messages written, the file finished
         elapsed = time.monotonic() - t0
-        st = rec.close()
     return {
         "writer_msgs_per_s": st.messages_written / elapsed,
         "writer_mb_per_s": st.bytes_written / elapsed / 1e6,

@@ -183,6 +183,8 @@ class Recorder:
         self._lock = threading.Lock()
         self._status = RecordStatus(file=str(self.path))
         self._dropped = 0
+        self.received = 0
+        """Zenoh samples that arrived (the dropped ones included)."""
         self._last_drop = -1e9
         self._bad_keys: set[str] = set()
         self._types: dict[str, type | None] = {}
@@ -242,10 +244,16 @@ class Recorder:
     def _on_sample(self, sample: zenoh.Sample) -> None:
         self.enqueue(str(sample.key_expr), sample.payload.to_bytes(), time.time_ns())
 
+    @property
+    def pending(self) -> int:
+        """Messages queued, not yet taken by the writer thread."""
+        return len(self._queue)
+
     def enqueue(self, key: str, payload: bytes, receive_ns: int) -> bool:
         """What a Zenoh callback does: queue the encoded PAYLOAD received on KEY at RECEIVE_NS
         (Unix ns) for the writer thread; False (and one more dropped) if the queue is full.
         Public for the benches, which feed the writer without Zenoh."""
+        self.received += 1
         if len(self._queue) >= self._queue_max:
             self._dropped += 1
             return False
