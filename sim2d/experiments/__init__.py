@@ -12,40 +12,9 @@ import argparse
 import os
 import re
 
-from . import (
-    chair_desk,
-    dead_reckoning,
-    foam,
-    hop_in_place,
-    landing_limits,
-    leaping,
-    moving_platform,
-    pitch_disturbance,
-    random_walk,
-    step_teleop,
-    summary,
-)
+from . import summary
+from ._registry import DEFAULT_SENSORS, ENTRIES, run_with_sensors
 from ._seeds import parse_seed_range, run_seeds
-
-DEFAULT_SENSORS = "ideal"
-"""``--sensors`` default. "ideal" until "realistic" is calibrated on Fig. 3.7 (see
-docs/experiments.md, "Sensor models")."""
-
-EXPERIMENTS = {
-    "hop-in-place": hop_in_place,
-    "random-walk": random_walk,
-    "pitch-disturbance": pitch_disturbance,
-    "dead-reckoning": dead_reckoning,
-    "chair-desk": chair_desk,
-    "moving-platform": moving_platform,
-    "foam": foam,
-    "step-teleop": step_teleop,
-    "landing-limits": landing_limits,
-    "leap-precision": leaping.precision,
-    "leap-targets": leaping.targets,
-    "leap-grid": leaping.grid,
-}
-"""Experiment name -> module (or Experiment) with ``add_arguments`` and ``run``."""
 
 
 class _Seeded:
@@ -59,21 +28,13 @@ class _Seeded:
 
     def run(self, args: argparse.Namespace) -> dict:
         if getattr(args, "seeds", None) is None:
-            from sim2d._sensors import use_sensor_model
-
-            model = getattr(args, "sensors", None) or DEFAULT_SENSORS
-            use_sensor_model(model)
-            try:
-                result = self.entry.run(args)
-            finally:
-                use_sensor_model("ideal")
-            result["sensors"] = model
-            return result
+            return run_with_sensors(self.entry, args)
         args.json = True  # over seeds the last line is always the one JSON object
         return run_seeds(self.name, args)
 
 
-EXPERIMENTS = {name: _Seeded(name, entry) for name, entry in EXPERIMENTS.items()}
+EXPERIMENTS = {name: _Seeded(name, entry) for name, entry in ENTRIES.items()}
+"""Experiment name -> entry with ``add_arguments`` and ``run`` (once, or over seeds)."""
 
 
 def help_line(name: str) -> str:
@@ -129,4 +90,10 @@ def parse_experiment_args(name: str, argv: list[str]) -> argparse.Namespace:
 # ``all --seeds`` runs each row's experiment over the seeds itself (summary.run)
 EXPERIMENTS["all"] = summary.table_experiment(dict(EXPERIMENTS), parse_experiment_args)
 
-__all__ = ["EXPERIMENTS", "add_experiment_arguments", "help_line", "parse_experiment_args"]
+__all__ = [
+    "DEFAULT_SENSORS",
+    "EXPERIMENTS",
+    "add_experiment_arguments",
+    "help_line",
+    "parse_experiment_args",
+]

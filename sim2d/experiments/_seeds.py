@@ -45,10 +45,10 @@ def parse_seed_range(text: str) -> list[int]:
 
 def run_one(name: str, options: dict, seed: int) -> dict:
     """One seed of experiment NAME with OPTIONS (a Namespace's vars), in a worker process."""
-    from . import EXPERIMENTS
+    from ._registry import ENTRIES, run_with_sensors
 
     args = argparse.Namespace(**{**options, "seed": seed, "seeds": None})
-    result = EXPERIMENTS[name].run(args)
+    result = run_with_sensors(ENTRIES[name], args)
     result.pop("markdown", None)
     result["seed"] = seed
     return result

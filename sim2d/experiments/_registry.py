@@ -1,0 +1,55 @@
+"""The experiments by name, and running one with its sensor model: shared by the package's
+entry points and the ``--seeds`` workers (which import this, not the package, so that the
+package and the workers do not import each other)."""
+
+from __future__ import annotations
+
+import argparse
+
+from . import (
+    chair_desk,
+    dead_reckoning,
+    foam,
+    hop_in_place,
+    landing_limits,
+    leaping,
+    moving_platform,
+    pitch_disturbance,
+    random_walk,
+    step_teleop,
+)
+
+DEFAULT_SENSORS = "ideal"
+"""``--sensors`` default. "ideal" until "realistic" is calibrated on Fig. 3.7 (see
+docs/experiments.md, "Sensor models")."""
+
+ENTRIES = {
+    "hop-in-place": hop_in_place,
+    "random-walk": random_walk,
+    "pitch-disturbance": pitch_disturbance,
+    "dead-reckoning": dead_reckoning,
+    "chair-desk": chair_desk,
+    "moving-platform": moving_platform,
+    "foam": foam,
+    "step-teleop": step_teleop,
+    "landing-limits": landing_limits,
+    "leap-precision": leaping.precision,
+    "leap-targets": leaping.targets,
+    "leap-grid": leaping.grid,
+}
+"""Experiment name -> module (or Experiment) with ``add_arguments`` and ``run``."""
+
+
+def run_with_sensors(entry, args: argparse.Namespace) -> dict:
+    """ENTRY's run on ARGS with the sensor model ``args.sensors`` (the default when absent);
+    the result says which model ran."""
+    from sim2d._sensors import use_sensor_model
+
+    model = getattr(args, "sensors", None) or DEFAULT_SENSORS
+    use_sensor_model(model)
+    try:
+        result = entry.run(args)
+    finally:
+        use_sensor_model("ideal")
+    result["sensors"] = model
+    return result
