@@ -150,7 +150,10 @@ class RobotLease:
         if new == old:
             return
         if old is not None and old in clients:
-            self._lost[old] = clients[old].lost or "lease lost"
+            # taken by a browser here: said at once (the old one's client may not have heard
+            # the robot's LeaseState yet)
+            taken_here = f"control taken by {self.browser_name(new)}" if new is not None else None
+            self._lost[old] = taken_here or clients[old].lost or "lease lost"
         self._holder = new
         for listener in self._listeners:
             listener(old, new)
