@@ -162,6 +162,9 @@ class RobotLease:
         with self._lock:
             clients = list(self._clients.values())
             self._clients.clear()
-        for c in clients:
-            c.close()
+        for c in clients:  # give every held lease back without waiting for the answers
+            if c.held:
+                with contextlib.suppress(zenoh.ZError):
+                    c.release(timeout=0.0)
+            c.close(release=False)
         self._sub.undeclare()

@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
 import secrets
@@ -31,7 +32,7 @@ from robot_link.messages import (
     LeaseRequest,
     LeaseState,
 )
-from robot_link.onboard.lease import LeaseParams
+from robot_link.onboard.lease import LeaseParams, PilotLease
 from robot_link.onboard.supervisor import Supervisor
 from robot_link.topics import Topics
 
@@ -82,7 +83,7 @@ class LeaseDesk:
         self._published_rejected = 0
 
     @property
-    def lease(self):
+    def lease(self) -> PilotLease:
         return self.supervisor.lease
 
     def on_request(self, req: LeaseRequest, arrived: float) -> None:
@@ -316,13 +317,16 @@ class LeaseClient:
         twice is closing once."""
         if self._stop.is_set():
             return
-        if release:
-            self.release(timeout=0.5)
+        try:
+            if release:
+                self.release(timeout=0.5)
+        except zenoh.ZError:  # the session closed first: the lease lapses on its own
+            pass
         self._stop.set()
         self._thread.join(timeout=2)
-        for sub in self._subs:
-            sub.undeclare()
-        self._pub.undeclare()
+        for declared in (*self._subs, self._pub):
+            with contextlib.suppress(zenoh.ZError):
+                declared.undeclare()
 
 
 def _loss_reason(st: LeaseState) -> str:
