@@ -136,17 +136,19 @@ def test_the_robot_follows_the_sent_queue_in_foothold_mode(rig, browser, watch):
     t0 = max(h.t for h in watch.hops) if watch.hops else 0.0
     page.get_by_role("button", name="Start foothold mode").click()
     page.get_by_text("Last ack: accepted to footholds").wait_for(timeout=15_000)
-    assert watch.wait_for(lambda: any(h.has_target and h.t > t0 for h in watch.hops), 15.0), (
-        "no touchdown reported a target"
-    )
-    hop = next(h for h in watch.hops if h.has_target and h.t > t0)
-    assert hop.target_x == pytest.approx(0.3, abs=0.01)
+
+    # Before the mode changed, touchdowns reported the spot the idle robot held (station-
+    # keeping); the clicked foothold becomes the target within a few hops.
+    def aimed(h) -> bool:
+        return h.has_target and h.t > t0 and h.target_x == pytest.approx(0.3, abs=0.01)
+
+    assert watch.wait_for(lambda: any(aimed(h) for h in watch.hops), 15.0), [
+        round(h.target_x, 2) for h in watch.hops if h.has_target
+    ]
     # The first targeted touchdown may end a flight launched before the mode changed: some
     # touchdown within the next few lands on the target.
     assert watch.wait_for(
-        lambda: any(
-            h.has_target and h.t > t0 and abs(h.foot_x - h.target_x) < 0.15 for h in watch.hops
-        ),
+        lambda: any(aimed(h) and abs(h.foot_x - h.target_x) < 0.15 for h in watch.hops),
         15.0,
     ), [(round(h.foot_x, 2), round(h.target_x, 2)) for h in watch.hops if h.has_target]
     # The achieved footfall is drawn (coloured by its error).
