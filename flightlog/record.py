@@ -51,8 +51,10 @@ QUEUE_MAX = 20_000
 """Messages waiting for the writer thread (about 40 s of the live demo) before drops."""
 WAKE_S = 0.1
 """The writer thread drains the queue this often (s)."""
-INFO_RETRY_S = 2.0
-"""How often the robot's info is asked for until it answers (s)."""
+INFO_RETRY_S = 0.25
+"""How often the robot's info is asked for until it answers (s): often, since a recording may
+be short and the robot side may come up after the recorder (a get with no peer yet returns at
+once, so asking costs nothing)."""
 DROP_QUIET_S = 10.0
 """Drops after this long without any are a new problem (a new stderr line), s."""
 _INFO = "\0info"
