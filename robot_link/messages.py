@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
+from typing import Any
 
 from robot_link._schema import item, message, wire
 
@@ -211,6 +212,26 @@ class LinkStats:
     )
 
 
+def _lease_token() -> Any:
+    """The lease field every command carries (velocity, footholds, mode)."""
+    return wire(
+        "u32",
+        doc="the sender's pilot lease token (Ack.lease of its grant); without the current one "
+        "the robot drops the command and counts it (E-stop needs none)",
+        default=0,
+    )
+
+
+def _sender_name() -> Any:
+    """The sender field every command carries, so a dropped command can be named."""
+    return wire(
+        "str",
+        doc="who sent it, for people (e.g. 'pub@host pid 1234'); named in LeaseState when "
+        "the command is dropped",
+        default="",
+    )
+
+
 @message(type_id=10, topic="cmd/velocity")
 @dataclass(frozen=True, kw_only=True, slots=True)
 class VelocityCommand:
@@ -225,18 +246,8 @@ class VelocityCommand:
     vy: float = wire("f32", unit="m/s", doc="liftoff velocity, world y (3D robots)", default=0.0)
     vz: float = wire("f32", unit="m/s", doc="takeoff vertical velocity", default=3.0)
     yaw_rate: float = wire("f32", unit="rad/s", doc="yaw rate (3D robots)", default=0.0)
-    lease: int = wire(
-        "u32",
-        doc="the sender's pilot lease token (Ack.lease of its grant); without the current one "
-        "the robot drops the command and counts it (E-stop needs none)",
-        default=0,
-    )
-    sender: str = wire(
-        "str",
-        doc="who sent it, for people (e.g. 'pub@host pid 1234'); named in LeaseState when "
-        "the command is dropped",
-        default="",
-    )
+    lease: int = _lease_token()
+    sender: str = _sender_name()
 
 
 @item
@@ -259,18 +270,8 @@ class FootholdPlan:
     seq: int = wire("u32", doc="sender's counter", default=0)
     t_sent: float = wire("f64", unit="s", doc="sender's Unix time", default=0.0)
     footholds: tuple[Foothold, ...] = wire("list", item=Foothold, doc="targets in order")
-    lease: int = wire(
-        "u32",
-        doc="the sender's pilot lease token (Ack.lease of its grant); without the current one "
-        "the robot drops the command and counts it (E-stop needs none)",
-        default=0,
-    )
-    sender: str = wire(
-        "str",
-        doc="who sent it, for people (e.g. 'pub@host pid 1234'); named in LeaseState when "
-        "the command is dropped",
-        default="",
-    )
+    lease: int = _lease_token()
+    sender: str = _sender_name()
 
 
 @message(type_id=12, topic="cmd/mode")
@@ -281,18 +282,8 @@ class ModeCommand:
     seq: int = wire("u32", doc="sender's counter, echoed in the Ack", default=0)
     t_sent: float = wire("f64", unit="s", doc="sender's Unix time", default=0.0)
     mode: ModeRequest = wire("enum", enum_type=ModeRequest, doc="requested mode")
-    lease: int = wire(
-        "u32",
-        doc="the sender's pilot lease token (Ack.lease of its grant); without the current one "
-        "the robot drops the command and counts it (E-stop needs none)",
-        default=0,
-    )
-    sender: str = wire(
-        "str",
-        doc="who sent it, for people (e.g. 'pub@host pid 1234'); named in LeaseState when "
-        "the command is dropped",
-        default="",
-    )
+    lease: int = _lease_token()
+    sender: str = _sender_name()
 
 
 @message(type_id=13, topic="ack")
