@@ -9,6 +9,23 @@ import pytest
 from tests.helpers import Demo, start_demo, stop_process_tree
 
 
+def _drives_a_browser(source: str) -> bool:
+    return "playwright" in source or "tests.test_browser" in source
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Groups for ``pytest -n 2 --dist loadgroup`` (pytest-xdist): each test file runs whole
+    on one worker, so its module-scoped robots and stations start once; every file that
+    drives a headless Chromium shares one group, so at most one software-rendered page runs
+    at a time while the other worker runs the rest (two at once starve a 2-core machine)."""
+    files = {item.path for item in items}
+    uses_browser = {path for path in files if _drives_a_browser(path.read_text(encoding="utf-8"))}
+    uses_browser |= {item.path for item in items if item.get_closest_marker("browser")}
+    for item in items:
+        group = "browser" if item.path in uses_browser else item.path.name
+        item.add_marker(pytest.mark.xdist_group(group))
+
+
 @pytest.fixture
 def demo() -> Iterator[Demo]:
     d = start_demo()
