@@ -191,6 +191,21 @@ def test_state_at_100_hz_and_the_robot_follows_vx(link):
     assert stats.bytes_per_s > 3000  # the downlink carries the 125 Hz telemetry
 
 
+def test_the_idle_robot_keeps_its_station_over_the_radio(link):
+    """No velocity command: the ground's brain holds the spot where the robot is (as `hopper
+    sim` does) instead of commanding vx = 0, which drifts. Over 12 s the true x stays within
+    3 cm (a zero-velocity command drifts about 1 cm/s)."""
+    time.sleep(3.0)  # the first hops after the start settle
+    x0 = link.truths[-1].x
+    xs = []
+    end = time.monotonic() + 12.0
+    while time.monotonic() < end:
+        time.sleep(0.25)
+        xs.append(link.truths[-1].x - x0)
+    assert not any(t.fallen for t in link.truths)
+    assert max(abs(x) for x in xs) < 0.03, f"drift up to {max(xs, key=abs) * 100:.1f} cm"
+
+
 def test_unplugged_radio_is_reported_the_robot_holds_then_stops_and_replug_recovers(link):
     link.relay.unplug()
     link.wait(lambda: link.links and not link.links[-1].alive, 3, "link reported lost")

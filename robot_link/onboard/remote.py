@@ -125,6 +125,10 @@ class SetpointBrain:
 class GroundPlanner:
     """The brain on the ground: telemetry and stance events in, setpoints out."""
 
+    LIFTOFF_WAIT_FRAMES = 5
+    """Flight TELEMETRY frames to wait for a liftoff event before planning without it (40 ms
+    at 125 Hz, a tenth of a flight)."""
+
     def __init__(self, brain: Brain | None = None) -> None:
         self.brain = brain if brain is not None else Brain()
         self.correction = 0.0
@@ -135,10 +139,24 @@ class GroundPlanner:
         self.arrived: Target | None = None
         """The target of the last touchdown's flight (for HopEvent)."""
         self.pitch_td_cmd = 0.0
+        self._stance_open = False
+        """A touchdown event came and its liftoff event not yet."""
+        self._frames_waited = 0
 
     def on_telemetry(self, tel: dict) -> None:
-        """Re-plan from a TELEMETRY frame (decoded fields) while the robot is in flight."""
+        """Re-plan from a TELEMETRY frame (decoded fields) while the robot is in flight.
+
+        Not before the liftoff's STANCE_EVENT: SHOVE (at the liftoff) compares the liftoff
+        velocity with the takeoff velocity planned for the stance that just ended, and a plan
+        for the next flight made from a first flight frame that overtook the event replaced
+        it (the robot then drifted ~25 cm/s at vx = 0). A liftoff event lost on the air
+        stops waiting after ``LIFTOFF_WAIT_FRAMES`` flight frames."""
         if int(tel["phase"]) == 1:  # robot_link.Phase.FLIGHT
+            if self._stance_open:
+                self._frames_waited += 1
+                if self._frames_waited < self.LIFTOFF_WAIT_FRAMES:
+                    return
+                self._stance_open = False
             self.brain.plan_flight(
                 tel["x"], tel["z"], tel["vx"], tel["vz"], self.last_foot_z, self.hopping
             )
@@ -146,10 +164,16 @@ class GroundPlanner:
     def on_stance_event(self, ev: dict) -> None:
         """Touchdown: sequence the footholds. Liftoff: SHOVE's correction (sent next)."""
         if int(ev["kind"]) == 1:
+            self._stance_open, self._frames_waited = True, 0
             self.last_foot_z = ev["foot_z"]
             self.pitch_td_cmd = ev["td_pitch_cmd"]
             self.arrived = self.brain.on_touchdown()
+            if self.hopping:
+                # As the firmware does with a brain on board: the touchdown's push also
+                # records the stance's impact for the wheel-speed model of the next flight.
+                self.brain.touchdown_push()
         elif int(ev["kind"]) == 2:
+            self._stance_open = False
             corr = self.brain.on_liftoff(
                 (ev["vx_lo"], ev["vz_lo"]), ev["pitch_td"], first=self.first_liftoff
             )
@@ -164,7 +188,11 @@ class GroundPlanner:
             "seq": seq % 65536,
             "mode": mode,
             "td_pitch": self.brain.td_pitch_cmd,
-            "push": self.brain.touchdown_push(),
+            # the push the robot will use at its coming touchdown; not touchdown_push(),
+            # whose side effect (the stance record of the wheel-speed model) belongs to the
+            # touchdown itself: called at every setpoint it fed the model its own output,
+            # and a robot over the radio drifted ~25 cm/s at vx = 0 (1 cm/s on board)
+            "push": self.brain.push_angle(*self.brain.predicted_vi),
             "correction": self.correction,
             "correction_seq": self.correction_seq,
         }

@@ -245,6 +245,10 @@ class XBeeAdapter:
         self._stop = threading.Event()
         self._seq = collections.Counter()
         self._footholds: list[Target] = []
+        self._holding: Target | None = None
+        """The spot held while no velocity command comes (station-keeping), or None."""
+        self._x_est: float | None = None
+        """The robot's own estimate of its x from the last TELEMETRY, m."""
         self._pending_modes: dict[int, tuple[ModeCommand, float, int]] = {}
         """MODE commands awaiting the robot's MODE_ACK: seq -> (command, sent, tries)."""
         self._pending_req: dict[int, ModeRequest] = {}
@@ -313,6 +317,7 @@ class XBeeAdapter:
             return
         following = self.supervisor.mode is Mode.FOOTHOLDS
         self.planner.brain.set_footholds(self._footholds if following else [])
+        self._holding = None
         self.planner.hopping = self.supervisor.mode in (Mode.HOP, Mode.FOOTHOLDS)
         if self.protocol == "salto1p":
             sent = self._salto1p_mode(cmd.mode)
@@ -386,6 +391,7 @@ class XBeeAdapter:
             self.rtt_ms = (now - sent) * 1e3
         self.robot_estop = bool(int(f["flags"]) & 1)
         self.planner.on_telemetry(f)
+        self._x_est = float(f["x"])
         brain = self.planner.brain
         sp = self.supervisor
         self._pub["state"].put(
@@ -452,6 +458,8 @@ class XBeeAdapter:
     def _send_setpoints(self) -> None:
         sp = self.supervisor.setpoint(time.time())
         if self.supervisor.mode is not Mode.FOOTHOLDS:
+            if self.protocol == "hopper" and self.supervisor.mode is Mode.HOP:
+                self._keep_station(sp.fresh, sp.vz)
             _, _, clamped = self.planner.brain.set_velocity(sp.vx, sp.vz)
             self._clamped = sp.clamped or clamped
         if self.protocol == "salto1p":
@@ -467,6 +475,17 @@ class XBeeAdapter:
         self.link.write(
             encode_radio(SETPOINTS, self.planner.setpoints(seq, int(mode)), saturate=True)
         )
+
+    def _keep_station(self, fresh: bool, vz: float) -> None:
+        """Idle means station-keeping, as in ``hopper sim``: with no fresh velocity command the
+        ground's brain aims every hop at the spot where commands stopped (the robot's own x
+        estimate, the last foothold's height) instead of at vx = 0, which drifts ~1 cm/s."""
+        if not fresh and self._holding is None and self._x_est is not None:
+            self._holding = Target(self._x_est, self.planner.last_foot_z, vz)
+            self.planner.brain.set_footholds([self._holding])
+        elif fresh and self._holding is not None:
+            self._holding = None
+            self.planner.brain.set_footholds([])
 
     def _publish_link(self) -> None:
         c = self.link.framing.counters
