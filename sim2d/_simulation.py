@@ -74,6 +74,7 @@ class Simulation:
         # and estimates for itself; otherwise the truth-fed reference controller
         self._onboard = getattr(controller, "input_kind", "truth") == "sensors"
         self._mocap_every = max(1, int(round(0.01 / p.dt)))  # 100 Hz
+        self._tick_dt = p.dt * p.control_every  # the firmware period, s
         self.estop = False
         self._t = 0.0
         self._nstep = 0
@@ -235,7 +236,6 @@ class Simulation:
         self._last_peak_acc = math.nan
         self._apex = -math.inf
         self._first_td = True
-        self._leg_force = 0.0
         self._prev_cv = (vx, vz)
         self._prev_leg_m = leg
         self._leg_rate_f = 0.0
@@ -394,18 +394,24 @@ class Simulation:
         every = p.control_every
         space = self.space
         r = self.robot
-        chassis, foot, wheel = r.chassis, r.foot, r.wheel
         # pymunk's Body properties cost ~0.5 us each (Vec2d, setattr hooks); its cffi functions
         # ~0.15 us. This loop reads or writes bodies 12 times per step: call them directly
         # (pymunk 7.x, pinned in pyproject.toml).
-        cb, fb, wb = chassis._body, foot._body, wheel._body
+        cb, fb, wb = r.chassis._body, r.foot._body, r.wheel._body
         get_pos, get_vel = _cp.cpBodyGetPosition, _cp.cpBodyGetVelocity
         get_angle, get_w = _cp.cpBodyGetAngle, _cp.cpBodyGetAngularVelocity
         set_force, set_torque = _cp.cpBodySetForce, _cp.cpBodySetTorque
+        # Space.step's Python wrapper (~1 us) only handles objects added or removed from
+        # callbacks and post-step callbacks; the robot's collision callbacks just count, so
+        # chipmunk's step is called directly (the wrapper's bookkeeping is checked after).
+        cp_step, cp_space = _cp.cpSpaceStep, space._space
+        if space._bodies_to_check:
+            space.step(0.0)  # pymunk's mass checks of new bodies (chipmunk skips dt = 0)
         terrain = self._terrain if self._terrain.has_moving else None
         lp = p.leg
         lmin, span = lp.leg_min, lp.leg_max - lp.leg_min
         ma0, dma, ma_e = lp.ma_crouched, lp.ma_extended - lp.ma_crouched, lp.ma_exponent
+        ma_e1 = ma_e + 1.0
         k1, k2, kf = lp.spring_k1, lp.spring_k2, lp.friction
         inv_gear = 1.0 / lp.gear_ratio
         c_leg = p.leg_damping
@@ -416,102 +422,114 @@ class Simulation:
         kp, kd = p.leg_motor_kp, p.leg_motor_kd
         q_lo, q_hi = p.leg_motor_angle_min, p.leg_motor_angle_max
         unsat_den = i3 + dt * kd + dt * dt * kp
+        sat_den = i3 + dt * m_stall / m_free
         stall = p.tail_stall_torque
         inv_free = 1.0 / p.tail_free_speed
         sin, cos = math.sin, math.cos
         log = self._log
-        for _ in range(n):
-            if terrain is not None:
-                terrain.before_step(self._t)
-            a = get_angle(cb)
-            s = sin(a)
-            co = cos(a)
-            cp = get_pos(cb)
-            fp = get_pos(fb)
-            cv = get_vel(cb)
-            fv = get_vel(fb)
-            leg = (fp.x - cp.x) * s - (fp.y - cp.y) * co
-            leg_rate = (fv.x - cv.x) * s - (fv.y - cv.y) * co
-            w_c = get_w(cb)
-            w_rel = w_c - get_w(wb)  # wheel rate relative to chassis about +y
-            if self._nstep % every == 0:
-                self._control_tick(a, w_c, leg, leg_rate, w_rel, cp, cv)
-            # --- series-elastic leg (leg_model.py, inlined: this loop runs 2000 times/s)
-            u = (leg - lmin) / span
-            u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
-            ma = ma0 + dma * u**ma_e
-            th_c = span * (ma0 * u + dma * u ** (ma_e + 1.0) / (ma_e + 1.0))
-            q = self._q3
-            twist = q * inv_gear - th_c
-            tau_s = k1 * twist + k2 * twist * abs(twist)
-            f_spring = ma * tau_s
-            # dry friction ~ K_f |F| against the leg speed, viscous damping
-            force = f_spring - kf * abs(f_spring) * leg_rate / (abs(leg_rate) + v_fric)
-            force -= c_leg * leg_rate
-            self._leg_force = force
-            fx = force * s
-            fy = -force * co
-            set_force(fb, (fx, fy))
-            # --- leg motor: I3 q'' = u_m - tau_s / G, u_m = PD, torque-speed line; implicit
-            qd = self._q3_rate
-            load = tau_s * inv_gear
-            if self._leg_limp:
-                qd_new = (i3 * qd - dt * load) / i3
-            else:
-                qd_new = (i3 * qd + dt * (kp * (self._q3_cmd - q) - load)) / unsat_den
-                u_m = kp * (self._q3_cmd - q - qd_new * dt) - kd * qd_new
-                u_hi = m_stall * (1.0 - qd_new / m_free) if qd_new > 0.0 else m_stall
-                u_lo = -m_stall * (1.0 + qd_new / m_free) if qd_new < 0.0 else -m_stall
-                if u_m > u_hi:  # saturated forward: I3 (v1 - v0)/dt = stall (1 - v1/free) - L
-                    qd_new = (i3 * qd + dt * (m_stall - load)) / (i3 + dt * m_stall / m_free)
-                elif u_m < u_lo:
-                    qd_new = (i3 * qd + dt * (-m_stall - load)) / (i3 + dt * m_stall / m_free)
-            q += qd_new * dt
-            if q > q_hi:
-                q, qd_new = q_hi, 0.0
-            elif q < q_lo:
-                q, qd_new = q_lo, 0.0
-            # rotor reaction on the chassis (rotor spins about +y; pymunk torque is about -y)
-            m_react = -i3 * (qd_new - qd) / dt
-            self._q3 = q
-            self._q3_rate = qd_new
-            # --- tail motor: u = torque on the chassis about +y; the wheel gets -u
-            ut = self._tail_cmd
-            if ut != 0.0:
-                # the motor drives the wheel with -u; back-EMF limits it when -u and w_rel agree
-                if -ut * w_rel > 0.0:
-                    lim = stall * (1.0 - abs(w_rel) * inv_free)
-                    if lim < 0.0:
-                        lim = 0.0
+        log_every = log.every if log is not None else 0
+        # the per-step state lives in locals inside the loop (an attribute costs ~40 ns a
+        # read or write) and goes back to self before each control tick and at the end
+        nstep = self._nstep
+        q, qd = self._q3, self._q3_rate
+        q_cmd, limp, ut_cmd = self._q3_cmd, self._leg_limp, self._tail_cmd
+        try:
+            for _ in range(n):
+                if terrain is not None:
+                    terrain.before_step(nstep * dt)
+                a = get_angle(cb)
+                s = sin(a)
+                co = cos(a)
+                cp = get_pos(cb)
+                fp = get_pos(fb)
+                cv = get_vel(cb)
+                fv = get_vel(fb)
+                leg = (fp.x - cp.x) * s - (fp.y - cp.y) * co
+                leg_rate = (fv.x - cv.x) * s - (fv.y - cv.y) * co
+                w_c = get_w(cb)
+                w_rel = w_c - get_w(wb)  # wheel rate relative to chassis about +y
+                # --- series-elastic leg (leg_model.py, inlined: this loop runs 2000 times/s)
+                u = (leg - lmin) / span
+                u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+                ma = ma0 + dma * u**ma_e
+                th_c = span * (ma0 * u + dma * u**ma_e1 / ma_e1)  # leg_model.crank_angle
+                if nstep % every == 0:
+                    self._nstep, self._t, self._q3 = nstep, nstep * dt, q
+                    tail = a - get_angle(wb)
+                    self._control_tick(a, w_c, leg_rate, w_rel, cp, cv, fp, fv, th_c, tail)
+                    q_cmd, limp, ut_cmd = self._q3_cmd, self._leg_limp, self._tail_cmd
+                twist = q * inv_gear - th_c
+                tau_s = k1 * twist + k2 * twist * abs(twist)
+                f_spring = ma * tau_s
+                # dry friction ~ K_f |F| against the leg speed, viscous damping
+                force = f_spring - kf * abs(f_spring) * leg_rate / (abs(leg_rate) + v_fric)
+                force -= c_leg * leg_rate
+                fx = force * s
+                fy = -force * co
+                set_force(fb, (fx, fy))
+                # --- leg motor: I3 q'' = u_m - tau_s / G, u_m = PD, torque-speed line; implicit
+                load = tau_s * inv_gear
+                if limp:
+                    qd_new = (i3 * qd - dt * load) / i3
                 else:
-                    lim = stall
-                if ut > lim:
-                    ut = lim
-                elif ut < -lim:
-                    ut = -lim
-            set_force(cb, (-fx, -fy))
-            set_torque(cb, -(ut + m_react))
-            set_torque(wb, ut)
-            space.step(dt)
-            self._nstep += 1
-            self._t = self._nstep * dt
-            if self._contacts > 0:
-                if force > self._peak_force:
-                    self._peak_force = force
-                if not self._in_contact:
-                    self._in_contact = True
-                    self._t_contact = self._t
-                    self._peak_force = force
-            elif self._in_contact:
-                self._in_contact = False
-                self._stance_dur = self._t - self._t_contact
-                self._last_peak_acc = self._peak_force / self._m_c
-                _, z, vx, vz = self._cg()
-                self._lo_v = (vx, vz)
-                self._lo_z = z
-                self._apex = -math.inf
-            if log is not None and self._nstep % log.every == 0:
-                log.append(self.truth(), self.estimate())
+                    qd_new = (i3 * qd + dt * (kp * (q_cmd - q) - load)) / unsat_den
+                    u_m = kp * (q_cmd - q - qd_new * dt) - kd * qd_new
+                    u_hi = m_stall * (1.0 - qd_new / m_free) if qd_new > 0.0 else m_stall
+                    u_lo = -m_stall * (1.0 + qd_new / m_free) if qd_new < 0.0 else -m_stall
+                    if u_m > u_hi:  # saturated forward: I3 (v1 - v0)/dt = stall (1 - v1/free) - L
+                        qd_new = (i3 * qd + dt * (m_stall - load)) / sat_den
+                    elif u_m < u_lo:
+                        qd_new = (i3 * qd + dt * (-m_stall - load)) / sat_den
+                q += qd_new * dt
+                if q > q_hi:
+                    q, qd_new = q_hi, 0.0
+                elif q < q_lo:
+                    q, qd_new = q_lo, 0.0
+                # rotor reaction on the chassis (rotor spins about +y; pymunk torque is about -y)
+                m_react = -i3 * (qd_new - qd) / dt
+                qd = qd_new
+                # --- tail motor: u = torque on the chassis about +y; the wheel gets -u
+                ut = ut_cmd
+                if ut != 0.0:
+                    # the motor drives the wheel with -u; back-EMF limits it when -u and w_rel
+                    # agree
+                    if -ut * w_rel > 0.0:
+                        lim = stall * (1.0 - abs(w_rel) * inv_free)
+                        if lim < 0.0:
+                            lim = 0.0
+                    else:
+                        lim = stall
+                    if ut > lim:
+                        ut = lim
+                    elif ut < -lim:
+                        ut = -lim
+                set_force(cb, (-fx, -fy))
+                set_torque(cb, -(ut + m_react))
+                set_torque(wb, ut)
+                cp_step(cp_space, dt)
+                nstep += 1
+                if self._contacts > 0:
+                    if not self._in_contact:
+                        self._in_contact = True
+                        self._t_contact = nstep * dt
+                        self._peak_force = force
+                    elif force > self._peak_force:
+                        self._peak_force = force
+                elif self._in_contact:
+                    self._in_contact = False
+                    self._stance_dur = nstep * dt - self._t_contact
+                    self._last_peak_acc = self._peak_force / self._m_c
+                    _, z, vx, vz = self._cg()
+                    self._lo_v = (vx, vz)
+                    self._lo_z = z
+                    self._apex = -math.inf
+                if log_every and nstep % log_every == 0:
+                    self._nstep, self._t, self._q3, self._q3_rate = nstep, nstep * dt, q, qd
+                    log.append(self.truth(), self.estimate())
+        finally:
+            self._nstep, self._t, self._q3, self._q3_rate = nstep, nstep * dt, q, qd
+        if space._add_later or space._remove_later or space._post_step_callbacks:
+            space.step(0.0)  # what a callback deferred: pymunk's wrapper handles it
 
     def _reference_input(self, rd, a, leg_rate, w_rel, cv, fv, h):
         """Tick of the truth-fed reference controller: sensors for the leg and gyro, true
@@ -536,42 +554,36 @@ class Simulation:
         inp.vz = (mc * cv.y + mf * fv.y) / m
         return self.controller.step(inp)
 
-    def _control_tick(self, a, w_c, leg, leg_rate, w_rel, cp, cv) -> None:
+    def _control_tick(self, a, w_c, leg_rate, w_rel, cp, cv, fp, fv, th_c, tail) -> None:
+        """One firmware tick: sample the sensors from the bodies' state the physics loop read
+        (chassis angle ``a``, rates, cffi positions and velocities, crank angle ``th_c``, tail
+        angle relative to the chassis ``tail``) and run the controller."""
         p = self.params
-        lp = p.leg
         ctl = self.controller
         t = self._t
         # chassis specific force (accelerometer) from the velocity change since the last tick
-        g = p.gravity
-        h = p.dt * p.control_every
-        ax = (cv.x - self._prev_cv[0]) / h
-        az = (cv.y - self._prev_cv[1]) / h + g
-        self._prev_cv = (cv.x, cv.y)
+        h = self._tick_dt
+        cvx, cvy = cv.x, cv.y
+        prev = self._prev_cv
+        ax = (cvx - prev[0]) / h
+        az = (cvy - prev[1]) / h + p.gravity
+        self._prev_cv = (cvx, cvy)
         s, co = math.sin(a), math.cos(a)  # a = -pitch; body x = (cos p, -sin p) = (co, s)
-        rd = self.sensors.read(
-            t,
-            -w_c,
-            ax * co + az * s,
-            -ax * s + az * co,
-            crank_angle(lp, leg),
-            self._q3,
-            self.robot.chassis.angle - self.robot.wheel.angle,
-        )
+        rd = self.sensors.read(t, -w_c, ax * co + az * s, -ax * s + az * co, th_c, self._q3, tail)
         mf = p.foot_mass
-        fv = self.robot.foot.velocity
         m = self._m
         mc = self._m_c
-        z = (mc * cp.y + mf * self.robot.foot.position.y) / m
+        z = (mc * cp.y + mf * fp.y) / m
         if z > self._apex and not self._in_contact:
             self._apex = z
         if self._onboard:
             if ctl.fw.mocap and self._nstep % self._mocap_every == 0:
                 # chapter 2's motion capture at 100 Hz (the lab's Kalman filter; exact here)
                 ctl.on_mocap(
-                    (mc * cp.x + mf * self.robot.foot.position.x) / m,
+                    (mc * cp.x + mf * fp.x) / m,
                     z,
-                    (mc * cv.x + mf * fv.x) / m,
-                    (mc * cv.y + mf * fv.y) / m,
+                    (mc * cvx + mf * fv.x) / m,
+                    (mc * cvy + mf * fv.y) / m,
                     -a,
                 )
             out = ctl.step(rd)
@@ -581,27 +593,32 @@ class Simulation:
         self._q3_cmd = out.leg_motor_cmd
         self._leg_limp = out.leg_limp
         if out.touchdown:
-            fp = self.robot.foot.position
-            first = self._first_td
-            self._first_td = False
-            nan = math.nan
-            self._records.append(
-                HopRecord(
-                    t=t,
-                    hop=ctl.hops,
-                    foot_x=fp.x,
-                    foot_z=fp.y - p.foot_radius,
-                    vx_liftoff=nan if first else self._lo_v[0],
-                    vz_liftoff=nan if first else self._lo_v[1],
-                    td_angle_cmd=ctl.td_angle_cmd,
-                    td_angle=-a,
-                    stance_duration=nan if first else self._stance_dur,
-                    peak_accel=nan if first else self._last_peak_acc,
-                    apex_z=self._apex,
-                    liftoff_z=nan if first else self._lo_z,
-                    **self._onboard_hop_fields(),
-                )
+            self._record_hop(t, a, fp)
+
+    def _record_hop(self, t: float, a: float, fp) -> None:
+        """The hop record of the touchdown the controller just detected (foot at ``fp``)."""
+        p = self.params
+        ctl = self.controller
+        first = self._first_td
+        self._first_td = False
+        nan = math.nan
+        self._records.append(
+            HopRecord(
+                t=t,
+                hop=ctl.hops,
+                foot_x=fp.x,
+                foot_z=fp.y - p.foot_radius,
+                vx_liftoff=nan if first else self._lo_v[0],
+                vz_liftoff=nan if first else self._lo_v[1],
+                td_angle_cmd=ctl.td_angle_cmd,
+                td_angle=-a,
+                stance_duration=nan if first else self._stance_dur,
+                peak_accel=nan if first else self._last_peak_acc,
+                apex_z=self._apex,
+                liftoff_z=nan if first else self._lo_z,
+                **self._onboard_hop_fields(),
             )
+        )
 
     def _onboard_hop_fields(self) -> dict:
         """Target and SHOVE correction of the touchdown just detected (onboard stack only)."""
