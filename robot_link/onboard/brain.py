@@ -158,6 +158,9 @@ class Brain:
         momentum the last stance left; :meth:`DfphcModel.next_wheel_speed`)."""
         self._stance_in: tuple[float, float, float, float] | None = None
         """(v_ix, v_iz, v_tz, wheel) of the last hopping stance, for :attr:`wheel_td`."""
+        self._wheel_key: tuple | None = None
+        self._wheel_next = 0.0
+        """:attr:`wheel_td` for the inputs ``_wheel_key`` (f_spin, memoised)."""
 
     # --- commands ---------------------------------------------------------------------------
     def set_velocity(self, vx: float, vz: float) -> tuple[float, float, bool]:
@@ -332,8 +335,13 @@ class Brain:
         the tail's PD would lag); the thesis re-evaluated with the current vz (3.2)."""
         foot_x, foot_z, vz_td = self.predicted_touchdown(x, z, vx, vz, last_foot_z)
         if self._stance_in is not None:  # the wheel keeps what the last stance left
-            vix0, viz0, vtz0, w0 = self._stance_in
-            self.wheel_td = self.model.next_wheel_speed(vix0, viz0, vx, vtz0, w0)
+            # its inputs hold still through a flight (vx is ballistic): evaluated once a hop
+            key = (self._stance_in, vx)
+            if key != self._wheel_key:
+                vix0, viz0, vtz0, w0 = self._stance_in
+                self._wheel_key = key
+                self._wheel_next = self.model.next_wheel_speed(vix0, viz0, vx, vtz0, w0)
+            self.wheel_td = self._wheel_next
         else:
             self.wheel_td = 0.0
         v_t = self.takeoff_velocity(foot_x, foot_z, x, vx, vz)

@@ -94,12 +94,30 @@ def wheel_monomials() -> tuple[_Exps, ...]:
     return _WHEEL_MONOMIALS
 
 
-def _features(exps: tuple[_Exps, ...], a: float, c: float, b: float, d: float) -> list[float]:
-    pa = (1.0, a, a * a, a * a * a)
-    pc = (1.0, c, c * c, c * c * c)
-    pb = (1.0, b, b * b, b * b * b)
-    pd = (1.0, d, d * d, d * d * d)
-    return [pa[i] * pc[j] * pb[k] * pd[m] for i, j, k, m in exps]
+def _powers(a: float, c: float, b: float, d: float) -> tuple[float, ...]:
+    """1 and the first three powers of each variable, in the index order of :func:`_terms`."""
+    a2, c2, b2, d2 = a * a, c * c, b * b, d * d
+    return (1.0, a, a2, a2 * a, c, c2, c2 * c, b, b2, b2 * b, d, d2, d2 * d)
+
+
+def _terms(exps: tuple[_Exps, ...], coeffs: tuple[float, ...]) -> tuple[tuple, ...]:
+    """Each monomial as (coefficient, i, j, k): its value is ``p[i] * p[j] * p[k]`` of
+    :func:`_powers`' ``p``, the non-unit factors in the order (a, c, b, d), padded with
+    index 0 (1.0). Leaving out factors of 1.0 is exact, so :func:`_evaluate` gives the same
+    floats as multiplying all four powers; it only skips the work."""
+    out = []
+    for k, e in zip(coeffs, exps, strict=True):
+        idx = [3 * n + p for n, p in enumerate(e) if p > 0]
+        out.append((k, *idx, *(0,) * (3 - len(idx))))
+    return tuple(out)
+
+
+def _evaluate(terms: tuple[tuple, ...], p: tuple[float, ...]) -> float:
+    """Sum of the monomials ``terms`` (:func:`_terms`) at powers ``p``, left to right."""
+    acc = 0.0
+    for k, i, j, m in terms:
+        acc += k * (p[i] * p[j] * p[m])
+    return acc
 
 
 @dataclass(frozen=True)
@@ -147,14 +165,27 @@ class DfphcModel:
         if not all(math.isfinite(v) for v in coeffs):
             raise ValueError("DFPHC coefficients must be finite")
 
-    def _vars(self, v_ix: float, v_iz: float, v_tx: float, v_tz: float):
+        # the polynomials as (coefficient, factor indices) tuples: the controller evaluates
+        # them at 200 Hz through flight (not dataclass fields: derived, excluded from eq/repr)
+        for name, coeffs, exps in (
+            ("_theta_terms", self.theta, _THETA_MONOMIALS),
+            ("_push_terms", self.push, _PUSH_MONOMIALS),
+            ("_spin_terms", self.spin, _THETA_MONOMIALS),
+            ("_theta_wheel_terms", self.theta_wheel, _WHEEL_MONOMIALS),
+            ("_spin_wheel_terms", self.spin_wheel, _WHEEL_MONOMIALS),
+        ):
+            object.__setattr__(self, name, _terms(exps, coeffs))
+
+    def _powers(self, v_ix: float, v_iz: float, v_tx: float, v_tz: float) -> tuple[float, ...]:
+        """:func:`_powers` of the variables (a, c, b, d), inputs clamped to the fit's box."""
         lo, hi = self.vz_range
         m = self.vx_max
-        a = min(max(v_ix, -m), m)
-        b = min(max(v_tx, -m), m)
-        c = min(max(v_iz, -hi), -lo) + CENTER_VZ
-        d = min(max(v_tz, lo), hi) - CENTER_VZ
-        return a, c, b, d
+        # min(max(v, lo), hi) written out (the same value, NaN included; no builtin calls)
+        a = -m if v_ix < -m else m if v_ix > m else v_ix
+        b = -m if v_tx < -m else m if v_tx > m else v_tx
+        c = (-hi if v_iz < -hi else -lo if v_iz > -lo else v_iz) + CENTER_VZ
+        d = (lo if v_tz < lo else hi if v_tz > hi else v_tz) - CENTER_VZ
+        return _powers(a, c, b, d)
 
     def _w(self, wheel: float) -> float:
         return min(max(wheel, -self.wheel_max), self.wheel_max) / WHEEL_SCALE
@@ -165,12 +196,10 @@ class DfphcModel:
         """f_theta: touchdown pitch (rad) that turns touchdown velocity (v_ix, v_iz) into
         takeoff velocity (v_tx, v_tz) (m/s; v_iz < 0 falling), with the tail wheel turning at
         ``wheel`` rad/s relative to the chassis at touchdown."""
-        v = self._vars(v_ix, v_iz, v_tx, v_tz)
-        f = _features(theta_monomials(), *v)
-        th = sum(k * x for k, x in zip(self.theta, f, strict=True))
+        p = self._powers(v_ix, v_iz, v_tx, v_tz)
+        th = _evaluate(self._theta_terms, p)
         if wheel != 0.0:
-            g = _features(wheel_monomials(), *v)
-            th += self._w(wheel) * sum(k * x for k, x in zip(self.theta_wheel, g, strict=True))
+            th += self._w(wheel) * _evaluate(self._theta_wheel_terms, p)
         return th
 
     def next_wheel_speed(
@@ -179,16 +208,14 @@ class DfphcModel:
         """f_spin: tail wheel speed (rad/s, relative to the chassis) at the touchdown after the
         flight that follows a stance from (v_ix, v_iz) to (v_ox, v_oz) (m/s) that started with
         the wheel at ``wheel`` rad/s. Clamped to +-wheel_max."""
-        v = self._vars(v_ix, v_iz, v_ox, v_oz)
-        s = sum(k * x for k, x in zip(self.spin, _features(theta_monomials(), *v), strict=True))
-        g = _features(wheel_monomials(), *v)
-        s += self._w(wheel) * sum(k * x for k, x in zip(self.spin_wheel, g, strict=True))
+        p = self._powers(v_ix, v_iz, v_ox, v_oz)
+        s = _evaluate(self._spin_terms, p)
+        s += self._w(wheel) * _evaluate(self._spin_wheel_terms, p)
         return min(max(s * WHEEL_SCALE, -self.wheel_max), self.wheel_max)
 
     def push_angle(self, v_ix: float, v_iz: float, v_tx: float, v_tz: float) -> float:
         """f_push: push-off motor angle above the relaxed touchdown angle, rad."""
-        f = _features(push_monomials(), *self._vars(v_ix, v_iz, v_tx, v_tz))
-        return sum(k * x for k, x in zip(self.push, f, strict=True))
+        return _evaluate(self._push_terms, self._powers(v_ix, v_iz, v_tx, v_tz))
 
     def to_json(self) -> str:
         return json.dumps(
