@@ -25,6 +25,8 @@ import math
 import random
 from dataclasses import dataclass
 
+from ._noise import normal_draws
+
 __all__ = [
     "SENSOR_MODELS",
     "SensorParams",
@@ -197,6 +199,12 @@ def _quantise(value: float, full_scale: float, bits: int) -> float:
     return round(value / lsb) * lsb
 
 
+def _converter(full_scale: float, bits: int) -> tuple[float, float, float]:
+    """(lower limit, upper limit, LSB) of :func:`_quantise`, for the per-tick code."""
+    lsb = 2.0 * full_scale / (1 << bits)
+    return -full_scale, full_scale - lsb, lsb
+
+
 class Sensors:
     """Samples :class:`SensorReading` from true quantities with seeded noise."""
 
@@ -234,6 +242,13 @@ class Sensors:
             self.encoder_offsets = (r.gauss(0.0, e), r.gauss(0.0, e), r.gauss(0.0, e))
             self._cos_m = math.cos(self.misalignment)
             self._sin_m = math.sin(self.misalignment)
+        # the converters' saturation and LSB (_quantise's), once; the white noise from the run's
+        # generator in blocks (sim2d._noise: the same draws as rng.gauss, ~25x cheaper a draw)
+        self._gyro_q = _converter(p.gyro_range, p.gyro_bits)
+        self._accel_q = _converter(p.accel_range, p.accel_bits)
+        self.noise = normal_draws(rng)
+        """Standard normal draws of the run's generator, in order: every draw the simulation
+        takes from that generator after this point goes through here (next(noise))."""
 
     def read(
         self,
@@ -247,7 +262,6 @@ class Sensors:
     ) -> SensorReading:
         """Sample all sensors from true values (rad/s, body-frame m/s^2, rad). Reuses one object."""
         p = self.params
-        g = self._rng.gauss
         r = self.reading
         r.t = t
         ax = specific_force_x
@@ -260,13 +274,19 @@ class Sensors:
             tail_angle += o[2]
         w = rate_y + self.gyro_bias
         if p.gyro_noise:
-            w += g(0.0, p.gyro_noise)
-        r.gyro_y = _quantise(w, p.gyro_range, p.gyro_bits)
+            w += next(self.noise) * p.gyro_noise
+        # _quantise written out (this runs at 1 kHz): saturate, round to the LSB
+        lo, hi, lsb = self._gyro_q
+        w = hi if w > hi else lo if w < lo else w
+        r.gyro_y = round(w / lsb) * lsb
         if p.accel_noise:
-            ax += g(0.0, p.accel_noise)
-            az += g(0.0, p.accel_noise)
-        r.accel_x = _quantise(ax, p.accel_range, p.accel_bits)
-        r.accel_z = _quantise(az, p.accel_range, p.accel_bits)
+            ax += next(self.noise) * p.accel_noise
+            az += next(self.noise) * p.accel_noise
+        lo, hi, lsb = self._accel_q
+        ax = hi if ax > hi else lo if ax < lo else ax
+        az = hi if az > hi else lo if az < lo else az
+        r.accel_x = round(ax / lsb) * lsb
+        r.accel_z = round(az / lsb) * lsb
         lsb = self._enc_lsb
         r.crank_angle = round(crank_angle / lsb) * lsb
         r.motor_angle = round(motor_angle / lsb) * lsb

@@ -537,7 +537,8 @@ class Simulation:
         p = self.params
         inp = self._inp
         inp.t = self._t
-        inp.pitch = -a + self.attitude_error + self._rng.gauss(0.0, p.attitude_noise)
+        # from the sensors' stream of the run's normal draws, interleaved as rng.gauss was
+        inp.pitch = -a + self.attitude_error + next(self.sensors.noise) * p.attitude_noise
         inp.pitch_rate = rd.gyro_y
         leg_m = self._leg_lookup.leg_length(rd.crank_angle)
         # leg rate from encoder differences, lightly filtered (firmware does the same)
