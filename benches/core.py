@@ -13,33 +13,70 @@ from robot_link import RobotState, decode, encode, open_session, zenoh_config
 from sim2d import Simulation
 
 
-def bench_sim(seconds: float) -> dict[str, float]:
+def _best_factors(run, seconds: float, repeat: int) -> tuple[float, float]:
+    """The best of ``repeat`` timings of ``run()`` (``seconds`` simulated) as real-time
+    factors: (wall clock, this process's CPU time). The best, as timeit takes: on a shared
+    machine a slower run measures the neighbours."""
+    wall = cpu = 0.0
+    for _ in range(repeat):
+        w0, c0 = time.perf_counter(), time.process_time()
+        run()
+        w1, c1 = time.perf_counter(), time.process_time()
+        wall = max(wall, seconds / (w1 - w0))
+        cpu = max(cpu, seconds / max(c1 - c0, 1e-9))
+    return wall, cpu
+
+
+def bench_sim(seconds: float, *, repeat: int = 3) -> dict[str, float]:
     """Real-time factors: the closed loop (physics 2 kHz, the onboard stack's firmware at
     1 kHz reading the simulated sensors, its brain), the truth-fed reference controller, and
-    pymunk alone stepping an identical world (the floor)."""
+    pymunk alone stepping an identical world (the floor), by the wall clock; the closed loop
+    and the floor also in CPU time (on one core, whatever else the machine runs), beside two
+    lower floors in CPU time: the simulator's 2 kHz physics with the controller's commands
+    frozen (no 1 kHz tick: the leg model and its pymunk reads and writes) and chipmunk's step
+    without pymunk's Python wrapper."""
+    from dataclasses import replace
+
+    from pymunk._chipmunk import lib as cp
+
     from robot_link.onboard import OnboardController
+    from sim2d import SimParams
 
-    def timed(sim) -> float:
+    def loop(sim):
         sim.step(0.5)  # past the first touchdown
-        t0 = time.perf_counter()
-        sim.step(seconds)
-        return seconds / (time.perf_counter() - t0)
+        return lambda: sim.step(seconds)
 
-    closed_loop = timed(Simulation(seed=0, controller=OnboardController()))
-    reference = timed(Simulation(seed=0))
+    onboard = Simulation(seed=0, controller=OnboardController())
+    closed_loop = _best_factors(loop(onboard), seconds, repeat)
+    reference = _best_factors(loop(Simulation(seed=0)), seconds, repeat)
+    p = SimParams()
+    n = round(seconds / p.dt)
+    frozen = Simulation(replace(p, control_every=10**9), seed=0)  # ticks once, at step 0
+    physics = _best_factors(loop(frozen), seconds, repeat)
     bare = Simulation(seed=0)
     bare.step(0.5)
-    dt = bare.params.dt
-    n = round(seconds / dt)
-    t0 = time.perf_counter()
-    for _ in range(n):
-        bare.space.step(dt)
-    physics_only = seconds / (time.perf_counter() - t0)
+    space, dt = bare.space, p.dt
+
+    def pymunk_alone() -> None:
+        for _ in range(n):
+            space.step(dt)
+
+    def chipmunk_alone() -> None:
+        step, handle = cp.cpSpaceStep, space._space
+        for _ in range(n):
+            step(handle, dt)
+
+    floor = _best_factors(pymunk_alone, seconds, repeat)
+    chipmunk = _best_factors(chipmunk_alone, seconds, repeat)
     return {
-        "realtime_factor": closed_loop,
-        "reference_realtime_factor": reference,
-        "floor_realtime_factor": physics_only,
-        "ratio": closed_loop / physics_only,
+        "realtime_factor": closed_loop[0],
+        "reference_realtime_factor": reference[0],
+        "floor_realtime_factor": floor[0],
+        "ratio": closed_loop[0] / floor[0],
+        "cpu_realtime_factor": closed_loop[1],
+        "cpu_floor_realtime_factor": floor[1],
+        "physics_realtime_factor": physics[1],
+        "chipmunk_realtime_factor": chipmunk[1],
     }
 
 
