@@ -354,7 +354,8 @@ class OnboardController:
                 target = self._land_pitch if self.landing else self.brain.td_pitch_cmd
                 tau = fw.kp_pitch * (target - pitch) - fw.kd_pitch * r.gyro_y
                 out.tail_torque = min(max(tau, -fw.tail_torque_max), fw.tail_torque_max)
-                out.leg_motor_cmd = self._flight_leg_angle(self.vz)
+                # _flight_leg_angle, inlined (90 % of the ticks are in flight)
+                out.leg_motor_cmd = landing_leg_angle(fw, self.vz) if self.landing else self._q_td
                 return out
 
         # stance
