@@ -404,7 +404,8 @@ class Simulation:
         # Space.step's Python wrapper (~1 us) only handles objects added or removed from
         # callbacks and post-step callbacks; the robot's collision callbacks just count, so
         # chipmunk's step is called directly (the wrapper's bookkeeping is checked after).
-        cp_step, cp_space = _cp.cpSpaceStep, space._space
+        cp_step = _cp.cpHastySpaceStep if space.threaded else _cp.cpSpaceStep
+        cp_space = space._space
         if space._bodies_to_check:
             space.step(0.0)  # pymunk's mass checks of new bodies (chipmunk skips dt = 0)
         terrain = self._terrain if self._terrain.has_moving else None
