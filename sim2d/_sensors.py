@@ -16,7 +16,7 @@ and encoder zero offsets. :func:`use_sensor_model` picks the model new ``SimPara
 
 Per-tick code: ``math`` and ``random.Random`` only (no numpy on scalars, see
 docs/architecture.md, "Libraries"). The random generator is the simulation's seeded one, so a
-seed fixes every noise sample.
+seed fixes every noise sample; its white noise is drawn in blocks (:mod:`._noise`).
 """
 
 from __future__ import annotations
@@ -188,19 +188,10 @@ class SensorReading:
     spring_twist: float = 0.0
 
 
-def _quantise(value: float, full_scale: float, bits: int) -> float:
-    """Saturate to +-full_scale and round to the converter's LSB (2 full_scale / 2^bits)."""
-    lsb = 2.0 * full_scale / (1 << bits)
-    top = full_scale - lsb
-    if value > top:
-        value = top
-    elif value < -full_scale:
-        value = -full_scale
-    return round(value / lsb) * lsb
-
-
 def _converter(full_scale: float, bits: int) -> tuple[float, float, float]:
-    """(lower limit, upper limit, LSB) of :func:`_quantise`, for the per-tick code."""
+    """(lower limit, upper limit, LSB) of a converter of ``bits`` over +-``full_scale``: a
+    reading saturates to [-full_scale, full_scale - LSB] and rounds to the LSB, 2 full_scale
+    / 2^bits."""
     lsb = 2.0 * full_scale / (1 << bits)
     return -full_scale, full_scale - lsb, lsb
 
@@ -242,7 +233,7 @@ class Sensors:
             self.encoder_offsets = (r.gauss(0.0, e), r.gauss(0.0, e), r.gauss(0.0, e))
             self._cos_m = math.cos(self.misalignment)
             self._sin_m = math.sin(self.misalignment)
-        # the converters' saturation and LSB (_quantise's), once; the white noise from the run's
+        # the converters' saturation and LSB, once; the white noise from the run's
         # generator in blocks (sim2d._noise: the same draws as rng.gauss, ~25x cheaper a draw)
         self._gyro_q = _converter(p.gyro_range, p.gyro_bits)
         self._accel_q = _converter(p.accel_range, p.accel_bits)
@@ -275,7 +266,7 @@ class Sensors:
         w = rate_y + self.gyro_bias
         if p.gyro_noise:
             w += next(self.noise) * p.gyro_noise
-        # _quantise written out (this runs at 1 kHz): saturate, round to the LSB
+        # saturate, round to the LSB (written out: this runs at 1 kHz)
         lo, hi, lsb = self._gyro_q
         w = hi if w > hi else lo if w < lo else w
         r.gyro_y = round(w / lsb) * lsb
