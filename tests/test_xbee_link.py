@@ -194,7 +194,9 @@ def test_state_at_100_hz_and_the_robot_follows_vx(link):
 def test_the_idle_robot_keeps_its_station_over_the_radio(link):
     """No velocity command: the ground's brain holds the spot where the robot is (as `hopper
     sim` does) instead of commanding vx = 0, which drifts. Over 12 s the true x stays within
-    3 cm (a zero-velocity command drifts about 1 cm/s)."""
+    6 cm: the held spot is the dead-reckoned estimate, which drifts itself (about 3 cm in 12 s
+    with the brain on board); a zero-velocity command drifts about 14 cm in 12 s on board, and
+    over the radio, before the ground planner waited for the liftoff event, 150 cm."""
     time.sleep(3.0)  # the first hops after the start settle
     x0 = link.truths[-1].x
     xs = []
@@ -203,7 +205,7 @@ def test_the_idle_robot_keeps_its_station_over_the_radio(link):
         time.sleep(0.25)
         xs.append(link.truths[-1].x - x0)
     assert not any(t.fallen for t in link.truths)
-    assert max(abs(x) for x in xs) < 0.03, f"drift up to {max(xs, key=abs) * 100:.1f} cm"
+    assert max(abs(x) for x in xs) < 0.06, f"drift up to {max(xs, key=abs) * 100:.1f} cm"
 
 
 def test_unplugged_radio_is_reported_the_robot_holds_then_stops_and_replug_recovers(link):
