@@ -32,12 +32,16 @@ from groundstation._gamepad import Limits
 from groundstation._lease import LeaseView
 from groundstation._link import RobotLink
 from robot_link import Foothold, Mode, ModeRequest, Phase
+from robot_link.onboard import FirmwareParams
+from robot_link.onboard.leap_envelope import choose_leap, refusal
 
 OK_COLOR = (40, 170, 80)
 RISKY_COLOR = (240, 150, 20)
 """Reachable, but the landing scatter leaves the surface."""
 BAD_COLOR = (220, 30, 30)
 ARC_COLOR = (70, 110, 200)
+LEAP_FIRMWARE = FirmwareParams()
+"""The robot's fast-layer parameters a leap's vz is chosen with (the simulated robot's)."""
 MAX_FOOTHOLDS = 32
 MAX_UNDO = 50
 
@@ -254,6 +258,15 @@ class FootholdPlanner:
             self._sent_seq = plan.seq
             self._refresh_panels()
 
+    def leap_refusal(self) -> str:
+        """Why the robot would refuse a leap to the first foothold it was sent (the local
+        queue's if none was sent) from where it stands, or "" (``leap_envelope.refusal``)."""
+        with self._lock:
+            queue = self._sent if self._sent is not None else self.queue
+            if not queue:
+                return ""
+            return refusal(self._start(), (queue[0].x, queue[0].z), LEAP_FIRMWARE)
+
     def mode(self, client_id: int, request: ModeRequest) -> None:
         if self._may_edit(client_id):
             self._send_mode(client_id, request)
@@ -296,17 +309,25 @@ class FootholdPlanner:
         if self.leap_first:
             v_in = (0.0, 0.0)  # standing: the first hop would be a leap (mode Leap)
         for i, f in enumerate(self.queue):
+            leap = self.leap_first and i == 0
+            why = refusal(prev, (f.x, f.z), LEAP_FIRMWARE) if leap else ""
+            if why:  # the robot would refuse it: unreachable, before anything is sent
+                nan = math.nan
+                self.plans.append(HopPlan(False, why, nan, f.vz, nan, nan, False, ()))
+                prev, v_in = (f.x, f.z), (0.0, -self._vz_nominal)
+                continue
             p = plan_hop(
                 prev,
                 (f.x, f.z),
-                f.vz,
+                # a leap takes off at the vz the robot chooses for it, not the foothold's
+                choose_leap(LEAP_FIRMWARE, prev, (f.x, f.z)).vz if leap else f.vz,
                 vx_max=lim.vx_max,
                 vz_min=lim.vz_min,
                 vz_max=lim.vz_max,
                 landing_extent=f.extent,
                 v_in=v_in,
                 vz_after=self._vz_nominal,
-                leap=self.leap_first and i == 0,
+                leap=leap,
             )
             self.plans.append(p)
             prev = (f.x, f.z)
@@ -361,7 +382,7 @@ class FootholdPlanner:
             vx = f", vx {p.vx:.2f}" if p.vx == p.vx else ""
             kind = " leap," if i == 0 and self.leap_first else ""
             lines.append(
-                f"({i + 1}){kind} x {f.x:.2f} z {f.z:.2f} m, vz {f.vz:.2f}{vx} m/s, "
+                f"({i + 1}){kind} x {f.x:.2f} z {f.z:.2f} m, vz {p.vz:.2f}{vx} m/s, "
                 f"scatter +-{SCATTER_SIGMAS * p.scatter:.2f} m, {verdict}{detail}"
                 if p.scatter == p.scatter
                 else f"({i + 1}) x {f.x:.2f} z {f.z:.2f} m, vz {f.vz:.2f} m/s, {verdict}{detail}"

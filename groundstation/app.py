@@ -181,6 +181,9 @@ class GroundStation:
         """A mode request from a browser's panel; only the pilot's go out (E-stop: anyone)."""
         if request is not ModeRequest.ESTOP and not self.lease.is_pilot(client_id):
             return
+        if request is ModeRequest.LEAP and (why := self.footholds.leap_refusal()):
+            self._notify(client_id, "Leap not sent: unreachable", why)
+            return
         cmd = self.link.send_mode(request, **self.lease.credentials(client_id))
         self._mode_requests[cmd.seq] = request.name.lower()
         if len(self._mode_requests) > 64:

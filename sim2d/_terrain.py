@@ -228,7 +228,11 @@ SCENARIOS: dict[str, Scenario] = {
 }
 
 
-def _scenario(name: str) -> Scenario:
+def _scenario(name: str | Scenario) -> Scenario:
+    """The scenario called ``name``, or ``name`` itself when it is one (an experiment's own
+    course: ``Simulation(scenario=Scenario(...))``)."""
+    if isinstance(name, Scenario):
+        return name
     try:
         return SCENARIOS[name]
     except KeyError:

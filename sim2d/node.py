@@ -38,6 +38,7 @@ from robot_link import (
 from robot_link.command_inbox import CommandInbox
 from robot_link.lease_link import LeaseDesk, lease_info
 from robot_link.onboard import BrainParams, FirmwareParams, OnboardController, Target
+from robot_link.onboard.leap_envelope import choose_leap, refusal
 from robot_link.onboard.lease import PilotLease
 from robot_link.onboard.supervisor import SafetyParams, Supervisor
 from sim2d import Simulation, terrain_geometry
@@ -237,8 +238,9 @@ class SimNode:
         self._pub_ack.put(encode(Ack(seq=self._next("ack"), t=self.sim.t, **fields)))
 
     def _leap(self, decision, previous: Mode):
-        """LEAP: from standing, to the plan's first foothold (chapter 4); refused (mode
-        unchanged) unless the robot stands."""
+        """LEAP: from standing, to the plan's first foothold (chapter 4), at the liftoff vz
+        the robot chooses (``leap_envelope.choose_leap``); refused (mode unchanged) unless the
+        robot stands and the leap is within the measured envelope."""
         ctl = self.sim.controller
         if not self._onboard or not ctl.standing:
             why = (
@@ -249,10 +251,17 @@ class SimNode:
             self.supervisor.mode = previous
             return type(decision)(False, previous, why)
         f = self._footholds[0]
-        if not ctl.leap_to(f.x, f.z, min(max(f.vz, 1.9), 4.0)):
+        # The measured envelope, whoever asks: a leap beyond it is refused, not tried.
+        why = refusal(ctl.foot, (f.x, f.z), ctl.fw)
+        if why:
+            self.supervisor.mode = previous
+            return type(decision)(False, previous, f"leap refused: {why}")
+        choice = choose_leap(ctl.fw, ctl.foot, (f.x, f.z))  # its own vz, not the foothold's
+        if not ctl.leap_to(f.x, f.z, choice.vz):
             self.supervisor.mode = previous
             return type(decision)(False, previous, "leap refused by the robot")
-        return decision
+        reason = f"leaps {f.x - ctl.foot[0]:+.2f} m at vz {choice.vz:.2f} m/s, lands balanced"
+        return type(decision)(True, decision.mode, reason)
 
     def _apply_setpoint(self) -> None:
         if self.supervisor.mode is Mode.FOOTHOLDS:

@@ -12,6 +12,7 @@ from . import (
     foam,
     hop_in_place,
     landing_limits,
+    leap_envelope,
     leaping,
     moving_platform,
     pitch_disturbance,
@@ -36,6 +37,7 @@ ENTRIES = {
     "leap-precision": leaping.precision,
     "leap-targets": leaping.targets,
     "leap-grid": leaping.grid,
+    "leap-envelope": leap_envelope.envelope,
 }
 """Experiment name -> module (or Experiment) with ``add_arguments`` and ``run``."""
 
