@@ -30,8 +30,8 @@ from ._common import Experiment
 
 __all__ = ["envelope", "leap_once", "table_module"]
 
-DISTANCES = "-0.6,-0.5,-0.4,-0.3,-0.2,-0.1,0,0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8,0.9,1.0"
-HEIGHTS = "-0.4,-0.2,0,0.2,0.4,0.6,0.8,1.0"
+DISTANCES = "-0.6,-0.4,-0.2,0,0.2,0.3,0.4,0.5,0.6,0.7,0.8"
+HEIGHTS = "-0.4,-0.2,0,0.2,0.4,0.6,0.8"
 _EDGE = 0.15
 """m: a block's edge is half-way between foot and target, at most this far from the target
 (leaping up) or from the start (leaping down)."""
@@ -81,7 +81,7 @@ def leap_once(
     sim = Simulation(scenario=_scenario(dx, dz), seed=seed, controller=ctl)
     sim.reset(x=0.0)
     ctl.set_hopping(False)
-    sim.step(3.0)  # the drop, a bounce or two, then standing
+    sim.step(2.0)  # the drop, a bounce or two, then standing still
     if not ctl.standing:
         return out
     foot = ctl.foot
