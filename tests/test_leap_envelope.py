@@ -3,6 +3,7 @@ beyond it, whoever sends it) and by real leaps drawn inside it (real pymunk)."""
 
 from __future__ import annotations
 
+import json
 import random
 import time
 
@@ -14,6 +15,7 @@ from robot_link.onboard import FirmwareParams
 from robot_link.onboard import _leap_envelope_table as table
 from robot_link.onboard.leap_envelope import LeapLimits, choose_leap, landing_rate, refusal
 from sim2d.experiments.leap_envelope import leap_once
+from tests.helpers import hopper
 from tests.test_sim_node import mode_ack, node_and_station, pilot, wait_until_matched  # noqa: F401
 
 MEASURED_SEEDS = range(table.TRIALS)
@@ -59,6 +61,22 @@ def test_a_far_leap_takes_off_faster_instead_of_leaning_past_what_the_launch_can
         choose_leap(fw, (0.0, 0.0), (1.2, 0.0))
     with pytest.raises(ValueError, match="too high for a leap"):
         choose_leap(fw, (0.0, 0.0), (0.3, 1.2))
+
+
+def test_the_experiment_shows_the_far_leap_that_fell_at_the_foothold_vz_now_lands():
+    """``hopper experiment leap-envelope`` on two cells, as a user runs it: the 0.54 m leap
+    at the foothold's 3 m/s (the robot side before the envelope) falls; at the vz the robot
+    now chooses it lands, near the target, and keeps hopping."""
+
+    def run(*extra: str) -> dict:
+        args = ("experiment", "leap-envelope", "--distances", "0.3,0.54", "--heights", "0")
+        result = hopper(*args, *extra, "--json", timeout=300)
+        assert result.returncode == 0, result.stderr
+        return json.loads(result.stdout.splitlines()[-1])
+
+    before, after = run("--vz", "3.0"), run()
+    assert before["landed"] == [1, 0] and after["landed"] == [1, 1]
+    assert after["vz_mps"][1] > 3.0 and abs(after["foot_error_m"][1]) < 0.1
 
 
 def test_the_envelope_refuses_with_a_reason_and_outside_the_grid():
