@@ -1,4 +1,5 @@
 """Placeholder: replaced by the measured table."""
+
 DISTANCES_M = (0.0, 1.0)
 HEIGHTS_M = (0.0, 1.0)
 TRIALS = 1

@@ -88,21 +88,22 @@ def choose_leap(
     vz = max(limits.vz_min, math.sqrt(2.0 * g * rise) if rise > 0.0 else 0.0)
     vz = math.ceil(vz / limits.vz_step - 1e-9) * limits.vz_step
     if vz > limits.vz_max + 1e-9:
-        apex = limits.vz_max**2 / (2.0 * g) - limits.clearance
+        top = rise - dz - limits.vz_max**2 / (2.0 * g)
         raise ValueError(
-            f"too high for a leap: {dz:.2f} m up, the CG rises at most {apex:.2f} m "
-            f"at liftoff vz {limits.vz_max:.1f} m/s"
+            f"too high for a leap: {dz:.2f} m up, at most {-top:.2f} m at liftoff vz "
+            f"{limits.vz_max:.1f} m/s"
         )
     lean = math.nan
-    while vz <= limits.vz_max + 1e-9:
+    steps = int(round((limits.vz_max - vz) / limits.vz_step))
+    for k in range(steps + 1):
+        v = round(vz + k * limits.vz_step, 6)  # the same vz on every machine and side
         try:
-            theta_c, a, flight = plan_leap(fw, foot, target, vz)
+            theta_c, a, flight = plan_leap(fw, foot, target, v)
         except ValueError:
             theta_c = math.inf
         if abs(theta_c) <= limits.lean_max:
-            return LeapChoice(vz, theta_c, a, flight)
+            return LeapChoice(v, theta_c, a, flight)
         lean = theta_c
-        vz += limits.vz_step
     raise ValueError(
         f"too far for a leap: {target[0] - foot[0]:+.2f} m needs a lean of {abs(lean):.3f} rad "
         f"at vz {limits.vz_max:.1f} m/s, more than the launch's {limits.lean_max:.3f} rad "
