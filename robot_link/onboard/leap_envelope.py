@@ -111,15 +111,17 @@ def choose_leap(
     )
 
 
-_ON_GRID = 1e-6
-"""m: a value this close to a grid value is on it."""
+HEIGHT_ON_ROW = 0.03
+"""m: a height change this close to a row of the table is taken as on it. The robot side
+knows its foot's height only from its estimate (a centimetre or so off after a few hops), and
+a leap across the flat floor must not fall between the rows."""
 
 
-def _around(grid: tuple[float, ...], v: float) -> tuple[int, ...]:
-    """The indices of the grid values on either side of ``v`` (one when v is on a grid
-    value); empty outside the grid."""
+def _around(grid: tuple[float, ...], v: float, on: float = 1e-6) -> tuple[int, ...]:
+    """The indices of the grid values on either side of ``v`` (one when v is within ``on``
+    of a grid value); empty outside the grid."""
     for i, g in enumerate(grid):
-        if abs(v - g) <= _ON_GRID:
+        if abs(v - g) <= on:
             return (i,)
         if v < g:
             return (i - 1, i) if i > 0 else ()
@@ -129,7 +131,8 @@ def _around(grid: tuple[float, ...], v: float) -> tuple[int, ...]:
 def landing_rate(dx: float, dz: float) -> float:
     """The measured landing rate of a leap ``dx`` forward and ``dz`` up (m, foot to target):
     the lowest rate of the grid cells around it (0 outside the measured grid)."""
-    cells = [(j, i) for j in _around(table.HEIGHTS_M, dz) for i in _around(table.DISTANCES_M, dx)]
+    rows = _around(table.HEIGHTS_M, dz, HEIGHT_ON_ROW)
+    cells = [(j, i) for j in rows for i in _around(table.DISTANCES_M, dx)]
     if not cells:
         return 0.0
     rates = [table.LANDED[j][i] / table.TRIALS for j, i in cells]
@@ -157,9 +160,11 @@ def refusal(
     if rate < MIN_LANDING_RATE:
         d_lo, d_hi = table.DISTANCES_M[0], table.DISTANCES_M[-1]
         z_lo, z_hi = table.HEIGHTS_M[0], table.HEIGHTS_M[-1]
-        if not (d_lo - 1e-9 <= dx <= d_hi + 1e-9 and z_lo - 1e-9 <= dz <= z_hi + 1e-9):
+        inside_z = z_lo - HEIGHT_ON_ROW <= dz <= z_hi + HEIGHT_ON_ROW
+        if not (d_lo - 1e-9 <= dx <= d_hi + 1e-9 and inside_z):
             where = f"outside the measured {d_lo:+.1f}..{d_hi:+.1f} m x {z_lo:+.1f}..{z_hi:+.1f} m"
         else:
-            where = f"landed {rate:.0%} there, needs {MIN_LANDING_RATE:.0%}"
-        return f"{dx:+.2f} m, {dz:+.2f} m up is beyond the leap envelope ({where})"
+            where = f"{rate * table.TRIALS:.0f} of {table.TRIALS} measured leaps around it landed"
+        updown = f"{dz:.2f} m up" if dz >= 0.0 else f"{-dz:.2f} m down"
+        return f"{dx:+.2f} m, {updown} is beyond the leap envelope ({where})"
     return ""

@@ -15,20 +15,19 @@ A cell with no plan (too high, or too far for the lean) counts as not landed.
 Keys: ``distances_m``, ``heights_m``; per cell, height-major, ``landed`` (1 or 0),
 ``planned`` (1 or 0), ``vz_mps`` (the chosen liftoff vz, NaN without a plan) and
 ``foot_error_m`` (foot x minus target x, NaN unless it landed); ``landed_cells``.
-``python -m sim2d.experiments.leap_envelope RESULT.json`` turns the JSON of a ``--seeds`` run
-into the robot's table (``robot_link/onboard/_leap_envelope_table.py``).
+``python -m sim2d.experiments.leap_table RESULT.json`` turns the JSON of a ``--seeds`` run into
+the robot's table (``robot_link/onboard/_leap_envelope_table.py``).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 
 from ._common import Experiment
 
-__all__ = ["envelope", "leap_once", "table_module"]
+__all__ = ["envelope", "leap_once"]
 
 DISTANCES = "-0.6,-0.4,-0.2,0,0.2,0.3,0.4,0.5,0.6,0.7,0.8"
 HEIGHTS = "-0.4,-0.2,0,0.2,0.4,0.6,0.8"
@@ -181,58 +180,8 @@ def _print_grid(distances, heights, landed) -> None:
         print(f"{dz:+6.1f}  " + " ".join(f"{v:5d}" for v in row), file=sys.stderr)
 
 
-def table_module(result: dict, command: str) -> str:
-    """The robot's envelope table (a Python module's text) from a ``--seeds`` result: per
-    cell, how many seeds landed."""
-    per_seed = result["per_seed"]
-    d, h = per_seed[0]["distances_m"], per_seed[0]["heights_m"]
-    counts = [sum(r["landed"][k] for r in per_seed) for k in range(len(d) * len(h))]
-    rows = ",\n".join(
-        "    (" + ", ".join(f"{c:2d}" for c in counts[j * len(d) : (j + 1) * len(d)]) + ",)"
-        for j in range(len(h))
-    )
-    seeds = result["seeds"]
-    n = len(per_seed)
-    return f'''"""The leap envelope: how many of {n} leaps landed balanced and kept hopping, per
-horizontal distance (foot to target) and height change. Measured, not written by hand:
-
-    {command}
-
-(seeds {seeds[0]}-{seeds[-1]}; :mod:`sim2d.experiments.leap_envelope` says what a landing is).
-Read by :mod:`robot_link.onboard.leap_envelope`; docs/experiments.md shows it as a table.
-"""
-
-DISTANCES_M = {tuple(d)!r}
-"""Horizontal distance from the foot to the target, m (columns)."""
-HEIGHTS_M = {tuple(h)!r}
-"""Target height above the foot, m (rows)."""
-TRIALS = {len(per_seed)}
-"""Leaps per cell (one per seed)."""
-LANDED = (
-{rows},
-)
-"""LANDED[height][distance]: leaps that landed balanced, of TRIALS."""
-'''
-
-
-def _main(argv: list[str]) -> int:
-    """``python -m sim2d.experiments.leap_envelope RESULT.json [COMMAND]``: print the table
-    module for a ``--seeds`` run's JSON (its last line)."""
-    if not argv:
-        print(__doc__, file=sys.stderr)
-        return 2
-    with open(argv[0]) as f:
-        result = json.loads(f.read().strip().splitlines()[-1])
-    command = argv[1] if len(argv) > 1 else "hopper experiment leap-envelope --json"
-    sys.stdout.write(table_module(result, command))
-    return 0
-
-
 envelope = Experiment(
     "leap-envelope: landing rate of leaps over distance and height change (chapter 4)",
     add_arguments,
     run,
 )
-
-if __name__ == "__main__":
-    sys.exit(_main(sys.argv[1:]))
