@@ -381,11 +381,11 @@ class FootholdPlanner:
             detail = f": {p.reason}" if p.reason else ""
             vx = f", vx {p.vx:.2f}" if p.vx == p.vx else ""
             kind = " leap," if i == 0 and self.leap_first else ""
+            head = f"({i + 1}){kind} x {f.x:.2f} z {f.z:.2f} m, vz {p.vz:.2f}"
             lines.append(
-                f"({i + 1}){kind} x {f.x:.2f} z {f.z:.2f} m, vz {p.vz:.2f}{vx} m/s, "
-                f"scatter +-{SCATTER_SIGMAS * p.scatter:.2f} m, {verdict}{detail}"
+                f"{head}{vx} m/s, scatter +-{SCATTER_SIGMAS * p.scatter:.2f} m, {verdict}{detail}"
                 if p.scatter == p.scatter
-                else f"({i + 1}) x {f.x:.2f} z {f.z:.2f} m, vz {f.vz:.2f} m/s, {verdict}{detail}"
+                else f"{head} m/s, {verdict}{detail}"
             )
         if self._sent is not None and self._sent == self.queue:
             marker = f"Queue: {len(self.queue)} footholds, sent (plan {self._sent_seq})"

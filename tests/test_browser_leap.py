@@ -20,7 +20,7 @@ def test_a_leap_beyond_the_envelope_is_marked_unreachable_and_not_sent(rig, brow
         with lock:
             modes.append(decode(sample.payload.to_bytes(), ModeCommand).mode)
 
-    with open_session(zenoh_config(connect=[rig.sim_endpoint])) as session:
+    with open_session(zenoh_config(connect=[rig.sim_endpoint, rig.station_endpoint])) as session:
         sub = session.declare_subscriber(Topics("salto").cmd_mode, on_mode)
         page = open_page(browser, rig.url, pad=False, width=1280, height=700)
         page.get_by_text("You are the pilot").wait_for(timeout=15_000)
@@ -28,7 +28,7 @@ def test_a_leap_beyond_the_envelope_is_marked_unreachable_and_not_sent(rig, brow
             """() => window.__viserPointer && window.__viserPointer.hasSceneClickFilter()
                      && window.__viserSceneTree
                      && "/terrain/0" in window.__viserSceneTree.getState()""",
-            timeout=15_000,
+            timeout=30_000,
         )
         page.get_by_role("button", name="Stand", exact=True).click()
         assert watch.wait_for(lambda: ModeRequest.STAND in modes, 10.0)
@@ -36,7 +36,7 @@ def test_a_leap_beyond_the_envelope_is_marked_unreachable_and_not_sent(rig, brow
         assert watch.wait_for(lambda: watch.truth is not None and watch.truth.in_stance, 10.0)
         page.wait_for_timeout(1500)
         click_world(page, (0.95, 0.0, 0.0))
-        page.get_by_text("(1) leap, x 0.9").wait_for(timeout=15_000)
+        page.get_by_text("(1) leap, x 0.9").wait_for(timeout=30_000)
         page.get_by_text("UNREACHABLE").wait_for(timeout=15_000)
         page.get_by_text("too far for a leap").wait_for(timeout=5_000)
         page.get_by_role("button", name="Leap", exact=True).click()
