@@ -265,7 +265,7 @@ class FootholdPlanner:
             queue = self._sent if self._sent is not None else self.queue
             if not queue:
                 return ""
-            return refusal(self._start(), (queue[0].x, queue[0].z), LEAP_FIRMWARE)
+            return refusal(self._start(), (queue[0].x, queue[0].z), fw=LEAP_FIRMWARE)
 
     def mode(self, client_id: int, request: ModeRequest) -> None:
         if self._may_edit(client_id):
@@ -310,7 +310,7 @@ class FootholdPlanner:
             v_in = (0.0, 0.0)  # standing: the first hop would be a leap (mode Leap)
         for i, f in enumerate(self.queue):
             leap = self.leap_first and i == 0
-            why = refusal(prev, (f.x, f.z), LEAP_FIRMWARE) if leap else ""
+            why = refusal(prev, (f.x, f.z), fw=LEAP_FIRMWARE) if leap else ""
             if why:  # the robot would refuse it: unreachable, before anything is sent
                 nan = math.nan
                 self.plans.append(HopPlan(False, why, nan, f.vz, nan, nan, False, ()))

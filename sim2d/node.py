@@ -252,7 +252,7 @@ class SimNode:
             return type(decision)(False, previous, why)
         f = self._footholds[0]
         # The measured envelope, whoever asks: a leap beyond it is refused, not tried.
-        why = refusal(ctl.foot, (f.x, f.z), ctl.fw)
+        why = refusal(ctl.foot, (f.x, f.z), fw=ctl.fw)
         if why:
             self.supervisor.mode = previous
             return type(decision)(False, previous, f"leap refused: {why}")

@@ -76,6 +76,7 @@ def choose_leap(
     fw: FirmwareParams,
     foot: tuple[float, float],
     target: tuple[float, float],
+    *,
     limits: LeapLimits = LeapLimits(),
 ) -> LeapChoice:
     """The leap from the foot at ``foot`` to ``target`` (x, z, m) at the lowest liftoff vz
@@ -104,6 +105,8 @@ def choose_leap(
         if abs(theta_c) <= limits.lean_max:
             return LeapChoice(v, theta_c, a, flight)
         lean = theta_c
+    if not math.isfinite(lean):
+        raise ValueError(f"no leap reaches {target[0] - foot[0]:+.2f} m, {dz:+.2f} m up")
     raise ValueError(
         f"too far for a leap: {target[0] - foot[0]:+.2f} m needs a lean of {abs(lean):.3f} rad "
         f"at vz {limits.vz_max:.1f} m/s, more than the launch's {limits.lean_max:.3f} rad "
@@ -142,6 +145,7 @@ def landing_rate(dx: float, dz: float) -> float:
 def refusal(
     foot: tuple[float, float],
     target: tuple[float, float],
+    *,
     fw: FirmwareParams | None = None,
     limits: LeapLimits = LeapLimits(),
 ) -> str:
@@ -153,7 +157,7 @@ def refusal(
         if not all(math.isfinite(c) for c in v):
             return f"the {name} position is not a number"
     try:
-        choose_leap(fw, foot, target, limits)
+        choose_leap(fw, foot, target, limits=limits)
     except ValueError as e:
         return str(e)
     rate = landing_rate(dx, dz)

@@ -86,7 +86,7 @@ def leap_once(
     foot = ctl.foot
     target = (foot[0] + dx, sim.truth().foot_z + dz)
     try:
-        v_zc = choose_leap(ctl.fw, foot, target, limits).vz if vz is None else vz
+        v_zc = choose_leap(ctl.fw, foot, target, limits=limits).vz if vz is None else vz
         if not ctl.leap_to(target[0], target[1], v_zc):
             return out
     except ValueError:  # no vz within the limits; or (fixed vz) it cannot reach that high
