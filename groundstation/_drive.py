@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from groundstation._estop import EstopSender
 from groundstation._gamepad import (
     DriveCommand,
     InputError,
@@ -28,7 +29,7 @@ from groundstation._gamepad import (
 )
 from groundstation._lease import LeaseView
 from groundstation._link import RobotLink
-from robot_link import ModeRequest, VelocityCommand
+from robot_link import ModeCommand, ModeRequest, VelocityCommand
 
 RESEND_HZ = 20.0
 """Unchanged commands per second: well inside the robot's 0.3 s hold timeout."""
@@ -72,13 +73,15 @@ class Driver:
         link: RobotLink,
         lease: LeaseView,
         *,
-        send_mode: Callable[[int, ModeRequest], None] | None = None,
+        send_mode: Callable[[int, ModeRequest], ModeCommand | None] | None = None,
         on_action: Callable[[int, str], None] | None = None,
     ) -> None:
         self.link = link
         self.lease = lease
         self._send_mode = send_mode or (lambda _cid, request: link.send_mode(request))
         self._on_action = on_action
+        self.estop = EstopSender(lambda cid: self._send_mode(cid, ModeRequest.ESTOP))
+        """The pressed E-stop, re-sent until the robot says it is latched."""
         self._lock = threading.RLock()
         self._clients: dict[int, ClientInput] = {}
         self._active: DriveCommand | None = None
@@ -175,7 +178,8 @@ class Driver:
                     c.armed = c.frame_command is None
                     c.frame_command = None
                 self._apply(None)
-            self._send_mode(client_id, ModeRequest.ESTOP)
+            if not self.link.read_only:  # a replay: nothing to stop, nothing would confirm
+                self.estop.press(client_id)
         elif action == "clear_estop" and self.lease.is_pilot(client_id):
             self._send_mode(client_id, ModeRequest.CLEAR_ESTOP)
         elif action == "hop" and self.lease.is_pilot(client_id):
@@ -198,7 +202,10 @@ class Driver:
     # -- output ---------------------------------------------------------------------------
 
     def tick(self) -> None:
-        """Called by the station loop at >= RESEND_HZ: staleness and periodic resend."""
+        """Called by the station loop at >= RESEND_HZ: staleness, periodic resend, and the
+        E-stop re-sent until the robot says it is latched."""
+        link = self.link
+        self.estop.tick(link.state, link.last_ack, telemetry=link.telemetry)
         now = time.monotonic()
         with self._lock:
             pilot = self.lease.holder

@@ -4,20 +4,30 @@ from __future__ import annotations
 
 from flightlog import RecordStatus
 from groundstation._gamepad import BUTTON_DEADMAN, PRESSED
-from groundstation._link import LinkStatus
+from groundstation._link import QUALITY_WINDOW_S, LinkStatus
 from robot_link import Ack, LeaseChange, LeaseState, RobotState, Truth
 from robot_link.lease_link import since_text
 
 
-def link_lines(st: LinkStatus, state: RobotState | None, truth: Truth | None) -> list[str]:
-    """The link and robot lines (the same for every browser)."""
+def link_lines(
+    st: LinkStatus,
+    state: RobotState | None,
+    truth: Truth | None,
+    *,
+    estop_sends: int | None = None,
+) -> list[str]:
+    """The link and robot lines (the same for every browser). ``estop_sends``: E-stops sent
+    for one the robot has not yet said is latched (None: none pending)."""
     link = "**ALIVE**" if st.alive else "**LOST**"
     age = "never" if st.state_age_s is None else f"{st.state_age_s * 1000:.0f} ms"
+    if st.max_gap_s is not None:
+        age += f" (longest gap {st.max_gap_s * 1000:.0f} ms in {QUALITY_WINDOW_S:.0f} s)"
     lines = [
         f"Link: {link}",
         f"State age: {age}",
         f"State rate: {st.state_rate_hz:.0f} Hz",
         f"Lost: {st.lost}, bad: {st.bad_messages}",
+        round_trip_line(st),
     ]
     if not st.telemetry:
         lines.append("Telemetry: **none** (this robot's firmware streams none: commands only)")
@@ -44,10 +54,12 @@ def link_lines(st: LinkStatus, state: RobotState | None, truth: Truth | None) ->
             if rest > 0:
                 parts.append(f"other types x{rest}")
             lines.append(f"Ignored frames: {', '.join(parts)}")
+    if estop_sends is not None:  # LATCHED only once the robot says so (groundstation._estop)
+        lines.append(f"E-stop: **sent, waiting for the robot...** ({estop_sends}x)")
     if state is not None:
         lines += [
             f"Mode: {state.mode.name.lower()}, phase: {state.phase.name.lower()}",
-            f"E-stop: {'**LATCHED**' if state.estop else 'off'}",
+            *([] if estop_sends is not None else [estop_line(state)]),
             f"Hops: {state.hops}, x: {state.x:.2f} m, vx: {state.vx:.2f} m/s",
             f"Command: vx {state.cmd_vx:.2f}, vz {state.cmd_vz:.2f} m/s"
             + (" (**clamped**)" if state.clamped else ""),
@@ -55,6 +67,28 @@ def link_lines(st: LinkStatus, state: RobotState | None, truth: Truth | None) ->
     if truth is not None and truth.fallen:
         lines.append("Robot: **FALLEN** (press Hop to pick it up)")
     return lines
+
+
+def estop_line(state: RobotState) -> str:
+    return f"E-stop: {'**LATCHED**' if state.estop else 'off'}"
+
+
+def round_trip_line(st: LinkStatus) -> str:
+    """The command round trip (a velocity command sent -> the robot's state echoing it):
+    p50 and p99 over the last ``QUALITY_WINDOW_S``, and the radio's RSSI where it reports
+    one (``hopper xbee``)."""
+    rssi = ""
+    if st.radio is not None and st.radio.rssi_dbm:
+        rssi = f", RSSI {st.radio.rssi_dbm:.0f} dBm"
+    if st.rtt_p50_ms is None:
+        return (
+            f"Round trip: no command echoed in {QUALITY_WINDOW_S:.0f} s (timed while this "
+            f"station pilots){rssi}"
+        )
+    return (
+        f"Round trip: p50 {st.rtt_p50_ms:.0f} ms, p99 {st.rtt_p99_ms:.0f} ms "
+        f"({st.rtt_samples} commands in {QUALITY_WINDOW_S:.0f} s){rssi}"
+    )
 
 
 def recording_line(st: RecordStatus | None) -> str:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import collections
 import json
+import math
 import sys
 import threading
 import time
@@ -49,6 +50,64 @@ class LinkStatus:
     """The radio adapter's link statistics, if one published them in the last 2 s."""
     telemetry: bool = True
     """False: the robot's ``info`` says it streams no telemetry (salto1p firmware)."""
+    max_gap_s: float | None = None
+    """The longest wait between two RobotStates over the last ``QUALITY_WINDOW_S``, s (None:
+    fewer than two arrived): how stale the picture got."""
+    rtt_p50_ms: float | None = None
+    """Command round trip (a velocity command sent -> the first RobotState echoing its seq),
+    median over the last ``QUALITY_WINDOW_S``, ms (None: no command echoed there)."""
+    rtt_p99_ms: float | None = None
+    """The same, 99th percentile, ms."""
+    rtt_samples: int = 0
+    """Round trips timed over the last ``QUALITY_WINDOW_S``."""
+
+
+QUALITY_WINDOW_S = 10.0
+"""The HUD's link-quality figures (round trip, longest state gap) cover this long, s."""
+
+
+def percentile(sorted_values: Sequence[float], q: float) -> float:
+    """Nearest-rank percentile ``q`` (0..1) of an ascending, non-empty sequence."""
+    rank = max(1, math.ceil(q * len(sorted_values)))
+    return sorted_values[rank - 1]
+
+
+class _RoundTrips:
+    """Send times of this station's velocity commands, matched against the seq the robot
+    echoes in RobotState.cmd_seq. Both ends are this station's monotonic clock, so no clock
+    has to agree with the robot's. Thread-safe (commands and states come on other threads)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._sent: collections.OrderedDict[int, float] = collections.OrderedDict()
+        self._samples: collections.deque[tuple[float, float]] = collections.deque()
+        self._echoed = 0
+
+    def sent(self, seq: int, t: float) -> None:
+        with self._lock:
+            self._sent[seq] = t
+            while len(self._sent) > 512:  # never echoed (superseded, or not the pilot's)
+                self._sent.popitem(last=False)
+
+    def echoed(self, seq: int, t: float) -> None:
+        """A RobotState arrived at ``t`` with cmd_seq ``seq``: the first one times it."""
+        if seq == self._echoed:
+            return
+        with self._lock:
+            self._echoed = seq
+            sent = self._sent.pop(seq, None)
+            if sent is None:
+                return
+            while self._sent and next(iter(self._sent)) < seq:  # older ones never will be
+                self._sent.popitem(last=False)
+            self._samples.append((t, (t - sent) * 1000.0))
+
+    def window(self, now: float) -> list[float]:
+        """The round trips (ms) of the last ``QUALITY_WINDOW_S``, ascending."""
+        with self._lock:
+            while self._samples and now - self._samples[0][0] > QUALITY_WINDOW_S:
+                self._samples.popleft()
+            return sorted(ms for _, ms in self._samples)
 
 
 class RobotLink:
@@ -76,6 +135,8 @@ class RobotLink:
         self._state_arrival = 0.0
         self._truth_arrival = 0.0
         self._arrivals: collections.deque[float] = collections.deque(maxlen=1000)
+        self._gaps: collections.deque[tuple[float, float]] = collections.deque(maxlen=4000)
+        self.round_trips = _RoundTrips()
         self._lock = threading.Lock()
         # Commands go out from several threads (viser's event loop for gamepad frames, the
         # GUI thread pool, the station loop): one lock keeps seq in the order of the puts,
@@ -120,9 +181,12 @@ class RobotLink:
             prev = self.state
             if prev is not None and msg.seq > prev.seq + 1:
                 self.lost += msg.seq - prev.seq - 1
+            if prev is not None:
+                self._gaps.append((now, now - self._state_arrival))
             self.state = msg
             self._state_arrival = now
             self._arrivals.append(now)
+        self.round_trips.echoed(msg.cmd_seq, now)
         self._notify("state", msg)
 
     def _on_radio(self, sample: zenoh.Sample) -> None:
@@ -167,11 +231,30 @@ class RobotLink:
         with self._lock:
             age = now - self._state_arrival if self.state is not None else None
             rate = sum(1 for a in self._arrivals if now - a <= 1.0)
+            gaps = [g for t, g in self._gaps if now - t <= QUALITY_WINDOW_S]
+        if age is not None and gaps:
+            gaps.append(age)  # a stall still going on counts too
         radio = self.radio if now - self._radio_arrival <= 2.0 else None
-        telemetry = not (self.info is not None and self.info.get("telemetry") is False)
+        telemetry = self.telemetry
+        rtts = self.round_trips.window(now)
         return LinkStatus(
-            self.alive, age, float(rate), self.lost, self.bad_messages, radio, telemetry
+            self.alive,
+            age,
+            float(rate),
+            self.lost,
+            self.bad_messages,
+            radio,
+            telemetry,
+            max_gap_s=max(gaps) if gaps else None,
+            rtt_p50_ms=percentile(rtts, 0.5) if rtts else None,
+            rtt_p99_ms=percentile(rtts, 0.99) if rtts else None,
+            rtt_samples=len(rtts),
         )
+
+    @property
+    def telemetry(self) -> bool:
+        """False when the robot's ``info`` says it streams no telemetry (salto1p firmware)."""
+        return not (self.info is not None and self.info.get("telemetry") is False)
 
     def fresh_truth(self, max_age_s: float = 0.5) -> Truth | None:
         """The newest Truth if it is recent (simulator only), else None."""
@@ -234,6 +317,7 @@ class RobotLink:
                 sender=sender,
             )
             self._put(self._pub_velocity, cmd)
+            self.round_trips.sent(cmd.seq, time.monotonic())
         return cmd
 
     def send_mode(self, mode: ModeRequest, *, lease: int = 0, sender: str = "") -> ModeCommand:

@@ -30,7 +30,7 @@ from groundstation._planner import FootholdPlanner
 from groundstation._replay import ReplayControls
 from groundstation._scene import RobotPose, RobotScene
 from groundstation._trace import StationTrace
-from robot_link import ModeRequest
+from robot_link import ModeCommand, ModeRequest
 
 DRIVE_TICK_HZ = 25.0
 """Station-side staleness checks and command resends per second."""
@@ -177,14 +177,15 @@ class GroundStation:
 
     # -- commands -------------------------------------------------------------------------
 
-    def send_mode(self, client_id: int, request: ModeRequest) -> None:
+    def send_mode(self, client_id: int, request: ModeRequest) -> ModeCommand | None:
         """A mode request from a browser's panel; only the pilot's go out (E-stop: anyone)."""
         if request is not ModeRequest.ESTOP and not self.lease.is_pilot(client_id):
-            return
+            return None
         cmd = self.link.send_mode(request, **self.lease.credentials(client_id))
         self._mode_requests[cmd.seq] = request.name.lower()
         if len(self._mode_requests) > 64:
             self._mode_requests.pop(next(iter(self._mode_requests)))
+        return cmd
 
     def _notify(self, client_id: int, title: str, body: str) -> None:
         with self._panels_lock:
@@ -258,7 +259,9 @@ class GroundStation:
             self.footholds.refresh()  # the first foothold becomes a leap once the robot stands
         state = self.link.state
         truth = self.link.fresh_truth()
-        lines = _hud.link_lines(self.link.status(), state, truth)
+        lines = _hud.link_lines(
+            self.link.status(), state, truth, estop_sends=self.driver.estop.pending_sends
+        )
         lines += _hud.lease_lines(self.lease.state)
         lines.append(_hud.recording_line(self.recording() if self.recording else None))
         status = "  \n".join(lines)

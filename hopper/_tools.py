@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import itertools
 import json
 import math
@@ -300,6 +301,10 @@ def _publish(
 
 ACK_WAIT_S = 2.0
 """How long ``hopper pub`` waits for the robot's Ack of a mode command, s."""
+ESTOP_WAIT_S = 10.0
+"""How long ``hopper pub`` keeps re-sending an unacknowledged E-stop, s."""
+ESTOP_RESEND_S = 0.2
+"""An unacknowledged E-stop goes out again this often, s."""
 
 
 def _robot_key(key: str, suffix: str) -> str:
@@ -321,22 +326,36 @@ def _put_and_print_ack(
         answers, whom, what = Answered.MODE, msg.sender, msg.mode.name.lower()
     else:
         answers, whom, what = Answered.LEASE, msg.client, f"lease {msg.action.name.lower()}"
+    # An E-stop goes out again every ESTOP_RESEND_S until the robot acknowledges one (a put
+    # can be lost while a session re-opens through a router); other commands go once.
+    estop = isinstance(msg, ModeCommand) and msg.mode is ModeRequest.ESTOP
+    wait_s = ESTOP_WAIT_S if estop else ACK_WAIT_S
+    sent = {msg.seq}
     try:
         pub.put(encode(msg))
-        deadline = time.monotonic() + ACK_WAIT_S
+        deadline = time.monotonic() + wait_s
+        next_send = time.monotonic() + ESTOP_RESEND_S
         while (remaining := deadline - time.monotonic()) > 0:
+            if estop and time.monotonic() >= next_send:
+                msg = dataclasses.replace(msg, seq=msg.seq + 1, t_sent=time.time())
+                pub.put(encode(msg))
+                sent.add(msg.seq)
+                next_send = time.monotonic() + ESTOP_RESEND_S
             try:
-                ack = decode(acks.get(timeout=remaining))
+                wait = min(remaining, ESTOP_RESEND_S) if estop else remaining
+                ack = decode(acks.get(timeout=wait))
             except queue.Empty:
-                break
+                continue
             except DecodeError:
                 continue
             if (
                 isinstance(ack, Ack)
-                and ack.command_seq == msg.seq
+                and ack.command_seq in sent
                 and ack.answers is answers
                 and ack.client == whom
             ):
+                if estop and len(sent) > 1:
+                    print(f"hopper pub: e-stop sent {len(sent)} times", file=sys.stderr)
                 verdict = "accepted" if ack.accepted else "refused"
                 reason = f" ({ack.reason})" if ack.reason else ""
                 print(
@@ -346,7 +365,8 @@ def _put_and_print_ack(
                 return 0 if ack.accepted else 1
     finally:
         sub.undeclare()
-    return _fail("pub", f"no Ack from the robot in {ACK_WAIT_S:g} s (is it running?)", code=1)
+    tries = f" ({len(sent)} sent)" if estop else ""
+    return _fail("pub", f"no Ack from the robot in {wait_s:g} s{tries} (is it running?)", code=1)
 
 
 def _robot_limits(session: zenoh.Session, key: str) -> dict[str, float]:

@@ -92,7 +92,7 @@ class Phase(enum.IntEnum):
 @message(type_id=1, topic="state")
 @dataclass(frozen=True, kw_only=True, slots=True)
 class RobotState:
-    """Estimator state, robot -> station at 100-200 Hz. 62 bytes encoded."""
+    """Estimator state, robot -> station at 100-200 Hz. 66 bytes encoded."""
 
     seq: int = wire("u32", doc="message counter, +1 per message; gaps are losses", default=0)
     t: float = wire("f64", unit="s", doc="robot clock", default=0.0)
@@ -111,6 +111,12 @@ class RobotState:
     clamped: bool = wire("bool", doc="the last command was clamped to limits", default=False)
     estop: bool = wire("bool", doc="E-stop latched", default=False)
     hops: int = wire("u32", doc="touchdowns since start", default=0)
+    cmd_seq: int = wire(
+        "u32",
+        doc="seq of the newest velocity command the robot side accepted (0: none), echoed so "
+        "the sender can time the command round trip",
+        default=0,
+    )
 
 
 @message(type_id=2, topic="hop")

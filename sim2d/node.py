@@ -295,6 +295,7 @@ class SimNode:
             clamped=self._setpoint_clamped,
             estop=sup.estop,
             hops=est.hops,
+            cmd_seq=sup.echo_seq,
         )
         self._pub_state.put(encode(state))
         self._pub_truth.put(

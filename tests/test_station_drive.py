@@ -11,7 +11,7 @@ import pytest
 
 from groundstation._drive import STALE_S, Driver
 from groundstation._gamepad import InputError
-from robot_link import ModeRequest
+from robot_link import ModeCommand, ModeRequest, RobotState
 
 
 class LocalLease:
@@ -60,12 +60,17 @@ class LocalLease:
 
 class RecordingLink:
     info = {"planar": True, "limits": {"vx_max": 1.5, "vz_min": 1.9, "vz_max": 4.4}}
+    read_only = False
+    telemetry = True
 
     def __init__(self) -> None:
         self.velocity: list[tuple[float, float]] = []
         self.modes: list[ModeRequest] = []
         self.tokens: list[int] = []
         """The lease token each velocity command carried."""
+        self.state: RobotState | None = None
+        """The robot's newest state, as a test sets it."""
+        self.last_ack = None
 
     def send_velocity(self, vx, vz, *, vy=0.0, yaw_rate=0.0, lease=0, sender=""):
         self.velocity.append((vx, vz))
@@ -73,6 +78,7 @@ class RecordingLink:
 
     def send_mode(self, mode, *, lease=0, sender=""):
         self.modes.append(mode)
+        return ModeCommand(seq=len(self.modes), mode=mode, lease=lease, sender=sender)
 
 
 def pad(vx_axis=0.0, held=(), t_ms=None):
@@ -162,6 +168,35 @@ def test_estop_from_a_watcher_clear_only_from_the_pilot(rig):
     for t in (0, 1100):  # ... and by the pilot: cleared
         drv.on_frame(1, pad(held=[9], t_ms=t))
     assert link.modes == [ModeRequest.ESTOP, ModeRequest.CLEAR_ESTOP]
+
+
+def test_an_estop_is_resent_until_the_robot_state_says_latched(rig):
+    # A lost E-stop (link cut, session re-opening) must not be left at one try: the driver
+    # sends it again every RESEND_S until the robot's own state says it is latched.
+    link, lease, drv = rig
+    link.state = RobotState(seq=1, estop=False)
+    drv.action(2, "estop")  # a watcher
+    assert link.modes == [ModeRequest.ESTOP] and drv.estop.pending_sends == 1
+    deadline = time.monotonic() + 0.75
+    while time.monotonic() < deadline:
+        drv.tick()
+        time.sleep(0.02)
+    assert len(link.modes) >= 3 and set(link.modes) == {ModeRequest.ESTOP}  # resent
+    assert drv.estop.pending
+    link.state = RobotState(seq=2, estop=True)  # the robot says so
+    drv.tick()
+    assert not drv.estop.pending and drv.estop.pending_sends is None
+    n = len(link.modes)
+    time.sleep(0.3)
+    drv.tick()
+    assert len(link.modes) == n  # confirmed: no more re-sends
+
+
+def test_a_replay_gets_no_pending_estop(rig):
+    link, lease, drv = rig
+    link.read_only = True
+    drv.action(1, "estop")
+    assert link.modes == [] and not drv.estop.pending
 
 
 def test_on_screen_drive_is_the_fallback(rig):

@@ -87,6 +87,9 @@ class Supervisor:
     estop: bool = False
     dropped_stale: int = 0
     """Velocity commands dropped for being too old or out of order."""
+    echo_seq: int = 0
+    """Seq of the newest velocity command taken (RobotState.cmd_seq: the sender's round
+    trip)."""
     _last_sent: float = -math.inf
     _last_arrival: float = -math.inf
     _vx: float = 0.0
@@ -142,6 +145,7 @@ class Supervisor:
         self._vx, self._vz = vx, vz
         self._last_sent = cmd.t_sent
         self._last_arrival = now
+        self.echo_seq = cmd.seq
         return True
 
     def setpoint(self, now: float) -> VelocitySetpoint:

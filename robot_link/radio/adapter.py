@@ -250,6 +250,9 @@ class XBeeAdapter:
         self._pending_req: dict[int, ModeRequest] = {}
         self._mode_seq = 0
         self._sent_at: dict[int, float] = {}
+        self._echo_of: dict[int, int] = {}
+        """Setpoints seq -> seq of the velocity command in force when they were sent."""
+        self._cmd_seq = 0
         self.last_telemetry = -1e9
         self.last_tel_seq: int | None = None
         self.lost_frames = 0
@@ -384,6 +387,7 @@ class XBeeAdapter:
         sent = self._sent_at.get(int(f["setpoint_seq"]))
         if sent is not None:
             self.rtt_ms = (now - sent) * 1e3
+        self._cmd_seq = self._echo_of.get(int(f["setpoint_seq"]), self._cmd_seq)
         self.robot_estop = bool(int(f["flags"]) & 1)
         self.planner.on_telemetry(f)
         brain = self.planner.brain
@@ -408,6 +412,7 @@ class XBeeAdapter:
                     clamped=self._clamped,
                     estop=self.robot_estop,
                     hops=int(f["hops"]),
+                    cmd_seq=self._cmd_seq,
                 )
             )
         )
@@ -461,9 +466,13 @@ class XBeeAdapter:
         mode = Mode.HOP if self.planner.hopping else Mode.STAND
         seq = self._next("setpoints") % 65536
         self._sent_at[seq] = time.monotonic()
+        # the velocity command behind these setpoints: echoed in RobotState.cmd_seq once the
+        # robot's telemetry says it applied them (the round trip includes the radio)
+        self._echo_of[seq] = self.supervisor.echo_seq
         if len(self._sent_at) > 200:
             for k in sorted(self._sent_at)[:100]:
                 self._sent_at.pop(k, None)
+                self._echo_of.pop(k, None)
         self.link.write(
             encode_radio(SETPOINTS, self.planner.setpoints(seq, int(mode)), saturate=True)
         )
