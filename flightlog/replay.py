@@ -2,7 +2,8 @@
 
 It republishes the robot-to-station keys of the log (state, truth, hop, ack, link; never
 ``cmd/*``, nor the pilot lease: no ``lease`` state and no Ack of a lease request, since a
-recording grants nobody the lease) in the catalogue's binary form at their recorded pace
+recording grants nobody the lease; who held it at the replayed time goes in the status as
+``pilot`` instead) in the catalogue's binary form at their recorded pace
 (log-time spacing / speed), holds the liveliness token ``hopper/{robot}/alive`` and answers
 ``hopper/{robot}/info`` with the recorded description marked ``"kind": "replay"``, so the
 station and ``hopper echo`` see it like a live robot. It takes no commands.
@@ -17,7 +18,9 @@ Its own keys are JSON and sit outside ``hopper/{robot}/**`` (so a recorder or an
   error reply ``{"error": "..."}``. A seek publishes at once the newest state, truth and link
   message at or before that time (playing or paused), then playback goes on from there.
 * ``hopper-replay/{robot}/status``: JSON published at ``STATUS_HZ`` and after each command:
-  ``{"t": s, "duration": s, "playing": bool, "speed": x, "loop": bool, "file": name}``.
+  ``{"t": s, "duration": s, "playing": bool, "speed": x, "loop": bool, "file": name,
+  "pilot": name}``: ``pilot`` is the recorded lease holder's name at ``t`` (``""``: nobody
+  held it; ``null``: the log has no lease record, e.g. it was recorded before protocol 3).
 
 At the end of the log it starts again with ``--loop``; else it pauses there (still up, so the
 station can seek back; ``play`` then starts from the beginning).
@@ -42,6 +45,7 @@ import zenoh
 from robot_link import (
     Ack,
     HopEvent,
+    LeaseState,
     LinkStats,
     MessageError,
     RobotState,
@@ -56,7 +60,9 @@ from robot_link import (
 
 REPLAYED = (RobotState, Truth, HopEvent, Ack, LinkStats)
 """The message types a replay republishes: what a robot side sends (no commands)."""
-HELD = (RobotState, Truth, LinkStats)
+READ_ONLY = (LeaseState,)
+"""Read from the log as it plays, never republished: the recorded pilot goes in the status."""
+HELD = (RobotState, Truth, LinkStats, LeaseState)
 """After a seek, the newest message of each of these at or before the new time goes out at
 once, so a paused replay shows the robot where the log had it."""
 HELD_WINDOW_S = 2.0
@@ -177,7 +183,7 @@ class FlightLog:
                         raise LogError(f"{path}: its {topics.info} message is not JSON") from None
                     break
             replayed = {k: n for k, n in counts.items() if _replayed_type(k) is not None}
-            if not replayed:
+            if not any(_replayed_type(k) in REPLAYED for k in replayed):
                 raise LogError(f"{path}: no robot telemetry (state, truth, hop, ack, link) in it")
             if start_ns is None or end_ns is None:
                 raise LogError(f"{path}: no messages")
@@ -232,7 +238,7 @@ def _replayed_type(key: str) -> type | None:
         cls = message_type_for_key(key)
     except MessageError:
         return None
-    return cls if cls in REPLAYED else None
+    return cls if cls in REPLAYED or cls in READ_ONLY else None
 
 
 def replay_info(log: FlightLog) -> dict[str, Any]:
@@ -326,8 +332,14 @@ class Replayer:
         self._info = json.dumps(replay_info(log)).encode()
         self._stop = threading.Event()
         self._commands: queue.SimpleQueue[_Pending] = queue.SimpleQueue()
-        self._pubs = {k: session.declare_publisher(k) for k in log.keys}
         self._types = {k: _replayed_type(k) for k in log.keys}
+        self._pubs = {
+            k: session.declare_publisher(k) for k in log.keys if self._types[k] in REPLAYED
+        }
+        has_lease = any(t in READ_ONLY for t in self._types.values())
+        self.pilot: str | None = "" if has_lease else None
+        """The recorded lease holder's name at the replayed time ("": nobody; None: the log
+        has no lease record). A seek keeps it until a recorded LeaseState (2 Hz) says."""
         self._status_pub = session.declare_publisher(status_key(log.robot))
         self._pos_ns = log.start_ns  # log time reached (paused: where it stands)
         self._anchor_wall = time.monotonic()
@@ -370,6 +382,7 @@ class Replayer:
             "speed": self.speed,
             "loop": self.loop,
             "file": self.log.path.name,
+            "pilot": self.pilot,
         }
 
     def _position(self) -> int:
@@ -416,6 +429,9 @@ class Replayer:
             if self._types[key] is Ack and fields.get("answers") == "lease":
                 return  # a recorded lease grant must not look like one to a live client
             msg = from_json_dict(self._types[key], fields)
+            if isinstance(msg, LeaseState):  # who piloted then: the status says it
+                self.pilot = msg.holder_name if msg.holder else ""
+                return
             self._pubs[key].put(encode(msg))
         except (ValueError, MessageError) as exc:
             self.bad += 1
@@ -530,7 +546,8 @@ def run_replay(args: argparse.Namespace) -> int:
             return fail(str(exc))
         print(
             f"Replay: {log.path.name}, robot {log.robot!r}, {log.duration_s:.1f} s "
-            f"({', '.join(k.split('/', 2)[2] for k in log.keys)}), speed {args.speed:g}, "
+            f"({', '.join(k.split('/', 2)[2] for k in log.keys if _replayed_type(k) in REPLAYED)})"
+            f", speed {args.speed:g}, "
             f"listening on {args.listen or 'tcp/127.0.0.1:7447'}",
             flush=True,
         )

@@ -212,6 +212,17 @@ class ReplayControls:
             return None
         return "Replay: this page commands nothing (pad, keys and buttons are off)"
 
+    def pilot_line(self) -> str | None:
+        """The HUD's pilot line while replaying (None: not a replay): nobody pilots a replay;
+        who did at the replayed time, from the log (the replayer's status)."""
+        if not self.active:
+            return None
+        status = self.status or {}
+        recorded = status.get("pilot")
+        if not isinstance(recorded, str):
+            return "Pilot: none (a replay has no pilot; this log has no lease record)"
+        return f"Pilot: none (a replay); in the recording: {recorded or 'nobody'}"
+
     def update(self, panels: list[ClientPanel]) -> None:
         """Show or drop the replay panels, disable or re-enable the command controls, and
         follow the status. Called by the station loop a few times a second."""

@@ -262,7 +262,8 @@ class GroundStation:
         lines = _hud.link_lines(
             self.link.status(), state, truth, estop_sends=self.driver.estop.pending_sends
         )
-        lines += _hud.lease_lines(self.lease.state)
+        replay_pilot = self.replay.pilot_line()  # a replay: the recorded pilot, not "unknown"
+        lines += [replay_pilot] if replay_pilot else _hud.lease_lines(self.lease.state)
         lines.append(_hud.recording_line(self.recording() if self.recording else None))
         status = "  \n".join(lines)
         ack = self.link.last_ack

@@ -264,7 +264,7 @@ def test_info_says_replay_and_control_pauses_seeks_speeds_and_loops(
 
 
 def test_the_replay_keys_stay_outside_the_robots_keys_and_no_command_is_replayed(
-    tmp_path, replay_of
+    tmp_path, replay_of, control_of
 ):
     """A log that holds commands and the pilot lease too: only the robot's telemetry and
     the answers to mode commands come back (no command, no lease state, no lease grant);
@@ -292,6 +292,9 @@ def test_the_replay_keys_stay_outside_the_robots_keys_and_no_command_is_replayed
         w.finish(end_ns=t0 + 3_000_000_000)
     replay = replay_of(path, "--loop")
     assert "(ack, state)" in replay.banner
+    # The recorded pilot is not republished as a lease, but the status names it.
+    ok, status = control_of(replay.endpoint).command({"cmd": "status"})
+    assert ok and status["pilot"] == "a station", status
     echo = subprocess.Popen(
         [*HOPPER, "echo", "hopper/salto/**", "--count", "60", "--timeout", "15"]
         + ["--connect", replay.endpoint],
@@ -348,7 +351,6 @@ def test_the_station_shows_a_replay_commands_nothing_and_its_scrubber_moves_the_
     replay_of,
     control_of,
     browser,  # noqa: F811
-    tmp_path,
 ):
     log = flight_log
     replay = replay_of(log.path, "--loop")
@@ -358,8 +360,7 @@ def test_the_station_shows_a_replay_commands_nothing_and_its_scrubber_moves_the_
         + ["--listen", st_ep, "--no-record"],
         stdout=subprocess.PIPE,
         text=True,
-        cwd=tmp_path,
-    )
+    )  # from this checkout (a cwd elsewhere would import the installed hopper)
     commands: list[str] = []
     try:
         line = next(x for x in station.stdout if x.startswith("Ground station: "))
@@ -377,6 +378,10 @@ def test_the_station_shows_a_replay_commands_nothing_and_its_scrubber_moves_the_
             assert banner.inner_text().startswith("REPLAY")
             assert "flight.mcap" in banner.inner_text()
             page.get_by_text("Replay: a recording plays").wait_for(timeout=5_000)
+            # Nobody pilots a replay; the HUD names who did in the recording (hopper pub).
+            page.get_by_text("Pilot: none (a replay); in the recording: pub@").wait_for(
+                timeout=15_000
+            )
             for name in ("E-STOP", "Clear E-stop", "Stand", "Hop", "Land", "Send footholds"):
                 assert page.get_by_role("button", name=name, exact=True).is_disabled(), name
             assert page.get_by_label("Drive", exact=True).is_disabled()
