@@ -186,6 +186,10 @@ def test_state_at_100_hz_and_the_robot_follows_vx(link):
     lease.close()
     assert link.truths[-1].x - x0 > 0.8
     assert link.states[-1][1].cmd_vx == pytest.approx(0.5)
+    # the states echo the newest velocity command behind the setpoints the robot applied
+    # (RobotState.cmd_seq, mapped back from TELEMETRY.setpoint_seq): the station's round trip
+    echoes = [s.cmd_seq for _, s in link.states[-200:]]
+    assert echoes == sorted(echoes) and 60 <= echoes[-1] <= 80, echoes[-20:]
     stats = link.links[-1]
     assert stats.connected and stats.alive and stats.rtt_ms < 150
     assert stats.bytes_per_s > 3000  # the downlink carries the 125 Hz telemetry
