@@ -205,7 +205,12 @@ class Driver:
         """Called by the station loop at >= RESEND_HZ: staleness, periodic resend, and the
         E-stop re-sent until the robot says it is latched."""
         link = self.link
-        self.estop.tick(link.state, link.last_ack, telemetry=link.telemetry)
+        self.estop.tick(
+            link.state,
+            link.last_ack,
+            telemetry=link.telemetry,
+            state_arrival=link.state_arrival,
+        )
         now = time.monotonic()
         with self._lock:
             pilot = self.lease.holder

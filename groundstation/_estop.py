@@ -11,6 +11,7 @@ waiting for the robot..." and never "LATCHED" (docs/architecture.md, "Safety rul
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -60,12 +61,23 @@ class EstopSender:
             self._client = client_id
             self._send_now()
 
-    def tick(self, state: RobotState | None, ack: Ack | None, *, telemetry: bool) -> None:
+    def tick(
+        self,
+        state: RobotState | None,
+        ack: Ack | None,
+        *,
+        telemetry: bool,
+        state_arrival: float = math.inf,
+    ) -> None:
         """From the station's loop: confirm from the robot's newest state (or Ack, for a robot
-        without telemetry), else re-send when due."""
+        without telemetry), else re-send when due. ``state_arrival``: when that state
+        arrived (time.monotonic()); one from before the press does not count (it may predate
+        a clear still on its way)."""
         with self._lock:
             if self._pending_since is None:
                 return
+            if telemetry and state_arrival < self._pending_since:
+                state = None
             if self._confirmed(state, ack, telemetry):
                 self.confirmed_after_s = time.monotonic() - self._pending_since
                 self._pending_since = None

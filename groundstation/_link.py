@@ -252,6 +252,11 @@ class RobotLink:
         )
 
     @property
+    def state_arrival(self) -> float:
+        """time.monotonic() when the newest RobotState arrived (-inf: none yet)."""
+        return self._state_arrival if self.state is not None else -math.inf
+
+    @property
     def telemetry(self) -> bool:
         """False when the robot's ``info`` says it streams no telemetry (salto1p firmware)."""
         return not (self.info is not None and self.info.get("telemetry") is False)

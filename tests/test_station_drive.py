@@ -5,6 +5,7 @@ staleness, re-arming after a takeover, E-stop from anyone. The robot's lease is 
 from __future__ import annotations
 
 import json
+import math
 import time
 
 import pytest
@@ -68,9 +69,18 @@ class RecordingLink:
         self.modes: list[ModeRequest] = []
         self.tokens: list[int] = []
         """The lease token each velocity command carried."""
-        self.state: RobotState | None = None
-        """The robot's newest state, as a test sets it."""
+        self._state: RobotState | None = None
+        self.state_arrival = -math.inf
         self.last_ack = None
+
+    @property
+    def state(self) -> RobotState | None:
+        """The robot's newest state, as a test sets it (arriving now)."""
+        return self._state
+
+    @state.setter
+    def state(self, value: RobotState | None) -> None:
+        self._state, self.state_arrival = value, time.monotonic()
 
     def send_velocity(self, vx, vz, *, vy=0.0, yaw_rate=0.0, lease=0, sender=""):
         self.velocity.append((vx, vz))
@@ -183,7 +193,12 @@ def test_an_estop_is_resent_until_the_robot_state_says_latched(rig):
         time.sleep(0.02)
     assert len(link.modes) >= 3 and set(link.modes) == {ModeRequest.ESTOP}  # resent
     assert drv.estop.pending
-    link.state = RobotState(seq=2, estop=True)  # the robot says so
+    stale = link.state_arrival
+    link.state = RobotState(seq=2, estop=True)
+    link.state_arrival = stale  # a latched state from before the press does not count
+    drv.tick()
+    assert drv.estop.pending
+    link.state = RobotState(seq=3, estop=True)  # the robot says so, after the press
     drv.tick()
     assert not drv.estop.pending and drv.estop.pending_sends is None
     n = len(link.modes)
