@@ -3,8 +3,10 @@
 - :func:`surfaces` turns the terrain of ``hopper/{robot}/info`` into standable tops at time
   ``t`` (moving platforms offset along their path, ``robot_link.terrain_path``);
 - :func:`pick` intersects a click ray with the terrain solids as the station draws them at
-  time ``t`` (extruded over ``y`` in +-``depth`` / 2) and returns the top surface point it
-  lands on, snapped to the robot's plane (y = 0) for a planar robot;
+  time ``t`` (extruded over ``y`` in +-``depth`` / 2; the ground too: a strip of
+  ``GROUND_THICKNESS`` over ``GROUND_X``, not an infinite plane) and returns the top surface
+  point it lands on; for a planar robot, the point of that top in the robot's plane (y = 0)
+  under the cursor;
 - :func:`plan_hop` checks one hop between footholds: the flight, the takeoff limits, the
   friction cone, and the expected landing scatter from the thesis' sensitivity analysis
   (section 2.3, Fig. 2.7A: the liftoff horizontal velocity error is ~ sensitivity x touchdown
@@ -42,6 +44,10 @@ FRICTION_MU = 1.0
 """Foot-terrain Coulomb friction assumed when info gives none (the simulator's default)."""
 DEPTH = 0.4
 """m along y of the drawn terrain (``_scene.TERRAIN_DEPTH``)."""
+GROUND_THICKNESS = 0.02
+"""m: the ground is drawn (and picked) as a strip this thick under its top."""
+GROUND_X = (-20.0, 20.0)
+"""m: the ground's x range when info gives none (drawn and picked the same)."""
 _FIRMWARE = FirmwareParams()
 """The robot's fast-layer parameters a leap is planned with (the simulated robot's)."""
 
@@ -83,7 +89,8 @@ class Solid:
 def surfaces(terrain: list, t: float = 0.0) -> tuple[list[Surface], list[Solid]]:
     """Tops of the standable pieces of an info terrain list, and the solids under them.
 
-    The ground is one infinite surface; boxes, foam and platforms are blocks, a moving
+    The ground is a strip over its x range (``GROUND_X`` by default); boxes, foam and
+    platforms are blocks too, a moving
     platform where it is at robot/simulation time ``t`` (s; the geometry in info is its t = 0
     pose). Unknown kinds and targets (marks on the floor) add no surface."""
     tops: list[Surface] = []
@@ -95,8 +102,10 @@ def surfaces(terrain: list, t: float = 0.0) -> tuple[list[Surface], list[Solid]]
             kind = p.get("kind")
             if kind == "ground":
                 z = float(p.get("z", 0.0))
-                x0, x1 = float(p.get("x_min", -math.inf)), float(p.get("x_max", math.inf))
-                tops.append(Surface("ground", x0, x1, z, z, i))
+                x0, x1 = float(p.get("x_min", GROUND_X[0])), float(p.get("x_max", GROUND_X[1]))
+                s = Surface("ground", x0, x1, z, z, i)
+                tops.append(s)
+                solids.append(Solid(s, z - GROUND_THICKNESS))
             elif kind == "box":
                 x0, x1, z0 = float(p["x_min"]), float(p["x_max"]), float(p["z_top"])
                 z1 = float(p.get("z_top_at_x_max", z0))
@@ -141,7 +150,7 @@ def _ray_top(o, d, s: Surface, half_depth: float) -> float | None:
     x, y = o[0] + t * d[0], o[1] + t * d[1]
     if not (s.x0 - 1e-9 <= x <= s.x1 + 1e-9):
         return None
-    if s.kind != "ground" and abs(y) > half_depth:
+    if abs(y) > half_depth:
         return None
     return t
 
@@ -182,11 +191,15 @@ def pick(
     depth: float = DEPTH,
     t: float = 0.0,
 ) -> Pick | None:
-    """The terrain top a click ray lands on, or None (sky, or the end face of a block).
+    """The terrain top a click ray lands on, or None (nothing there: sky, empty space beside
+    or below the terrain, or the end face of a block, a wall).
 
-    A ray that meets the front or back face of a block first means the operator clicked the
-    block seen from the side: the foothold is its top above that x. A planar robot's
-    foothold is snapped to y = 0 (its plane), keeping x and the top's height there.
+    A ray that meets the front or back face of a block (the ground strip included) first
+    means the operator clicked the block seen from the side: the foothold is on its top. A
+    planar robot's foothold is in its plane (y = 0) at the x where the ray crosses that plane,
+    so that it is drawn under the cursor, not beside it (the top's near edge is nearer the
+    camera than the plane: its x there is off by the perspective), clamped to the top's x
+    range, at the top's height there; a 3D robot's is where the ray meets the top.
 
     ``t`` (s) is the robot/simulation time of the terrain as drawn: moving platforms are
     where the station shows them then (``RobotScene.terrain_t``)."""
@@ -212,6 +225,8 @@ def pick(
     if not usable:
         return None  # the end face of a block: a wall, not a foothold
     x, y = origin[0] + r * d[0], origin[1] + r * d[1]
+    if planar and abs(d[1]) > 1e-9 and -origin[1] / d[1] > 0:
+        x = origin[0] - origin[1] / d[1] * d[0]  # where the ray crosses the robot's plane
     x = min(max(x, s.x0), s.x1)
     return Pick(x, 0.0 if planar else y, s.z_at(x), s)
 

@@ -185,7 +185,11 @@ class FootholdPlanner:
                 t=t,
             )
         if hit is None:
-            self._notify(event.client_id, "No foothold there", "Click on a terrain top.")
+            self._notify(
+                event.client_id,
+                "No surface there",
+                "Click on a terrain top: the ground, a box, the foam or a board.",
+            )
             return
 
         def add(q: list[QueuedFoothold]) -> bool:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
+from groundstation._footholds import DEPTH, GROUND_THICKNESS, GROUND_X
 from robot_link.terrain_path import platform_offset
 
 BODY_COLOR = (60, 90, 160)
@@ -25,8 +26,9 @@ FOAM_COLOR = (240, 190, 70)
 PLATFORM_COLOR = (150, 105, 60)
 """Wood brown: the hand-carried board."""
 TARGET_COLOR = (235, 30, 30)
-TERRAIN_DEPTH = 0.4
-"""m along world y given to the planar terrain pieces (the robot lives in y = 0)."""
+TERRAIN_DEPTH = DEPTH
+"""m along world y given to the planar terrain pieces (the robot lives in y = 0); clicks
+are picked on the same solids (``_footholds``)."""
 TARGET_HEIGHT = 0.003
 """m: a target is a thin mark on the floor."""
 
@@ -57,12 +59,12 @@ class RobotPose:
 
 def _draw_ground(scene: viser.SceneApi, name: str, p: dict, floor_z: float):
     z = float(p.get("z", 0.0))
-    x0, x1 = float(p.get("x_min", -20.0)), float(p.get("x_max", 20.0))
+    x0, x1 = float(p.get("x_min", GROUND_X[0])), float(p.get("x_max", GROUND_X[1]))
     return scene.add_box(
         name,
         color=TERRAIN_COLOR,
-        dimensions=(x1 - x0, TERRAIN_DEPTH, 0.02),
-        position=((x0 + x1) / 2, 0.0, z - 0.01),
+        dimensions=(x1 - x0, TERRAIN_DEPTH, GROUND_THICKNESS),
+        position=((x0 + x1) / 2, 0.0, z - GROUND_THICKNESS / 2),
     )
 
 

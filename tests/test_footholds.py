@@ -49,11 +49,33 @@ def test_the_sloped_chair_seat_gives_the_height_at_that_x():
     assert hit.x == pytest.approx(0.6, abs=1e-6)
 
 
-def test_a_click_on_the_front_face_means_the_top_above_it():
-    # Aim at the side of the step facing the camera (y = -0.2), below its top.
-    hit = pick(*ray_to((1.5, -0.2, 0.2)), STEP)
-    assert hit.surface.kind == "box" and hit.z == pytest.approx(0.43)
-    assert hit.x == pytest.approx(1.5, abs=1e-6)
+def test_a_click_on_the_front_face_means_the_top_above_it_in_the_robots_plane():
+    # Aim at the side of the step facing the camera (y = -0.2), below its top: the foothold
+    # is on the top, in the robot's plane (y = 0) where the click ray crosses it, so that it
+    # is drawn under the cursor rather than at the face's x (off by the perspective).
+    origin, d = ray_to((1.5, -0.2, 0.2))
+    hit = pick(origin, d, STEP)
+    assert hit.surface.kind == "box" and hit.z == pytest.approx(0.43) and hit.y == 0.0
+    assert hit.x == pytest.approx(origin[0] - origin[1] / d[1] * d[0], abs=1e-9)
+    assert hit.x == pytest.approx(0.5 + 1.0 * 3.5 / 3.3)
+
+
+def test_the_ground_is_a_strip_a_click_beside_or_below_it_is_nothing():
+    # Below the strip (its front face spans z -0.02..0 at y = -0.2): the ray passes under
+    # the ground and meets nothing; an infinite ground plane would have taken it.
+    assert pick(*ray_to((0.3, -0.2, -0.05)), STEP) is None
+    # Beyond its far edge (y > 0.2), nothing either.
+    assert pick(*ray_to((0.3, 0.25, 0.0)), STEP) is None
+    # Its front face is the ground seen from the side: the top, in the robot's plane.
+    origin, d = ray_to((0.3, -0.2, -0.01))
+    hit = pick(origin, d, STEP)
+    assert hit.surface.kind == "ground" and hit.z == 0.0
+    assert hit.x == pytest.approx(origin[0] - origin[1] / d[1] * d[0], abs=1e-9)
+    # On its top off the robot's plane: still the plane's x under the cursor.
+    origin, d = ray_to((0.3, -0.1, 0.0))
+    near = pick(origin, d, STEP)
+    assert near.x == pytest.approx(origin[0] - origin[1] / d[1] * d[0], abs=1e-9)
+    assert near.x != pytest.approx(0.3, abs=1e-3)
 
 
 def test_the_riser_of_a_step_is_not_a_foothold_and_the_sky_is_nothing():
@@ -113,7 +135,7 @@ def test_scatter_that_leaves_a_narrow_seat_is_marked():
 
 def test_free_ground_stops_at_the_blocks_and_default_vz_clears_steps():
     ground = pick(*ray_to((0.2, 0.0, 0.0)), STEP).surface
-    assert free_extent(ground, 0.2, STEP) == (-math.inf, 0.6)
+    assert free_extent(ground, 0.2, STEP) == (-20.0, 0.6)  # the drawn ground strip's end
     assert default_vz(0.0, 0.0, 3.0, 4.4) == 3.0
     assert default_vz(0.0, 0.71, 3.0, 4.4) == pytest.approx(math.sqrt(2 * G * 0.81), abs=0.01)
 
@@ -180,6 +202,9 @@ def test_a_click_where_the_board_was_at_t0_no_longer_hits_it():
     # At t = 0 this click is on the board ...
     then = pick(*ray_to((0.45, 0.0, 0.10)), terrain, t=0.0)
     assert then.surface.kind == "platform" and then.z == pytest.approx(0.10)
-    # ... at t = 1 s the ray passes where the board was and reaches the floor.
-    now = pick(*ray_to((0.45, 0.0, 0.10)), terrain, t=1.0)
-    assert now is not None and now.surface.kind == "ground" and now.z == 0.0
+    # ... at t = 1 s the ray passes where the board was, over the ground strip, and meets
+    # nothing: not the board where it was.
+    assert pick(*ray_to((0.45, 0.0, 0.10)), terrain, t=1.0) is None
+    # Aimed at the floor there, the floor.
+    floor = pick(*ray_to((0.45, 0.0, 0.0)), terrain, t=1.0)
+    assert floor.surface.kind == "ground" and floor.z == 0.0

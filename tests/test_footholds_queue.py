@@ -132,6 +132,12 @@ def test_a_click_on_the_moving_board_uses_its_drawn_pose(planner):
     assert [(round(f.x, 2), round(f.z, 2)) for f in p.queue] == [(0.88, 0.15)]
     assert p.queue[0].extent == pytest.approx((0.55, 0.95))
     assert "(1) x 0.88 z 0.15" in planner.panel.list_text.content
-    # Where the board was at t = 0 there is only the floor now.
+    # Where the board was at t = 0 there is nothing now (the ray passes over the floor
+    # strip): nothing is added, and the pilot is told.
     click(p, 1, (0.45, 0.0, 0.10))
-    assert (round(p.queue[1].x, 2), p.queue[1].z) == (0.44, 0.0)
+    assert len(p.queue) == 1 and planner.notes[-1][1:] == (
+        "No surface there",
+        "Click on a terrain top: the ground, a box, the foam or a board.",
+    )
+    click(p, 1, (0.45, 0.0, 0.0))  # the floor there
+    assert (round(p.queue[1].x, 2), p.queue[1].z) == (0.45, 0.0)
