@@ -5,7 +5,7 @@ from __future__ import annotations
 from flightlog import RecordStatus
 from groundstation._gamepad import BUTTON_DEADMAN, PRESSED
 from groundstation._link import LinkStatus
-from robot_link import Ack, LeaseChange, LeaseState, RobotState, Truth
+from robot_link import Ack, LeaseChange, LeaseState, Mode, Phase, RobotState, Truth
 from robot_link.lease_link import since_text
 
 
@@ -105,11 +105,54 @@ def lease_lines(state: LeaseState | None) -> list[str]:
     return lines
 
 
+_NOT_DRIVEN = {
+    Mode.IDLE: "robot idle: press Hop to start",
+    Mode.STAND: "robot stands: press Hop to hop again",
+    Mode.FOOTHOLDS: "robot follows the sent foothold queue",
+    Mode.LEAP: "robot leaps to the first foothold, then stands",
+    Mode.LAND: "robot lands balanced, then stands",
+}
+"""What the robot does, by mode, when the sticks do not drive it (velocity is used in HOP only)."""
+
+
+def commanding_line(
+    active, state: RobotState | None, *, fallen: bool = False, holds_station: bool = True
+) -> str:
+    """What the pilot's input does to the robot now, true in every mode: ``active`` is the
+    driver's command in force (None: none), ``state`` the robot's latest, ``fallen`` from
+    Truth, ``holds_station``: the robot side keeps its spot when not driven (the simulator)
+    rather than hopping in place at vx 0 (``hopper xbee`` today)."""
+    if state is None:
+        why = "no state from the robot"
+    elif state.estop or state.mode is Mode.ESTOP:
+        why = "E-stop latched: Clear E-stop, then Hop"
+    elif fallen or state.phase is Phase.FALLEN:
+        why = "robot fallen: press Hop to pick it up"
+    elif state.mode is not Mode.HOP:
+        why = _NOT_DRIVEN.get(state.mode, f"robot in mode {state.mode.name.lower()}")
+    elif active is not None:
+        return f"Commanding ({active.source}): vx {active.vx:.2f}, vz {active.vz:.2f} m/s"
+    else:
+        why = "robot holds its spot" if holds_station else "robot hops in place"
+    if active is not None:  # sent, but the robot does not use it in this state
+        return f"Commanding: nothing ({why}; {active.source} input ignored)"
+    return f"Commanding: nothing ({why})"
+
+
 def input_line(
-    client_input, is_pilot: bool, pilot: str | None, active, *, dropped_messages: int = 0
+    client_input,
+    is_pilot: bool,
+    pilot: str | None,
+    active,
+    *,
+    dropped_messages: int = 0,
+    state: RobotState | None = None,
+    fallen: bool = False,
+    holds_station: bool = True,
 ) -> str:
     """This browser's gamepad / keyboard state and whether it commands; ``pilot``: who does
-    (None: nobody); ``dropped_messages``: its malformed viser messages the station dropped."""
+    (None: nobody); ``dropped_messages``: its malformed viser messages the station dropped;
+    ``state``, ``fallen`` and ``holds_station`` as for :func:`commanding_line`."""
     frame = client_input.pad.last
     if frame is None:
         pad = "no input yet"
@@ -124,12 +167,7 @@ def input_line(
     if dropped_messages:
         lines.append(f"Dropped browser messages: {dropped_messages} (malformed)")
     if is_pilot:
-        if active is None:
-            lines.append("Commanding: nothing (robot hops in place)")
-        else:
-            lines.append(
-                f"Commanding ({active.source}): vx {active.vx:.2f}, vz {active.vz:.2f} m/s"
-            )
+        lines.append(commanding_line(active, state, fallen=fallen, holds_station=holds_station))
     else:
         lines.append(f"View only: the pilot is {pilot or 'nobody'}")
     return "  \n".join(lines)

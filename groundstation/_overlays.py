@@ -13,7 +13,7 @@ import viser
 from groundstation._link import RobotLink
 from groundstation._plots import Ring
 from groundstation._scene import pitch_wxyz
-from robot_link import HopEvent, RobotState, Truth
+from robot_link import HopEvent, Phase, RobotState, Truth
 
 TRAIL_SECONDS = 6.0
 """CG trail length, s (about ten hops at the nominal 0.6 s flight)."""
@@ -37,6 +37,13 @@ def footfall_color(has_target: bool, error_m: float) -> tuple[int, int, int]:
     return (220, 30, 30)
 
 
+def estimate_valid(state: RobotState, truth: Truth | None) -> bool:
+    """Whether the robot's estimate still tracks it: not after a fall or an E-stop (the
+    firmware stops estimating there, and its last pose would float where the robot was)."""
+    fallen = state.phase is Phase.FALLEN or (truth is not None and truth.fallen)
+    return not (fallen or state.estop)
+
+
 class Overlays:
     """Fed by the link's listeners (one ring write each), drawn from the station loop."""
 
@@ -53,7 +60,8 @@ class Overlays:
         scene = server.scene
         self._trail_node: viser.SceneNodeHandle | None = None
         self._foot_node: viser.SceneNodeHandle | None = None
-        # The estimate's ghost: drawn only while Truth arrives (the robot is drawn from it).
+        # The estimate's ghost: drawn only while Truth arrives (the robot is drawn from it)
+        # and the estimate is valid.
         self.ghost = scene.add_frame("/ghost", show_axes=False, visible=False)
         scene.add_box(
             "/ghost/body",
@@ -103,7 +111,7 @@ class Overlays:
         """Redraw what changed: the ghost every call, the trail at TRAIL_REDRAW_HZ, the
         footfalls when a hop arrived."""
         truth, state = self._link.fresh_truth(), self._link.state
-        show_ghost = truth is not None and state is not None
+        show_ghost = truth is not None and state is not None and estimate_valid(state, truth)
         if show_ghost:
             self.ghost.position = (state.x, 0.0, state.z)
             self.ghost.wxyz = pitch_wxyz(state.pitch)

@@ -74,17 +74,15 @@ class FootholdPanel:
             undo = gui.add_button("Undo")
             clear = gui.add_button("Clear queue")
             self.send = gui.add_button("Send footholds", color="green")
-            start = gui.add_button("Start foothold mode")
-            stop = gui.add_button("Stop foothold mode", hint="Back to hopping in place")
+            # Foothold mode itself is one control, Mode > Footholds (Hop leaves it).
+            gui.add_markdown("Then **Mode > Footholds** follows the sent queue.")
         sel = lambda: int(self.selected.value) - 1  # noqa: E731
         set_vz.on_click(lambda _: planner.set_vz(client_id, sel(), float(self.vz.value)))
         delete.on_click(lambda _: planner.delete(client_id, sel()))
         undo.on_click(lambda _: planner.undo(client_id))
         clear.on_click(lambda _: planner.clear(client_id))
         self.send.on_click(lambda _: planner.send(client_id))
-        start.on_click(lambda _: planner.mode(client_id, ModeRequest.FOOTHOLDS))
-        stop.on_click(lambda _: planner.mode(client_id, ModeRequest.HOP))
-        self._controls = [self.click_to_add, set_vz, delete, undo, clear, self.send, start, stop]
+        self._controls = [self.click_to_add, set_vz, delete, undo, clear, self.send]
 
     def set_enabled(self, on: bool) -> None:
         for h in self._controls:

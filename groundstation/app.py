@@ -2,11 +2,15 @@
 
 Wiring only: the scene (``_scene``), one control panel per browser (``_panel``), the pilot
 lease (``_lease``), gamepad/keyboard input (``_bridge`` -> ``_drive``), the HUD text
-(``_hud``), live plots (``_plots``) and the foothold planner (``_footholds``).
+(``_hud``), the state banner (``_banner``), each browser's camera (``_camera``), live plots
+(``_plots``) and the foothold planner (``_footholds``).
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
+import json
 import socket
 import sys
 import threading
@@ -19,8 +23,10 @@ import zenoh
 
 from flightlog import RecordStatus
 from groundstation import _hud
-from groundstation._assets import run_page_script
+from groundstation._assets import run_page_script, run_script
+from groundstation._banner import Banner, banner_items
 from groundstation._bridge import InputBridge, MessageGuard
+from groundstation._camera import CameraMan
 from groundstation._drive import Driver
 from groundstation._lease import RobotLease
 from groundstation._link import RobotLink
@@ -30,7 +36,7 @@ from groundstation._planner import FootholdPlanner
 from groundstation._replay import ReplayControls
 from groundstation._scene import RobotPose, RobotScene
 from groundstation._trace import StationTrace
-from robot_link import ModeRequest
+from robot_link import Mode, ModeRequest, Phase
 
 DRIVE_TICK_HZ = 25.0
 """Station-side staleness checks and command resends per second."""
@@ -56,16 +62,18 @@ class GroundStation:
         """The flight recorder's status, shown in the HUD (None: not recording); settable."""
         self.link = RobotLink(session, robot)
         self.replay = ReplayControls(session, self.link)  # a replayed robot: banner, no commands
-        self.server = viser.ViserServer(
-            host=host, port=port, label=f"Hopper: {robot}", verbose=False
-        )
+        # viser prints a boxed banner of its own addresses even when not verbose; the
+        # station prints its one "Ground station: URL" line (which may be the TLS relay's).
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.server = viser.ViserServer(
+                host=host, port=port, label=f"Hopper: {robot}", verbose=False
+            )
         self.guard = MessageGuard(self.server)  # a bad browser message must not drop it
         self.server.gui.configure_theme(control_width="large")
         self.scene = RobotScene(self.server)
         self.overlays = Overlays(self.server, self.link)
-        # Side view of the sagittal plane: the 0.3 m robot and about 3 m of travel each way.
-        self.server.initial_camera.position = (0.5, -3.5, 1.0)
-        self.server.initial_camera.look_at = (0.5, 0.0, 0.35)
+        self.camera = CameraMan(self.server)  # follows the robot in each browser
+        self.banner = Banner()
         self._stop = threading.Event()
         self._terrain_drawn = False
         # The robot side keeps the pilot lease; this station asks for it for its browsers.
@@ -96,6 +104,9 @@ class GroundStation:
         self._panels: dict[int, ClientPanel] = {}
         self._panels_lock = threading.Lock()
         self._mode_requests: dict[int, str] = {}
+        self._mode_senders: dict[int, int] = {}
+        """seq of a mode request -> the browser that sent it (told if the robot refuses)."""
+        self._acks_seen = -1
         self.lease.on_change(self._lease_changed)
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
@@ -105,6 +116,8 @@ class GroundStation:
         run_page_script(self.server, "safety.js")
         run_page_script(self.server, "gamepad.js")
         run_page_script(self.server, "render.js")
+        run_page_script(self.server, "banner.js")
+        run_script(self.server, f"document.title = {json.dumps(f'Hopper: {robot}')};")
 
     @property
     def url(self) -> str:
@@ -119,6 +132,7 @@ class GroundStation:
 
     def _on_connect(self, client: viser.ClientHandle) -> None:
         panel = ClientPanel(client, self)
+        self.camera.add(client)
         with self._panels_lock:
             self._panels[client.client_id] = panel
         self._set_role(panel, False, self.lease.pilot_text())
@@ -132,6 +146,8 @@ class GroundStation:
         # The drive loop runs here, not in the browser: a pilot gone stops commanding now.
         self.driver.forget(client.client_id)
         self.footholds.forget(client.client_id)
+        self.camera.forget(client.client_id)
+        self.banner.forget(client.client_id)
         self.lease.forget(client.client_id)  # releases its lease, if it holds it
         self._taking.discard(client.client_id)
         self._roles.pop(client.client_id, None)
@@ -183,8 +199,10 @@ class GroundStation:
             return
         cmd = self.link.send_mode(request, **self.lease.credentials(client_id))
         self._mode_requests[cmd.seq] = request.name.lower()
+        self._mode_senders[cmd.seq] = client_id
         if len(self._mode_requests) > 64:
             self._mode_requests.pop(next(iter(self._mode_requests)))
+            self._mode_senders.pop(next(iter(self._mode_senders)))
 
     def _notify(self, client_id: int, title: str, body: str) -> None:
         with self._panels_lock:
@@ -240,6 +258,7 @@ class GroundStation:
             info = self.link.fetch_info(timeout_s=0.5)
             if info is not None:
                 self.scene.set_terrain(info.get("terrain", []))
+                self.camera.set_terrain(info.get("terrain", []))
                 if self.footholds is not None:
                     self.footholds.set_info(info)
                 self._terrain_drawn = True
@@ -248,10 +267,36 @@ class GroundStation:
         src = self.link.fresh_truth() or self.link.state
         if src is None:
             return
+        now = time.monotonic()
         with self.server.atomic():  # the robot and a board it stands on in the same frame
             self.scene.update(RobotPose(src.x, src.z, src.pitch, src.leg_length, src.tail_angle))
             self.scene.update_terrain(src.t)
-            self.overlays.update(time.monotonic())
+            self.overlays.update(now)
+        self.camera.robot_x = src.x
+        self.camera.update(now, (src.x, src.z), self._next_footholds(src.x), terrain_t=src.t)
+
+    def _next_footholds(self, x: float) -> list[tuple[float, float]]:
+        """The queued footholds from the one nearest the robot's ``x`` on (the camera keeps
+        them in view; those behind it are left out)."""
+        queue = [(f.x, f.z) for f in self.footholds.queue] if self.footholds else []
+        if not queue:
+            return []
+        nearest = min(range(len(queue)), key=lambda i: abs(queue[i][0] - x))
+        return queue[nearest:]
+
+    def _tell_refusal(self) -> None:
+        """A notification to the browser whose mode request the robot refused."""
+        ack = self.link.last_ack
+        if ack is None or ack.seq == self._acks_seen:
+            return
+        self._acks_seen = ack.seq
+        client_id = self._mode_senders.get(ack.command_seq)
+        if ack.accepted or client_id is None:
+            return
+        if ack.client and ack.client != self.lease.credentials(client_id)["sender"]:
+            return  # another client's request with the same seq
+        asked = self._mode_requests.get(ack.command_seq, "mode change")
+        self._notify(client_id, f"Refused: {asked}", ack.reason or "the robot refused it")
 
     def _update_status(self) -> None:
         if self.footholds is not None:
@@ -267,6 +312,14 @@ class GroundStation:
         pilot = self.lease.holder
         pilot_text = self.lease.pilot_text()  # the robot's holder, wherever it is
         replay_line = self.replay.hud_line()
+        self._tell_refusal()
+        st = self.link.status()
+        fallen = bool(truth is not None and truth.fallen) or (
+            state is not None and state.phase is Phase.FALLEN
+        )
+        info = self.link.info or {}
+        holds_station = info.get("kind") == "simulator"  # idle = station-keeping there only
+        latched = state is not None and (state.estop or state.mode is Mode.ESTOP)
         for panel in self.panels():
             if panel.id != pilot and self._roles.get(panel.id) != (False, pilot_text):
                 self._set_role(panel, False, pilot_text)  # the lease moved between others
@@ -278,6 +331,23 @@ class GroundStation:
                 pilot_text,
                 self.driver.active,
                 dropped_messages=self.guard.dropped(panel.id),
+                state=state,
+                fallen=fallen,
+                holds_station=holds_station,
+            )
+            label = "E-STOP LATCHED" if latched else "E-STOP"
+            if panel.estop_button.label != label:
+                panel.estop_button.label = label
+            self.banner.show(
+                panel.client,
+                banner_items(
+                    alive=st.alive,
+                    state=state,
+                    fallen=fallen,
+                    is_pilot=panel.id == pilot,
+                    pilot=pilot_text,
+                    replay=self.replay.active,
+                ),
             )
         self.replay.update(self.panels())
 

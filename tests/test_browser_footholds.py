@@ -129,12 +129,12 @@ def test_the_robot_follows_the_sent_queue_in_foothold_mode(rig, browser, watch):
     click_world(page, (0.3, 0.0, 0.0))
     page.get_by_text("(1) x 0.30 z 0.00").wait_for(timeout=15_000)
     # Foothold mode without a plan is refused by the robot, and the page shows why.
-    page.get_by_role("button", name="Start foothold mode").click()
+    page.get_by_role("button", name="Footholds", exact=True).click()
     page.get_by_text("Last ack: REFUSED to footholds").wait_for(timeout=15_000)
     page.get_by_role("button", name="Send footholds").click()
     page.get_by_text("sent (plan").wait_for(timeout=15_000)
     t0 = max(h.t for h in watch.hops) if watch.hops else 0.0
-    page.get_by_role("button", name="Start foothold mode").click()
+    page.get_by_role("button", name="Footholds", exact=True).click()
     page.get_by_text("Last ack: accepted to footholds").wait_for(timeout=15_000)
 
     # Before the mode changed, touchdowns reported the spot the idle robot held (station-

@@ -95,6 +95,9 @@ class Rig:
     sim_endpoint: str
     station_endpoint: str
     station: subprocess.Popen
+    printed: list[str]
+    """What the station printed up to its URL line (included)."""
+    sim: subprocess.Popen | None = None
 
 
 def start_rig(scenario: str = "flat", station_args: tuple[str, ...] = ()) -> tuple[Rig, list]:
@@ -109,15 +112,16 @@ def start_rig(scenario: str = "flat", station_args: tuple[str, ...] = ()) -> tup
         text=True,
     )
     procs = [sim, station]
-    line = ""
+    line, printed = "", []
     for line in station.stdout:
+        printed.append(line)
         if line.startswith("Ground station: "):
             break
     if not line.startswith("Ground station: "):
         for p in procs:
             stop_process_tree(p)
         raise AssertionError("station printed no URL")
-    return Rig(line.split(": ", 1)[1].strip(), sim_ep, st_ep, station), procs
+    return Rig(line.split(": ", 1)[1].strip(), sim_ep, st_ep, station, printed, sim), procs
 
 
 @pytest.fixture

@@ -10,7 +10,8 @@
 //
 // Keyboard fallback: W/S forward/back, A/D left/right (3D robots), while held; space asks for
 // hop in place (no deadman needed); Esc is the E-stop (safety.js).
-// The overlay at the bottom left shows the pad, its axes live and the deadman state.
+// The overlay at the bottom left, right of viser's axes gizmo (about 80 px square in the
+// corner), shows the pad, its axes live and the deadman state.
 if (!window.__hopperGamepad) {
   const state = {
     ticks: 0, frameTicks: 0, sent: 0, lastFrame: null, keys: new Set(), hop: false, lastSend: 0,
@@ -30,7 +31,7 @@ if (!window.__hopperGamepad) {
   const overlay = document.createElement("div");
   overlay.id = "hopper-pad-overlay";
   overlay.style.cssText =
-    "position:fixed;left:8px;bottom:8px;z-index:1000;padding:6px 8px;border-radius:6px;" +
+    "position:fixed;left:96px;bottom:8px;z-index:1000;padding:6px 8px;border-radius:6px;" +
     "background:rgba(20,20,20,0.72);color:#eee;font:12px/1.35 monospace;pointer-events:none;" +
     "white-space:pre;min-width:220px";
   const attachOverlay = () => {

@@ -4,8 +4,8 @@
 //    browsers throttle background tabs and the operator is no longer watching.
 if (!window.__hopperSafety) {
   window.__hopperSafety = true;
-  const buttonLabelled = (text) =>
-    [...document.querySelectorAll("button")].find((b) => b.textContent.trim() === text);
+  const buttonLabelled = (...texts) =>
+    [...document.querySelectorAll("button")].find((b) => texts.includes(b.textContent.trim()));
   const driveCheckbox = () => {
     const label = [...document.querySelectorAll("label")].find(
       (l) => l.textContent.trim() === "Drive",
@@ -16,7 +16,7 @@ if (!window.__hopperSafety) {
     "keydown",
     (event) => {
       if (event.key !== "Escape") return;
-      const estop = buttonLabelled("E-STOP");
+      const estop = buttonLabelled("E-STOP", "E-STOP LATCHED"); // labelled by its state
       if (estop) estop.click();
     },
     true,
