@@ -46,7 +46,7 @@ def pilot_page(browser, rig: Rig, *, pad: bool = False):  # noqa: F811
         """() => window.__viserPointer && window.__viserPointer.hasSceneClickFilter()
                  && window.__viserSceneTree
                  && "/terrain/1" in window.__viserSceneTree.getState()""",
-        timeout=15_000,
+        timeout=30_000,  # a software renderer on a loaded machine starts slowly
     )
     # One queue per station, shared by the module's tests: start from an empty one.
     page.get_by_role("button", name="Clear queue").click()
@@ -72,7 +72,7 @@ def pixel(page, point) -> tuple[float, float]:
 def visible_area(page) -> tuple[float, float, float]:
     """(left, right, bottom) px of the canvas not under the control panel."""
     canvas = page.evaluate("() => window.__viserMutable.canvas.getBoundingClientRect().toJSON()")
-    panel_left = page.get_by_role("button", name="E-STOP", exact=True).bounding_box()["x"]
+    panel_left = page.get_by_role("button", name="Clear E-stop").bounding_box()["x"]
     return canvas["left"], min(canvas["right"], panel_left - 10), canvas["bottom"]
 
 
@@ -94,8 +94,15 @@ def test_the_page_is_titled_after_the_robot_and_the_console_has_no_viser_banner(
 
 
 def foothold_pixels(page, index: int) -> tuple[float, float]:
-    page.wait_for_function(f"() => ({NODE})('/footholds/{index}/mark') !== null", timeout=10_000)
-    return pixel(page, page.evaluate(NODE, f"/footholds/{index}/mark"))
+    """Where the page draws foothold ``index`` (its mark, projected): once the mark exists
+    and has been moved to its place (a new node starts at the origin for a frame)."""
+    name = f"/footholds/{index}/mark"
+    page.get_by_text(f"({index + 1}) ").wait_for(timeout=10_000)
+    page.wait_for_function(
+        f"() => {{ const p = ({NODE})({name!r}); return p !== null && p.some((v) => v !== 0); }}",
+        timeout=10_000,
+    )
+    return pixel(page, page.evaluate(NODE, name))
 
 
 def test_a_foothold_lands_under_the_clicked_pixel(rig, browser):  # noqa: F811
