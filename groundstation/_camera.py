@@ -47,6 +47,8 @@ class ViewParams:
     """Next footholds kept in view."""
     follow_tau_s: float = 0.35
     """s: time constant of the follow (at 1 m/s the view lags the robot by ~0.35 m)."""
+    deadband_m: float = 0.002
+    """m: smaller framing changes are not sent (a robot holding its spot sways by mm)."""
     screen_span: tuple[float, float] = (0.05, 0.62)
     """Fractions of the canvas width, from its left, the robot and footholds are kept in."""
 
@@ -255,6 +257,9 @@ class CameraMan:
                     prev.z + alpha * (goal.z - prev.z),
                     prev.height + alpha * (goal.height - prev.height),
                 )
+                steps = (goal.x - prev.x, goal.z - prev.z, goal.height - prev.height)
+                if max(map(abs, steps)) < self.params.deadband_m:
+                    continue  # three camera messages per browser saved
             cam.show(goal)
 
     def fit(self, cam: ClientCamera, robot_x: float | None = None) -> None:

@@ -23,17 +23,38 @@ PROJECT = """([x, y, z]) => {
 }"""
 
 
+CAMERA = "() => window.__viserMutable.camera.position.toArray()"
+
+
+def settled(page) -> None:
+    """Wait until the page's camera stays put for 0.4 s."""
+    for _ in range(50):
+        before = page.evaluate(CAMERA)
+        page.wait_for_timeout(400)
+        if page.evaluate(CAMERA) == pytest.approx(before, abs=1e-6):
+            return
+    pytest.fail("the camera never settled")
+
+
+def fit_scene(page) -> None:
+    """The whole terrain in view, and the camera free and still: the following camera would
+    move between aiming and clicking (it pans to keep each new foothold in view)."""
+    page.get_by_role("button", name="Fit scene").click()
+    settled(page)
+
+
 def open_pilot_page_with_terrain(chromium, url: str):
     """A pilot's page once the terrain is drawn (info fetched) and the scene-click filter has
-    reached it."""
+    reached it, showing the whole terrain."""
     page = open_page(chromium, url, pad=False, width=1280, height=700)
     page.get_by_text("You are the pilot").wait_for(timeout=15_000)
     page.wait_for_function(
         """() => window.__viserPointer && window.__viserPointer.hasSceneClickFilter()
                  && window.__viserSceneTree
                  && "/terrain/1" in window.__viserSceneTree.getState()""",
-        timeout=15_000,
+        timeout=30_000,  # a software renderer on a loaded machine starts slowly
     )
+    fit_scene(page)
     return page
 
 
@@ -124,8 +145,9 @@ def test_the_robot_follows_the_sent_queue_in_foothold_mode(rig, browser, watch):
         """() => window.__viserPointer && window.__viserPointer.hasSceneClickFilter()
                  && window.__viserSceneTree
                  && "/terrain/0" in window.__viserSceneTree.getState()""",
-        timeout=15_000,
+        timeout=30_000,
     )
+    fit_scene(page)
     click_world(page, (0.3, 0.0, 0.0))
     page.get_by_text("(1) x 0.30 z 0.00").wait_for(timeout=15_000)
     # Foothold mode without a plan is refused by the robot, and the page shows why.

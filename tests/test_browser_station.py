@@ -120,14 +120,15 @@ def test_tls_serves_the_page_as_a_secure_context(browser, cert):  # noqa: F811
 def test_screenshot_for_the_readme(rig, browser, tmp_path):  # noqa: F811
     """The README's picture: driven a little, two footholds queued (one unreachable, red).
     Saved to docs/station.png with HOPPER_UPDATE_DOCS=1, else under the test's tmp dir."""
-    from tests.test_browser_footholds import click_world
+    from tests.test_browser_footholds import click_world, fit_scene
 
     page = open_page(browser, rig.url, width=1280, height=720)
     page.wait_for_function(
         """() => window.__viserPointer && window.__viserPointer.hasSceneClickFilter()
                  && "/terrain/1" in window.__viserSceneTree.getState()""",
-        timeout=15_000,
+        timeout=30_000,
     )
+    fit_scene(page)  # aim at a still view
     # Back a little, for a trail; not so far that the first foothold needs |vx| > 1.5 m/s.
     page.evaluate("window.__setPad([0, 0.3, 0, 0], [4])")
     page.wait_for_timeout(1000)
@@ -144,6 +145,9 @@ def test_screenshot_for_the_readme(rig, browser, tmp_path):  # noqa: F811
                    return ["/robot", "/robot/leg", "/trail", "/ghost"].every((n) => n in s); }""",
         timeout=15_000,
     )
+    # The following camera again: the robot and its next footholds, readable.
+    page.get_by_label("Follow robot").check()
+    page.wait_for_timeout(2000)  # the follow's smoothing: ~0.35 s time constant
     # Close the browser's own notices (e.g. "Software WebGL rendering detected").
     for close in page.locator(".mantine-Notification-root button").all():
         close.click()

@@ -12,7 +12,7 @@ from collections.abc import Iterator
 import pytest
 
 from tests.helpers import stop_process_tree
-from tests.test_browser_footholds import PROJECT
+from tests.test_browser_footholds import PROJECT, settled
 from tests.test_browser_gamepad import (  # noqa: F401 (fixtures)
     DEADMAN,
     Rig,
@@ -26,7 +26,6 @@ NODE = (
     "(name) => { const o = window.__viserMutable.nodeRefFromName[name];"
     " return o ? o.position.toArray() : null; }"
 )
-CAMERA = "() => window.__viserMutable.camera.position.toArray()"
 
 
 @pytest.fixture(scope="module")
@@ -52,16 +51,6 @@ def pilot_page(browser, rig: Rig, *, pad: bool = False):  # noqa: F811
     page.get_by_role("button", name="Clear queue").click()
     page.get_by_text("Queue: empty").wait_for(timeout=10_000)
     return page
-
-
-def settled(page) -> None:
-    """Wait until the camera stays put for 0.4 s."""
-    for _ in range(50):
-        before = page.evaluate(CAMERA)
-        page.wait_for_timeout(400)
-        if page.evaluate(CAMERA) == pytest.approx(before, abs=1e-6):
-            return
-    pytest.fail("the camera never settled")
 
 
 def pixel(page, point) -> tuple[float, float]:

@@ -376,6 +376,10 @@ def test_the_station_shows_a_replay_commands_nothing_and_its_scrubber_moves_the_
             banner.wait_for(timeout=15_000)
             assert banner.inner_text().startswith("REPLAY")
             assert "flight.mcap" in banner.inner_text()
+            # ... and over the 3D view, where the operator looks (no NOT PILOT there: nobody
+            # pilots a recording).
+            page.locator("#hopper-banner [data-title='REPLAY']").wait_for(timeout=15_000)
+            assert page.locator("#hopper-banner [data-title]").count() == 1
             page.get_by_text("Replay: a recording plays").wait_for(timeout=5_000)
             for name in ("E-STOP", "Clear E-stop", "Stand", "Hop", "Land", "Send footholds"):
                 assert page.get_by_role("button", name=name, exact=True).is_disabled(), name
