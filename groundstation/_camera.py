@@ -200,16 +200,21 @@ class ClientCamera:
 class CameraMan:
     """The cameras of every browser of one station."""
 
-    def __init__(self, server: viser.ViserServer, params: ViewParams | None = None) -> None:
+    def __init__(self, server: viser.ViserServer, *, params: ViewParams | None = None) -> None:
         self.params = params or ViewParams()
         self._lock = threading.Lock()
         self._cameras: dict[int, ClientCamera] = {}
         self._terrain: list = []
         self._last_t: float | None = None
+        self.robot_x = 0.0
+        """The robot's x last drawn (m), for "Fit scene"; set by the station."""
         # The page's first view before any follow update: the same side view at x 0.
-        position, look_at = side_view(Framing(0.0, self.params.look_height_m, 1.4), self.params)
+        position, look_at = side_view(
+            Framing(0.0, self.params.look_height_m, self.params.view_height_m), self.params
+        )
         server.initial_camera.position = position
         server.initial_camera.look_at = look_at
+        server.initial_camera.fov = math.radians(self.params.fov_deg)
 
     def add(self, client: viser.ClientHandle) -> ClientCamera:
         cam = ClientCamera(client, self)
@@ -272,6 +277,3 @@ class CameraMan:
         framing = fit_framing(self._terrain, x, aspect=cam.aspect(), params=self.params)
         cam.show(framing)
         cam.framing = None  # free: the follow does not start from here
-
-    robot_x: float = 0.0
-    """The robot's x last drawn (m), for "Fit scene"; set by the station."""
