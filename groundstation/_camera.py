@@ -1,10 +1,10 @@
 """The operator's camera: a side view that follows the robot, per browser, and "Fit scene".
 
-Following is the default: each scene update moves every following browser's camera (viser's
-``client.camera.look_at`` / ``position``) toward a side view of the robot's sagittal plane
-that keeps the robot and its next footholds in view, with first-order smoothing so that a
-hop does not shake the view. "Follow robot" off frees the camera (the browser's own orbit,
-pan and zoom); "Fit scene" frames the whole terrain and frees it too.
+Following is the default: ``rate_hz`` times a second it moves every following browser's
+camera (viser's ``client.camera.look_at`` / ``position``) toward a side view of the robot's
+sagittal plane that keeps the robot and its next footholds in view, with first-order
+smoothing so that a hop does not shake the view. "Follow robot" off frees the camera (the
+browser's own orbit, pan and zoom); "Fit scene" frames the whole terrain and frees it too.
 
 The control panel floats over the right of the canvas (about a third of a 1280 px window):
 the robot and its footholds are kept in the left part (``ViewParams.screen_span``), so the
@@ -47,8 +47,11 @@ class ViewParams:
     """Next footholds kept in view."""
     follow_tau_s: float = 0.35
     """s: time constant of the follow (at 1 m/s the view lags the robot by ~0.35 m)."""
-    deadband_m: float = 0.002
+    deadband_m: float = 0.005
     """m: smaller framing changes are not sent (a robot holding its spot sways by mm)."""
+    rate_hz: float = 10.0
+    """Follow updates per second: each is three camera messages the page must apply (and
+    answer with its own camera), on a software renderer in the thread that polls the pad."""
     screen_span: tuple[float, float] = (0.05, 0.62)
     """Fractions of the canvas width, from its left, the robot and footholds are kept in."""
 

@@ -32,9 +32,9 @@ are picked on the same solids (``_footholds``)."""
 TARGET_HEIGHT = 0.003
 """m: a target is a thin mark on the floor."""
 SCALE_COLOR = (60, 60, 60)
-SCALE_SPAN_M = 3.0
-"""m of metre marks drawn beyond the terrain's pieces on each side."""
-MAX_SCALE_MARKS = 41
+SCALE_HALF_SPAN = 4
+"""Metre marks drawn each side of the robot (each is a DOM label the page moves every frame:
+a few, kept around the robot, rather than one per metre of the whole ground)."""
 
 
 def pitch_wxyz(pitch: float) -> tuple[float, float, float, float]:
@@ -165,7 +165,8 @@ class RobotScene:
         """Robot/simulation time (s) of the platform poses last drawn (footholds use it)."""
         self._warned_kinds: set[str] = set()
         self._scale: list[viser.SceneNodeHandle] = []
-        self._draw_scale(-5, 5)
+        self._scale_centre = 0
+        self._draw_scale(0)
         self.robot = scene.add_frame("/robot", show_axes=False, position=(0.0, 0.0, 0.2))
         scene.add_box(
             "/robot/body",
@@ -210,7 +211,6 @@ class RobotScene:
         self.terrain_t = 0.0  # drawn at their t = 0 placement until update_terrain
         grounds = [p for p in terrain if isinstance(p, dict) and p.get("kind") == "ground"]
         floor_z = float(grounds[0].get("z", 0.0)) if grounds else 0.0  # where targets lie
-        extent: list[float] = [0.0]
         for i, piece in enumerate(terrain):
             kind = str(piece.get("kind")) if isinstance(piece, dict) else repr(piece)
             draw = _DRAWERS.get(kind)
@@ -229,24 +229,20 @@ class RobotScene:
                     )
                 continue
             self._terrain.append(node)
-            if kind not in ("ground", "target"):
-                extent += [float(piece["x_min"]), float(piece["x_max"])]
             if kind == "platform":
                 # Placement at t = 0; update_terrain offsets it along the shared path.
                 x0, y0, z0 = (float(v) for v in node.position)
                 self._platforms.append((node, (x0, y0, z0), piece))
-        first = math.floor(min(extent) - SCALE_SPAN_M)
-        last = min(math.ceil(max(extent) + SCALE_SPAN_M), first + MAX_SCALE_MARKS - 1)
-        self._draw_scale(first, last)
 
-    def _draw_scale(self, first: int, last: int) -> None:
+    def _draw_scale(self, centre: int) -> None:
         """A scale in metres along the ground strip's front edge: a tick and "N m" at every
-        whole metre from ``first`` to ``last`` (the grid's lines are 0.1 m apart)."""
+        whole metre within SCALE_HALF_SPAN of ``centre`` (the grid's lines are 0.1 m apart)."""
         for node in self._scale:
             node.remove()
+        self._scale_centre = centre
         scene = self._server.scene
         y = -TERRAIN_DEPTH / 2
-        xs = range(first, last + 1)
+        xs = range(centre - SCALE_HALF_SPAN, centre + SCALE_HALF_SPAN + 1)
         ticks = np.array([((x, y, 0.0), (x, y, -0.06)) for x in xs], dtype=np.float32)
         self._scale = [
             scene.add_line_segments(
@@ -273,6 +269,8 @@ class RobotScene:
 
     def update(self, pose: RobotPose) -> None:
         """Move the robot; applied by the browser in one frame."""
+        if abs(pose.x - self._scale_centre) > SCALE_HALF_SPAN / 2:
+            self._draw_scale(round(pose.x))  # the marks move along with the robot
         with self._server.atomic():
             self.robot.position = (pose.x, 0.0, pose.z)
             self.robot.wxyz = pitch_wxyz(pose.pitch)

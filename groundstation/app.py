@@ -74,6 +74,7 @@ class GroundStation:
         self.overlays = Overlays(self.server, self.link)
         self.camera = CameraMan(self.server)  # follows the robot in each browser
         self.banner = Banner()
+        self._next_camera = 0.0
         self._stop = threading.Event()
         self._terrain_drawn = False
         # The robot side keeps the pilot lease; this station asks for it for its browsers.
@@ -273,7 +274,9 @@ class GroundStation:
             self.scene.update_terrain(src.t)
             self.overlays.update(now)
         self.camera.robot_x = src.x
-        self.camera.update(now, (src.x, src.z), self._next_footholds(src.x), terrain_t=src.t)
+        if now >= self._next_camera:
+            self._next_camera = now + 1.0 / self.camera.params.rate_hz
+            self.camera.update(now, (src.x, src.z), self._next_footholds(src.x), terrain_t=src.t)
 
     def _next_footholds(self, x: float) -> list[tuple[float, float]]:
         """The queued footholds from the one nearest the robot's ``x`` on (the camera keeps
