@@ -47,8 +47,14 @@ def pilot_page(browser, rig: Rig, *, pad: bool = False):  # noqa: F811
                  && "/terrain/1" in window.__viserSceneTree.getState()""",
         timeout=30_000,  # a software renderer on a loaded machine starts slowly
     )
-    # One queue per station, shared by the module's tests: start from an empty one.
-    page.get_by_role("button", name="Clear queue").click()
+    # One queue per station, shared by the module's tests: start from an empty one. (The
+    # previous test's page may still hold the lease for a moment after it closed.)
+    clear = page.get_by_role("button", name="Clear queue")
+    clear.wait_for(timeout=30_000)
+    if clear.is_disabled():
+        page.get_by_role("button", name="Take control").click()
+        page.get_by_text("You are the pilot").wait_for(timeout=15_000)
+    clear.click(timeout=30_000)
     page.get_by_text("Queue: empty").wait_for(timeout=10_000)
     return page
 
