@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
+from groundstation._footholds import DEPTH, GROUND_THICKNESS, GROUND_X
 from robot_link.terrain_path import platform_offset
 
 BODY_COLOR = (60, 90, 160)
@@ -25,10 +26,15 @@ FOAM_COLOR = (240, 190, 70)
 PLATFORM_COLOR = (150, 105, 60)
 """Wood brown: the hand-carried board."""
 TARGET_COLOR = (235, 30, 30)
-TERRAIN_DEPTH = 0.4
-"""m along world y given to the planar terrain pieces (the robot lives in y = 0)."""
+TERRAIN_DEPTH = DEPTH
+"""m along world y given to the planar terrain pieces (the robot lives in y = 0); clicks
+are picked on the same solids (``_footholds``)."""
 TARGET_HEIGHT = 0.003
 """m: a target is a thin mark on the floor."""
+SCALE_COLOR = (60, 60, 60)
+SCALE_HALF_SPAN = 4
+"""Metre marks drawn each side of the robot (each is a DOM label the page moves every frame:
+a few, kept around the robot, rather than one per metre of the whole ground)."""
 
 
 def pitch_wxyz(pitch: float) -> tuple[float, float, float, float]:
@@ -57,12 +63,12 @@ class RobotPose:
 
 def _draw_ground(scene: viser.SceneApi, name: str, p: dict, floor_z: float):
     z = float(p.get("z", 0.0))
-    x0, x1 = float(p.get("x_min", -20.0)), float(p.get("x_max", 20.0))
+    x0, x1 = float(p.get("x_min", GROUND_X[0])), float(p.get("x_max", GROUND_X[1]))
     return scene.add_box(
         name,
         color=TERRAIN_COLOR,
-        dimensions=(x1 - x0, TERRAIN_DEPTH, 0.02),
-        position=((x0 + x1) / 2, 0.0, z - 0.01),
+        dimensions=(x1 - x0, TERRAIN_DEPTH, GROUND_THICKNESS),
+        position=((x0 + x1) / 2, 0.0, z - GROUND_THICKNESS / 2),
     )
 
 
@@ -158,6 +164,9 @@ class RobotScene:
         self.terrain_t = 0.0
         """Robot/simulation time (s) of the platform poses last drawn (footholds use it)."""
         self._warned_kinds: set[str] = set()
+        self._scale: list[viser.SceneNodeHandle] = []
+        self._scale_centre = 0
+        self._draw_scale(0)
         self.robot = scene.add_frame("/robot", show_axes=False, position=(0.0, 0.0, 0.2))
         scene.add_box(
             "/robot/body",
@@ -225,6 +234,32 @@ class RobotScene:
                 x0, y0, z0 = (float(v) for v in node.position)
                 self._platforms.append((node, (x0, y0, z0), piece))
 
+    def _draw_scale(self, centre: int) -> None:
+        """A scale in metres along the ground strip's front edge: a tick and "N m" at every
+        whole metre within SCALE_HALF_SPAN of ``centre`` (the grid's lines are 0.1 m apart)."""
+        for node in self._scale:
+            node.remove()
+        self._scale_centre = centre
+        scene = self._server.scene
+        y = -TERRAIN_DEPTH / 2
+        xs = range(centre - SCALE_HALF_SPAN, centre + SCALE_HALF_SPAN + 1)
+        ticks = np.array([((x, y, 0.0), (x, y, -0.06)) for x in xs], dtype=np.float32)
+        self._scale = [
+            scene.add_line_segments(
+                "/scale/ticks", ticks, SCALE_COLOR, thickness=2.0, thickness_units="screen"
+            )
+        ]
+        for x in xs:
+            self._scale.append(
+                scene.add_label(
+                    f"/scale/{x}",
+                    f"{x} m",
+                    position=(x, y, -0.07),
+                    font_screen_scale=0.8,
+                    anchor="top-center",
+                )
+            )
+
     def update_terrain(self, t: float) -> None:
         """Move the moving platforms to their pose at robot/simulation time ``t`` (s)."""
         for node, (x0, y0, z0), piece in self._platforms:
@@ -234,6 +269,8 @@ class RobotScene:
 
     def update(self, pose: RobotPose) -> None:
         """Move the robot; applied by the browser in one frame."""
+        if abs(pose.x - self._scale_centre) > SCALE_HALF_SPAN / 2:
+            self._draw_scale(round(pose.x))  # the marks move along with the robot
         with self._server.atomic():
             self.robot.position = (pose.x, 0.0, pose.z)
             self.robot.wxyz = pitch_wxyz(pose.pitch)
