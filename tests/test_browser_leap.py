@@ -8,7 +8,7 @@ import threading
 import zenoh
 
 from robot_link import ModeCommand, ModeRequest, Topics, decode, open_session, zenoh_config
-from tests.test_browser_footholds import click_world
+from tests.test_browser_footholds import click_world, fit_scene
 from tests.test_browser_gamepad import browser, open_page, rig, watch  # noqa: F401 (fixtures)
 
 
@@ -35,6 +35,7 @@ def test_a_leap_beyond_the_envelope_is_marked_unreachable_and_not_sent(rig, brow
         # standing: the first foothold is a leap, 0.95 m ahead on the floor
         assert watch.wait_for(lambda: watch.truth is not None and watch.truth.in_stance, 10.0)
         page.wait_for_timeout(1500)
+        fit_scene(page)  # a still camera: the following one would move between aim and click
         click_world(page, (0.95, 0.0, 0.0))
         page.get_by_text("(1) leap, x 0.9").wait_for(timeout=30_000)
         page.get_by_text("UNREACHABLE").wait_for(timeout=15_000)
