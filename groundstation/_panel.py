@@ -18,6 +18,7 @@ if TYPE_CHECKING:
     from groundstation._lease import RobotLease
     from groundstation._planner import FootholdPlanner
     from groundstation._plots import TelemetryPlots
+    from groundstation._timeline import HopTimeline
 
 
 class PanelHost(Protocol):
@@ -27,6 +28,7 @@ class PanelHost(Protocol):
     driver: Driver
     lease: RobotLease
     plots: TelemetryPlots | None
+    timeline: HopTimeline | None
     footholds: FootholdPlanner | None
 
     def take_control(self, client_id: int) -> None: ...
@@ -72,6 +74,7 @@ class ClientPanel:
                 b.on_click(lambda _, r=request: station.send_mode(self.id, r))
                 self._commanding.append(b)
             self.ack_text = gui.add_markdown("Last ack: none")
+        self.timeline = station.timeline.build(client) if station.timeline is not None else None
         with gui.add_folder("Drive"):
             self.drive = gui.add_checkbox(
                 "Drive", False, hint="On-screen deadman: commands are sent only while on"

@@ -1,12 +1,14 @@
 """Live plots (viser uPlot): bounded ring buffers fed by the link, drawn at 10 Hz per browser.
 
-- height (CG z) and leg length, m;
-- pitch estimate (RobotState) vs truth (Truth, simulator only), degrees;
-- commanded vs estimated vx, m/s;
-- foot-placement error per hop, cm, and the SHOVE correction per hop, degrees (HopEvent);
-- lean for leaps and landings (chapter 4): pitch, degrees, and the scaled angular momentum
-  about the foot ``M = T_t^2 (theta' - G_omega q2')`` (eq. 4.2, Table 4.1 parameters at the
-  current leg length, wheel rate from the tail encoder), mrad s.
+One unit per plot (its y axis is labelled with it), in the plots view (:class:`PlotPanel`):
+
+- height: CG z and leg length, m;
+- pitch: estimate (RobotState) vs truth (Truth, simulator only), deg;
+- velocity x: command vs estimate, m/s;
+- the scaled angular momentum about the foot for leaps and landings (chapter 4),
+  ``M = T_t^2 (theta' - G_omega q2')`` (eq. 4.2, Table 4.1 parameters at the current leg
+  length, wheel rate from the tail encoder), mrad s (the lean itself is the pitch plot);
+- per hop (HopEvent): the foot-placement error, cm, and the SHOVE correction, deg.
 
 The Zenoh callbacks only write one column of a preallocated array (no allocation, a few
 microseconds). Each browser has its own pause switch and time window; the arrays sent are
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import math
 import threading
+from dataclasses import dataclass
 
 import numpy as np
 import viser
@@ -35,6 +38,8 @@ MAX_POINTS = 200
 """Points per series per update (stride decimation): 3 time plots x 3 series x 200 x 8 bytes
 = 14 KB per update per browser (the per-hop plot goes only when a hop arrived)."""
 WINDOWS = ("10 s", "30 s", "60 s", "120 s")
+VIEW_MARKER = "hopper-plots-view"
+"""The id of the element that marks the Plots folder for ``web_assets/plots_view.js``."""
 TRUTH_MAX_AGE = 0.05
 """A Truth older than this (robot clock, s) is not paired with a state: the plot shows a gap."""
 
@@ -93,68 +98,98 @@ def window_seconds(label: str) -> float:
     return float(label.split()[0])
 
 
-def _two_series_plot(gui: viser.GuiApi, title: str, x: str, a: tuple[str, str], b: tuple[str, str]):
-    """A uPlot panel of two series (label, colour) against ``x``, empty until data comes."""
+PLOT_ASPECT = 2.4
+"""Width / height of each plot: about 420 x 175 px in the plots view of a 1280 px page."""
+PLOT_PADDING = (14, 12, 0, 4)
+"""uPlot padding (top, right, bottom, left), px: room above the top tick's label (viser's
+default top padding is 0, which cut that label in half)."""
+
+
+@dataclass(frozen=True)
+class PlotSpec:
+    """One plot: one unit on its y axis, one or two series."""
+
+    name: str
+    title: str
+    x_label: str
+    unit: str
+    """The y axis' unit, the only one on the plot."""
+    series: tuple[tuple[str, str], ...]
+    """(legend label, colour) per series."""
+
+
+PLOTS = (
+    PlotSpec(
+        "height", "Height", "t (s)", "m", (("CG height", "#2b6cb0"), ("leg length", "#dd6b20"))
+    ),
+    PlotSpec(
+        "pitch",
+        "Pitch: estimate vs truth",
+        "t (s)",
+        "deg",
+        (("estimate", "#2b6cb0"), ("truth", "#38a169")),
+    ),
+    PlotSpec(
+        "vx",
+        "Velocity x: command vs estimate",
+        "t (s)",
+        "m/s",
+        (("command", "#e53e3e"), ("estimate", "#2b6cb0")),
+    ),
+    PlotSpec(
+        "momentum",
+        "Angular momentum about the foot, eq. 4.2 (leap, landing)",
+        "t (s)",
+        "mrad s",
+        (("M", "#c53030"),),
+    ),
+    PlotSpec(
+        "foot_error", "Foot-placement error per hop", "hop", "cm", (("foot error", "#805ad5"),)
+    ),
+    PlotSpec("shove", "SHOVE correction per hop", "hop", "deg", (("correction", "#d69e2e"),)),
+)
+"""The plots, in the order shown. Time plots first, then the per-hop ones."""
+PER_HOP = ("foot_error", "shove")
+
+
+def _add_plot(gui: viser.GuiApi, spec: PlotSpec) -> viser.GuiUplotHandle:
+    """A uPlot panel of ``spec``'s series, empty until data comes. The y axis is labelled
+    with its one unit; each legend entry repeats it."""
     empty = np.zeros(2)
+    series = [{"label": spec.x_label}] + [
+        {"label": f"{label} ({spec.unit})", "stroke": colour, "width": 1.5}
+        for label, colour in spec.series
+    ]
     return gui.add_uplot(
-        (empty, empty, empty),
-        (
-            {"label": x},
-            {"label": a[0], "stroke": a[1], "width": 1.5},
-            {"label": b[0], "stroke": b[1], "width": 1.5},
-        ),
-        title=title,
+        (empty,) * (1 + len(spec.series)),
+        tuple(series),
+        title=f"{spec.title} ({spec.unit})",
         scales={"x": {"time": False, "auto": True}},
+        axes=({"label": spec.x_label, "size": 40}, {"label": spec.unit, "size": 56}),
         legend={"show": True},
-        aspect=2.0,
+        aspect=PLOT_ASPECT,
+        padding=PLOT_PADDING,
     )
 
 
 class PlotPanel:
-    """One browser's plots and their controls."""
+    """One browser's plots and their controls.
+
+    The Plots folder of the panel opens the plots view: ``web_assets/plots_view.js`` lays
+    the folder's content over the 3D view, left of the panel, in columns of at least 380 px
+    (the marker below tells it which folder). The panel stays usable (E-STOP, drive, the hop
+    timeline); closing the folder closes the view.
+    """
 
     def __init__(self, gui: viser.GuiApi) -> None:
         with gui.add_folder("Plots", expand_by_default=False):
+            gui.add_html(
+                f'<div id="{VIEW_MARKER}" style="font-size:0.8em;color:#666">'
+                "Plots view: close the panel's Plots folder to return to the 3D view.</div>"
+            )
             self.pause = gui.add_checkbox("Pause plots", False, hint="Freeze the plots")
             self.window = gui.add_dropdown("Window", WINDOWS, initial_value="30 s")
-            for name, x, (a, ca), (b, cb), title in (
-                (
-                    "height",
-                    "t (s)",
-                    ("CG height (m)", "#2b6cb0"),
-                    ("leg length (m)", "#dd6b20"),
-                    "Height and leg",
-                ),
-                (
-                    "pitch",
-                    "t (s)",
-                    ("pitch estimate (deg)", "#2b6cb0"),
-                    ("pitch truth (deg)", "#38a169"),
-                    "Pitch: estimate vs truth",
-                ),
-                (
-                    "vx",
-                    "t (s)",
-                    ("vx command (m/s)", "#e53e3e"),
-                    ("vx estimate (m/s)", "#2b6cb0"),
-                    "Velocity: command vs estimate",
-                ),
-                (
-                    "hops",
-                    "hop",
-                    ("foot error (cm)", "#805ad5"),
-                    ("SHOVE correction (deg)", "#d69e2e"),
-                    "Per hop: foot-placement error, SHOVE correction",
-                ),
-                (
-                    "lean",
-                    "t (s)",
-                    ("lean (deg)", "#2b6cb0"),
-                    ("M (mrad s)", "#c53030"),
-                    "Lean and angular momentum (leap, landing)",
-                ),
-            ):
-                setattr(self, name, _two_series_plot(gui, title, x, (a, ca), (b, cb)))
+            self.handles = {spec.name: _add_plot(gui, spec) for spec in PLOTS}
         self.updates = 0
         """Plot updates sent to this browser (tests, bench)."""
         self.hops_sent = -1
@@ -231,8 +266,9 @@ class TelemetryPlots:
             "height": (t, cols[Z], cols[LEG]),
             "pitch": (t, cols[PITCH], cols[PITCH_TRUE]),
             "vx": (t, cols[VX_CMD], cols[VX]),
-            "hops": (hops[0], hops[1], hops[2]),
-            "lean": (t, cols[PITCH], cols[MOMENTUM]),
+            "momentum": (t, cols[MOMENTUM]),
+            "foot_error": (hops[0], hops[1]),
+            "shove": (hops[0], hops[2]),
         }
 
     def update(self, panels: list[PlotPanel]) -> None:
@@ -247,12 +283,11 @@ class TelemetryPlots:
             data = cache[label]
             if data["height"][0].size < 2:
                 continue  # uPlot needs two points
-            panel.height.data = data["height"]
-            panel.pitch.data = data["pitch"]
-            panel.vx.data = data["vx"]
-            panel.lean.data = data["lean"]
             hops = self.hop_ring.count
-            if data["hops"][0].size >= 2 and hops != panel.hops_sent:
-                panel.hops.data = data["hops"]
+            send_hops = data["foot_error"][0].size >= 2 and hops != panel.hops_sent
+            for name, handle in panel.handles.items():
+                if name not in PER_HOP or send_hops:
+                    handle.data = data[name]
+            if send_hops:
                 panel.hops_sent = hops
             panel.updates += 1

@@ -2,7 +2,8 @@
 
 Wiring only: the scene (``_scene``), one control panel per browser (``_panel``), the pilot
 lease (``_lease``), gamepad/keyboard input (``_bridge`` -> ``_drive``), the HUD text
-(``_hud``), live plots (``_plots``) and the foothold planner (``_footholds``).
+(``_hud``), live plots (``_plots``), the hop timeline (``_timeline``) and the foothold planner
+(``_footholds``).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from groundstation._panel import ClientPanel
 from groundstation._planner import FootholdPlanner
 from groundstation._replay import ReplayControls
 from groundstation._scene import RobotPose, RobotScene
+from groundstation._timeline import HopTimeline
 from groundstation._trace import StationTrace
 from robot_link import ModeRequest
 
@@ -81,6 +83,7 @@ class GroundStation:
         )
         self.bridge = InputBridge(self.server, self.driver.on_frame)
         self.plots = None
+        self.timeline = HopTimeline(self.link, self.server)
         self.footholds = FootholdPlanner(
             self.server,
             self.link,
@@ -93,6 +96,7 @@ class GroundStation:
             from groundstation._plots import TelemetryPlots
 
             self.plots = TelemetryPlots(self.link)
+            run_page_script(self.server, "plots_view.js")
         self._panels: dict[int, ClientPanel] = {}
         self._panels_lock = threading.Lock()
         self._mode_requests: dict[int, str] = {}
@@ -132,6 +136,7 @@ class GroundStation:
         # The drive loop runs here, not in the browser: a pilot gone stops commanding now.
         self.driver.forget(client.client_id)
         self.footholds.forget(client.client_id)
+        self.timeline.forget(client.client_id)
         self.lease.forget(client.client_id)  # releases its lease, if it holds it
         self._taking.discard(client.client_id)
         self._roles.pop(client.client_id, None)
@@ -252,6 +257,7 @@ class GroundStation:
             self.scene.update(RobotPose(src.x, src.z, src.pitch, src.leg_length, src.tail_angle))
             self.scene.update_terrain(src.t)
             self.overlays.update(time.monotonic())
+        self.timeline.update()  # a new hop, or a browser's click on one
 
     def _update_status(self) -> None:
         if self.footholds is not None:

@@ -134,6 +134,22 @@ class HopEvent:
     shove_correction: float = wire(
         "f32", unit="rad", doc="SHOVE pitch correction at liftoff (0 if off)", default=0.0
     )
+    # The stance before this flight (as vx_lo, vz_lo): what it was asked and how it went.
+    vx_cmd: float = wire(
+        "f32", unit="m/s", doc="takeoff velocity commanded of that stance, x", default=0.0
+    )
+    vz_cmd: float = wire(
+        "f32", unit="m/s", doc="takeoff velocity commanded of that stance, z", default=0.0
+    )
+    stance_time: float = wire(
+        "f32", unit="s", doc="touchdown to liftoff of that stance (0: none yet)", default=0.0
+    )
+    slip: float = wire(
+        "f32",
+        unit="m",
+        doc="toe travel along the ground in that stance (simulator truth; 0: not measured)",
+        default=0.0,
+    )
 
 
 @message(type_id=3, topic="truth")

@@ -79,7 +79,10 @@ class HopRecord:
     that ended here; ``liftoff_z`` (m): CG height at that flight's liftoff. With the onboard
     stack: ``target_x``, ``target_z`` (m): the foothold that flight aimed at (NaN in velocity
     mode); ``shove_correction`` (rad): SHOVE's correction after the previous liftoff;
-    ``vx_liftoff_est``, ``vz_liftoff_est`` (m/s): the stack's estimate of that liftoff velocity.
+    ``vx_liftoff_est``, ``vz_liftoff_est`` (m/s): the stack's estimate of that liftoff velocity;
+    ``vx_cmd``, ``vz_cmd`` (m/s): the takeoff velocity the stack planned for that stance.
+    ``slip`` (m): how far the toe travelled along x between that stance's first and last
+    contact (world frame: on a moving platform it includes the platform's travel).
     """
 
     t: float
@@ -99,6 +102,9 @@ class HopRecord:
     shove_correction: float = 0.0
     vx_liftoff_est: float = float("nan")
     vz_liftoff_est: float = float("nan")
+    vx_cmd: float = float("nan")
+    vz_cmd: float = float("nan")
+    slip: float = float("nan")
 
 
 _TRUTH_FIELDS = tuple(f.name for f in fields(TruthSample))

@@ -231,6 +231,8 @@ class Simulation:
         self._lo_v = (math.nan, math.nan)
         self._lo_z = math.nan
         self._stance_dur = math.nan
+        self._contact_foot_x = math.nan
+        self._stance_slip = math.nan
         self._peak_force = 0.0
         self._last_peak_acc = math.nan
         self._apex = -math.inf
@@ -502,9 +504,11 @@ class Simulation:
                     self._in_contact = True
                     self._t_contact = self._t
                     self._peak_force = force
+                    self._contact_foot_x = self.robot.foot.position.x
             elif self._in_contact:
                 self._in_contact = False
                 self._stance_dur = self._t - self._t_contact
+                self._stance_slip = abs(self.robot.foot.position.x - self._contact_foot_x)
                 self._last_peak_acc = self._peak_force / self._m_c
                 _, z, vx, vz = self._cg()
                 self._lo_v = (vx, vz)
@@ -599,6 +603,7 @@ class Simulation:
                     peak_accel=nan if first else self._last_peak_acc,
                     apex_z=self._apex,
                     liftoff_z=nan if first else self._lo_z,
+                    slip=nan if first else self._stance_slip,
                     **self._onboard_hop_fields(),
                 )
             )
@@ -618,4 +623,6 @@ class Simulation:
             "shove_correction": info.shove_correction,
             "vx_liftoff_est": info.v_lo[0],
             "vz_liftoff_est": info.v_lo[1],
+            "vx_cmd": info.v_cmd[0],
+            "vz_cmd": info.v_cmd[1],
         }

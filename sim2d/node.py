@@ -335,6 +335,10 @@ class SimNode:
                 vz_lo=_or_zero(rec.vz_liftoff),
                 td_angle_cmd=rec.td_angle_cmd,
                 td_angle=rec.td_angle,
+                vx_cmd=_or_zero(rec.vx_cmd),
+                vz_cmd=_or_zero(rec.vz_cmd),
+                stance_time=_or_zero(rec.stance_duration),
+                slip=_or_zero(rec.slip),
             )
             self._pub_hop.put(encode(event))
 

@@ -21,7 +21,7 @@ def test_plots_receive_data_and_pause(rig, browser):  # noqa: F811
     page.get_by_text("Plots", exact=True).click()  # the folder starts collapsed
     plots = page.locator(".uplot")
     plots.first.wait_for(timeout=15_000)
-    assert plots.count() == 5  # height, pitch, vx, per hop, lean
+    assert plots.count() == 6  # height, pitch, vx, momentum, foot error, SHOVE
     height = plots.nth(0)
     # viser may remount a plot when its first data arrives (the station sends data only once
     # the page reports its plots shown): find it again if it went away under us.

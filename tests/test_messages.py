@@ -138,7 +138,7 @@ def test_random_bytes_raise_only_decode_error(cls, junk):
 
 def test_velocity_command_frame_built_byte_by_byte():
     frame = (
-        bytes([3, 10])  # protocol version 3, VelocityCommand
+        bytes([4, 10])  # protocol version 4, VelocityCommand
         + struct.pack("<I", 7)  # seq
         + struct.pack("<d", 1700000000.25)  # t_sent, Unix s
         + struct.pack("<ffff", 0.5, 0.0, 3.0, 0.0)  # vx, vy, vz, yaw_rate
@@ -153,7 +153,7 @@ def test_velocity_command_frame_built_byte_by_byte():
 
 def test_foothold_plan_frame_built_byte_by_byte():
     frame = (
-        bytes([3, 11])  # protocol version 3, FootholdPlan
+        bytes([4, 11])  # protocol version 4, FootholdPlan
         + struct.pack("<Id", 3, 2.0)
         + bytes([2])  # two footholds
         + struct.pack("<fffff", 0.5, 0.0, 0.0, 0.0, 3.0)
@@ -175,7 +175,7 @@ def test_foothold_plan_frame_built_byte_by_byte():
 
 def test_mode_command_ack_and_lease_frames_built_byte_by_byte():
     mode = (
-        bytes([3, 12])  # protocol version 3, ModeCommand
+        bytes([4, 12])  # protocol version 4, ModeCommand
         + struct.pack("<Id", 5, 2.5)  # seq, t_sent
         + bytes([ModeRequest.ESTOP])
         + struct.pack("<I", 0)  # no lease: E-stop needs none
@@ -195,7 +195,7 @@ def test_mode_command_ack_and_lease_frames_built_byte_by_byte():
         lease=77,
     )
     assert encode(ack) == (
-        bytes([3, 13])
+        bytes([4, 13])
         + struct.pack("<IdI?B", 1, 0.5, 4, True, Mode.HOP)
         + bytes([0])  # reason
         + bytes([Answered.LEASE, 1])
@@ -204,12 +204,12 @@ def test_mode_command_ack_and_lease_frames_built_byte_by_byte():
     )
     req = LeaseRequest(seq=2, t_sent=1.0, action=LeaseAction.TAKE, client="id", name="me")
     assert encode(req) == (
-        bytes([3, 14]) + struct.pack("<Id", 2, 1.0) + bytes([LeaseAction.TAKE, 2]) + b"id"
+        bytes([4, 14]) + struct.pack("<Id", 2, 1.0) + bytes([LeaseAction.TAKE, 2]) + b"id"
         + bytes([2]) + b"me"
     )  # fmt: skip
     state = LeaseState(seq=1, holder="id", holder_name="me", rejected=3, last_rejected="x")
     raw = encode(state)
-    assert raw[:2] == bytes([3, 15]) and decode(raw) == state
+    assert raw[:2] == bytes([4, 15]) and decode(raw) == state
 
 
 def test_nan_and_bad_enum_in_bytes_are_decode_errors():

@@ -175,3 +175,19 @@ def test_controller_touchdown_angle_signs():
     assert ctl.touchdown_angle(50.0, 0.0) == -0.35  # clamped
     # push-off feedforward: a higher takeoff speed needs a larger push-off motor angle
     assert ctl.push_motor_angle(-3.0, 3.5) > ctl.push_motor_angle(-3.0, 2.5)
+
+
+def test_a_slippery_floor_reports_the_toe_slipping_in_stance():
+    """HopRecord.slip (the HopEvent's slip, the timeline's slip mark) is the toe's travel
+    between first and last contact: about a millimetre of rolling on a floor of friction 1,
+    several on one of friction 0.1, at the same vx."""
+    slips = {}
+    for mu in (1.0, 0.1):
+        sim = Simulation(SimParams(ground_friction=mu), scenario="flat", seed=0)
+        sim.set_command(0.8, 3.0)
+        sim.step(5.0)
+        recs = sim.pop_hop_records()[3:]  # once the speed is reached
+        assert len(recs) >= 4 and not sim.truth().fallen
+        slips[mu] = [r.slip for r in recs]
+    assert max(slips[1.0]) < 0.002, slips
+    assert min(slips[0.1]) > 0.003, slips

@@ -112,7 +112,9 @@ class HopInfo:
     ``target``: the foothold the ending flight aimed at (None in velocity mode);
     ``td_pitch_cmd``, ``td_pitch_est`` (rad): commanded and estimated touchdown pitch;
     ``v_lo`` (m/s): estimated velocity at the previous liftoff; ``shove_correction`` (rad):
-    the correction applied after that liftoff; ``foot_x``, ``foot_z`` (m): dead-reckoned foot.
+    the correction applied after that liftoff; ``foot_x``, ``foot_z`` (m): dead-reckoned foot;
+    ``v_cmd`` (m/s): the takeoff velocity the brain planned for the previous stance;
+    ``stance_time`` (s): that stance's touchdown-to-liftoff time (NaN before the first).
     """
 
     hop: int
@@ -123,6 +125,8 @@ class HopInfo:
     shove_correction: float
     foot_x: float
     foot_z: float
+    v_cmd: tuple[float, float] = (math.nan, math.nan)
+    stance_time: float = math.nan
 
 
 class OnboardController:
@@ -258,6 +262,10 @@ class OnboardController:
         """The spot held while no command comes (:meth:`hold_position`), or None."""
         self.pitch_td = 0.0
         self.v_lo = (math.nan, math.nan)
+        self.v_cmd_lo = (math.nan, math.nan)
+        """The takeoff velocity planned for the last stance (m/s), read at its liftoff."""
+        self.stance_time = math.nan
+        """The last stance's touchdown-to-liftoff time (s)."""
         self._gyro_sum = 0.0
         self._ticks = 0
         self._standing = False
@@ -546,6 +554,8 @@ class OnboardController:
                 shove_correction=self.brain.last_correction,
                 foot_x=self.foot[0],
                 foot_z=self.foot[1],
+                v_cmd=self.v_cmd_lo,
+                stance_time=self.stance_time,
             )
         )
         self.out.touchdown = True
@@ -554,6 +564,9 @@ class OnboardController:
     def _liftoff(self, r) -> None:
         out = self.out
         self.v_lo = self.observer.liftoff_velocity(self.pitch, r.gyro_y)
+        # what this stance was asked to leave with (a brain on the ground: not known here)
+        self.v_cmd_lo = getattr(self.brain, "planned", (math.nan, math.nan))
+        self.stance_time = r.t - self.t_td if math.isfinite(self.t_td) else math.nan
         if not self.fw.mocap:
             self.vx, self.vz = self.v_lo
         corr = self.brain.on_liftoff(self.v_lo, self.pitch_td, first=self._first_stance)

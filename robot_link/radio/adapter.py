@@ -255,6 +255,10 @@ class XBeeAdapter:
         self.lost_frames = 0
         self.rtt_ms = 0.0
         self.bad_messages = 0
+        self._last_td_t: float | None = None
+        self._last_stance = (0.0, 0.0, 0.0, 0.0, 0.0)
+        """The last liftoff's (vx_lo, vz_lo, vx_cmd, vz_cmd, stance time), for the next
+        HopEvent: the radio's STANCE_EVENTs say these at liftoff, the HopEvent at touchdown."""
         self._rate = {"t": time.monotonic(), "frames": 0, "bytes_in": 0, "bytes_out": 0}
         self._rates = (0.0, 0.0, 0.0)
         self.robot_estop = False
@@ -413,9 +417,17 @@ class XBeeAdapter:
         )
 
     def _on_stance_event(self, f: dict) -> None:
+        planned = self.planner.brain.planned  # what the stance ending now was asked
         self.planner.on_stance_event(f)
+        if int(f["kind"]) == 2:  # liftoff: the HopEvent of the next touchdown reports it
+            ts = f["t"] - self._last_td_t if self._last_td_t is not None else 0.0
+            self._last_stance = (f["vx_lo"], f["vz_lo"], *planned, max(ts, 0.0))
+            return
         if int(f["kind"]) != 1:
             return
+        self._last_td_t = f["t"]
+        vx_lo, vz_lo, vx_cmd, vz_cmd, stance_time = self._last_stance
+        self._last_stance = (0.0, 0.0, 0.0, 0.0, 0.0)  # a lost liftoff event: zeros, not stale
         target = self.planner.arrived
         self._pub["hop"].put(
             encode(
@@ -432,6 +444,11 @@ class XBeeAdapter:
                     td_angle_cmd=f["td_pitch_cmd"],
                     td_angle=f["pitch_td"],
                     shove_correction=self.planner.correction,
+                    vx_lo=vx_lo,
+                    vz_lo=vz_lo,
+                    vx_cmd=vx_cmd,
+                    vz_cmd=vz_cmd,
+                    stance_time=stance_time,
                 )
             )
         )

@@ -1,0 +1,184 @@
+"""The hop timeline and the plots view in real headless Chromium, against one real `hopper
+sim` and `hopper station` shared by the module (the tests leave the robot hopping)."""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from groundstation._overlays import footfall_color
+from groundstation._plots import PLOTS
+from groundstation._timeline import HopCell, cell_html
+from robot_link import HopEvent, open_session, zenoh_config
+from tests.helpers import stop_process_tree
+from tests.test_browser import CHROMIUM, CHROMIUM_ARGS
+from tests.test_browser_footholds import PROJECT
+from tests.test_browser_gamepad import Rig, Watch, open_page, start_rig
+
+
+@pytest.fixture(scope="module")
+def station() -> Iterator[Rig]:
+    rig, procs = start_rig("flat")
+    try:
+        yield rig
+    finally:
+        for p in reversed(procs):
+            stop_process_tree(p)
+
+
+@pytest.fixture(scope="module")
+def hops(station) -> Iterator[Watch]:
+    """The robot's HopEvents as it publishes them."""
+    with open_session(zenoh_config(connect=[station.sim_endpoint])) as session:
+        w = Watch(session)
+        try:
+            yield w
+        finally:
+            w.close()
+
+
+@pytest.fixture(scope="module")
+def chromium() -> Iterator[object]:
+    from playwright.sync_api import sync_playwright
+
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"{CHROMIUM} not found: install Debian's chromium (apt-get install chromium)")
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+        try:
+            yield b
+        finally:
+            b.close()
+
+
+FOOTFALL = """() => { const o = window.__viserMutable.nodeRefFromName["/timeline/footfall"];
+                      return o && o.visible ? [o.position.x, o.position.z] : null; }"""
+
+
+def test_the_strip_shows_the_last_hops_and_a_click_rings_that_footfall(station, hops, chromium):
+    page = open_page(chromium, station.url, pad=False, width=1280, height=720)
+    cells = page.locator(".hopper-hop")
+    page.wait_for_function("document.querySelectorAll('.hopper-hop').length >= 6", timeout=30_000)
+    shown = [int(n) for n in cells.evaluate_all("els => els.map(e => e.dataset.hop)")]
+    assert shown == list(range(shown[0], shown[0] + len(shown)))  # consecutive, oldest left
+    assert len(shown) <= 30
+    # Press on the newest hop, as a user would. A page starved by its software renderer may
+    # redraw the strip between finding the cell and pressing: the page notes which cell the
+    # press met, and that one must be selected.
+    page.evaluate(
+        """() => document.addEventListener("pointerdown", (e) => {
+               window.__pressedHop = e.target.dataset ? e.target.dataset.hop : null; },
+               {capture: true})"""
+    )
+    aimed = page.locator(f'.hopper-hop[data-hop="{shown[-1]}"]').bounding_box()
+    page.mouse.click(aimed["x"] + aimed["width"] / 2, aimed["y"] + aimed["height"] / 2)
+    pressed = int(page.evaluate("window.__pressedHop"))
+    selected = page.locator("strong", has_text=re.compile(rf"^Hop {pressed}$"))
+    selected.wait_for(timeout=10_000)
+    hop = pressed
+    assert hops.wait_for(lambda: any(h.hop == hop for h in hops.hops), 10.0)
+    event = next(h for h in hops.hops if h.hop == hop)
+    details = page.locator("p").filter(has_text="Achieved: x").inner_text()
+    assert f"Achieved: x {event.foot_x:.3f}, z {event.foot_z:.3f} m" in details
+    assert f"Takeoff vx: {event.vx_cmd:+.2f} commanded, {event.vx_lo:+.2f} achieved" in details
+    assert f"Takeoff vz: {event.vz_cmd:.2f} commanded, {event.vz_lo:.2f} achieved" in details
+    assert f"SHOVE: {math.degrees(event.shove_correction):+.2f} deg" in details
+    assert f"Stance: {event.stance_time * 1000:.0f} ms" in details
+    assert 0.04 <= event.stance_time <= 0.1  # the thesis' ~70 ms stance (section 3.1)
+    assert abs(event.vz_cmd - 3.0) < 0.2  # hopping in place at the default takeoff vz
+    # The selected cell is outlined; the footfall is ringed where the robot put its foot.
+    assert "2px solid" in page.locator(f'.hopper-hop[data-hop="{hop}"]').get_attribute("style")
+    page.wait_for_function(f"({FOOTFALL})() !== null", timeout=10_000)
+    x, z = page.evaluate(FOOTFALL)
+    assert x == pytest.approx(event.foot_x, abs=1e-3) and z == pytest.approx(event.foot_z, abs=1e-3)
+    px, py = page.evaluate(PROJECT, [event.foot_x, 0.0, event.foot_z])
+    canvas = page.evaluate(
+        "(() => { const r = window.__viserMutable.canvas"
+        ".getBoundingClientRect(); return [r.left, r.top, r.right, r.bottom];"
+        " })()"
+    )
+    assert canvas[0] <= px <= canvas[2] and canvas[1] <= py <= canvas[3]  # on screen
+    # Another browser has its own selection: nothing ringed there.
+    other = open_page(chromium, station.url, pad=False)
+    other.locator(".hopper-hop").first.wait_for(timeout=30_000)
+    other.wait_for_timeout(1000)
+    assert other.evaluate(FOOTFALL) is None
+    other.context.close()
+    page.context.close()
+
+
+def test_an_estop_while_hopping_marks_the_fall_on_the_last_hop(station, hops, chromium):
+    page = open_page(chromium, station.url, pad=False, width=1280, height=720)
+    page.get_by_text("You are the pilot").wait_for(timeout=15_000)
+    page.locator(".hopper-hop").first.wait_for(timeout=30_000)
+    page.get_by_role("button", name="E-STOP", exact=True).click()
+    page.get_by_text("E-stop: LATCHED").wait_for(timeout=10_000)
+    fell = page.locator(".hopper-hop", has_text="X")
+    fell.first.wait_for(timeout=15_000)
+    assert fell.count() == 1
+    last = page.locator(".hopper-hop").last
+    assert last.get_attribute("data-hop") == fell.first.get_attribute("data-hop")
+    box = last.bounding_box()  # nothing hops after a fall: the strip stays still
+    page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    page.get_by_text("FELL").wait_for(timeout=10_000)
+    page.get_by_role("button", name="Clear E-stop").click()
+    page.get_by_text("E-stop: off").wait_for(timeout=10_000)
+    page.context.close()
+
+
+def test_cells_are_coloured_by_foot_error_and_marked_for_shove_and_slip():
+    def cell(**kw) -> str:
+        return cell_html(HopCell(HopEvent(hop=7, **kw)), selected=False)
+
+    def rgb(c: tuple[int, int, int]) -> str:
+        return "background:rgb({},{},{})".format(*c)
+
+    assert rgb(footfall_color(False, 0.0)) in cell()  # no target: grey
+    assert rgb(footfall_color(True, 0.01)) in cell(has_target=True, error_x=0.01)
+    far = cell(has_target=True, error_x=-0.12)
+    assert rgb(footfall_color(True, 0.12)) in far and "-12.0 cm" in far
+    assert rgb(footfall_color(True, 0.01)) != rgb(footfall_color(True, 0.12))
+    assert re.search(r">S</div>$", cell(shove_correction=math.radians(0.5)))
+    assert re.search(r">~</div>$", cell(slip=0.005))
+    assert re.search(r"></div>$", cell(shove_correction=math.radians(0.05), slip=0.001))
+    assert re.search(r">X</div>$", cell_html(HopCell(HopEvent(hop=7), fell=True), selected=False))
+
+
+def test_the_plots_view_gives_each_plot_room_and_one_unit(station, chromium):
+    page = open_page(chromium, station.url, pad=False, width=1280, height=800)
+    page.locator(".hopper-hop").first.wait_for(timeout=30_000)
+    panel_plots = page.locator(".uplot")
+    page.get_by_text("Plots", exact=True).click()  # the folder opens the view
+    panel_plots.first.wait_for(timeout=15_000)
+    page.wait_for_function(
+        "document.querySelector('.hopper-plots-view .uplot') !== null", timeout=10_000
+    )
+    page.wait_for_timeout(1000)  # uPlot follows its container's size
+    plots = page.locator(".uplot-container")
+    assert plots.count() == len(PLOTS) == 6
+    estop_button = page.get_by_role("button", name="E-STOP", exact=True)
+    estop_button.scroll_into_view_if_needed()  # the panel scrolled to the Plots folder
+    estop = estop_button.bounding_box()
+    for i in range(plots.count()):
+        box = plots.nth(i).locator(".uplot").bounding_box()
+        assert box["width"] >= 380, box  # the panel gave them 345 px
+        assert box["x"] + box["width"] <= estop["x"]  # left of the panel, beside it
+        title = plots.nth(i).locator(".u-title").inner_text()
+        legend = plots.nth(i).locator(".u-legend").inner_text()
+        units = set(re.findall(r"\(([^)]+)\)", legend)) - {"s"} - {"hop"}
+        title_units = re.findall(r"\(([^()]+)\)$", title)
+        assert len(units) == 1 and units == set(title_units), (title, legend)
+    # The panel stays usable over the view: the E-STOP button is what a click there meets.
+    hit = page.evaluate(
+        "([x, y]) => document.elementFromPoint(x, y).closest('button')?.innerText",
+        [estop["x"] + estop["width"] / 2, estop["y"] + estop["height"] / 2],
+    )
+    assert hit == "E-STOP"
+    # Closing the folder closes the view.
+    page.get_by_text("Plots", exact=True).click()
+    page.locator(".uplot").first.wait_for(state="hidden", timeout=10_000)
+    page.context.close()
