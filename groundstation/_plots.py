@@ -247,7 +247,9 @@ class TelemetryPlots:
         return t_t * t_t * (s.pitch_rate - wheel_velocity_gain(_LEAN, r) * q2_rate)
 
     def _on_hop(self, h: HopEvent) -> None:
-        self.hop_ring.append((float(h.hop), h.error_x * 100.0, math.degrees(h.shove_correction)))
+        # A hop without a target has no error: a gap in the plot, not a 0 cm error.
+        error_cm = h.error_x * 100.0 if h.has_target else math.nan
+        self.hop_ring.append((float(h.hop), error_cm, math.degrees(h.shove_correction)))
 
     # -- station loop ---------------------------------------------------------------------
 

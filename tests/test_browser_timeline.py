@@ -4,6 +4,7 @@ sim` and `hopper station` shared by the module (the tests leave the robot hoppin
 from __future__ import annotations
 
 import math
+import os
 import re
 from collections.abc import Iterator
 from pathlib import Path
@@ -108,6 +109,42 @@ def test_the_strip_shows_the_last_hops_and_a_click_rings_that_footfall(station, 
     other.wait_for_timeout(1000)
     assert other.evaluate(FOOTFALL) is None
     other.context.close()
+    page.context.close()
+
+
+def test_screenshots_for_the_readme(station, chromium, tmp_path):
+    """The README's pictures: the scene with the timeline (a short drive, then the spot
+    held, one hop selected) and the plots view. Saved to docs/ with HOPPER_UPDATE_DOCS=1,
+    else under the test's tmp dir."""
+    out = tmp_path
+    if os.environ.get("HOPPER_UPDATE_DOCS") == "1":
+        out = Path(__file__).resolve().parent.parent / "docs"
+    page = open_page(chromium, station.url, pad=False, width=1280, height=720)
+    page.get_by_text("You are the pilot").wait_for(timeout=15_000)
+    vx = page.locator(
+        'xpath=//label[starts-with(normalize-space(.), "vx")]'
+        '/following::input[@inputmode="decimal"][1]'
+    )
+    vx.fill("0.4")
+    vx.press("Enter")
+    drive = page.get_by_label("Drive", exact=True)
+    drive.check()
+    page.wait_for_timeout(2500)
+    drive.uncheck()
+    page.wait_for_timeout(3000)  # a few held hops after the drive
+    newest = page.locator(".hopper-hop").last.bounding_box()
+    page.mouse.click(newest["x"] + newest["width"] / 2, newest["y"] + newest["height"] / 2)
+    page.wait_for_function(f"({FOOTFALL})() !== null", timeout=10_000)
+    for close in page.locator(".mantine-Notification-root button").all():
+        close.click()
+    page.wait_for_timeout(1000)
+    page.screenshot(path=str(out / "timeline.png"))
+    page.get_by_text("Plots", exact=True).click()
+    page.locator(".hopper-plots-view .uplot").first.wait_for(timeout=15_000)
+    page.wait_for_timeout(2500)  # a few plot updates
+    page.screenshot(path=str(out / "plots.png"))
+    assert (out / "timeline.png").stat().st_size > 10_000
+    assert (out / "plots.png").stat().st_size > 10_000
     page.context.close()
 
 

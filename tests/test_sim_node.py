@@ -180,6 +180,12 @@ def test_foothold_plan_is_followed_and_reported_in_hop_events(node_and_station, 
     assert held and all(abs(ev.target_x) < 0.1 for ev in held)  # near the start, x = 0
     assert all(abs(ev.error_x) < 0.25 for ev in targeted), targeted
     assert targeted[-1].error_x == pytest.approx(targeted[-1].foot_x - 0.4, abs=1e-5)
+    # what the stance before each flight was asked and did (the hop timeline's numbers)
+    for ev in targeted:
+        assert 0.04 < ev.stance_time < 0.1  # the thesis' ~70 ms stance
+        assert ev.vx_cmd == pytest.approx(ev.vx_lo, abs=0.3)
+        assert ev.vz_cmd == pytest.approx(ev.vz_lo, abs=0.3)
+        assert 0.0 <= ev.slip < 0.003  # a dry floor of friction 1
 
 
 def test_land_then_leap_to_a_foothold(node_and_station, pilot):

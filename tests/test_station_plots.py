@@ -28,3 +28,21 @@ def test_lean_plot_momentum_is_eq_4_2():
     got = plots.states.last(1)[MOMENTUM, 0]
     assert got == pytest.approx(expect, rel=1e-4)
     assert math.isnan(plots.states.last(2)[MOMENTUM, 0])  # no rate from a single sample
+
+
+def test_the_per_hop_plots_show_no_error_for_a_hop_without_target():
+    import math
+
+    from groundstation._plots import TelemetryPlots
+    from robot_link import HopEvent
+
+    link = SimpleNamespace(listeners={"state": [], "truth": [], "hop": []})
+    plots = TelemetryPlots(link)
+    plots._on_hop(HopEvent(hop=1, has_target=True, error_x=-0.012, shove_correction=0.01))
+    plots._on_hop(HopEvent(hop=2, has_target=False, error_x=0.0))
+    data = plots.series(30.0)
+    hop, error_cm = data["foot_error"]
+    assert list(hop) == [1.0, 2.0]
+    assert error_cm[0] == pytest.approx(-1.2, abs=1e-5)
+    assert math.isnan(error_cm[1])  # a gap, not a 0 cm error
+    assert data["shove"][1][0] == pytest.approx(math.degrees(0.01), rel=1e-5)

@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from robot_link import (
+    HopEvent,
     LinkStats,
     RobotState,
     Topics,
@@ -106,7 +107,9 @@ class Link:
         self.states: list[tuple[float, RobotState]] = []
         self.truths: list[Truth] = []
         self.links: list[LinkStats] = []
+        self.hops: list[HopEvent] = []
         self._subs = [
+            session.declare_subscriber(TOPICS.hop, self._on(self.hops, HopEvent)),
             session.declare_subscriber(TOPICS.state, self._on(self.states, RobotState, True)),
             session.declare_subscriber(TOPICS.truth, self._on(self.truths, Truth)),
             session.declare_subscriber(TOPICS.link, self._on(self.links, LinkStats)),
@@ -189,6 +192,14 @@ def test_state_at_100_hz_and_the_robot_follows_vx(link):
     stats = link.links[-1]
     assert stats.connected and stats.alive and stats.rtt_ms < 150
     assert stats.bytes_per_s > 3000  # the downlink carries the 125 Hz telemetry
+    # The HopEvents say what each stance was asked and did: the STANCE_EVENTs of its
+    # touchdown and liftoff, and the ground brain's plan at that liftoff.
+    driven = [h for h in link.hops[-4:] if h.stance_time > 0]
+    assert driven, link.hops[-4:]
+    for h in driven:
+        assert 0.04 < h.stance_time < 0.1
+        assert h.vz_cmd == pytest.approx(3.0, abs=0.3) and h.vz_lo == pytest.approx(3.0, abs=0.4)
+        assert h.vx_cmd == pytest.approx(0.5, abs=0.3) and h.vx_lo == pytest.approx(0.5, abs=0.3)
 
 
 def test_unplugged_radio_is_reported_the_robot_holds_then_stops_and_replug_recovers(link):
