@@ -35,8 +35,9 @@ STATE_CAPACITY = 200 * 120
 HOP_CAPACITY = 500
 """Hops kept."""
 MAX_POINTS = 200
-"""Points per series per update (stride decimation): 3 time plots x 3 series x 200 x 8 bytes
-= 14 KB per update per browser (the per-hop plot goes only when a hop arrived)."""
+"""Points per series per update (stride decimation): the four time plots send 11 arrays
+(x included) x 200 x 8 bytes = 17.6 KB per update per browser (the per-hop plots go only when
+a hop arrived)."""
 WINDOWS = ("10 s", "30 s", "60 s", "120 s")
 VIEW_MARKER = "hopper-plots-view"
 """The id of the element that marks the Plots folder for ``web_assets/plots_view.js``."""

@@ -125,7 +125,7 @@ def hop_details(cell: HopCell, *, slip_measured: bool) -> str:
     target = f"x {e.target_x:.3f}, z {e.target_z:.3f} m" if e.has_target else "none (velocity)"
     error = f"{e.error_x * 100:+.1f} cm" if e.has_target else "n/a"
     stance = f"{e.stance_time * 1000:.0f} ms" if e.stance_time > 0 else "n/a (first hop)"
-    slip = f"{e.slip * 100:.1f} cm" if slip_measured else "not measured"
+    slip = f"{e.slip * 1000:.1f} mm" if slip_measured else "not measured"
     lines = [
         f"**Hop {e.hop}** (t {e.t:.2f} s)" + (": **FELL** after landing" if cell.fell else ""),
         f"Target: {target}",
@@ -218,6 +218,7 @@ class HopTimeline:
         self._fallen = False
         self._link = link
         self._views: dict[int, TimelineView] = {}
+        self._views_lock = threading.Lock()  # browsers come and go on viser's threads
         link.listeners["hop"].append(self._on_hop)
         link.listeners["state"].append(self._on_state)
         server._websock_server.register_handler(HopperSelectHopMessage, self._on_select)
@@ -259,11 +260,13 @@ class HopTimeline:
 
     def build(self, client: viser.ClientHandle) -> TimelineView:
         view = TimelineView(client)
-        self._views[client.client_id] = view
+        with self._views_lock:
+            self._views[client.client_id] = view
         return view
 
     def forget(self, client_id: int) -> None:
-        self._views.pop(client_id, None)
+        with self._views_lock:
+            self._views.pop(client_id, None)
 
     def cells(self) -> list[HopCell]:
         with self._lock:
@@ -274,6 +277,9 @@ class HopTimeline:
         with self._lock:
             cells, version = list(self._cells), self._version
         info = self._link.info or {}
-        slip_measured = bool(info.get("has_truth", False))  # only the simulator can tell a slip
-        for view in list(self._views.values()):
+        # Only a simulator's robot side measures slip (a replay of one has its Truth too).
+        slip_measured = bool(info.get("has_truth", False))
+        with self._views_lock:
+            views = list(self._views.values())
+        for view in views:
             view.show(cells, version, slip_measured=slip_measured)
