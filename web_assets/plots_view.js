@@ -43,6 +43,22 @@ if (!window.__hopperPlotsView) {
     return left;
   };
 
+  // Finding the folder reads no layout (cheap, every CHECK_MS); measuring the panel does
+  // (getBoundingClientRect forces one on a page that changes 5 times a second): only when the
+  // folder's box is new, the window was resized, or every MEASURE_MS for a moved panel.
+  const MEASURE_MS = 2000;
+  let lastMeasure = -Infinity;
+  const measure = () => {
+    lastMeasure = performance.now();
+    const left = state.box ? panelLeft(state.box.parentElement) : null;
+    if (left !== null && left !== state.panelLeft) {
+      state.panelLeft = left;
+      const right = Math.max(0, window.innerWidth - left + 8);
+      document.documentElement.style.setProperty("--hopper-plots-right", `${right}px`);
+    }
+  };
+  window.addEventListener("resize", measure);
+
   const check = () => {
     const marker = document.getElementById("hopper-plots-view");
     if (!marker) return;
@@ -53,13 +69,9 @@ if (!window.__hopperPlotsView) {
       if (state.box) state.box.classList.remove("hopper-plots-view");
       box.classList.add("hopper-plots-view");
       state.box = box;
-    }
-    // Measured with the box out of the panel's flow: its ancestors are the panel's.
-    const left = panelLeft(box.parentElement);
-    if (left !== null && left !== state.panelLeft) {
-      state.panelLeft = left;
-      const right = Math.max(0, window.innerWidth - left + 8);
-      document.documentElement.style.setProperty("--hopper-plots-right", `${right}px`);
+      measure();
+    } else if (performance.now() - lastMeasure > MEASURE_MS) {
+      measure();
     }
   };
   setInterval(check, CHECK_MS);
