@@ -106,7 +106,7 @@ PLOT_PADDING = (14, 12, 0, 4)
 default top padding is 0, which cut that label in half)."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class PlotSpec:
     """One plot: one unit on its y axis, one or two series."""
 
@@ -121,33 +121,47 @@ class PlotSpec:
 
 PLOTS = (
     PlotSpec(
-        "height", "Height", "t (s)", "m", (("CG height", "#2b6cb0"), ("leg length", "#dd6b20"))
+        name="height",
+        title="Height",
+        x_label="t (s)",
+        unit="m",
+        series=(("CG height", "#2b6cb0"), ("leg length", "#dd6b20")),
     ),
     PlotSpec(
-        "pitch",
-        "Pitch: estimate vs truth",
-        "t (s)",
-        "deg",
-        (("estimate", "#2b6cb0"), ("truth", "#38a169")),
+        name="pitch",
+        title="Pitch: estimate vs truth",
+        x_label="t (s)",
+        unit="deg",
+        series=(("estimate", "#2b6cb0"), ("truth", "#38a169")),
     ),
     PlotSpec(
-        "vx",
-        "Velocity x: command vs estimate",
-        "t (s)",
-        "m/s",
-        (("command", "#e53e3e"), ("estimate", "#2b6cb0")),
+        name="vx",
+        title="Velocity x: command vs estimate",
+        x_label="t (s)",
+        unit="m/s",
+        series=(("command", "#e53e3e"), ("estimate", "#2b6cb0")),
     ),
     PlotSpec(
-        "momentum",
-        "Angular momentum about the foot, eq. 4.2 (leap, landing)",
-        "t (s)",
-        "mrad s",
-        (("M", "#c53030"),),
+        name="momentum",
+        title="Angular momentum about the foot, eq. 4.2 (leap, landing)",
+        x_label="t (s)",
+        unit="mrad s",
+        series=(("M", "#c53030"),),
     ),
     PlotSpec(
-        "foot_error", "Foot-placement error per hop", "hop", "cm", (("foot error", "#805ad5"),)
+        name="foot_error",
+        title="Foot-placement error per hop",
+        x_label="hop",
+        unit="cm",
+        series=(("foot error", "#805ad5"),),
     ),
-    PlotSpec("shove", "SHOVE correction per hop", "hop", "deg", (("correction", "#d69e2e"),)),
+    PlotSpec(
+        name="shove",
+        title="SHOVE correction per hop",
+        x_label="hop",
+        unit="deg",
+        series=(("correction", "#d69e2e"),),
+    ),
 )
 """The plots, in the order shown. Time plots first, then the per-hop ones."""
 PER_HOP = ("foot_error", "shove")
