@@ -58,10 +58,12 @@ def chromium() -> Iterator[object]:
 
 
 @contextlib.contextmanager
-def station_page(chromium, url: str, *, width: int, height: int, pilot: bool = False):
+def station_page(
+    chromium, url: str, *, width: int, height: int, pilot: bool = False, pad: bool = False
+):
     """A page of the module's station, closed whatever the test did (a page left open keeps
     the lease from the next test's); ``pilot``: it takes control if another page has it."""
-    page = open_page(chromium, url, pad=False, width=width, height=height)
+    page = open_page(chromium, url, pad=pad, width=width, height=height)
     try:
         if pilot:  # the last test's page may still be giving its lease back: take it
             take = page.get_by_role("button", name="Take control")
@@ -160,16 +162,17 @@ def test_screenshots_for_the_readme(station, chromium, tmp_path):
     if os.environ.get("HOPPER_UPDATE_DOCS") == "1":
         out = Path(__file__).resolve().parent.parent / "docs"
     with station_page(chromium, station.url, width=1280, height=720, pilot=True) as page:
+        # Drive a little with the on-screen controls (a starved page answers slowly).
         vx = page.locator(
             'xpath=//label[starts-with(normalize-space(.), "vx")]'
             '/following::input[@inputmode="decimal"][1]'
         )
-        vx.fill("0.4")
-        vx.press("Enter")
+        vx.fill("0.4", timeout=90_000)
+        vx.press("Enter", timeout=90_000)
         drive = page.get_by_label("Drive", exact=True)
-        drive.check()
+        drive.check(timeout=90_000)
         page.wait_for_timeout(2500)
-        drive.uncheck()
+        drive.uncheck(timeout=90_000)
         page.wait_for_timeout(3000)  # a few held hops after the drive
         press(page, page.locator(".hopper-hop").last)
         page.wait_for_function(f"({FOOTFALL})() !== null", timeout=10_000)
