@@ -3,7 +3,7 @@
 Wiring only: the scene (``_scene``), one control panel per browser (``_panel``), the pilot
 lease (``_lease``), gamepad/keyboard input (``_bridge`` -> ``_drive``), the HUD text
 (``_hud``), the state banner (``_banner``), each browser's camera (``_camera``), live plots
-(``_plots``) and the foothold planner (``_footholds``).
+(``_plots``), the hop timeline (``_timeline``) and the foothold planner (``_footholds``).
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from groundstation._panel import ClientPanel
 from groundstation._planner import FootholdPlanner
 from groundstation._replay import ReplayControls
 from groundstation._scene import RobotPose, RobotScene
+from groundstation._timeline import HopTimeline
 from groundstation._trace import StationTrace
 from robot_link import Mode, ModeCommand, ModeRequest, Phase
 
@@ -90,6 +91,7 @@ class GroundStation:
         )
         self.bridge = InputBridge(self.server, self.driver.on_frame)
         self.plots = None
+        self.timeline = HopTimeline(self.link, self.server)
         self.footholds = FootholdPlanner(
             self.server,
             self.link,
@@ -102,6 +104,7 @@ class GroundStation:
             from groundstation._plots import TelemetryPlots
 
             self.plots = TelemetryPlots(self.link)
+            run_page_script(self.server, "plots_view.js")
         self._panels: dict[int, ClientPanel] = {}
         self._panels_lock = threading.Lock()
         self._mode_requests: dict[int, str] = {}
@@ -149,6 +152,7 @@ class GroundStation:
         self.footholds.forget(client.client_id)
         self.camera.forget(client.client_id)
         self.banner.forget(client.client_id)
+        self.timeline.forget(client.client_id)
         self.lease.forget(client.client_id)  # releases its lease, if it holds it
         self._taking.discard(client.client_id)
         self._roles.pop(client.client_id, None)
@@ -277,6 +281,7 @@ class GroundStation:
             self.scene.update(RobotPose(src.x, src.z, src.pitch, src.leg_length, src.tail_angle))
             self.scene.update_terrain(src.t)
             self.overlays.update(now)
+        self.timeline.update()  # a new hop, or a browser's click on one
         self.camera.robot_x = src.x
         if now >= self._next_camera:
             self._next_camera = now + 1.0 / self.camera.params.rate_hz

@@ -232,6 +232,8 @@ class Simulation:
         self._lo_v = (math.nan, math.nan)
         self._lo_z = math.nan
         self._stance_dur = math.nan
+        self._contact_foot_x = math.nan
+        self._stance_slip = math.nan
         self._peak_force = 0.0
         self._last_peak_acc = math.nan
         self._apex = -math.inf
@@ -514,11 +516,13 @@ class Simulation:
                         self._in_contact = True
                         self._t_contact = nstep * dt
                         self._peak_force = force
+                        self._contact_foot_x = get_pos(fb).x
                     elif force > self._peak_force:
                         self._peak_force = force
                 elif self._in_contact:
                     self._in_contact = False
                     self._stance_dur = nstep * dt - self._t_contact
+                    self._stance_slip = abs(get_pos(fb).x - self._contact_foot_x)
                     self._last_peak_acc = self._peak_force / self._m_c
                     _, z, vx, vz = self._cg()
                     self._lo_v = (vx, vz)
@@ -618,6 +622,7 @@ class Simulation:
                 peak_accel=nan if first else self._last_peak_acc,
                 apex_z=self._apex,
                 liftoff_z=nan if first else self._lo_z,
+                slip=nan if first else self._stance_slip,
                 **self._onboard_hop_fields(),
             )
         )
@@ -637,4 +642,6 @@ class Simulation:
             "shove_correction": info.shove_correction,
             "vx_liftoff_est": info.v_lo[0],
             "vz_liftoff_est": info.v_lo[1],
+            "vx_cmd": info.v_cmd[0],
+            "vz_cmd": info.v_cmd[1],
         }
