@@ -10,6 +10,10 @@ from tests.helpers import Demo, start_demo, stop_process_tree
 from tests.lab import Procs
 from tests.netns import Lab, make_lab, netns_unavailable
 
+LONG_FIRST = ("test_soak.py", "test_flightlog_record.py", "test_bad_starts.py")
+"""Files of a minute or more that wait on real time more than they use the CPU (the soak's
+page is mostly idle): started first, outside the browser group, on either worker."""
+
 
 def _drives_a_browser(source: str) -> bool:
     return "playwright" in source or "tests.test_browser" in source
@@ -24,8 +28,10 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     uses_browser = {path for path in files if _drives_a_browser(path.read_text(encoding="utf-8"))}
     uses_browser |= {item.path for item in items if item.get_closest_marker("browser")}
     for item in items:
-        group = "browser" if item.path in uses_browser else item.path.name
-        item.add_marker(pytest.mark.xdist_group(group))
+        shared = item.path in uses_browser and item.path.name not in LONG_FIRST
+        item.add_marker(pytest.mark.xdist_group("browser" if shared else item.path.name))
+    # the longest files start first, so that neither worker ends with one of them alone
+    items.sort(key=lambda item: item.path.name not in LONG_FIRST)
 
 
 @pytest.fixture
