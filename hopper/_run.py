@@ -226,9 +226,13 @@ def json_safe(value: object) -> object:
 def run_experiment(args: argparse.Namespace) -> int:
     """Run one experiment: progress on stderr; on stdout only the result (one JSON line with
     --json, the Markdown table with ``all --markdown``, else one line per key)."""
-    from sim2d.experiments import EXPERIMENTS
+    from sim2d.experiments import EXPERIMENTS, OptionError
 
-    result = EXPERIMENTS[args.experiment].run(args)
+    try:
+        result = EXPERIMENTS[args.experiment].run(args)
+    except OptionError as exc:
+        print(f"hopper experiment {args.experiment}: error: {exc}", file=sys.stderr)
+        return 2
     table = result.pop("markdown", None)
     if getattr(args, "markdown", False) and table is not None:
         print(table, flush=True)

@@ -101,11 +101,33 @@ def test_g_sensitivity_and_scale_error_act_on_the_gyro():
     assert abs(spin - 10.0 * s.gyro_scale) < 2e-3
 
 
-def test_every_experiment_says_which_sensors_ran():
-    res = hopper(
-        "experiment", "dead-reckoning", "--duration", "3", "--sensors", "realistic", "--json"
-    )
+def _last_json(*args: str) -> dict:
+    res = hopper("experiment", *args, "--json")
     assert res.returncode == 0, res.stderr
-    assert json.loads(res.stdout.splitlines()[-1])["sensors"] == "realistic"
-    res = hopper("experiment", "dead-reckoning", "--duration", "3", "--json")
-    assert json.loads(res.stdout.splitlines()[-1])["sensors"] == "ideal"
+    return json.loads(res.stdout.splitlines()[-1])
+
+
+def test_every_experiment_says_which_sensors_estimation_and_estimator_ran():
+    run = ("dead-reckoning", "--duration", "6", "--sensors", "realistic")
+    ours = _last_json(*run)
+    assert (ours["sensors"], ours["estimation"], ours["estimator"]) == (
+        "realistic",
+        "onboard",
+        "ours",
+    )
+    thesis = _last_json(*run, "--estimator", "thesis")
+    assert thesis["estimator"] == "thesis"
+    assert thesis["pitch_err_std_deg"] != ours["pitch_err_std_deg"]  # another estimator ran
+    mocap = _last_json(*run, "--estimation", "mocap")
+    assert mocap["estimation"] == "mocap"
+    # leaps run on motion capture unless told (as in the thesis' chapter 4)
+    assert _last_json("leap-precision", "--jumps", "1")["estimation"] == "mocap"
+
+
+def test_estimation_asked_of_the_reference_controller_is_one_clear_error():
+    res = hopper("experiment", "hop-in-place", "--estimation", "onboard", "--json")
+    assert res.returncode == 2 and res.stdout == ""
+    assert res.stderr.strip().splitlines() == [
+        "hopper experiment hop-in-place: error: --estimation onboard does not apply: this "
+        "experiment runs the truth-fed reference controller, not the onboard stack"
+    ]

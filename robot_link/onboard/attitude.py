@@ -10,7 +10,12 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["attitude_from_accelerometer", "euler_zxy_rates", "integrate_euler_zxy"]
+__all__ = [
+    "attitude_from_accelerometer",
+    "euler_zxy_rates",
+    "gyro_bias_from_correction",
+    "integrate_euler_zxy",
+]
 
 
 def euler_zxy_rates(
@@ -47,3 +52,24 @@ def attitude_from_accelerometer(fx: float, fy: float, fz: float) -> tuple[float,
     if not all(math.isfinite(v) for v in (fx, fy, fz)) or fx == fy == fz == 0.0:
         raise ValueError(f"no gravity in the accelerometer reading ({fx}, {fy}, {fz})")
     return math.atan2(fy, math.hypot(fx, fz)), math.atan2(-fx, fz)
+
+
+def gyro_bias_from_correction(
+    bias: float, correction: float, interval: float, gain: float, limit: float
+) -> float:
+    """The gyro bias estimate (rad/s) after a SHOVE correction: the integral term that turns
+    the thesis' proportional corrector (section 3.2, "Attitude Corrector", theta_s) into a PI
+    estimator. ``correction`` (rad) is theta_s added at this liftoff, ``interval`` (s) the
+    time since the previous one; a bias b makes the integrated pitch gain ``b interval`` per
+    hop, which theta_s removes, so ``-theta_s / interval`` measures what the bias estimate
+    misses: ``b_hat <- b_hat - gain theta_s / interval``, clamped to +-``limit`` (rad/s).
+
+    What it learns is whatever drifts the estimate hop after hop the same way: the gyro's
+    in-run bias walk, its g-sensitivity in every 14 g stance, and the mean of the landing
+    shocks' ringing (section 3.1); the proportional term alone leaves a standing pitch error
+    of that drift divided by its loop gain, which the dead-reckoned velocity turns into drift
+    (docs/robot.md, "Estimation")."""
+    if interval <= 0.0 or gain == 0.0:
+        return bias
+    b = bias - gain * correction / interval
+    return -limit if b < -limit else limit if b > limit else b

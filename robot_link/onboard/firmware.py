@@ -29,7 +29,7 @@ import random
 from collections import deque
 from dataclasses import dataclass
 
-from .attitude import attitude_from_accelerometer
+from .attitude import attitude_from_accelerometer, gyro_bias_from_correction
 from .brain import Brain, BrainParams, Target
 from .firmware_params import FirmwareParams
 from .launch_landing import (
@@ -259,6 +259,9 @@ class OnboardController:
         self.pitch_td = 0.0
         self.v_lo = (math.nan, math.nan)
         self._gyro_sum = 0.0
+        self.gyro_bias = 0.0
+        """The estimated gyro bias, rad/s, subtracted before integration (learned from the
+        SHOVE corrections when ``gyro_bias_gain`` > 0; 0 after a reset)."""
         self._ticks = 0
         self._standing = False
         self._t_standing = 0.0
@@ -319,12 +322,12 @@ class OnboardController:
         dt = fw.tick
         self.t = r.t
         # attitude: integrate the gyro at 500 Hz (samples summed between updates)
-        self._gyro_sum += r.gyro_y
+        self._gyro_sum += r.gyro_y - self.gyro_bias
         self._ticks += 1
         if self._ticks % fw.attitude_every == 0:
             self.pitch += self._gyro_sum * dt
             self._gyro_sum = 0.0
-        self.pitch_rate = r.gyro_y
+        self.pitch_rate = r.gyro_y - self.gyro_bias
         pitch = self.pitch
         if self.phase == PHASE_FALLEN or abs(pitch) > fw.estop_angle:
             self.phase = PHASE_FALLEN
@@ -560,6 +563,10 @@ class OnboardController:
         self._first_stance = False
         if not self.fw.mocap:
             self.apply_correction(corr)
+            fw = self.fw
+            self.gyro_bias = gyro_bias_from_correction(
+                self.gyro_bias, corr, r.t - self.t_lo, fw.gyro_bias_gain, fw.gyro_bias_limit
+            )
         elif self.fw.mocap_attitude_noise > 0.0:
             self.attitude_offset = self._rng.gauss(0.0, self.fw.mocap_attitude_noise)
         self.phase = PHASE_FLIGHT

@@ -116,6 +116,12 @@ class FirmwareParams:
     """Push-off motor angle above the standing angle to hop again from standing, rad."""
     motor_angle_max: float = 84.0
     """Largest leg motor command, rad."""
+    gyro_bias_gain: float = 0.0
+    """Integral gain of the gyro bias estimate on the SHOVE corrections, 1 (0: the thesis'
+    estimator, no bias estimate; :func:`.attitude.gyro_bias_from_correction`)."""
+    gyro_bias_limit: float = math.radians(2.0)
+    """Largest gyro bias it may estimate, rad/s (far above the calibrated bias left after the
+    lab's at-rest calibration, 0.02 deg/s, and the 0.1 deg/s/g g-sensitivity of a stance)."""
     plan_every: int = 5
     """Ticks between brain evaluations in flight (5 -> 200 Hz)."""
     mocap: bool = False

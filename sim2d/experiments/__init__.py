@@ -12,8 +12,11 @@ import argparse
 import os
 import re
 
+from robot_link.onboard.estimator import ESTIMATORS
+
 from . import summary
-from ._registry import DEFAULT_SENSORS, ENTRIES, run_with_sensors
+from ._common import ESTIMATIONS, OptionError
+from ._registry import DEFAULT_ESTIMATOR, DEFAULT_SENSORS, ENTRIES, run_with_sensors
 from ._seeds import parse_seed_range, run_seeds
 
 
@@ -75,6 +78,20 @@ def add_experiment_arguments(parser: argparse.ArgumentParser, name: str) -> None
         help="sensor model: realistic (datasheet imperfections, drawn from the seed) or ideal "
         f"(noise, bias, quantisation only); default {DEFAULT_SENSORS}",
     )
+    parser.add_argument(
+        "--estimation",
+        choices=ESTIMATIONS,
+        default=None,
+        help="state from the robot's own sensors (onboard, ch. 3) or motion capture (mocap, "
+        "ch. 2); default: the experiment's own, as the thesis ran it",
+    )
+    parser.add_argument(
+        "--estimator",
+        choices=tuple(ESTIMATORS),
+        default=DEFAULT_ESTIMATOR,
+        help="onboard estimator: ours (SHOVE with the larger gain and the gyro bias integral) "
+        f"or thesis (SHOVE as published, section 3.2); default {DEFAULT_ESTIMATOR}",
+    )
     EXPERIMENTS[name].add_arguments(parser)
 
 
@@ -93,6 +110,7 @@ EXPERIMENTS["all"] = summary.table_experiment(dict(EXPERIMENTS), parse_experimen
 __all__ = [
     "DEFAULT_SENSORS",
     "EXPERIMENTS",
+    "OptionError",
     "add_experiment_arguments",
     "help_line",
     "parse_experiment_args",

@@ -18,33 +18,88 @@ class Experiment:
         doc: str,
         add_arguments: Callable[[argparse.ArgumentParser], None],
         run: Callable[[argparse.Namespace], dict],
+        *,
+        estimation: str | None = None,
     ) -> None:
         self.__doc__ = doc
         self.add_arguments = add_arguments
         self.run = run
+        self.ESTIMATION = estimation
+        """Where the state comes from unless ``--estimation`` says, as an experiment module's
+        ``ESTIMATION`` (None: no onboard stack, the option does not apply)."""
+
+
+class OptionError(ValueError):
+    """An experiment option that does not apply (``hopper experiment`` prints it in one
+    line and exits 2, as argparse does)."""
+
+
+ESTIMATIONS = ("onboard", "mocap")
+"""``--estimation``: the robot's own sensors (chapter 3) or motion capture (chapter 2)."""
+DEFAULT_ESTIMATOR = "ours"
+"""``--estimator`` default (``robot_link.onboard.estimator.ESTIMATORS``)."""
+
+
+def stack_options(args: argparse.Namespace, estimation: str) -> dict:
+    """``estimation`` and ``estimator`` for :func:`make_sim` from ARGS' ``--estimation``
+    (None: ESTIMATION, the experiment's own, as the thesis ran it) and ``--estimator``."""
+    chosen = getattr(args, "estimation", None) or estimation
+    if chosen not in ESTIMATIONS:
+        raise OptionError(f"unknown estimation {chosen!r}: one of {', '.join(ESTIMATIONS)}")
+    estimator = getattr(args, "estimator", None) or DEFAULT_ESTIMATOR
+    return {"estimation": chosen, "estimator": estimator}
+
+
+def make_controller(
+    *,
+    estimation: str = "onboard",
+    estimator: str = DEFAULT_ESTIMATOR,
+    seed: int = 0,
+    attitude_noise_deg: float = 0.0,
+    brain: dict | None = None,
+    **firmware,
+):
+    """The onboard stack (robot_link.onboard.OnboardController) with ESTIMATION ("onboard"
+    or "mocap") and ESTIMATOR ("ours" or "thesis"); BRAIN and FIRMWARE: BrainParams and
+    FirmwareParams fields to change."""
+    from robot_link.onboard import BrainParams, FirmwareParams, OnboardController
+    from robot_link.onboard.estimator import estimator_params
+
+    est = estimator_params(estimator)
+    fw = FirmwareParams(
+        mocap=estimation == "mocap",
+        mocap_attitude_noise=math.radians(attitude_noise_deg),
+        gyro_bias_gain=est.gyro_bias_gain,
+        **firmware,
+    )
+    return OnboardController(
+        fw, BrainParams(shove=est.shove, **(brain or {})), rng=random.Random(seed + 1000)
+    )
 
 
 def make_sim(
     *,
     controller: str = "dfphc",
-    mocap: bool = False,
+    estimation: str = "onboard",
+    estimator: str = DEFAULT_ESTIMATOR,
     seed: int = 0,
     scenario: str = "flat",
     attitude_noise_deg: float = 0.0,
     shove: bool = True,
     raibert_k: float | None = None,
 ):
-    """A Simulation driven by the onboard stack (robot_link.onboard.OnboardController)."""
-    from robot_link.onboard import BrainParams, FirmwareParams, OnboardController
+    """A Simulation driven by the onboard stack (:func:`make_controller`)."""
     from sim2d import Simulation
 
     bkw = {"controller": controller, "shove_enabled": shove}
     if raibert_k is not None:
         bkw["raibert_k"] = raibert_k
-    ctl = OnboardController(
-        FirmwareParams(mocap=mocap, mocap_attitude_noise=math.radians(attitude_noise_deg)),
-        BrainParams(**bkw),
-        rng=random.Random(seed + 1000),
+    ctl = make_controller(
+        estimation=estimation,
+        estimator=estimator,
+        seed=seed,
+        attitude_noise_deg=attitude_noise_deg,
+        brain=bkw,
     )
     return Simulation(scenario=scenario, seed=seed, controller=ctl)
 

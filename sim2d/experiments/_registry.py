@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 
 from . import (
+    _common,
     chair_desk,
     dead_reckoning,
     foam,
@@ -22,6 +23,8 @@ from . import (
 DEFAULT_SENSORS = "ideal"
 """``--sensors`` default. "ideal" until "realistic" is calibrated on Fig. 3.7 (see
 docs/experiments.md, "Sensor models")."""
+DEFAULT_ESTIMATOR = _common.DEFAULT_ESTIMATOR
+"""``--estimator`` default: ours (``robot_link.onboard.estimator``)."""
 
 ENTRIES = {
     "hop-in-place": hop_in_place,
@@ -41,15 +44,27 @@ ENTRIES = {
 
 
 def run_with_sensors(entry, args: argparse.Namespace) -> dict:
-    """ENTRY's run on ARGS with the sensor model ``args.sensors`` (the default when absent);
-    the result says which model ran."""
+    """ENTRY's run on ARGS with the sensor model ``args.sensors`` (the default when absent),
+    the estimation ``args.estimation`` (None: the entry's own ``ESTIMATION``) and the
+    estimator ``args.estimator``; the result says which of each ran ("estimation" and
+    "estimator" are None for an entry without the onboard stack). ValueError when
+    ``--estimation`` is asked of such an entry."""
     from sim2d._sensors import use_sensor_model
 
     model = getattr(args, "sensors", None) or DEFAULT_SENSORS
+    own = getattr(entry, "ESTIMATION", None)
+    asked = getattr(args, "estimation", None)
+    if own is None and asked is not None:
+        raise _common.OptionError(
+            f"--estimation {asked} does not apply: this experiment runs the truth-fed "
+            "reference controller, not the onboard stack"
+        )
     use_sensor_model(model)
     try:
         result = entry.run(args)
     finally:
         use_sensor_model("ideal")
     result["sensors"] = model
+    result["estimation"] = asked or own
+    result["estimator"] = (getattr(args, "estimator", None) or DEFAULT_ESTIMATOR) if own else None
     return result

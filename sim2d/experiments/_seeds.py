@@ -126,7 +126,9 @@ def run_seeds(name: str, args: argparse.Namespace) -> dict:
     return {
         "experiment": name,
         "seeds": seeds,
-        "sensors": getattr(args, "sensors", None),
+        "sensors": per_seed[0].get("sensors"),
+        "estimation": per_seed[0].get("estimation"),
+        "estimator": per_seed[0].get("estimator"),
         "per_seed": per_seed,
         "summary": summarise(per_seed),
     }

@@ -13,9 +13,12 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import follow_footholds, make_sim
+from ._common import follow_footholds, make_sim, stack_options
 
 __all__ = ["add_arguments", "chair_desk_targets", "run"]
+
+ESTIMATION = "mocap"
+"""Where the state comes from unless ``--estimation`` says (as the thesis ran it)."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -47,8 +50,8 @@ def chair_desk_targets():
 def run(args: argparse.Namespace) -> dict:
     sim = make_sim(
         controller="dfphc",
-        mocap=True,
         seed=args.seed,
+        **stack_options(args, ESTIMATION),
         scenario="chair-desk",
         attitude_noise_deg=args.angle_noise_deg,
     )

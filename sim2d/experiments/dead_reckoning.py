@@ -17,9 +17,12 @@ import math
 
 import numpy as np
 
-from ._common import make_sim, run_policy
+from ._common import make_sim, run_policy, stack_options
 
 __all__ = ["add_arguments", "path_point", "run"]
+
+ESTIMATION = "onboard"
+"""Where the state comes from unless ``--estimation`` says (as the thesis ran it)."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -38,7 +41,7 @@ def path_point(t: float) -> tuple[float, float]:
 
 
 def run(args: argparse.Namespace) -> dict:
-    sim = make_sim(controller="dfphc", mocap=False, seed=args.seed)
+    sim = make_sim(controller="dfphc", seed=args.seed, **stack_options(args, ESTIMATION))
     ctl = sim.controller
 
     def policy(s):

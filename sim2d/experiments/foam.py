@@ -17,18 +17,22 @@ import sys
 
 import numpy as np
 
-from ._common import make_sim, run_policy
+from ._common import make_sim, run_policy, stack_options
 
 __all__ = ["add_arguments", "run", "run_on"]
+
+ESTIMATION = "onboard"
+"""Where the state comes from unless ``--estimation`` says (as the thesis ran it)."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, default=60.0, help="simulated seconds per run")
 
 
-def run_on(scenario: str, seed: int, duration: float) -> dict:
-    """One run; returns liftoff estimate biases (m/s), excursion and fall."""
-    sim = make_sim(controller="dfphc", mocap=False, seed=seed, scenario=scenario)
+def run_on(scenario: str, seed: int, duration: float, **stack) -> dict:
+    """One run; returns liftoff estimate biases (m/s), excursion and fall. STACK:
+    :func:`make_sim`'s ``estimation`` and ``estimator``."""
+    sim = make_sim(controller="dfphc", seed=seed, scenario=scenario, **stack)
 
     def policy(s):
         return min(max(-s.truth().x, -1.0), 1.0), 3.0 + 0.5 * math.cos(s.t)
@@ -55,9 +59,10 @@ def run_on(scenario: str, seed: int, duration: float) -> dict:
 
 
 def run(args: argparse.Namespace) -> dict:
-    foam = run_on("foam", args.seed, args.duration)
+    stack = stack_options(args, ESTIMATION)
+    foam = run_on("foam", args.seed, args.duration, **stack)
     print(f"foam: {foam}", file=sys.stderr, flush=True)
-    rigid = run_on("flat", args.seed, args.duration)
+    rigid = run_on("flat", args.seed, args.duration, **stack)
     print(f"rigid: {rigid}", file=sys.stderr, flush=True)
     return {
         "experiment": "foam",

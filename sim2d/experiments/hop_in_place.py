@@ -24,6 +24,9 @@ import sys
 
 __all__ = ["add_arguments", "measure_hopping", "measure_pitch_settle", "run"]
 
+ESTIMATION = None
+"""No onboard stack: the truth-fed reference controller (``--estimation`` does not apply)."""
+
 _STEADY_AFTER = 8
 """Hops skipped while the thrust integral converges."""
 

@@ -14,7 +14,12 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ._common import make_controller, stack_options
+
 __all__ = ["add_arguments", "balances", "run"]
+
+ESTIMATION = "mocap"
+"""Where the state comes from unless ``--estimation`` says (as the thesis ran it)."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -27,15 +32,16 @@ def balances(
     angle_error: float = 0.0,
     velocity_error: float = 0.0,
     seed: int = 0,
+    estimation: str = ESTIMATION,
+    estimator: str = "ours",
     **firmware,
 ) -> bool:
     """One drop: True if the robot stands upright 2 s after touching down."""
-    from robot_link.onboard import FirmwareParams, OnboardController
     from robot_link.onboard.launch_landing import touchdown_angle
     from sim2d import Simulation
 
-    fw = FirmwareParams(mocap=True, **firmware)
-    ctl = OnboardController(fw)
+    ctl = make_controller(estimation=estimation, estimator=estimator, **firmware)
+    fw = ctl.fw
     sim = Simulation(seed=seed, controller=ctl)
     ctl.set_landing(True)
     # planned for vx = 0 (its belief)
@@ -61,14 +67,15 @@ def run(args: argparse.Namespace) -> dict:
     from robot_link.onboard.launch_landing import balance_angle_limit, balance_velocity_limit
 
     vz, seed = args.vz, args.seed
+    stack = stack_options(args, ESTIMATION)
     angle = min(
-        _limit(lambda e: balances(vz, angle_error=e, seed=seed), 0.2),
-        _limit(lambda e: balances(vz, angle_error=-e, seed=seed), 0.2),
+        _limit(lambda e: balances(vz, angle_error=e, seed=seed, **stack), 0.2),
+        _limit(lambda e: balances(vz, angle_error=-e, seed=seed, **stack), 0.2),
     )
     print(f"angle limit {angle:.4f} rad", file=sys.stderr, flush=True)
     velocity = min(
-        _limit(lambda e: balances(vz, velocity_error=e, seed=seed), 1.0),
-        _limit(lambda e: balances(vz, velocity_error=-e, seed=seed), 1.0),
+        _limit(lambda e: balances(vz, velocity_error=e, seed=seed, **stack), 1.0),
+        _limit(lambda e: balances(vz, velocity_error=-e, seed=seed, **stack), 1.0),
     )
     return {
         "experiment": "landing-limits",

@@ -26,19 +26,30 @@ import argparse
 import math
 import statistics
 
-from ._common import Experiment
+from ._common import Experiment, make_controller, stack_options
 
 __all__ = ["grid", "leap_and_land", "precision", "standing_sim", "targets"]
 
 
-def standing_sim(seed: int, x: float = 0.0, *, line_foot: bool = False, **firmware):
-    """A robot (onboard stack, mocap) standing crouched at foot position ~x; ``line_foot``:
-    chapter 4's bar foot (``SimParams.with_line_foot``); ``firmware``: FirmwareParams fields
-    to change (e.g. ``offset_observer=False``)."""
-    from robot_link.onboard import FirmwareParams, OnboardController
+ESTIMATION = "mocap"
+"""Where the state comes from unless ``--estimation`` says (as the thesis ran it)."""
+
+
+def standing_sim(
+    seed: int,
+    x: float = 0.0,
+    *,
+    line_foot: bool = False,
+    estimation: str = ESTIMATION,
+    estimator: str = "ours",
+    **firmware,
+):
+    """A robot (onboard stack, mocap unless ESTIMATION says) standing crouched at foot
+    position ~x; ``line_foot``: chapter 4's bar foot (``SimParams.with_line_foot``);
+    ``firmware``: FirmwareParams fields to change (e.g. ``offset_observer=False``)."""
     from sim2d import SimParams, Simulation
 
-    ctl = OnboardController(FirmwareParams(mocap=True, **firmware))
+    ctl = make_controller(estimation=estimation, estimator=estimator, **firmware)
     params = SimParams().with_line_foot() if line_foot else SimParams()
     sim = Simulation(params, seed=seed, controller=ctl)
     sim.reset(x=x)
@@ -81,7 +92,10 @@ def run_precision(args: argparse.Namespace) -> dict:
     distances, landed = [], 0
     for i in range(args.jumps):
         sim = standing_sim(
-            args.seed + i, line_foot=args.line_foot, offset_observer=not args.no_offset_observer
+            args.seed + i,
+            line_foot=args.line_foot,
+            offset_observer=not args.no_offset_observer,
+            **stack_options(args, ESTIMATION),
         )
         if args.pitch_error_deg:
             sim.inject_attitude_error(math.radians(args.pitch_error_deg))
@@ -111,7 +125,9 @@ def add_targets_arguments(p: argparse.ArgumentParser) -> None:
 
 def run_targets(args: argparse.Namespace) -> dict:
     targets = [float(v) for v in args.targets.split(",") if v.strip()]
-    sim = standing_sim(args.seed, x=args.start, line_foot=args.line_foot)
+    sim = standing_sim(
+        args.seed, x=args.start, line_foot=args.line_foot, **stack_options(args, ESTIMATION)
+    )
     errors, landed = [], 0
     for xt in targets:
         ok, x1 = leap_and_land(sim, lambda c, xt=xt: c.leap_to(xt, 0.0, args.vz))
@@ -149,6 +165,7 @@ def run_grid(args: argparse.Namespace) -> dict:
                     args.seed + 100 * trials + k,
                     line_foot=args.line_foot,
                     leap_coupling_correction=args.coupling_correction,
+                    **stack_options(args, ESTIMATION),
                 )
                 ctl = sim.controller
                 a = 8.0 * theta_c / (9.0 * args.T**2)
@@ -182,12 +199,17 @@ precision = Experiment(
     "leap-precision: 10 leaps with fixed parameters (Fig. 4.8)",
     add_precision_arguments,
     run_precision,
+    estimation=ESTIMATION,
 )
 targets = Experiment(
-    "leap-targets: leaps to marks on the floor (Fig. 4.9)", add_targets_arguments, run_targets
+    "leap-targets: leaps to marks on the floor (Fig. 4.9)",
+    add_targets_arguments,
+    run_targets,
+    estimation=ESTIMATION,
 )
 grid = Experiment(
     "leap-grid: 5 launch angles x 3 leg speeds x 4 trials (Fig. 4.6)",
     add_grid_arguments,
     run_grid,
+    estimation=ESTIMATION,
 )

@@ -14,9 +14,12 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import make_sim
+from ._common import make_sim, stack_options
 
 __all__ = ["add_arguments", "run"]
+
+ESTIMATION = "mocap"
+"""Where the state comes from unless ``--estimation`` says (as the thesis ran it)."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -35,8 +38,8 @@ def run(args: argparse.Namespace) -> dict:
     half = 0.5 * (board.x_max - board.x_min)
     sim = make_sim(
         controller="dfphc",
-        mocap=True,
         seed=args.seed,
+        **stack_options(args, ESTIMATION),
         scenario="moving-platform",
         attitude_noise_deg=args.angle_noise_deg,
     )

@@ -14,9 +14,12 @@ from __future__ import annotations
 import argparse
 import math
 
-from ._common import make_sim, run_policy
+from ._common import make_sim, run_policy, stack_options
 
 __all__ = ["add_arguments", "run"]
+
+ESTIMATION = "onboard"
+"""Where the state comes from unless ``--estimation`` says (as the thesis ran it)."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -26,7 +29,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> dict:
     shove = not args.no_shove
-    sim = make_sim(controller="dfphc", mocap=False, seed=args.seed, shove=shove)
+    sim = make_sim(
+        controller="dfphc", seed=args.seed, shove=shove, **stack_options(args, ESTIMATION)
+    )
     ctl = sim.controller
     t_inject = 15.3
     limit = 1.0

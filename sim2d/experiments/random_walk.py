@@ -28,9 +28,12 @@ import sys
 
 import numpy as np
 
-from ._common import follow_footholds, make_sim
+from ._common import follow_footholds, make_sim, stack_options
 
 __all__ = ["add_arguments", "random_walk_targets", "run", "walk_errors", "walk_errors_vz"]
+
+ESTIMATION = "mocap"
+"""Where the state comes from unless ``--estimation`` says (as the thesis ran it)."""
 
 RAIBERT_SWEEP = (0.0, 0.004, 0.006, 0.007, 0.008, 0.009, 0.01, 0.011, 0.012, 0.013, 0.014)
 RAIBERT_SWEEP += (0.015, 0.016, 0.017, 0.018, 0.02, 0.03, 0.04)
@@ -70,22 +73,23 @@ def random_walk_targets(n: int, seed: int, g: float = 9.81):
     return out
 
 
-def walk_errors(controller: str, n: int, seed: int, noise_deg: float, raibert_k=None):
-    """Run one walk; returns (errors in m, falls, hops)."""
-    errors, falls, hops, _ = walk_errors_vz(controller, n, seed, noise_deg, raibert_k)
+def walk_errors(controller: str, n: int, seed: int, noise_deg: float, raibert_k=None, **stack):
+    """Run one walk; returns (errors in m, falls, hops). STACK: :func:`make_sim`'s
+    ``estimation`` and ``estimator``."""
+    errors, falls, hops, _ = walk_errors_vz(controller, n, seed, noise_deg, raibert_k, **stack)
     return errors, falls, hops
 
 
-def walk_errors_vz(controller: str, n: int, seed: int, noise_deg: float, raibert_k=None):
+def walk_errors_vz(controller: str, n: int, seed: int, noise_deg: float, raibert_k=None, **stack):
     """Run one walk; returns (foot errors in m, falls, hops, takeoff vz errors ``v_oz - v_tz``
     in m/s: the true takeoff vz of each flight toward a foothold minus that foothold's vz, NaN
     after a reset)."""
     sim = make_sim(
         controller=controller,
-        mocap=True,
         seed=seed,
         attitude_noise_deg=noise_deg,
         raibert_k=raibert_k,
+        **{"estimation": ESTIMATION, **stack},
     )
     sim.run(hops=3)
     targets = random_walk_targets(n, seed)
@@ -101,11 +105,12 @@ def walk_errors_vz(controller: str, n: int, seed: int, noise_deg: float, raibert
 def run(args: argparse.Namespace) -> dict:
     out = {"experiment": "random-walk", "controller": args.controller, "seed": args.seed}
     k = None
+    stack = stack_options(args, ESTIMATION)
     if args.controller == "raibert":
         best = None
         for cand in RAIBERT_SWEEP:
             e, falls, _ = walk_errors(
-                "raibert", SWEEP_FOOTHOLDS, args.seed + 7919, args.angle_noise_deg, cand
+                "raibert", SWEEP_FOOTHOLDS, args.seed + 7919, args.angle_noise_deg, cand, **stack
             )
             score = float(np.std(e)) + 0.5 * falls if len(e) else math.inf
             print(
@@ -118,7 +123,7 @@ def run(args: argparse.Namespace) -> dict:
         k = best[1]
         out["raibert_k"] = k
     errors, falls, hops, vz_err = walk_errors_vz(
-        args.controller, args.footholds, args.seed, args.angle_noise_deg, k
+        args.controller, args.footholds, args.seed, args.angle_noise_deg, k, **stack
     )
     out |= {
         "footholds": len(errors),

@@ -11,9 +11,12 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import make_sim, run_policy
+from ._common import make_sim, run_policy, stack_options
 
 __all__ = ["SCRIPT", "add_arguments", "run"]
+
+ESTIMATION = "onboard"
+"""Where the state comes from unless ``--estimation`` says (as the thesis ran it)."""
 
 SCRIPT = (
     # (seconds, vx m/s, takeoff vz m/s): the operator's stick positions
@@ -32,7 +35,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> dict:
-    sim = make_sim(controller="dfphc", mocap=False, seed=args.seed, scenario="step")
+    sim = make_sim(
+        controller="dfphc", seed=args.seed, scenario="step", **stack_options(args, ESTIMATION)
+    )
     sim.run(hops=2)
     sim.pop_hop_records()
     for seconds, vx, vz in SCRIPT:

@@ -205,6 +205,8 @@ def run(
     results = {}
     for i, (name, extra, rows) in enumerate(ROWS, 1):
         shared = ["--sensors", args.sensors] if getattr(args, "sensors", None) else []
+        if name != "hop-in-place" and getattr(args, "estimator", None):
+            shared += ["--estimator", args.estimator]
         if seeds is None:
             sub = parse_args(name, ["--seed", str(args.seed), *shared, *extra])
         else:
@@ -215,7 +217,11 @@ def run(
         print(f"[{i}/{len(ROWS)}] {name} {' '.join(extra)}", file=sys.stderr, flush=True)
         res = experiments[name].run(sub) if seeds is None else run_seeds(name, sub)
         results[" ".join([name, *extra])] = res
-        shown = shared if shared and shared[1] != parse_args(name, []).sensors else []
+        defaults = parse_args(name, [])
+        shown = [
+            *(shared[:2] if shared and shared[1] != defaults.sensors else []),
+            *(shared[2:] if shared[2:] and shared[3] != defaults.estimator else []),
+        ]
         opts = " ".join([name, *extra, *shown] + ([f"--seeds {span}"] if seeds else []))
         cmd = f"`hopper experiment {opts} --json`"
         for figure, thesis, key, fmt in rows:

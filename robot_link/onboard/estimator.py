@@ -1,0 +1,58 @@
+"""Which onboard estimator runs (``--estimator`` of every experiment): the thesis' SHOVE as
+published (section 3.2), or ours, its improvement for this robot's realistic sensors. Both are
+parameter sets of the same code (:mod:`.attitude`, :mod:`.observer`, :mod:`.shove`); the
+differences, each against the thesis' equations, are in :meth:`EstimatorParams.ours`."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from .shove import ShoveParams
+
+__all__ = ["ESTIMATORS", "EstimatorParams", "estimator_params"]
+
+
+@dataclass(frozen=True)
+class EstimatorParams:
+    """The estimator's gains (SI); the firmware and brain parameters they go into."""
+
+    shove: ShoveParams = field(default_factory=ShoveParams)
+    """SHOVE's attitude corrector (``BrainParams.shove``)."""
+    gyro_bias_gain: float = 0.0
+    """Integral gain of the gyro bias estimate (``FirmwareParams.gyro_bias_gain``), 1."""
+
+    @classmethod
+    def thesis(cls) -> EstimatorParams:
+        """As published: theta_s = K_x v_ex - K_e (theta_TD - theta_c) with K_x = 1.5 deg per
+        m/s, K_e = 0.5, clamped as on Salto-1P; no bias estimate."""
+        return cls()
+
+    @classmethod
+    def ours(cls) -> EstimatorParams:
+        """Ours: SHOVE's corrector with a larger gain and an integral term.
+
+        * K_x = 3 deg per m/s, the thesis' own K_vx ("approximately 3 degrees per m/s",
+          section 3.2), which it calls approximately deadbeat; on this robot the sensitivity
+          is ~0.17 (m/s)/deg, so K_x S ~ 0.5 per hop (thesis gains: 0.26). The clamp of one
+          hop's correction rises to 2 degrees so that a 5 degree error is not rate-limited.
+        * An integral term on the corrections learns the gyro bias
+          (:func:`.attitude.gyro_bias_from_correction`), which the proportional corrector
+          alone leaves as a standing pitch error (the bias walk, the g-sensitivity of every
+          stance, the mean of the landing shocks' ringing).
+        """
+        return cls(
+            shove=ShoveParams(k_x=math.radians(3.0), correction_max=math.radians(2.0)),
+            gyro_bias_gain=0.1,
+        )
+
+
+ESTIMATORS = {"ours": EstimatorParams.ours, "thesis": EstimatorParams.thesis}
+"""Estimator name -> EstimatorParams factory."""
+
+
+def estimator_params(name: str) -> EstimatorParams:
+    """The EstimatorParams of NAME ("ours" or "thesis"); ValueError on any other name."""
+    if name not in ESTIMATORS:
+        raise ValueError(f"unknown estimator {name!r}: one of {', '.join(ESTIMATORS)}")
+    return ESTIMATORS[name]()
