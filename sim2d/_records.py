@@ -79,7 +79,9 @@ class HopRecord:
     that ended here; ``liftoff_z`` (m): CG height at that flight's liftoff. With the onboard
     stack: ``target_x``, ``target_z`` (m): the foothold that flight aimed at (NaN in velocity
     mode); ``shove_correction`` (rad): SHOVE's correction after the previous liftoff;
-    ``vx_liftoff_est``, ``vz_liftoff_est`` (m/s): the stack's estimate of that liftoff velocity.
+    ``vx_liftoff_est``, ``vz_liftoff_est`` (m/s): the stack's estimate of that liftoff velocity;
+    ``td_angle_est`` (rad): its pitch estimate at this touchdown (``td_angle_est - td_angle``
+    is the estimate's error there, before the landing shock rings the gyro).
     """
 
     t: float
@@ -99,6 +101,7 @@ class HopRecord:
     shove_correction: float = 0.0
     vx_liftoff_est: float = float("nan")
     vz_liftoff_est: float = float("nan")
+    td_angle_est: float = float("nan")
 
 
 _TRUTH_FIELDS = tuple(f.name for f in fields(TruthSample))

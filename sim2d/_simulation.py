@@ -618,4 +618,5 @@ class Simulation:
             "shove_correction": info.shove_correction,
             "vx_liftoff_est": info.v_lo[0],
             "vz_liftoff_est": info.v_lo[1],
+            "td_angle_est": info.td_pitch_est,
         }

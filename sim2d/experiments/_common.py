@@ -115,6 +115,8 @@ class FootholdRun:
     falls: int
     hops: int
     vz_liftoff: list[float] = field(default_factory=list)
+    records: list = field(default_factory=list)
+    """Every hop record (``sim2d.HopRecord``) of the run, in order, targeted or not."""
 
 
 def follow_footholds(sim, targets, *, timeout_s: float = 600.0, max_falls: int = 10) -> FootholdRun:
@@ -126,6 +128,7 @@ def follow_footholds(sim, targets, *, timeout_s: float = 600.0, max_falls: int =
     sim.pop_hop_records()
     touchdowns = []
     vz_lo = []
+    records = []
     falls = 0
     hops = 0
     t_end = sim.t + timeout_s
@@ -134,6 +137,7 @@ def follow_footholds(sim, targets, *, timeout_s: float = 600.0, max_falls: int =
         sim.step(0.01)
         for r in sim.pop_hop_records():
             hops += 1
+            records.append(r)
             if not math.isnan(r.target_x):
                 touchdowns.append((r.target_x, r.target_z, r.foot_x, r.foot_z))
                 vz_lo.append(r.vz_liftoff)
@@ -146,10 +150,10 @@ def follow_footholds(sim, targets, *, timeout_s: float = 600.0, max_falls: int =
             x = sim.truth().x
             sim.reset(x=x)
             sim.run(hops=2)
-            sim.pop_hop_records()
+            records += sim.pop_hop_records()
             remaining = len(rest)
             ctl.set_footholds(rest)
-    return FootholdRun(touchdowns, falls, hops, vz_lo)
+    return FootholdRun(touchdowns, falls, hops, vz_lo, records)
 
 
 def run_policy(sim, policy, duration_s: float, *, period_s: float = 0.01, on_step=None) -> None:

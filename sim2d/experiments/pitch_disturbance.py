@@ -5,8 +5,13 @@ Onboard estimation only: the robot hops in place under ``v_c = -x`` with x its o
 dead-reckoned position. At 15.3 s, -5 degrees of pitch error are injected into the estimate.
 With SHOVE the error is corrected within a few jumps (thesis: 10); with ``--no-shove`` it stays
 and the robot runs away (thesis: into a wall). The estimate error is measured at each
-touchdown from the truth; recovered means every touchdown from some jump on is within 1
-degree. Keys: ``recovered, jumps_to_recover, max_excursion_m, fell``.
+touchdown tick (the estimate there minus the truth, before the landing shock rings the gyro).
+``jumps_to_recover``: jumps from the injection to the first touchdown within 1 degree;
+``recovered``: there is one, and the error's mean from there on is within 0.5 degree (the
+offset is gone; what is left is the estimator's noise, ``error_after_std_deg``, which on
+realistic sensors alone takes single touchdowns past 1 degree now and then). Keys:
+``recovered, jumps_to_recover, max_excursion_m, fell, error_after_mean_deg,
+error_after_std_deg``.
 """
 
 from __future__ import annotations
@@ -14,9 +19,11 @@ from __future__ import annotations
 import argparse
 import math
 
+import numpy as np
+
 from ._common import make_sim, run_policy, stack_options
 
-__all__ = ["add_arguments", "run"]
+__all__ = ["add_arguments", "recovery", "run"]
 
 ESTIMATION = "onboard"
 """Where the state comes from unless ``--estimation`` says (as the thesis ran it)."""
@@ -40,15 +47,14 @@ def run(args: argparse.Namespace) -> dict:
         return min(max(-ctl.x, -limit), limit), 3.0
 
     errors: list[tuple[int, float]] = []  # (hop, estimate - truth) at touchdowns after t0
-    state = {"hops": ctl.hops, "max_x": 0.0, "fell": False}
+    state = {"max_x": 0.0, "fell": False}
 
     def watch(s):
         if s.t >= t_inject:
             state["max_x"] = max(state["max_x"], abs(s.truth().x))
-        if ctl.hops != state["hops"]:
-            state["hops"] = ctl.hops
-            if s.t >= t_inject:
-                errors.append((ctl.hops, ctl.pitch - s.truth().pitch))
+        for r in s.pop_hop_records():  # at the touchdown tick, before the shock rings
+            if r.t >= t_inject:
+                errors.append((r.hop, r.td_angle_est - r.td_angle))
         state["fell"] = state["fell"] or s.fallen
 
     run_policy(sim, policy, t_inject, on_step=watch)
@@ -56,20 +62,26 @@ def run(args: argparse.Namespace) -> dict:
     hop0 = ctl.hops
     while sim.t < args.duration and not sim.fallen:
         run_policy(sim, policy, 0.5, on_step=watch)
-    # recovered: from some jump on, every touchdown has the estimate within 1 degree
-    band = math.radians(1.0)
-    jumps = None
-    for i, (h, _) in enumerate(errors):
-        if all(abs(e) < band for _, e in errors[i:]):
-            jumps = h - hop0
-            break
+    jumps, after = recovery(errors, hop0, band=math.radians(1.0))
+    offset = float(np.mean(after)) if after else math.nan
     return {
         "experiment": "pitch-disturbance",
         "seed": args.seed,
         "shove": shove,
-        "recovered": jumps is not None,
+        "recovered": jumps is not None and abs(offset) < math.radians(0.5),
         "jumps_to_recover": jumps,
         "max_excursion_m": state["max_x"],
         "fell": state["fell"],
         "final_error_deg": math.degrees(errors[-1][1]) if errors else None,
+        "error_after_mean_deg": math.degrees(offset),
+        "error_after_std_deg": math.degrees(float(np.std(after))) if after else math.nan,
     }
+
+
+def recovery(errors: list[tuple[int, float]], hop0: int, *, band: float):
+    """(jumps, errors after): the jumps after hop HOP0 until the first touchdown whose
+    estimate error (rad) is within BAND (None if none is), and the errors from there on."""
+    for i, (hop, e) in enumerate(errors):
+        if abs(e) < band:
+            return hop - hop0, [x for _, x in errors[i:]]
+    return None, []

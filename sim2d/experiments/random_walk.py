@@ -63,27 +63,66 @@ def random_walk_targets(n: int, seed: int, g: float = 9.81):
     x, vz, v_prev = 0.0, 3.0, 0.0
     out = []
     while len(out) < n:
-        vz_new = min(3.9, max(2.4, vz + rng.uniform(-0.5, 0.5)))
-        dx = rng.uniform(-1.3, 1.3)
-        v = dx / (2.0 * vz_new / g)
-        if abs(v) > 1.7 or abs(v - v_prev) > 2.9:
-            continue
-        x, vz, v_prev = x + dx, vz_new, v
+        # a random vertical velocity change, always kept (section 2.3: "changed by up to
+        # 0.5 m/s higher or lower on each jump") ...
+        vz = min(3.9, max(2.4, vz + rng.uniform(-0.5, 0.5)))
+        while True:  # ... and the jump redrawn only while one stance could not make it
+            dx = rng.uniform(-1.3, 1.3)
+            v = dx / (2.0 * vz / g)
+            if abs(v) <= 1.7 and abs(v - v_prev) <= 2.9:
+                break
+        x, v_prev = x + dx, v
         out.append(Target(x, 0.0, vz))
     return out
+
+
+def takeoff_sensitivity(v_i: tuple[float, float], v_o: tuple[float, float], model=None) -> float:
+    """``d v_ox / d theta`` (m/s per rad) of a stance from touchdown velocity ``v_i`` to
+    takeoff velocity ``v_o`` (m/s), from the DFPHC fit: the inverse of ``d f_theta / d v_tx``
+    (section 2.3, "Foot Placement Sensitivity to Touchdown Leg Angle", Fig. 2.7A). MODEL: a
+    ``DfphcModel`` (default: the committed fit)."""
+    from robot_link.onboard import load_default_model
+
+    model = model if model is not None else load_default_model()
+    h = 0.01
+    up = model.touchdown_pitch(v_i[0], v_i[1], v_o[0] + h, v_o[1])
+    down = model.touchdown_pitch(v_i[0], v_i[1], v_o[0] - h, v_o[1])
+    return 2.0 * h / (up - down)
+
+
+def noise_floor(records) -> float:
+    """The foot error (m, RMS over the walk's footholds) the injected touchdown-angle errors
+    alone would cause: each touchdown's injected error (the motion-capture attitude's offset,
+    ``td_angle_est - td_angle``) times the stance's sensitivity (:func:`takeoff_sensitivity`
+    at its true touchdown and takeoff velocities) times the flight time to the next foothold
+    (thesis section 2.3: the foot placement error is the takeoff velocity error times the
+    flight time). NaN without a foothold to judge."""
+    from robot_link.onboard import load_default_model
+
+    model = load_default_model()
+    costs = []
+    for prev, rec in zip(records, records[1:], strict=False):
+        if math.isnan(rec.target_x) or math.isnan(prev.vx_liftoff) or math.isnan(rec.vx_liftoff):
+            continue  # not aimed, or a start or reset: no known stance velocities
+        s = takeoff_sensitivity(
+            (prev.vx_liftoff, -prev.vz_liftoff), (rec.vx_liftoff, rec.vz_liftoff), model
+        )
+        flight = rec.t - prev.t - rec.stance_duration
+        costs.append((s * (prev.td_angle_est - prev.td_angle) * flight) ** 2)
+    return math.sqrt(sum(costs) / len(costs)) if costs else math.nan
 
 
 def walk_errors(controller: str, n: int, seed: int, noise_deg: float, raibert_k=None, **stack):
     """Run one walk; returns (errors in m, falls, hops). STACK: :func:`make_sim`'s
     ``estimation`` and ``estimator``."""
-    errors, falls, hops, _ = walk_errors_vz(controller, n, seed, noise_deg, raibert_k, **stack)
+    errors, falls, hops, _, _ = walk_errors_vz(controller, n, seed, noise_deg, raibert_k, **stack)
     return errors, falls, hops
 
 
 def walk_errors_vz(controller: str, n: int, seed: int, noise_deg: float, raibert_k=None, **stack):
     """Run one walk; returns (foot errors in m, falls, hops, takeoff vz errors ``v_oz - v_tz``
     in m/s: the true takeoff vz of each flight toward a foothold minus that foothold's vz, NaN
-    after a reset)."""
+    after a reset, and the walk's :func:`noise_floor` in m)."""
     sim = make_sim(
         controller=controller,
         seed=seed,
@@ -99,7 +138,7 @@ def walk_errors_vz(controller: str, n: int, seed: int, noise_deg: float, raibert
     vz_err = np.array(
         [vz - vz_of[tx] for (tx, _, _, _), vz in zip(run.touchdowns, run.vz_liftoff, strict=True)]
     )
-    return errors, run.falls, run.hops, vz_err
+    return errors, run.falls, run.hops, vz_err, noise_floor(run.records)
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -122,7 +161,7 @@ def run(args: argparse.Namespace) -> dict:
                 best = (score, cand)
         k = best[1]
         out["raibert_k"] = k
-    errors, falls, hops, vz_err = walk_errors_vz(
+    errors, falls, hops, vz_err, floor = walk_errors_vz(
         args.controller, args.footholds, args.seed, args.angle_noise_deg, k, **stack
     )
     out |= {
@@ -133,5 +172,7 @@ def run(args: argparse.Namespace) -> dict:
         "p95_m": float(np.percentile(np.abs(errors), 95)),
         "mean_m": float(np.mean(errors)),
         "vz_err_std_mps": float(np.nanstd(vz_err)),
+        "noise_floor_m": floor,
+        "own_share_m": math.sqrt(max(0.0, float(np.std(errors)) ** 2 - floor**2)),
     }
     return out
