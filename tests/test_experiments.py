@@ -4,6 +4,7 @@ the simulator's truth (numbers: README's thesis-vs-ours table)."""
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 
@@ -19,16 +20,19 @@ def _experiment(*args: str) -> dict:
 def test_random_walk_dfphc_beats_raibert():
     dfphc = _experiment("random-walk")
     raibert = _experiment("random-walk", "--controller", "raibert")
+    assert dfphc["sensors"] == raibert["sensors"] == "realistic"
     assert dfphc["footholds"] == raibert["footholds"] == 95
     assert dfphc["falls"] == 0
-    # thesis 0.097 m; the 0.58 degree touchdown-angle noise alone costs ~0.105 m on this walk
-    assert dfphc["std_m"] <= 0.12
+    # the 0.58 degree touchdown-angle errors injected (as in the thesis) cost what their
+    # sensitivity and the flight times make of them: 0.13-0.35 (m/s)/deg x 0.58 deg x 0.5-0.8 s
+    assert 0.04 < dfphc["noise_floor_m"] < 0.16
+    # the controller's own share is judged: at most 3 cm beside the injected noise's
+    assert dfphc["std_m"] <= math.hypot(dfphc["noise_floor_m"], 0.03)
     # the Raibert baseline is the best gain of a sweep that brackets its optimum
     from sim2d.experiments.random_walk import RAIBERT_SWEEP
 
     assert RAIBERT_SWEEP[0] < raibert["raibert_k"] < RAIBERT_SWEEP[-1]
     assert raibert["falls"] == 0
-    # the thesis' baseline (thrust and Ts from lookup tables on v_tz): 0.355 m, thesis 0.306
     assert raibert["std_m"] >= 3.0 * dfphc["std_m"]  # thesis: 3.2 times
     assert raibert["p95_m"] >= 2.0 * dfphc["p95_m"]  # thesis: 0.6 and 0.3 m
     # and it follows v_tz worse (thesis: 0.29 and 0.20 m/s; no battery sag here)
@@ -39,12 +43,19 @@ def test_random_walk_dfphc_beats_raibert():
 @pytest.mark.parametrize("shove", [True, False])
 def test_pitch_disturbance_needs_shove(shove):
     res = _experiment("pitch-disturbance", *([] if shove else ["--no-shove"]))
-    if shove:
-        assert res["recovered"] and res["jumps_to_recover"] <= 10
-        assert res["max_excursion_m"] < 2.0 and not res["fell"]
+    if shove:  # our estimator on realistic sensors; thesis: 10 jumps, < 2 m
+        assert res["recovered"] and res["jumps_to_recover"] <= 6
+        assert res["max_excursion_m"] < 1.0 and not res["fell"]
     else:
         assert not res["recovered"]
         assert abs(res["final_error_deg"]) > 3.0
+
+
+def test_pitch_disturbance_thesis_estimator_is_slower():
+    ours = _experiment("pitch-disturbance")
+    thesis = _experiment("pitch-disturbance", "--estimator", "thesis")
+    assert thesis["estimator"] == "thesis" and thesis["recovered"]
+    assert thesis["jumps_to_recover"] > ours["jumps_to_recover"]
 
 
 def test_dead_reckoning_200_s_onboard():
@@ -55,15 +66,12 @@ def test_dead_reckoning_200_s_onboard():
 
 
 def test_chair_desk_succeeds_on_most_seeds():
-    from hopper.cli import build_parser
-    from sim2d.experiments import chair_desk
-
-    wins = 0
-    for seed in range(10):
-        args = build_parser().parse_args(["experiment", "chair-desk", "--seed", str(seed)])
-        wins += chair_desk.run(args)["success"]
-    assert wins >= 8
-    assert _experiment("chair-desk")["success"]  # and from the command line
+    seeds = _experiment("chair-desk", "--seeds", "0-9", "--jobs", "2")
+    assert seeds["sensors"] == "realistic" and seeds["estimation"] == "mocap"
+    assert seeds["summary"]["success"]["true"] >= 9  # of 10
+    # and from the command line with onboard estimation only (the thesis used motion capture)
+    onboard = _experiment("chair-desk", "--estimation", "onboard")
+    assert onboard["estimation"] == "onboard" and onboard["success"]
 
 
 def test_moving_platform_foam_and_step_teleop():
@@ -85,20 +93,25 @@ def test_leaps_land_balanced_and_on_target():
     assert precision["landed"] == precision["jumps"] == 10
     assert precision["distance_std_m"] <= 0.016
     assert 0.3 < precision["distance_mean_m"] < 0.6
-    targets = _experiment("leap-targets")
+    # the planner's aim (eqs. 4.6-4.8) on ideal sensors: on realistic ones the foot position
+    # it plans from carries the encoders' zero offsets (first leap 2.6 cm long on seed 0)
+    targets = _experiment("leap-targets", "--sensors", "ideal")
     assert targets["landed"] == 3
     assert all(abs(e) <= 0.015 for e in targets["errors_m"])  # the aim; bar 0.02
 
 
 def test_a_drifted_vertical_is_learned_before_the_leap():
     """3 degrees of error in the pitch estimate while standing: with the balance offset
-    observer (section 4.2) the leaps are as long as without the error; without it they fall."""
-    args = ("leap-precision", "--jumps", "3", "--pitch-error-deg", "3")
+    observer (section 4.2) the leaps are as long as without the error; without it they fall.
+    Ideal sensors: each leap is a seed of its own, and the realistic model's per-seed IMU
+    misalignment and encoder offsets spread the leaps by ~1 cm, more than the mm asked here."""
+    args = ("leap-precision", "--sensors", "ideal", "--jumps", "3", "--pitch-error-deg", "3")
     ok = _experiment(*args)
     assert ok["landed"] == 3 and ok["distance_std_m"] < 0.005
     assert (
         abs(
-            ok["distance_mean_m"] - _experiment("leap-precision", "--jumps", "3")["distance_mean_m"]
+            ok["distance_mean_m"]
+            - _experiment("leap-precision", "--sensors", "ideal", "--jumps", "3")["distance_mean_m"]
         )
         < 0.01
     )
@@ -106,7 +119,10 @@ def test_a_drifted_vertical_is_learned_before_the_leap():
 
 
 def test_landing_limits_match_eqs_4_13_and_4_14_within_30_percent():
-    res = _experiment("landing-limits")
+    # the equations' limits, on ideal sensors: on realistic ones the landing shock rings the
+    # gyro just as balancing starts, and that error uses up ~40 % of the window (0.023 rad
+    # and 0.11 m/s on seed 0), as it would on the robot
+    res = _experiment("landing-limits", "--sensors", "ideal")
     assert res["angle_limit_rad"] >= 0.7 * res["predicted_angle_limit_rad"]
     assert res["angle_limit_rad"] <= 1.3 * res["predicted_angle_limit_rad"]
     assert res["velocity_limit_mps"] >= 0.7 * res["predicted_velocity_limit_mps"]

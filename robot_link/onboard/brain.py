@@ -292,6 +292,18 @@ class Brain:
         self.td_pitch_cmd = th
         return th
 
+    def angle_per_velocity(self) -> float | None:
+        """K_vx of the stance just ended, rad per m/s: ``d f_theta / d v_tx`` of the DFPHC fit
+        at its touchdown and planned takeoff velocities (the inverse of section 2.3's
+        sensitivity of v_ox to theta); None for the Raibert baseline."""
+        if self.params.controller != "dfphc":
+            return None
+        (vx, vz), (vtx, vtz) = self.predicted_vi, self.planned
+        vz = min(vz, -self.params.vz_min)
+        h = 0.05
+        up = self.model.touchdown_pitch(vx, vz, vtx + h, vtz)
+        return (up - self.model.touchdown_pitch(vx, vz, vtx - h, vtz)) / (2.0 * h)
+
     def push_angle(self, vx_td: float, vz_td: float) -> float:
         """Push-off motor angle above the touchdown angle (rad) for the stance starting now
         with touchdown velocity (vx_td, vz_td) (m/s), aiming at :attr:`planned`. Raibert: the
@@ -371,6 +383,13 @@ class Brain:
             return 0.0
         corr = 0.0
         if p.shove_enabled:
-            corr = pitch_correction(p.shove, v_lo[0], self.planned[0], theta_td, self.td_pitch_cmd)
+            corr = pitch_correction(
+                p.shove,
+                v_lo[0],
+                self.planned[0],
+                theta_td,
+                self.td_pitch_cmd,
+                k_vx=self.angle_per_velocity() if p.shove.deadbeat_fraction > 0.0 else None,
+            )
         self.last_correction = corr
         return corr

@@ -21,6 +21,9 @@ class EstimatorParams:
     """SHOVE's attitude corrector (``BrainParams.shove``)."""
     gyro_bias_gain: float = 0.0
     """Integral gain of the gyro bias estimate (``FirmwareParams.gyro_bias_gain``), 1."""
+    liftoff_after_correction: bool = False
+    """Evaluate the liftoff velocity again with the corrected attitude
+    (``FirmwareParams.liftoff_after_correction``)."""
 
     @classmethod
     def thesis(cls) -> EstimatorParams:
@@ -40,10 +43,14 @@ class EstimatorParams:
           (:func:`.attitude.gyro_bias_from_correction`), which the proportional corrector
           alone leaves as a standing pitch error (the bias walk, the g-sensitivity of every
           stance, the mean of the landing shocks' ringing).
+        * The liftoff velocity ``v_LO = R [0, 0, l_dot] + R (omega x [0, 0, l])`` is
+          evaluated again with the corrected attitude's R, so that the flight and the dead
+          reckoning do not carry the error SHOVE has just found.
         """
         return cls(
             shove=ShoveParams(k_x=math.radians(3.0), correction_max=math.radians(2.0)),
             gyro_bias_gain=0.1,
+            liftoff_after_correction=True,
         )
 
 

@@ -567,6 +567,10 @@ class OnboardController:
             self.gyro_bias = gyro_bias_from_correction(
                 self.gyro_bias, corr, r.t - self.t_lo, fw.gyro_bias_gain, fw.gyro_bias_limit
             )
+            if fw.liftoff_after_correction and corr != 0.0:
+                # v_LO = R [0, 0, l_dot] + ...: R is the corrected attitude's (the flight
+                # and dead reckoning then start from it; the brain judged the uncorrected one)
+                self.vx, self.vz = self.observer.liftoff_velocity(self.pitch, r.gyro_y)
         elif self.fw.mocap_attitude_noise > 0.0:
             self.attitude_offset = self._rng.gauss(0.0, self.fw.mocap_attitude_noise)
         self.phase = PHASE_FLIGHT

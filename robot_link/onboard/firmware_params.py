@@ -122,6 +122,10 @@ class FirmwareParams:
     gyro_bias_limit: float = math.radians(2.0)
     """Largest gyro bias it may estimate, rad/s (far above the calibrated bias left after the
     lab's at-rest calibration, 0.02 deg/s, and the 0.1 deg/s/g g-sensitivity of a stance)."""
+    liftoff_after_correction: bool = False
+    """True: the flight's velocity is the liftoff velocity evaluated again with the pitch
+    SHOVE has just corrected (False: the thesis, where the estimate before the correction
+    flies on)."""
     plan_every: int = 5
     """Ticks between brain evaluations in flight (5 -> 200 Hz)."""
     mocap: bool = False

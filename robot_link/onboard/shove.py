@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["ShoveParams", "pitch_correction", "roll_correction"]
+__all__ = ["ShoveParams", "pitch_correction", "roll_correction", "scheduled_gains"]
 
 
 @dataclass(frozen=True)
@@ -34,19 +34,46 @@ class ShoveParams:
     """Clamp of |v_e|, m/s."""
     correction_max: float = math.radians(0.92)
     """Clamp of one hop's correction, rad."""
+    deadbeat_fraction: float = 0.0
+    """0: K_x and K_e as above (the thesis). g > 0: the gains scheduled per stance from the
+    velocity controller's own sensitivity, K_x = g K_vx and K_e = g (:func:`scheduled_gains`);
+    g = 1 is the thesis' "approximately deadbeat" estimator."""
 
 
 def _clamp(v: float, m: float) -> float:
     return -m if v < -m else m if v > m else v
 
 
+def scheduled_gains(p: ShoveParams, k_vx: float | None) -> tuple[float, float]:
+    """(K_x rad per m/s, K_e) for one stance. The thesis relates the liftoff velocity error to
+    the touchdown angle error by ``K_vx v_ex ~ theta_TD - theta_c`` (section 3.2, "Attitude
+    Corrector"; K_vx ~ 3 deg per m/s on Salto-1P) and so ``theta_d ~ (theta_TD_hat - theta_c)
+    - K_vx v_ex_hat``: a fraction g of that estimate removed per hop is ``theta_s = g K_vx
+    v_ex - g (theta_TD_hat - theta_c)``, the thesis' corrector with K_x = g K_vx, K_e = g.
+    K_vx (rad per m/s) is not one number: the sensitivity grows with the hop's vertical speed
+    (section 2.3, Fig. 2.7A: 0.13 to 0.35 (m/s)/deg), so it is taken per stance from the
+    velocity controller's fit (``k_vx``; None, or ``deadbeat_fraction`` 0: the fixed gains)."""
+    g = p.deadbeat_fraction
+    if g <= 0.0 or k_vx is None or not math.isfinite(k_vx) or k_vx <= 0.0:
+        return p.k_x, p.k_e
+    return g * k_vx, g
+
+
 def pitch_correction(
-    p: ShoveParams, v_lo_x: float, v_c_x: float, theta_td: float, theta_c: float
+    p: ShoveParams,
+    v_lo_x: float,
+    v_c_x: float,
+    theta_td: float,
+    theta_c: float,
+    *,
+    k_vx: float | None = None,
 ) -> float:
     """theta_s (rad) to add to the pitch estimate right after liftoff, from the liftoff and
-    commanded horizontal velocities (m/s) and the estimated and commanded touchdown pitch."""
+    commanded horizontal velocities (m/s) and the estimated and commanded touchdown pitch;
+    ``k_vx``: this stance's K_vx, rad per m/s (:func:`scheduled_gains`)."""
+    k_x, k_e = scheduled_gains(p, k_vx)
     v_ex = _clamp(v_lo_x - v_c_x, p.velocity_error_max)
-    return _clamp(p.k_x * v_ex - p.k_e * (theta_td - theta_c), p.correction_max)
+    return _clamp(k_x * v_ex - k_e * (theta_td - theta_c), p.correction_max)
 
 
 def roll_correction(

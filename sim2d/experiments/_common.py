@@ -70,6 +70,7 @@ def make_controller(
         mocap=estimation == "mocap",
         mocap_attitude_noise=math.radians(attitude_noise_deg),
         gyro_bias_gain=est.gyro_bias_gain,
+        liftoff_after_correction=est.liftoff_after_correction,
         **firmware,
     )
     return OnboardController(

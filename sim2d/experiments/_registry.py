@@ -20,9 +20,9 @@ from . import (
     step_teleop,
 )
 
-DEFAULT_SENSORS = "ideal"
-"""``--sensors`` default. "ideal" until "realistic" is calibrated on Fig. 3.7 (see
-docs/experiments.md, "Sensor models")."""
+DEFAULT_SENSORS = "realistic"
+"""``--sensors`` default: the realistic model, calibrated on Fig. 3.7 with the thesis'
+estimator (docs/experiments.md, "Sensor models"); "ideal" keeps the clean sensors."""
 DEFAULT_ESTIMATOR = _common.DEFAULT_ESTIMATOR
 """``--estimator`` default: ours (``robot_link.onboard.estimator``)."""
 
