@@ -18,7 +18,8 @@ def _sensors(params: SensorParams, seed: int = 0) -> Sensors:
     return Sensors(params, random.Random(seed), 25.0)
 
 
-def test_ideal_is_the_default_and_draws_no_imperfections():
+def test_ideal_is_the_simulators_default_and_draws_no_imperfections():
+    # (``hopper sim`` and ``SimParams()``; the experiments default to realistic)
     assert sensor_model() == "ideal"
     assert SimParams().sensors == SensorParams()
     assert not SensorParams().imperfect
@@ -108,8 +109,8 @@ def _last_json(*args: str) -> dict:
 
 
 def test_every_experiment_says_which_sensors_estimation_and_estimator_ran():
-    run = ("dead-reckoning", "--duration", "6", "--sensors", "realistic")
-    ours = _last_json(*run)
+    run = ("dead-reckoning", "--duration", "6")
+    ours = _last_json(*run)  # the experiments' defaults
     assert (ours["sensors"], ours["estimation"], ours["estimator"]) == (
         "realistic",
         "onboard",
@@ -118,8 +119,8 @@ def test_every_experiment_says_which_sensors_estimation_and_estimator_ran():
     thesis = _last_json(*run, "--estimator", "thesis")
     assert thesis["estimator"] == "thesis"
     assert thesis["pitch_err_std_deg"] != ours["pitch_err_std_deg"]  # another estimator ran
-    mocap = _last_json(*run, "--estimation", "mocap")
-    assert mocap["estimation"] == "mocap"
+    mocap = _last_json(*run, "--estimation", "mocap", "--sensors", "ideal")
+    assert (mocap["estimation"], mocap["sensors"]) == ("mocap", "ideal")
     # leaps run on motion capture unless told (as in the thesis' chapter 4)
     assert _last_json("leap-precision", "--jumps", "1")["estimation"] == "mocap"
 

@@ -85,8 +85,11 @@ def takeoff_sensitivity(v_i: tuple[float, float], v_o: tuple[float, float], mode
 
     model = model if model is not None else load_default_model()
     h = 0.01
-    up = model.touchdown_pitch(v_i[0], v_i[1], v_o[0] + h, v_o[1])
-    down = model.touchdown_pitch(v_i[0], v_i[1], v_o[0] - h, v_o[1])
+    # the fit holds its inputs at its range's edge: difference inside it (the Raibert
+    # baseline's walks go faster)
+    v_tx = min(max(v_o[0], -model.vx_max + h), model.vx_max - h)
+    up = model.touchdown_pitch(v_i[0], v_i[1], v_tx + h, v_o[1])
+    down = model.touchdown_pitch(v_i[0], v_i[1], v_tx - h, v_o[1])
     return 2.0 * h / (up - down)
 
 
