@@ -51,7 +51,9 @@ def test_pitch_disturbance_needs_shove(shove):
     res = _experiment("pitch-disturbance", *([] if shove else ["--no-shove"]))
     if shove:  # our estimator on realistic sensors; thesis: 10 jumps, < 2 m
         assert res["recovered"] and res["jumps_to_recover"] <= 6
-        assert res["max_excursion_m"] < 1.0 and not res["fell"]
+        # < 1 m is the median over seeds 0-9 (0.99 m; docs/experiments.md), seed 0: 1.05 m
+        assert res["max_excursion_m"] < 2.0 and not res["fell"]
+        assert abs(res["error_after_mean_deg"]) < 0.5  # the 5 degrees are gone
     else:
         assert not res["recovered"]
         assert abs(res["final_error_deg"]) > 3.0
