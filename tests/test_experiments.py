@@ -54,9 +54,11 @@ def test_pitch_disturbance_needs_shove(shove):
         # < 1 m is the median over seeds 0-9 (0.99 m; docs/experiments.md), seed 0: 1.05 m
         assert res["max_excursion_m"] < 2.0 and not res["fell"]
         assert abs(res["error_after_mean_deg"]) < 0.5  # the 5 degrees are gone
-    else:
+    else:  # gyro integration alone: the robot runs away (thesis: into a wall), and only the
+        # realistic gyro's own drift moves the error, tens of jumps later (seed 0: 35, 5.6 m)
         assert not res["recovered"]
-        assert abs(res["final_error_deg"]) > 3.0
+        assert res["jumps_to_recover"] is None or res["jumps_to_recover"] > 10
+        assert res["max_excursion_m"] > 2.0
 
 
 def test_dead_reckoning_200_s_onboard():
