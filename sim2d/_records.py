@@ -83,6 +83,8 @@ class HopRecord:
     ``vx_cmd``, ``vz_cmd`` (m/s): the takeoff velocity the stack planned for that stance.
     ``slip`` (m): how far the toe travelled along x between that stance's first and last
     contact (world frame: on a moving platform it includes the platform's travel).
+    ``td_angle_est`` (rad): its pitch estimate at this touchdown (``td_angle_est - td_angle``
+    is the estimate's error there, before the landing shock rings the gyro).
     """
 
     t: float
@@ -105,6 +107,7 @@ class HopRecord:
     vx_cmd: float = float("nan")
     vz_cmd: float = float("nan")
     slip: float = float("nan")
+    td_angle_est: float = float("nan")
 
 
 _TRUTH_FIELDS = tuple(f.name for f in fields(TruthSample))

@@ -644,4 +644,5 @@ class Simulation:
             "vz_liftoff_est": info.v_lo[1],
             "vx_cmd": info.v_cmd[0],
             "vz_cmd": info.v_cmd[1],
+            "td_angle_est": info.td_pitch_est,
         }
