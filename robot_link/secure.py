@@ -70,11 +70,7 @@ def access_control() -> dict:
       declare its liveliness token, subscribe to its commands);
     - ``pilot`` may subscribe and query, declare liveliness tokens, and publish under
       ``hopper/*/cmd/**`` only;
-    - ``watcher`` may subscribe and query (data and liveliness) and publish on
-      ``hopper/*/cmd/mode`` only: anyone who watches the robot can E-stop it. The robot side
-      takes an E-stop from anyone and drops every other mode request that lacks the pilot's
-      lease token; a watcher cannot ask for the lease (``cmd/lease``) nor drive
-      (``cmd/velocity``, ``cmd/footholds``): those are dropped here.
+    - ``watcher`` may only subscribe and query (data and liveliness).
 
     A denied publication is dropped at the router: it never reaches the robot, and the
     publisher is not told (Zenoh's access control is silent).
@@ -113,13 +109,6 @@ def access_control() -> dict:
                 "permission": "allow",
             },
             {
-                "id": "mode-commands",
-                "messages": ["put"],
-                "flows": ["ingress"],
-                "key_exprs": ["hopper/*/cmd/mode"],
-                "permission": "allow",
-            },
-            {
                 "id": "pilot-commands",
                 "messages": ["put"],
                 "flows": ["ingress"],
@@ -138,7 +127,7 @@ def access_control() -> dict:
                 "rules": ["to-everyone", "read", "pilot-liveliness", "pilot-commands"],
                 "subjects": ["pilot"],
             },
-            {"rules": ["to-everyone", "read", "mode-commands"], "subjects": ["watcher"]},
+            {"rules": ["to-everyone", "read"], "subjects": ["watcher"]},
         ],
     }
 
@@ -338,8 +327,7 @@ def init_secure_dir(
         role = {
             "robot": "the robot side: hopper sim / hopper xbee --zenoh-config robot.json5",
             "pilot": "stations that command: hopper station --zenoh-config pilot.json5",
-            "watcher": "watchers (look, and may E-stop): hopper station/echo/record "
-            "--zenoh-config watcher.json5",
+            "watcher": "watchers: hopper station/echo/record --zenoh-config watcher.json5",
         }[user]
         path = out / f"{user}.json5"
         there = robot_connect if user == "robot" else connect

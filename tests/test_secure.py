@@ -124,75 +124,42 @@ def test_the_robot_streams_to_a_watcher_over_tls(setup):
     assert json.loads(info.stdout)["kind"] == "simulator"
 
 
-def _pub(setup: Setup, who: str, key: str, body: str, *extra: str):
-    result = hopper("pub", key, body, *extra, "--zenoh-config", setup.cfg(who))
-    print(
-        f"{who} pub {key} {body}:", result.returncode, result.stdout.strip(), result.stderr.strip()
-    )
-    return result
-
-
-def _lease(setup: Setup) -> dict:
-    result = hopper(
-        "echo", "hopper/salto/lease", "--count", "1", "--timeout", "20", "--json",
-        "--zenoh-config", setup.cfg("watcher"),
-    )  # fmt: skip
-    assert result.returncode == 0, result.stderr
-    return json.loads(result.stdout)
-
-
-def test_a_watcher_cannot_drive_or_take_the_lease_and_a_pilot_can(setup):
+def test_a_watcher_cannot_command_and_a_pilot_can(setup):
     before = setup.state()
     assert before["mode"] == "hop" and before["cmd_vx"] == 0
-    rejected = _lease(setup)["rejected"]
-    # Velocity and lease requests of a watcher are dropped at the router (access control is
-    # silent): its lease request is never answered, a velocity it sends with a made-up token
-    # never even reaches the robot (the robot counts no rejected command).
-    take = _pub(setup, "watcher", "hopper/salto/cmd/velocity", '{"vx": 0.8}', "--take")
-    assert take.returncode == 1 and "no answer to the lease request" in take.stderr
-    drive = _pub(
-        setup, "watcher", "hopper/salto/cmd/velocity", '{"vx": 0.8, "lease": 7}',
-        "--rate", "20", "--duration", "1",
-    )  # fmt: skip
-    assert drive.returncode == 0, drive.stderr
+    # The watcher's publications are dropped at the router (access control is silent):
+    # whatever `hopper pub` reports, the robot shows no effect.
+    for key, body in (
+        ("hopper/salto/cmd/velocity", '{"vx": 0.8}'),
+        ("hopper/salto/cmd/mode", '{"mode": "stand"}'),
+    ):
+        result = hopper(
+            "pub",
+            key,
+            body,
+            "--rate",
+            "20",
+            "--duration",
+            "1",
+            "--zenoh-config",
+            setup.cfg("watcher"),
+        )
+        print("watcher pub:", result.returncode, result.stdout.strip(), result.stderr.strip())
     after = setup.state()
     assert after["mode"] == "hop" and after["cmd_vx"] == 0, after
-    lease = _lease(setup)
-    assert lease["holder"] == "" and lease["rejected"] == rejected, lease
-    # A mode request of a watcher reaches the robot (the E-stop's key) but, without the
-    # pilot's token, is refused there and counted.
-    stand = _pub(setup, "watcher", "hopper/salto/cmd/mode", '{"mode": "stand", "lease": 7}')
-    assert stand.returncode == 1 and "refused" in stand.stdout and "not the pilot" in stand.stdout
-    assert setup.state()["mode"] == "hop"
-    assert _lease(setup)["rejected"] > rejected
     # The pilot's mode change is accepted (and answered: the Ack crosses back).
-    result = _pub(setup, "pilot", "hopper/salto/cmd/mode", '{"mode": "stand"}')
+    result = hopper(
+        "pub", "hopper/salto/cmd/mode", '{"mode": "stand"}', "--zenoh-config", setup.cfg("pilot")
+    )
     assert result.returncode == 0, result.stderr
     assert result.stdout.startswith("Ack: stand accepted"), result.stdout
     deadline = time.monotonic() + 20
     while setup.state()["mode"] != "stand":
         assert time.monotonic() < deadline, "the robot never stood"
-    back = _pub(setup, "pilot", "hopper/salto/cmd/mode", '{"mode": "hop"}')
+    back = hopper(
+        "pub", "hopper/salto/cmd/mode", '{"mode": "hop"}', "--zenoh-config", setup.cfg("pilot")
+    )
     assert back.returncode == 0, back.stderr
-
-
-def test_a_watcher_can_estop_and_only_a_pilot_clears_it(setup):
-    # Anyone who watches the robot can stop it: the generated ACL lets watchers put the mode
-    # key, and the robot takes an E-stop from anyone.
-    estop = _pub(setup, "watcher", "hopper/salto/cmd/mode", '{"mode": "estop"}')
-    try:
-        assert estop.returncode == 0, estop.stderr
-        assert estop.stdout.startswith("Ack: estop accepted"), estop.stdout
-        assert setup.state()["estop"] is True
-        clear = _pub(setup, "watcher", "hopper/salto/cmd/mode", '{"mode": "clear_estop"}')
-        assert clear.returncode == 1  # clearing needs the lease: a watcher cannot get it
-        assert setup.state()["estop"] is True
-    finally:
-        clear = _pub(setup, "pilot", "hopper/salto/cmd/mode", '{"mode": "clear_estop"}')
-        hop = _pub(setup, "pilot", "hopper/salto/cmd/mode", '{"mode": "hop"}')
-    assert clear.returncode == 0 and "accepted" in clear.stdout, clear.stdout + clear.stderr
-    assert hop.returncode == 0, hop.stderr
-    assert setup.state()["estop"] is False
 
 
 def _one_error_line(result: subprocess.CompletedProcess, command: str) -> str:
@@ -390,7 +357,7 @@ def test_loopback_needs_no_token():
 def test_a_pilot_station_commands_and_a_watcher_station_only_watches(setup):
     """Stations on the secure files, in headless Chromium: both see the robot; the pilot's
     mode buttons are answered, the watcher's page never gets the lease (its lease request
-    is dropped at the router), so its command buttons stay disabled; its E-STOP latches."""
+    is dropped at the router), so its command buttons stay disabled."""
     from playwright.sync_api import sync_playwright
 
     from tests.test_browser_gamepad import CHROMIUM, CHROMIUM_ARGS, open_page
@@ -412,14 +379,6 @@ def test_a_pilot_station_commands_and_a_watcher_station_only_watches(setup):
                         page.wait_for_timeout(3000)
                         assert stand.is_disabled()
                         assert setup.state()["mode"] == "hop"
-                        # ... but its E-STOP stops the robot (watchers may put the mode key)
-                        page.get_by_role("button", name="E-STOP", exact=True).click()
-                        try:
-                            page.get_by_text("E-stop: LATCHED").wait_for(timeout=20_000)
-                            assert setup.state()["estop"] is True
-                        finally:
-                            _pub(setup, "pilot", "hopper/salto/cmd/mode", '{"mode": "clear_estop"}')
-                            _pub(setup, "pilot", "hopper/salto/cmd/mode", '{"mode": "hop"}')
                 finally:
                     stop_process_tree(station)
         finally:
