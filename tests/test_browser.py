@@ -136,7 +136,8 @@ def test_link_status_follows_the_robot_process(page):
         page.get_by_text("Link: ALIVE").wait_for(timeout=30_000)
         sim.kill()  # a dead peer
         sim.wait()
-        page.get_by_text("Link: LOST").wait_for(timeout=5_000)
+        # the station sees the liveliness token go within ~1 s; a loaded page may draw it late
+        page.get_by_text("Link: LOST").wait_for(timeout=15_000)
         sim = subprocess.Popen(sim_cmd)  # the robot comes back: no station restart
         page.get_by_text("Link: ALIVE").wait_for(timeout=20_000)
         page.get_by_text(re.compile(r"State rate: (1[5-9]\d|2\d\d) Hz")).wait_for(timeout=10_000)

@@ -11,6 +11,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
 
 from groundstation._overlays import footfall_color
 from groundstation._plots import PLOTS
@@ -85,7 +86,10 @@ def press(page, cell) -> None:
     find the cell again until its box is read)."""
     box = None
     for _ in range(50):
-        box = cell.bounding_box(timeout=5_000)
+        try:
+            box = cell.bounding_box(timeout=2_000)
+        except PlaywrightTimeoutError:  # redrawn while it was being read: find it again
+            continue
         if box is not None:
             break
     assert box is not None, "the cell never stayed on the page"

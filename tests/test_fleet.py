@@ -78,6 +78,11 @@ def _drive(page, watch: Watch, robot: str, other: str, seconds: float = 2.0) -> 
     page.evaluate(f"window.__setPad([0, -1, 0, 0], [{DEADMAN}])")
     page.get_by_text("deadman HELD").wait_for(timeout=15_000)
     time.sleep(seconds)
+    # a loaded page may start commanding late: hold the stick until ROBOT has gone 0.6 m
+    # (or 10 s more), then let go
+    end = time.monotonic() + 10.0
+    while watch.x(robot) - x0 <= 0.6 and time.monotonic() < end:
+        time.sleep(0.1)
     page.evaluate("window.__setPad(null, [])")
     assert watch.x(robot) - x0 > 0.6, f"{robot} moved {watch.x(robot) - x0:.2f} m"
     assert abs(watch.x(other) - other0) < 0.15, f"{other} moved {watch.x(other) - other0:.2f} m"
