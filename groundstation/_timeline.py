@@ -216,6 +216,8 @@ class HopTimeline:
         self._cells: deque[HopCell] = deque(maxlen=HOPS_SHOWN)
         self._lock = threading.Lock()
         self._version = 0
+        self._shown = -1
+        """The hop version every browser's view was last shown at (-1: show it again)."""
         self._fallen = False
         self._link = link
         self._views: dict[int, TimelineView] = {}
@@ -263,6 +265,7 @@ class HopTimeline:
         view = TimelineView(client)
         with self._views_lock:
             self._views[client.client_id] = view
+            self._shown = -1  # draw the strip for the new browser at the next update
         return view
 
     def forget(self, client_id: int) -> None:
@@ -274,13 +277,17 @@ class HopTimeline:
             return list(self._cells)
 
     def update(self) -> None:
-        """Redraw each browser's view if a hop came or its selection changed."""
+        """Redraw each browser's view if a hop came or its selection changed (called at the
+        scene's update rate: nothing is copied or looked up while neither happened)."""
+        with self._views_lock:
+            views = list(self._views.values())
+        if self._version == self._shown and all(v.requested is None for v in views):
+            return
         with self._lock:
             cells, version = list(self._cells), self._version
+        self._shown = version
         info = self._link.info or {}
         # Only a simulator's robot side measures slip (a replay of one has its Truth too).
         slip_measured = bool(info.get("has_truth", False))
-        with self._views_lock:
-            views = list(self._views.values())
         for view in views:
             view.show(cells, version, slip_measured=slip_measured)
