@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -28,8 +29,9 @@ CHROMIUM_ARGS = [
 ]
 
 
-@pytest.fixture
-def page() -> Iterator[object]:
+@contextlib.contextmanager
+def launch_chromium() -> Iterator[object]:
+    """Debian's Chromium, headless, closed afterwards (the browser fixtures' one launcher)."""
     from playwright.sync_api import sync_playwright
 
     if not Path(CHROMIUM).exists():
@@ -37,9 +39,15 @@ def page() -> Iterator[object]:
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
         try:
-            yield browser.new_page(viewport={"width": 1280, "height": 800})
+            yield browser
         finally:
             browser.close()
+
+
+@pytest.fixture
+def page() -> Iterator[object]:
+    with launch_chromium() as browser:
+        yield browser.new_page(viewport={"width": 1280, "height": 800})
 
 
 def _state(demo) -> dict:

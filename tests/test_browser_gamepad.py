@@ -16,7 +16,6 @@ import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
-from pathlib import Path
 
 import pytest
 import zenoh
@@ -32,7 +31,7 @@ from robot_link import (
     zenoh_config,
 )
 from tests.helpers import free_port, stop_process_tree
-from tests.test_browser import CHROMIUM, CHROMIUM_ARGS
+from tests.test_browser import launch_chromium
 from web_assets import read_asset
 
 FAKE_PAD = read_asset("fake_gamepad.js")
@@ -149,16 +148,8 @@ def watch(rig) -> Iterator[Watch]:
 
 @pytest.fixture
 def browser() -> Iterator[object]:
-    from playwright.sync_api import sync_playwright
-
-    if not Path(CHROMIUM).exists():
-        pytest.fail(f"{CHROMIUM} not found: install Debian's chromium (apt-get install chromium)")
-    with sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
-        try:
-            yield b
-        finally:
-            b.close()
+    with launch_chromium() as b:
+        yield b
 
 
 def open_page(browser, url: str, *, pad: bool = True, width: int = 900, height: int = 640):

@@ -18,7 +18,7 @@ from groundstation._plots import PLOTS
 from groundstation._timeline import HopCell, cell_html
 from robot_link import HopEvent, open_session, zenoh_config
 from tests.helpers import stop_process_tree
-from tests.test_browser import CHROMIUM, CHROMIUM_ARGS
+from tests.test_browser import launch_chromium
 from tests.test_browser_footholds import PROJECT
 from tests.test_browser_gamepad import Rig, Watch, open_page, start_rig
 
@@ -46,16 +46,8 @@ def hops(station) -> Iterator[Watch]:
 
 @pytest.fixture(scope="module")
 def chromium() -> Iterator[object]:
-    from playwright.sync_api import sync_playwright
-
-    if not Path(CHROMIUM).exists():
-        pytest.fail(f"{CHROMIUM} not found: install Debian's chromium (apt-get install chromium)")
-    with sync_playwright() as pw:
-        b = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
-        try:
-            yield b
-        finally:
-            b.close()
+    with launch_chromium() as b:
+        yield b
 
 
 @contextlib.contextmanager
