@@ -154,7 +154,8 @@ def test_station_in_the_other_namespace_serves_with_its_token(lab, procs):
 
 @pytest.mark.browser
 def test_station_across_the_router_shows_the_robot_in_a_browser(lab, procs):
-    from tests.test_browser_gamepad import CHROMIUM, CHROMIUM_ARGS, open_page
+    from tests.test_browser import CHROMIUM, CHROMIUM_ARGS
+    from tests.test_browser_gamepad import open_page
 
     start_router(lab, procs)
     start_sim(lab, procs)
