@@ -180,6 +180,9 @@ class ProcessMeter:
 # -- the bench's Zenoh subscriber -------------------------------------------------------------
 
 
+MAX_GAPS_KEPT = 10
+
+
 @dataclass
 class _SeqCheck:
     """Consecutive ``seq`` numbers of one stream: gaps (> 1 apart) and messages missing."""
@@ -188,12 +191,16 @@ class _SeqCheck:
     gaps: int = 0
     missing: int = 0
     out_of_order: int = 0
+    gap_at: list[tuple[float, int]] = field(default_factory=list)
+    """(robot time s, messages missing) of the first ``MAX_GAPS_KEPT`` gaps (bounded)."""
 
-    def see(self, seq: int) -> None:
+    def see(self, seq: int, t: float = float("nan")) -> None:
         if self.last is not None:
             if seq > self.last + 1:
                 self.gaps += 1
                 self.missing += seq - self.last - 1
+                if len(self.gap_at) < MAX_GAPS_KEPT:
+                    self.gap_at.append((round(t, 3), seq - self.last - 1))
             elif seq <= self.last:
                 self.out_of_order += 1
                 return
@@ -234,7 +241,7 @@ class StreamWatch:
     def _on_state(self, m: RobotState) -> None:
         with self._lock:
             self.state += 1
-            self.state_seq.see(m.seq)
+            self.state_seq.see(m.seq, m.t)
             was = self._fallen_state or self._fallen_truth
             self._fallen_state = m.phase is Phase.FALLEN
             self._fall_edge(was)
@@ -249,7 +256,7 @@ class StreamWatch:
     def _on_hop(self, m: HopEvent) -> None:
         with self._lock:
             self.hops += 1
-            self.hop_seq.see(m.seq)
+            self.hop_seq.see(m.seq, m.t)
 
     def _on_cmd(self, m: VelocityCommand) -> None:
         with self._lock:
@@ -270,6 +277,8 @@ class StreamWatch:
                 "state_missing": self.state_seq.missing,
                 "state_out_of_order": self.state_seq.out_of_order,
                 "hop_seq_gaps": self.hop_seq.gaps,
+                "state_gap_at": list(self.state_seq.gap_at),
+                "hop_gap_at": list(self.hop_seq.gap_at),
             }
 
 
@@ -773,6 +782,10 @@ def format_soak(report: dict) -> str:
         f"falls {t['falls']}, error lines {t['error_lines']} "
         f"(+{report['shutdown_error_lines']} at shutdown)"
     )
+    for name in ("state", "hop"):
+        if t.get(f"{name}_gap_at"):
+            gaps = ", ".join(f"{n} at t={at:.1f} s" for at, n in t[f"{name}_gap_at"])
+            lines.append(f"  {name} messages missing: {gaps}")
     lines += [f"  {text}" for text in report["error_texts"]]
     v = report["verdict"]
     failed = [k for k, c in v["checks"].items() if not c["ok"]]

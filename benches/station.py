@@ -381,6 +381,13 @@ def bench_station(seconds: float = 5.0, chromium: str = "/usr/bin/chromium") -> 
             sleeper = _Sleeper()
             lat = _pad_latency(pages[0], arrivals, trace_path, sleeper)
             out |= _hop_summary(lat, "pad_to_robot")
+            # Baseline in the same run: the same shown page with its camera no longer
+            # following (the following camera changes the whole view every update).
+            pages[0].get_by_label("Follow robot").uncheck()
+            time.sleep(0.5)
+            lat = _pad_latency(pages[0], arrivals, trace_path, sleeper)
+            out |= _hop_summary(lat, "pad_to_robot_follow_off")
+            pages[0].get_by_label("Follow robot").check()
             # Baseline in the same run: the same page with its 3D canvas hidden.
             pages[0].evaluate(HIDE_CANVAS)
             time.sleep(0.5)

@@ -178,8 +178,17 @@ def test_the_camera_follows_the_robot_over_6_m_and_frees_and_fits_on_request(
 def banner_shows(page, title: str, timeout: float = 15_000) -> None:
     item = page.locator(f"#hopper-banner [data-title='{title}']")
     item.wait_for(timeout=timeout)
-    # Over the 3D view, not in the side panel.
-    box = item.bounding_box()
+    # Over the 3D view, not in the side panel. Measured in the page in one step, since the
+    # banner is redrawn when its items change (another item may come or go meanwhile).
+    box = page.wait_for_function(
+        """(title) => {
+            const row = [...document.querySelectorAll('#hopper-banner [data-title]')]
+                .find((r) => r.dataset.title === title);
+            return row ? row.getBoundingClientRect().toJSON() : null;
+        }""",
+        arg=title,
+        timeout=timeout,
+    ).json_value()
     _, right, bottom = visible_area(page)
     assert box["x"] + box["width"] <= right + 1 and box["y"] + box["height"] < bottom
 

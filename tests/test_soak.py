@@ -55,7 +55,12 @@ def test_two_minute_soak_grows_nothing_without_bound() -> None:
     assert len(samples) >= 8
 
     totals = r["totals"]
-    assert totals["state_seq_gaps"] == 0 and totals["state_out_of_order"] == 0, totals
+    # States go with Zenoh's congestion control "drop", by design: a slow subscriber never
+    # stalls the robot side. On a loaded 2-core CI machine one state in ~24,000 was once
+    # lost this way; more than one in 10,000 is a fault, and so is any reordering.
+    # (The 30-minute `hopper bench soak` on a quiet machine targets none.)
+    assert totals["state_out_of_order"] == 0, totals
+    assert totals["state_missing"] <= max(1, totals["state"] // 10_000), (totals, load)
     assert totals["hop_seq_gaps"] == 0, totals
     assert totals["falls"] == 0, totals
     assert totals["error_lines"] == 0, r["error_texts"]

@@ -11,9 +11,15 @@ if (!window.__hopperBanner) {
     "position:fixed;top:10px;left:40%;transform:translateX(-50%);z-index:1001;" +
     "display:flex;flex-direction:column;gap:4px;align-items:center;pointer-events:none;" +
     "font-family:system-ui,sans-serif;";
+  let shown = null;
   const render = () => {
     if (!box.isConnected && document.body) document.body.appendChild(box);
     const items = window.__hopperBannerItems || [];
+    // Rebuild only when the items changed: the station resends them at its update rate, and
+    // rows that stay put can be read (and selected) by the operator and by tests.
+    const key = JSON.stringify(items);
+    if (key === shown && box.childElementCount === items.length) return;
+    shown = key;
     box.replaceChildren(
       ...items.map((item) => {
         const row = document.createElement("div");
