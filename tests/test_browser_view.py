@@ -175,6 +175,59 @@ def test_the_camera_follows_the_robot_over_6_m_and_frees_and_fits_on_request(
     assert not page.get_by_label("Follow robot").is_checked()
 
 
+def gizmo_box(png: bytes) -> tuple[int, int, int, int] | None:
+    """(left, top, right, bottom) px of the saturated red, green and blue pixels in a
+    screenshot of the canvas' bottom-left corner: the axes gizmo's three arrows (viser draws
+    it inside the 3D canvas, so the page's DOM does not know where it is). None unless all
+    three colours are there."""
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    rgb = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+    hi, lo = rgb.max(axis=2), rgb.min(axis=2)
+    mask = (hi > 150) & (hi - lo > 110)  # a strong primary colour, not the grey scene
+    for channel in range(3):  # red, green and blue arrows each
+        if ((rgb.argmax(axis=2) == channel) & mask).sum() < 10:
+            return None
+    ys, xs = np.nonzero(mask)
+    return int(xs.min()), int(ys.min()), int(xs.max()), int(ys.max())
+
+
+def test_the_pad_overlay_leaves_the_axes_gizmo_clear(
+    rig,
+    browser,  # noqa: F811
+):
+    page = open_page(browser, rig.url, pad=True, width=1280, height=700)
+    overlay = page.locator("#hopper-pad-overlay")
+    overlay.wait_for(timeout=15_000)
+    settled(page)
+    box = overlay.bounding_box()
+    canvas = page.evaluate("() => window.__viserMutable.canvas.getBoundingClientRect().toJSON()")
+    corner = {"x": canvas["left"], "y": canvas["bottom"] - 200, "width": 200, "height": 200}
+    # The gizmo with the overlay hidden (so it cannot be mistaken for the gizmo), then shown.
+    page.evaluate("document.getElementById('hopper-pad-overlay').style.visibility = 'hidden'")
+    page.wait_for_timeout(300)
+    png = page.screenshot(clip=corner)
+    page.evaluate("document.getElementById('hopper-pad-overlay').style.visibility = ''")
+    found = gizmo_box(png)
+    assert found is not None, "no axes gizmo drawn in the bottom-left corner"
+    left, top, right, bottom = (
+        found[0] + corner["x"],
+        found[1] + corner["y"],
+        found[2] + corner["x"],
+        found[3] + corner["y"],
+    )
+    apart = (
+        box["x"] > right
+        or box["x"] + box["width"] < left
+        or box["y"] > bottom
+        or box["y"] + box["height"] < top
+    )
+    assert apart, ("overlay", box, "gizmo", (left, top, right, bottom))
+
+
 def banner_shows(page, title: str, timeout: float = 15_000) -> None:
     item = page.locator(f"#hopper-banner [data-title='{title}']")
     item.wait_for(timeout=timeout)
