@@ -93,6 +93,7 @@ def run_demo(args: argparse.Namespace) -> int:
         sim_args = ["sim", "--robot", robot, "--scenario", args.scenario]
         sim_args += ["--seed", str(args.seed), "--listen", endpoint]
         sim_args += ["--controller", args.controller, "--estimation", args.estimation]
+        sim_args += ["--sensors", args.sensors, "--estimator", args.estimator]
         if args.fast:
             sim_args.append("--fast")
         children.append(_child(*sim_args))

@@ -43,6 +43,8 @@ def run_sim(args: argparse.Namespace) -> int:
         realtime=not args.fast,
         controller=args.controller,
         estimation=args.estimation,
+        sensors=args.sensors,
+        estimator=args.estimator,
     )
     cfg = robot_side_config(listen=args.listen, connect=args.connect, config_file=args.zenoh_config)
     with open_session(cfg) as session:

@@ -94,6 +94,19 @@ def _add_sim_control_options(p: argparse.ArgumentParser) -> None:
         help="mocap: motion capture streams the state (thesis ch. 2); onboard: SHOVE from "
         "the robot's own sensors (ch. 3) (default mocap)",
     )
+    p.add_argument(
+        "--sensors",
+        choices=["realistic", "ideal"],
+        default="realistic",
+        help="simulated IMU and encoders: realistic, as imperfect as Salto-1P's (docs/robot.md), "
+        "or ideal (white noise and a constant bias only) (default realistic)",
+    )
+    p.add_argument(
+        "--estimator",
+        choices=["ours", "thesis"],
+        default="ours",
+        help="onboard estimator: ours, or the thesis' SHOVE as published (default ours)",
+    )
 
 
 def _add_robot_option(p: argparse.ArgumentParser) -> None:

@@ -4,7 +4,7 @@ from ._bench import bench_realtime_factor
 from ._params import SimParams
 from ._records import EstimateSample, HopRecord, Log, TruthSample
 from ._robot import CT_CHASSIS, CT_FOOT, CT_GROUND, add_chassis, add_leg, add_tail, build_robot
-from ._sensors import SensorParams, SensorReading, Sensors
+from ._sensors import SENSOR_MODELS, SensorParams, SensorReading, Sensors
 from ._simulation import Simulation
 from ._terrain import (
     SCENARIOS,
@@ -24,6 +24,7 @@ from ._terrain import (
 
 __all__ = [
     "CT_CHASSIS",
+    "SENSOR_MODELS",
     "CT_FOOT",
     "CT_GROUND",
     "SCENARIOS",

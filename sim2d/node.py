@@ -38,10 +38,11 @@ from robot_link import (
 from robot_link.command_inbox import CommandInbox
 from robot_link.lease_link import LeaseDesk, lease_info
 from robot_link.onboard import BrainParams, FirmwareParams, OnboardController, Target
+from robot_link.onboard.estimator import ESTIMATORS, estimator_params
 from robot_link.onboard.leap_envelope import choose_leap, refusal
 from robot_link.onboard.lease import PilotLease
 from robot_link.onboard.supervisor import SafetyParams, Supervisor
-from sim2d import Simulation, terrain_geometry
+from sim2d import SENSOR_MODELS, SimParams, Simulation, terrain_geometry
 
 CONTROLLERS = ("dfphc", "raibert", "reference")
 """dfphc / raibert: the onboard stack with that velocity controller; reference: the
@@ -73,6 +74,11 @@ class NodeOptions:
     """One of CONTROLLERS."""
     estimation: str = "mocap"
     """One of ESTIMATION."""
+    sensors: str = "realistic"
+    """Sensor model (``sim2d._sensors.SENSOR_MODELS``): "realistic", as imperfect as
+    Salto-1P's (docs/robot.md), or "ideal"."""
+    estimator: str = "ours"
+    """Onboard estimator (``robot_link.onboard.estimator.ESTIMATORS``): "ours" or "thesis"."""
 
 
 class SimNode:
@@ -85,13 +91,26 @@ class SimNode:
             raise ValueError(
                 f"controller must be one of {CONTROLLERS} and estimation one of {ESTIMATION}"
             )
+        if options.sensors not in SENSOR_MODELS or options.estimator not in ESTIMATORS:
+            raise ValueError(
+                f"sensors must be one of {tuple(SENSOR_MODELS)} and estimator one of "
+                f"{tuple(ESTIMATORS)}"
+            )
         controller = None
         if options.controller != "reference":
+            est = estimator_params(options.estimator)
             controller = OnboardController(
-                FirmwareParams(mocap=options.estimation == "mocap"),
-                BrainParams(controller=options.controller),
+                FirmwareParams(
+                    mocap=options.estimation == "mocap",
+                    gyro_bias_gain=est.gyro_bias_gain,
+                    liftoff_after_correction=est.liftoff_after_correction,
+                ),
+                BrainParams(controller=options.controller, shove=est.shove),
             )
-        self.sim = Simulation(scenario=options.scenario, seed=options.seed, controller=controller)
+        params = SimParams(sensors=SENSOR_MODELS[options.sensors]())
+        self.sim = Simulation(
+            params, scenario=options.scenario, seed=options.seed, controller=controller
+        )
         self._footholds: list[Target] = []
         limits = self.sim.controller.params  # one source for the robot's command limits
         self.supervisor = Supervisor(
@@ -146,6 +165,8 @@ class SimNode:
             "has_truth": True,
             "controller": self.options.controller,
             "estimation": self.options.estimation,
+            "sensors": self.options.sensors,
+            "estimator": self.options.estimator if self.options.controller != "reference" else None,
             "footholds": self.options.controller != "reference",
             "friction_mu": self.sim.params.foot_friction * self.sim.params.ground_friction,
             "lease": lease_info(self.supervisor.lease.params),

@@ -29,13 +29,14 @@ from tests.helpers import free_port
 
 
 @pytest.fixture
-def node_and_station():
+def node_and_station(request):
+    """A SimNode (NodeOptions(), or the test's ``indirect`` parameter) and a station session."""
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     with (
         open_session(robot_side_config(listen=endpoint)) as robot,
         open_session(operator_side_config(connect=endpoint)) as station,
     ):
-        node = SimNode(robot, NodeOptions())
+        node = SimNode(robot, getattr(request, "param", NodeOptions()))
         thread = threading.Thread(target=node.run, daemon=True)
         thread.start()
         try:
@@ -188,6 +189,10 @@ def test_foothold_plan_is_followed_and_reported_in_hop_events(node_and_station, 
         assert 0.0 <= ev.slip < 0.003  # a dry floor of friction 1
 
 
+# Ideal sensors: this is the node's mode handling, held to 3 cm. On the realistic sensors
+# (the default) a leap misses as Salto-1P's did: `hopper experiment leap-precision` gives a
+# 2.6 cm bias and a 1.3 cm std there (thesis Fig. 4.8: 2.5 cm and 1.6 cm), 0.05 mm on ideal.
+@pytest.mark.parametrize("node_and_station", [NodeOptions(sensors="ideal")], indirect=True)
 def test_land_then_leap_to_a_foothold(node_and_station, pilot):
     from robot_link import Foothold, FootholdPlan, Truth
 
