@@ -223,6 +223,38 @@ def test_the_idle_robot_keeps_its_station_over_the_radio(link):
     assert max(abs(x) for x in xs) < 0.06, f"drift up to {max(xs, key=abs) * 100:.1f} cm"
 
 
+def test_a_leap_over_the_radio_is_refused_and_the_robot_hops_on(link):
+    """The radio protocol carries no leap: the adapter refuses it with a reason (whoever asks)
+    and its mode and the robot's hopping stay as they were."""
+    from robot_link import Ack, Foothold, FootholdPlan, ModeCommand, ModeRequest
+
+    acks: list[Ack] = []
+    sub = link.session.declare_subscriber(TOPICS.ack, Link._on(acks, Ack))
+    lease = LeaseClient(link.session, "salto", name="test station")
+    assert lease.acquire() is not None and lease.held
+    plan = link.session.declare_publisher(TOPICS.cmd_footholds)
+    mode = link.session.declare_publisher(TOPICS.cmd_mode)
+    time.sleep(0.5)  # the publishers matched
+    footholds = (Foothold(x=link.truths[-1].x + 0.3),)
+    plan.put(
+        encode(FootholdPlan(seq=1, t_sent=time.time(), footholds=footholds, **lease.credentials()))
+    )
+    mode.put(
+        encode(ModeCommand(seq=7, t_sent=time.time(), mode=ModeRequest.LEAP, **lease.credentials()))
+    )
+    link.wait(lambda: any(a.command_seq == 7 for a in acks), 5, "the leap's Ack")
+    ack = next(a for a in acks if a.command_seq == 7)
+    assert not ack.accepted and "leap refused" in ack.reason and ack.mode.name == "HOP", ack
+    t0 = len(link.truths)
+    time.sleep(2.0)
+    after = link.truths[t0:]
+    assert any(t.in_stance for t in after) and not all(t.in_stance for t in after)  # hops on
+    assert not any(t.fallen for t in after)
+    assert link.states[-1][1].mode.name == "HOP"
+    sub.undeclare()
+    lease.close()
+
+
 def test_unplugged_radio_is_reported_the_robot_holds_then_stops_and_replug_recovers(link):
     link.relay.unplug()
     link.wait(lambda: link.links and not link.links[-1].alive, 3, "link reported lost")

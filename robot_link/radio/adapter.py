@@ -318,9 +318,17 @@ class XBeeAdapter:
 
     def _on_mode(self, cmd: ModeCommand) -> None:
         n = len(self._footholds) if self.protocol == "hopper" else 0
+        previous = self.supervisor.mode
         decision = self.supervisor.on_mode(cmd, footholds=n)
         if not decision.accepted:
             self._ack(cmd, False, decision.mode, decision.reason)
+            return
+        if cmd.mode is ModeRequest.LEAP:
+            # The radio has no leap message (a leap's plan runs on the robot, chapter 4):
+            # refused here, before the ground planner stops hopping for a leap never sent.
+            self.supervisor.mode = previous
+            why = "leap refused: leaps need the robot-side planner, not in the radio protocol"
+            self._ack(cmd, False, previous, why)
             return
         following = self.supervisor.mode is Mode.FOOTHOLDS
         self.planner.brain.set_footholds(self._footholds if following else [])
