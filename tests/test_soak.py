@@ -31,10 +31,12 @@ SIM_MAX_MB_PER_MIN = 0.75
 STATION_MAX_MB_PER_MIN = 6.0
 """The station's warm-up growth in the second minute, measured up to 4.2 MB/min on a loaded
 machine; its warm-up plus an unbounded queue of decoded states (+5.6 MB/min) exceeds it."""
-PAGE_HEAP_MAX_MB_PER_MIN = 1.0
-"""The page's live JS heap after window.gc(), measured steady at ~23 MB (+0.1 MB/min): a
-page keeping each plot update (~14 KB at 10 Hz, ~8 MB/min) or each 60 Hz input frame of
-300 bytes or more exceeds it."""
+PAGE_HEAP_MAX_MB_PER_MIN = 2.0
+"""The page's live JS heap after window.gc(): no trend over 10 minutes (23.2 MB at 1 min,
+23.6 MB at 10 min, `hopper bench soak --minutes 10`), but samples a minute apart swing by up
+to 2.5 MB at load 5-11, and one CI run's 60 s fit gave +1.14 MB/min. A page keeping each plot
+update (~14 KB at 10 Hz, ~8 MB/min) or each 60 Hz input frame of 600 bytes or more exceeds
+it; slower leaks need the 30-minute bench."""
 
 
 def _mb_per_min(report: dict, series) -> float:
