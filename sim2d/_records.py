@@ -85,6 +85,9 @@ class HopRecord:
     contact (world frame: on a moving platform it includes the platform's travel).
     ``td_angle_est`` (rad): its pitch estimate at this touchdown (``td_angle_est - td_angle``
     is the estimate's error there, before the landing shock rings the gyro).
+    ``td_angle_injected`` (rad): the error added to the motion-capture attitude in the flight
+    that ended here (chapter 2's touchdown-angle noise; 0 without it). The tail holds the
+    estimate at the command, so the true touchdown angle is off the command by minus this.
     """
 
     t: float
@@ -108,6 +111,7 @@ class HopRecord:
     vz_cmd: float = float("nan")
     slip: float = float("nan")
     td_angle_est: float = float("nan")
+    td_angle_injected: float = 0.0
 
 
 _TRUTH_FIELDS = tuple(f.name for f in fields(TruthSample))

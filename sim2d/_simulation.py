@@ -645,4 +645,5 @@ class Simulation:
             "vx_cmd": info.v_cmd[0],
             "vz_cmd": info.v_cmd[1],
             "td_angle_est": info.td_pitch_est,
+            "td_angle_injected": info.attitude_error,
         }

@@ -114,7 +114,9 @@ class HopInfo:
     ``v_lo`` (m/s): estimated velocity at the previous liftoff; ``shove_correction`` (rad):
     the correction applied after that liftoff; ``foot_x``, ``foot_z`` (m): dead-reckoned foot;
     ``v_cmd`` (m/s): the takeoff velocity the brain planned for the previous stance;
-    ``stance_time`` (s): that stance's touchdown-to-liftoff time (NaN before the first).
+    ``stance_time`` (s): that stance's touchdown-to-liftoff time (NaN before the first);
+    ``attitude_error`` (rad): the error added to the motion-capture attitude in the flight
+    that ended here (chapter 2's injected touchdown-angle noise; 0 without it).
     """
 
     hop: int
@@ -127,6 +129,7 @@ class HopInfo:
     foot_z: float
     v_cmd: tuple[float, float] = (math.nan, math.nan)
     stance_time: float = math.nan
+    attitude_error: float = 0.0
 
 
 class OnboardController:
@@ -560,6 +563,7 @@ class OnboardController:
                 foot_z=self.foot[1],
                 v_cmd=self.v_cmd_lo,
                 stance_time=self.stance_time,
+                attitude_error=self.attitude_offset if self.fw.mocap else 0.0,
             )
         )
         self.out.touchdown = True

@@ -16,7 +16,10 @@ the sweep steps by 1 ms around the optimum. The best K differs from walk to walk
 picked on the sweep's walk can fall on the scored one (seed 2: K = 0.017 s, two falls).
 Keys: ``controller, hops, falls, std_m, p95_m`` (thesis: DFPHC 0.097 / 0.3 m, Raibert 0.306 /
 0.6 m) and ``vz_err_std_mps``, the std of ``v_oz - v_tz`` (thesis: DFPHC 0.20, Raibert 0.29
-m/s).
+m/s). ``noise_floor_m``: the foot error the injected touchdown-angle errors alone cause, as
+drawn (:func:`noise_floor`); ``noise_floor_sigma_m`` the same in expectation over the draws;
+``own_share_m = sqrt(std_m^2 - noise_floor_m^2)``, the controller's own share, and
+``own_share_met``, issue 17's criterion ``std_m <= sqrt(noise_floor_m^2 + 0.03^2)``.
 """
 
 from __future__ import annotations
@@ -38,6 +41,8 @@ ESTIMATION = "mocap"
 RAIBERT_SWEEP = (0.0, 0.004, 0.006, 0.007, 0.008, 0.009, 0.01, 0.011, 0.012, 0.013, 0.014)
 RAIBERT_SWEEP += (0.015, 0.016, 0.017, 0.018, 0.02, 0.03, 0.04)
 """Raibert gains K tried, s (1 ms steps around the optimum, 0.009-0.013 s on this robot)."""
+OWN_SHARE_MAX_M = 0.03
+"""Issue 17: the DFPHC's own share of the foot error, ``sqrt(std_m^2 - noise_floor_m^2)``, m."""
 SWEEP_FOOTHOLDS = 30
 """Footholds of the sweep's walk (seed + 7919)."""
 
@@ -93,17 +98,13 @@ def takeoff_sensitivity(v_i: tuple[float, float], v_o: tuple[float, float], mode
     return 2.0 * h / (up - down)
 
 
-def noise_floor(records) -> float:
-    """The foot error (m, RMS over the walk's footholds) the injected touchdown-angle errors
-    alone would cause: each touchdown's injected error (the motion-capture attitude's offset,
-    ``td_angle_est - td_angle``) times the stance's sensitivity (:func:`takeoff_sensitivity`
-    at its true touchdown and takeoff velocities) times the flight time to the next foothold
-    (thesis section 2.3: the foot placement error is the takeoff velocity error times the
-    flight time). NaN without a foothold to judge."""
+def noise_terms(records) -> list[tuple[float, float]]:
+    """Per judged foothold, (the foot error per radian of touchdown-angle error, m/rad; the
+    injected error, rad): see :func:`noise_costs`."""
     from robot_link.onboard import load_default_model
 
     model = load_default_model()
-    costs = []
+    out = []
     for prev, rec in zip(records, records[1:], strict=False):
         if math.isnan(rec.target_x) or math.isnan(prev.vx_liftoff) or math.isnan(rec.vx_liftoff):
             continue  # not aimed, or a start or reset: no known stance velocities
@@ -111,8 +112,47 @@ def noise_floor(records) -> float:
             (prev.vx_liftoff, -prev.vz_liftoff), (rec.vx_liftoff, rec.vz_liftoff), model
         )
         flight = rec.t - prev.t - rec.stance_duration
-        costs.append((s * (prev.td_angle_est - prev.td_angle) * flight) ** 2)
-    return math.sqrt(sum(costs) / len(costs)) if costs else math.nan
+        # the velocity error builds up through the stance with the leg force, so the CG
+        # leaves it ~ dv Ts / 2 off too: the planner's t_f + Ts / 2 (Brain.takeoff_velocity)
+        out.append((s * (flight + 0.5 * rec.stance_duration), prev.td_angle_injected))
+    return out
+
+
+def noise_costs(records) -> list[float]:
+    """Per judged foothold, the foot error (m) the injected touchdown-angle error alone causes:
+    the error put into the motion-capture attitude in the flight before the stance that
+    launched toward the foothold (``td_angle_injected``; the tail holds the estimate at the
+    command, so the true angle is off by minus it) times that stance's sensitivity
+    (:func:`takeoff_sensitivity` at its true touchdown and takeoff velocities) times the
+    time over which the velocity error moves the CG: the flight to the foothold (thesis
+    section 2.3: the foot placement error is the takeoff velocity error times the flight
+    time) plus half the stance (the error grows through the stance with the leg force; the
+    planner's ``t_f + Ts / 2``, :meth:`robot_link.onboard.Brain.takeoff_velocity`).
+    Footholds without known stance velocities (the first after a start or reset) are left out.
+
+    Checked in the closed loop (docs/experiments.md, "Random walk"): each walk run again with
+    the same draws zeroed; the difference of the two walks' foot errors, regressed on these
+    costs, has slope 1.008 +- 0.005 (seeds 10-17; 1.061 +- 0.006 with the flight time
+    alone)."""
+    return [-k * err for k, err in noise_terms(records)]
+
+
+def noise_floor(records) -> float:
+    """The foot error (m, RMS over the walk's judged footholds) the injected touchdown-angle
+    errors alone cause (:func:`noise_costs`), the errors as drawn. NaN without a foothold
+    to judge."""
+    costs = noise_costs(records)
+    return math.sqrt(sum(c * c for c in costs) / len(costs)) if costs else math.nan
+
+
+def noise_floor_sigma(records, noise_deg: float) -> float:
+    """:func:`noise_floor` in expectation over the draws: ``sigma`` (``noise_deg``) times the
+    RMS over the walk's judged footholds of their cost per radian (m). The drawn errors' own
+    spread moves :func:`noise_floor` around it by ~7 % (95 draws)."""
+    terms = noise_terms(records)
+    if not terms:
+        return math.nan
+    return math.radians(noise_deg) * math.sqrt(sum(k * k for k, _ in terms) / len(terms))
 
 
 def walk_errors(controller: str, n: int, seed: int, noise_deg: float, raibert_k=None, **stack):
@@ -125,7 +165,7 @@ def walk_errors(controller: str, n: int, seed: int, noise_deg: float, raibert_k=
 def walk_errors_vz(controller: str, n: int, seed: int, noise_deg: float, raibert_k=None, **stack):
     """Run one walk; returns (foot errors in m, falls, hops, takeoff vz errors ``v_oz - v_tz``
     in m/s: the true takeoff vz of each flight toward a foothold minus that foothold's vz, NaN
-    after a reset, and the walk's :func:`noise_floor` in m)."""
+    after a reset, and the walk's hop records)."""
     sim = make_sim(
         controller=controller,
         seed=seed,
@@ -141,7 +181,7 @@ def walk_errors_vz(controller: str, n: int, seed: int, noise_deg: float, raibert
     vz_err = np.array(
         [vz - vz_of[tx] for (tx, _, _, _), vz in zip(run.touchdowns, run.vz_liftoff, strict=True)]
     )
-    return errors, run.falls, run.hops, vz_err, noise_floor(run.records)
+    return errors, run.falls, run.hops, vz_err, run.records
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -164,18 +204,23 @@ def run(args: argparse.Namespace) -> dict:
                 best = (score, cand)
         k = best[1]
         out["raibert_k"] = k
-    errors, falls, hops, vz_err, floor = walk_errors_vz(
+    errors, falls, hops, vz_err, records = walk_errors_vz(
         args.controller, args.footholds, args.seed, args.angle_noise_deg, k, **stack
     )
+    floor = noise_floor(records)
+    std = float(np.std(errors))
     out |= {
         "footholds": len(errors),
         "hops": hops,
         "falls": falls,
-        "std_m": float(np.std(errors)),
+        "std_m": std,
         "p95_m": float(np.percentile(np.abs(errors), 95)),
         "mean_m": float(np.mean(errors)),
         "vz_err_std_mps": float(np.nanstd(vz_err)),
         "noise_floor_m": floor,
-        "own_share_m": math.sqrt(max(0.0, float(np.std(errors)) ** 2 - floor**2)),
+        "noise_floor_sigma_m": noise_floor_sigma(records, args.angle_noise_deg),
+        "own_share_m": math.sqrt(max(0.0, std**2 - floor**2)),
+        # issue 17's criterion: the controller's own share within 3 cm
+        "own_share_met": bool(std <= math.sqrt(floor**2 + OWN_SHARE_MAX_M**2)),
     }
     return out
