@@ -359,6 +359,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("fit-dfphc", help="fit the deadbeat controller to simulated stances")
     p.add_argument("--out", metavar="FILE", help="coefficient file (default: the committed one)")
     p.add_argument("--processes", type=int, help="worker processes (default: one per core)")
+    p.add_argument(
+        "--rows",
+        metavar="FILE.npy",
+        help="the simulated stances: read from FILE if it exists (no simulation), else "
+        "simulated and saved there",
+    )
+    p.add_argument(
+        "--degree",
+        type=int,
+        default=5,
+        help="polynomial degree (default 5; the thesis' Taylor series are of degree 3)",
+    )
 
     p = sub.add_parser(
         "fit-raibert", help="measure the Raibert baseline's push and stance lookup tables"

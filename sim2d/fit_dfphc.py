@@ -36,8 +36,12 @@ DEFAULT_OUT = (
 
 _VX = np.round(np.arange(-2.2, 2.2001, 0.4), 3)
 _VZ = np.round(np.arange(-2.0, -4.4001, -0.4), 3)
-_PITCH = np.round(np.arange(-0.40, 0.4001, 0.05), 3)
-_PUSH = np.arange(-10.0, 40.001, 5.0)
+_PITCH = np.round(np.arange(-0.50, 0.5001, 0.025), 4)
+"""Touchdown pitches of the grid, rad: the thesis' 0.05 rad step halved (its grid became finer
+where deflections were small, section 2.2), out to +-0.5 rad so the fit covers the 25 degree
+command clamp (``BrainParams.td_pitch_max``)."""
+_PUSH = np.arange(-10.0, 40.001, 2.5)
+"""Push-off angles of the grid, rad above the touchdown motor angle."""
 WHEEL_MAX = 60.0
 """Touchdown wheel speeds of the grid: uniform in +-this, rad/s."""
 
@@ -181,8 +185,9 @@ def _design(exps, a, c, b, d) -> np.ndarray:
     return np.stack(cols, axis=1)
 
 
-def fit(rows: np.ndarray):
-    """Least-squares fit of both polynomials; returns (model, report dict)."""
+def fit(rows: np.ndarray, degree: int = 3):
+    """Least-squares fit of the polynomials (total degree ``degree``, the thesis' 3 by
+    default); returns (model, report dict)."""
     from scipy.optimize import least_squares
 
     from robot_link.onboard.dfphc import (
@@ -198,13 +203,13 @@ def fit(rows: np.ndarray):
     keep = (valid > 0) & (np.abs(v_ox) <= 2.2) & (v_oz >= 2.0) & (v_oz <= 4.4)
     a, c, b, d = v_ix[keep], v_iz[keep] + CENTER_VZ, v_ox[keep], v_oz[keep] - CENTER_VZ
     w = wheel[keep] / WHEEL_SCALE
-    odd = _design(theta_monomials(), a, c, b, d)
-    odd_w = np.hstack([odd, w[:, None] * _design(wheel_monomials(), a, c, b, d)])
+    odd = _design(theta_monomials(degree), a, c, b, d)
+    odd_w = np.hstack([odd, w[:, None] * _design(wheel_monomials(degree), a, c, b, d)])
     out = {}
     coeffs = {}
     for name, A, target, scale in (
         ("theta", odd_w, pitch[keep], 0.02),
-        ("push", _design(push_monomials(), a, c, b, d), push[keep], 1.0),
+        ("push", _design(push_monomials(degree), a, c, b, d), push[keep], 1.0),
         ("spin", odd_w, w_next[keep] / WHEEL_SCALE, 0.02),
     ):
         # soft_l1: a few stances near the grid's edges (hard-stop hits) must not dominate
@@ -222,7 +227,7 @@ def fit(rows: np.ndarray):
         out[f"{name}_p95_abs"] = float(np.percentile(np.abs(r), 95))
     out["stances"] = int(len(rows))
     out["used"] = int(keep.sum())
-    n = len(theta_monomials())
+    n = len(theta_monomials(degree))
     model = DfphcModel(
         theta=coeffs["theta"][:n],
         theta_wheel=coeffs["theta"][n:],
@@ -230,22 +235,31 @@ def fit(rows: np.ndarray):
         spin=coeffs["spin"][:n],
         spin_wheel=coeffs["spin"][n:],
         wheel_max=WHEEL_MAX,
+        degree=degree,
         source=(
-            f"hopper fit-dfphc: {len(rows)} simulated stances (firmware-timed push, wheel "
-            f"+-{WHEEL_MAX:.0f} rad/s), {int(keep.sum())} used; theta rms "
+            f"hopper fit-dfphc: degree {degree}, {len(rows)} simulated stances "
+            f"(firmware-timed push, wheel +-{WHEEL_MAX:.0f} rad/s), {int(keep.sum())} used; "
+            f"theta rms "
             f"{out['theta_rms']:.4f} rad, push rms {out['push_rms']:.2f} rad, next wheel "
             f"speed rms {out['spin_rms']:.1f} rad/s"
         ),
     )
-    lin = dict(zip(theta_monomials(), model.theta, strict=True))
+    lin = dict(zip(theta_monomials(degree), model.theta, strict=True))
     out["theta_linear_v_ix"] = lin[(1, 0, 0, 0)]
     out["theta_linear_v_tx"] = lin[(0, 0, 1, 0)]
     return model, out
 
 
 def run_fit_dfphc(args: argparse.Namespace) -> int:
-    rows = sweep(args.processes)
-    model, report = fit(rows)
+    rows_file = Path(args.rows) if getattr(args, "rows", None) else None
+    if rows_file is not None and rows_file.exists():
+        rows = np.load(rows_file)
+        print(f"read {len(rows)} stances from {rows_file}")
+    else:
+        rows = sweep(args.processes)
+        if rows_file is not None:
+            np.save(rows_file, rows)
+    model, report = fit(rows, getattr(args, "degree", 5))
     out = Path(args.out) if args.out else DEFAULT_OUT
     out.write_text(model.to_json() + "\n")
     print(f"wrote {out}")

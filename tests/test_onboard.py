@@ -108,14 +108,18 @@ def test_stance_observer_integrates_the_leg_model():
 
 
 def test_dfphc_polynomials_have_the_thesis_symmetries_and_linear_terms():
+    # the thesis' degree 3: 16 and 19 monomials in the planar subset; the committed fit is
+    # of degree 5 (60 and 66)
     assert len(theta_monomials()) == 16 and len(push_monomials()) == 19
+    assert len(theta_monomials(5)) == 60 and len(push_monomials(5)) == 66
     m = load_default_model()
+    assert m.degree == 5
     for args in [(0.5, -3.0, 1.0, 3.5), (-1.2, -2.4, 0.3, 2.8)]:
         a, c, b, d = args
         # f_theta odd in (v_ix, v_tx); f_push even
         assert m.touchdown_pitch(-a, c, -b, d) == pytest.approx(-m.touchdown_pitch(a, c, b, d))
         assert m.push_angle(-a, c, -b, d) == pytest.approx(m.push_angle(a, c, b, d))
-    lin = dict(zip(theta_monomials(), m.theta, strict=True))
+    lin = dict(zip(theta_monomials(m.degree), m.theta, strict=True))
     # eq. 2.1: f_theta = -0.2071 v_ix + 0.078 v_tx + ...
     assert lin[(1, 0, 0, 0)] == pytest.approx(-0.2071, rel=0.1)
     assert lin[(0, 0, 1, 0)] == pytest.approx(0.078, rel=0.15)
@@ -143,7 +147,8 @@ def test_dfphc_wheel_terms_have_the_symmetry_and_are_fitted():
         assert m.touchdown_pitch(-a, c, -b, d, -w) == pytest.approx(-th)
         assert m.next_wheel_speed(-a, c, -b, d, -w) == pytest.approx(-spin)
     # a model without wheel coefficients is the thesis' controller (older coefficient files)
-    assert DfphcModel(theta=m.theta, push=m.push).touchdown_pitch(0.5, -3.0, 1.0, 3.5, 40.0) == (
+    bare = DfphcModel(theta=m.theta, push=m.push, degree=m.degree)
+    assert bare.touchdown_pitch(0.5, -3.0, 1.0, 3.5, 40.0) == (
         pytest.approx(m.touchdown_pitch(0.5, -3.0, 1.0, 3.5))
     )
 

@@ -5,9 +5,17 @@ Two parts (section 2.2):
 * the velocity planner: the takeoff velocity that carries the robot from its upcoming foot
   placement ``p_l`` to the target ``p_t`` (:func:`flight_time`, :func:`planned_takeoff_velocity`);
 * the velocity controller: touchdown conditions that turn the touchdown velocity ``v_i`` into the
-  planned takeoff velocity ``v_t``, as third-order Taylor polynomials fitted to simulated stances
-  (eq. 2.1 gives the thesis' f_theta) and centred at hopping in place with ``-v_iz = v_oz = 3.3``
-  m/s (0.55 m apex).
+  planned takeoff velocity ``v_t``, as Taylor polynomials fitted to simulated stances (eq. 2.1
+  gives the thesis' third-order f_theta) and centred at hopping in place with ``-v_iz = v_oz =
+  3.3`` m/s (0.55 m apex).
+
+Degree: the thesis fitted third-order polynomials; the committed fit is of degree 5 (same
+variables, symmetries and centre; ``DfphcModel.degree``). On the random walk's stances the
+third-order f_theta misses the touchdown angle that produced each stance's takeoff velocity by
+0.10 degrees (std), the fifth-order one by 0.05, and the walk's foot error without injected
+noise falls from 0.0165 to 0.0121 m (median of seeds 10-29; docs/experiments.md). Above degree 3
+each polynomial is compiled into one nested (Horner) expression, as cheap to evaluate as the
+degree-3 terms.
 
 Planar subset (the simulator is planar): variables ``a = v_ix``, ``c = v_iz + 3.3``,
 ``b = v_tx``, ``d = v_tz - 3.3``. ``f_theta`` is odd in (a, b) jointly (section 2.2 symmetry:
@@ -57,12 +65,15 @@ CENTER_VZ = 3.3
 
 _Exps = tuple[int, int, int, int]  # exponents of (a, c, b, d)
 
+DEGREE = 3
+"""Degree of the thesis' polynomials (section 2.2: third-order Taylor series)."""
 
-def _monomials(odd: bool) -> tuple[_Exps, ...]:
+
+def _monomials(odd: bool, degree: int = DEGREE) -> tuple[_Exps, ...]:
     out = []
-    for degree in range(0, 4):
-        for e in itertools.product(range(degree + 1), repeat=4):
-            if sum(e) != degree:
+    for total in range(0, degree + 1):
+        for e in itertools.product(range(total + 1), repeat=4):
+            if sum(e) != total:
                 continue
             ab = e[0] + e[2]
             if (ab % 2 == 1) == odd:
@@ -70,41 +81,55 @@ def _monomials(odd: bool) -> tuple[_Exps, ...]:
     return tuple(out)
 
 
-_THETA_MONOMIALS = _monomials(odd=True)
-_PUSH_MONOMIALS = _monomials(odd=False)  # built once: the controller evaluates at 200 Hz
-_WHEEL_MONOMIALS = tuple(e for e in _PUSH_MONOMIALS if sum(e) <= 2)
+_MONOMIALS: dict[tuple[bool, int], tuple[_Exps, ...]] = {}
+
+
+def _cached(odd: bool, degree: int) -> tuple[_Exps, ...]:
+    key = (odd, degree)
+    if key not in _MONOMIALS:  # built once per degree: the controller evaluates at 200 Hz
+        _MONOMIALS[key] = _monomials(odd, degree)
+    return _MONOMIALS[key]
+
 
 WHEEL_SCALE = 100.0
 """The wheel-speed variable is ``w / WHEEL_SCALE`` (w in rad/s)."""
 
 
-def theta_monomials() -> tuple[_Exps, ...]:
-    """Exponents (a, c, b, d) of f_theta's monomials: odd in (v_ix, v_tx), degree <= 3 (16)."""
-    return _THETA_MONOMIALS
+def theta_monomials(degree: int = DEGREE) -> tuple[_Exps, ...]:
+    """Exponents (a, c, b, d) of f_theta's monomials: odd in (v_ix, v_tx), of total degree
+    <= ``degree`` (16 at the thesis' 3)."""
+    return _cached(True, degree)
 
 
-def push_monomials() -> tuple[_Exps, ...]:
-    """Exponents (a, c, b, d) of f_push's monomials: even in (v_ix, v_tx), degree <= 3 (19)."""
-    return _PUSH_MONOMIALS
+def push_monomials(degree: int = DEGREE) -> tuple[_Exps, ...]:
+    """Exponents (a, c, b, d) of f_push's monomials: even in (v_ix, v_tx), of total degree
+    <= ``degree`` (19 at the thesis' 3)."""
+    return _cached(False, degree)
 
 
-def wheel_monomials() -> tuple[_Exps, ...]:
+def wheel_monomials(degree: int = DEGREE) -> tuple[_Exps, ...]:
     """Exponents (a, c, b, d) of the monomials multiplying the wheel speed in f_theta and
-    f_spin: even in (v_ix, v_tx), degree <= 2 (9)."""
-    return _WHEEL_MONOMIALS
+    f_spin: even in (v_ix, v_tx), of degree <= ``degree - 1`` (9 at the thesis' 3)."""
+    return tuple(e for e in push_monomials(degree) if sum(e) <= degree - 1)
 
 
-def _powers(a: float, c: float, b: float, d: float) -> tuple[float, ...]:
-    """1 and the first three powers of each variable, in the index order of :func:`_terms`."""
+def _powers(a: float, c: float, b: float, d: float, degree: int = DEGREE) -> tuple[float, ...]:
+    """Degree 3: 1 and the first three powers of each variable, in the index order of
+    :func:`_terms`. Above: the variables themselves (:func:`_horner`'s functions take them)."""
+    if degree > 3:
+        return (a, c, b, d)
     a2, c2, b2, d2 = a * a, c * c, b * b, d * d
     return (1.0, a, a2, a2 * a, c, c2, c2 * c, b, b2, b2 * b, d, d2, d2 * d)
 
 
-def _terms(exps: tuple[_Exps, ...], coeffs: tuple[float, ...]) -> tuple[tuple, ...]:
-    """Each monomial as (coefficient, i, j, k): its value is ``p[i] * p[j] * p[k]`` of
-    :func:`_powers`' ``p``, the non-unit factors in the order (a, c, b, d), padded with
+def _terms(exps: tuple[_Exps, ...], coeffs: tuple[float, ...], degree: int = DEGREE):
+    """Degree 3: each monomial as (coefficient, i, j, k): its value is ``p[i] * p[j] * p[k]``
+    of :func:`_powers`' ``p``, the non-unit factors in the order (a, c, b, d), padded with
     index 0 (1.0). Leaving out factors of 1.0 is exact, so :func:`_evaluate` gives the same
-    floats as multiplying all four powers; it only skips the work."""
+    floats as multiplying all four powers; it only skips the work. Above degree 3: the
+    polynomial as a compiled function of (a, c, b, d) (:func:`_horner`)."""
+    if degree > 3:
+        return _horner(exps, coeffs)
     out = []
     for k, e in zip(coeffs, exps, strict=True):
         idx = [3 * n + p for n, p in enumerate(e) if p > 0]
@@ -112,8 +137,44 @@ def _terms(exps: tuple[_Exps, ...], coeffs: tuple[float, ...]) -> tuple[tuple, .
     return tuple(out)
 
 
-def _evaluate(terms: tuple[tuple, ...], p: tuple[float, ...]) -> float:
-    """Sum of the monomials ``terms`` (:func:`_terms`) at powers ``p``, left to right."""
+_VARS = ("a", "c", "b", "d")
+
+
+def _horner_source(terms: list[tuple[_Exps, float]], var: int = 0) -> str:
+    """The sum of ``terms`` ((exponents, coefficient) pairs) as nested Horner expressions in
+    the variables from ``var`` on: as many multiplications as monomials, no powers."""
+    if var == len(_VARS):
+        return repr(sum(k for _, k in terms))
+    groups: dict[int, list] = {}
+    for e, k in terms:
+        groups.setdefault(e[var], []).append((e, k))
+    v = _VARS[var]
+    top = max(groups)
+    expr = _horner_source(groups[top], var + 1)
+    for n in range(top - 1, -1, -1):
+        inner = f"{v} * ({expr})"
+        expr = f"{_horner_source(groups[n], var + 1)} + {inner}" if n in groups else inner
+    return expr
+
+
+def _horner(exps: tuple[_Exps, ...], coeffs: tuple[float, ...]):
+    """A polynomial of degree > 3 as one compiled Python function of ``p = (a, c, b, d)``:
+    60 monomials as a loop of index look-ups cost ~3x more than the degree-3 terms; one
+    expression of nested products costs about as much as they do. Built from this model's
+    own coefficients (``repr`` of each float: exact)."""
+    terms = [(e, k) for e, k in zip(exps, coeffs, strict=True) if k != 0.0]
+    src = _horner_source(terms) if terms else "0.0"
+    code = f"def poly(p):\n    a, c, b, d = p\n    return {src}\n"
+    namespace: dict = {}
+    exec(compile(code, "<dfphc polynomial>", "exec"), namespace)  # noqa: S102 - our numbers
+    return namespace["poly"]
+
+
+def _evaluate(terms, p: tuple[float, ...]) -> float:
+    """Sum of the monomials ``terms`` (:func:`_terms`) at powers ``p``, left to right (a
+    compiled polynomial above degree 3: called on ``p``)."""
+    if terms.__class__ is not tuple:
+        return terms(p)
     acc = 0.0
     for k, i, j, m in terms:
         acc += k * (p[i] * p[j] * p[m])
@@ -136,19 +197,28 @@ class DfphcModel:
     vz_range: tuple[float, float] = (2.0, 4.4)
     source: str = ""
     """How the coefficients were made (command, grid, residuals)."""
-    theta_wheel: tuple[float, ...] = (0.0,) * 9
+    theta_wheel: tuple[float, ...] = ()
     """f_theta's wheel-speed terms: coefficients of :func:`wheel_monomials` times
-    ``w / WHEEL_SCALE``, rad."""
-    spin: tuple[float, ...] = (0.0,) * 16
+    ``w / WHEEL_SCALE``, rad (empty: zeros)."""
+    spin: tuple[float, ...] = ()
     """f_spin: wheel speed at the next touchdown over WHEEL_SCALE, coefficients of
-    :func:`theta_monomials` (odd: the speed flips with the motion)."""
-    spin_wheel: tuple[float, ...] = (0.0,) * 9
-    """f_spin's terms in this touchdown's ``w / WHEEL_SCALE`` (:func:`wheel_monomials`)."""
+    :func:`theta_monomials` (odd: the speed flips with the motion; empty: zeros)."""
+    spin_wheel: tuple[float, ...] = ()
+    """f_spin's terms in this touchdown's ``w / WHEEL_SCALE`` (:func:`wheel_monomials`;
+    empty: zeros)."""
     wheel_max: float = 60.0
     """Wheel speeds are clamped to +-this (the fit's range), rad/s."""
+    degree: int = DEGREE
+    """Total degree of f_theta, f_push and f_spin (the wheel terms: one less); the thesis'
+    Taylor series are of degree 3 (section 2.2)."""
 
     def __post_init__(self) -> None:
-        n_t, n_p, n_w = len(theta_monomials()), len(push_monomials()), len(wheel_monomials())
+        deg = self.degree
+        n_t, n_p = len(theta_monomials(deg)), len(push_monomials(deg))
+        n_w = len(wheel_monomials(deg))
+        for name, n in (("theta_wheel", n_w), ("spin", n_t), ("spin_wheel", n_w)):
+            if not getattr(self, name):  # no wheel terms: the thesis' controller
+                object.__setattr__(self, name, (0.0,) * n)
         if (
             len(self.theta) != n_t
             or len(self.push) != n_p
@@ -168,13 +238,13 @@ class DfphcModel:
         # the polynomials as (coefficient, factor indices) tuples: the controller evaluates
         # them at 200 Hz through flight (not dataclass fields: derived, excluded from eq/repr)
         for name, coeffs, exps in (
-            ("_theta_terms", self.theta, _THETA_MONOMIALS),
-            ("_push_terms", self.push, _PUSH_MONOMIALS),
-            ("_spin_terms", self.spin, _THETA_MONOMIALS),
-            ("_theta_wheel_terms", self.theta_wheel, _WHEEL_MONOMIALS),
-            ("_spin_wheel_terms", self.spin_wheel, _WHEEL_MONOMIALS),
+            ("_theta_terms", self.theta, theta_monomials(deg)),
+            ("_push_terms", self.push, push_monomials(deg)),
+            ("_spin_terms", self.spin, theta_monomials(deg)),
+            ("_theta_wheel_terms", self.theta_wheel, wheel_monomials(deg)),
+            ("_spin_wheel_terms", self.spin_wheel, wheel_monomials(deg)),
         ):
-            object.__setattr__(self, name, _terms(exps, coeffs))
+            object.__setattr__(self, name, _terms(exps, coeffs, deg))
 
     def _powers(self, v_ix: float, v_iz: float, v_tx: float, v_tz: float) -> tuple[float, ...]:
         """:func:`_powers` of the variables (a, c, b, d), inputs clamped to the fit's box."""
@@ -185,7 +255,7 @@ class DfphcModel:
         b = -m if v_tx < -m else m if v_tx > m else v_tx
         c = (-hi if v_iz < -hi else -lo if v_iz > -lo else v_iz) + CENTER_VZ
         d = (lo if v_tz < lo else hi if v_tz > hi else v_tz) - CENTER_VZ
-        return _powers(a, c, b, d)
+        return _powers(a, c, b, d, self.degree)
 
     def _w(self, wheel: float) -> float:
         return min(max(wheel, -self.wheel_max), self.wheel_max) / WHEEL_SCALE
@@ -218,16 +288,18 @@ class DfphcModel:
         return _evaluate(self._push_terms, self._powers(v_ix, v_iz, v_tx, v_tz))
 
     def to_json(self) -> str:
+        deg = self.degree
         return json.dumps(
             {
                 "center_vz": CENTER_VZ,
                 "variables": ["v_ix", "v_iz + 3.3", "v_tx", "v_tz - 3.3"],
-                "theta_monomials": [list(e) for e in theta_monomials()],
+                "degree": deg,
+                "theta_monomials": [list(e) for e in theta_monomials(deg)],
                 "theta": list(self.theta),
-                "push_monomials": [list(e) for e in push_monomials()],
+                "push_monomials": [list(e) for e in push_monomials(deg)],
                 "push": list(self.push),
                 "wheel_scale": WHEEL_SCALE,
-                "wheel_monomials": [list(e) for e in wheel_monomials()],
+                "wheel_monomials": [list(e) for e in wheel_monomials(deg)],
                 "theta_wheel": list(self.theta_wheel),
                 "spin": list(self.spin),
                 "spin_wheel": list(self.spin_wheel),
@@ -243,13 +315,14 @@ class DfphcModel:
     def from_json(cls, text: str) -> DfphcModel:
         """Parse :meth:`to_json` output; raises ValueError on a mismatched file."""
         d = json.loads(text)
-        if [tuple(e) for e in d["theta_monomials"]] != list(theta_monomials()) or [
+        deg = int(d.get("degree", DEGREE))  # older files: the thesis' degree 3
+        if [tuple(e) for e in d["theta_monomials"]] != list(theta_monomials(deg)) or [
             tuple(e) for e in d["push_monomials"]
-        ] != list(push_monomials()):
+        ] != list(push_monomials(deg)):
             raise ValueError("DFPHC file's monomials do not match this code's")
         wheel = {}
         if "wheel_monomials" in d:  # older files: the thesis' controller (no wheel terms)
-            if [tuple(e) for e in d["wheel_monomials"]] != list(wheel_monomials()) or d.get(
+            if [tuple(e) for e in d["wheel_monomials"]] != list(wheel_monomials(deg)) or d.get(
                 "wheel_scale"
             ) != WHEEL_SCALE:
                 raise ValueError("DFPHC file's wheel terms do not match this code's")
@@ -265,6 +338,7 @@ class DfphcModel:
             vx_max=d["vx_max"],
             vz_range=tuple(d["vz_range"]),
             source=d.get("source", ""),
+            degree=deg,
             **wheel,
         )
 
