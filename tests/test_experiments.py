@@ -21,18 +21,20 @@ def test_random_walk_dfphc_beats_raibert():
     dfphc = _experiment("random-walk")
     raibert = _experiment("random-walk", "--controller", "raibert")
     assert dfphc["sensors"] == raibert["sensors"] == "realistic"
+    assert dfphc["estimation"] == "mocap"  # chapter 2's setup
     assert dfphc["footholds"] == 95 and dfphc["falls"] == 0
     # the 0.58 degree touchdown-angle errors injected (as in the thesis) cost what their
     # sensitivity and the flight times make of them: 0.13-0.35 (m/s)/deg x 0.58 deg x 0.5-0.8 s
     assert 0.04 < dfphc["noise_floor_m"] < 0.16
-    # thesis 0.097 m; most of it is the injected noise's, and the controller's own share
-    # (0.033 m on seed 0; issue 17 asks <= 0.03 m on every seed, not met yet: 0.025-0.050 m
-    # over seeds 0-9, docs/experiments.md) is well below it
-    assert dfphc["std_m"] <= 0.12
-    assert dfphc["own_share_m"] < 0.5 * dfphc["noise_floor_m"]
+    # as drawn, or in expectation over the draws: 95 draws agree to ~7 % (1 sigma)
+    assert dfphc["noise_floor_sigma_m"] == pytest.approx(dfphc["noise_floor_m"], rel=0.25)
+    # issue 17: what is left for the controller is within 3 cm (seed 0: 0.021 m of 0.104;
+    # thesis: 0.097 m in all)
     assert dfphc["own_share_m"] == pytest.approx(
-        math.sqrt(dfphc["std_m"] ** 2 - dfphc["noise_floor_m"] ** 2), abs=1e-5
+        math.sqrt(max(0.0, dfphc["std_m"] ** 2 - dfphc["noise_floor_m"] ** 2)), abs=1e-5
     )
+    assert dfphc["std_m"] <= math.sqrt(dfphc["noise_floor_m"] ** 2 + 0.03**2)
+    assert dfphc["own_share_met"] is True
     # the Raibert baseline is the best gain of a sweep that brackets its optimum
     from sim2d.experiments.random_walk import RAIBERT_SWEEP
 
@@ -45,6 +47,20 @@ def test_random_walk_dfphc_beats_raibert():
     # and it follows v_tz worse (thesis: 0.29 and 0.20 m/s; no battery sag here)
     assert dfphc["vz_err_std_mps"] <= 0.05
     assert raibert["vz_err_std_mps"] >= 0.15
+
+
+def test_random_walk_own_share_on_every_seed():
+    # issue 17's criterion on each of seeds 0-9 (docs/experiments.md, "Random walk"): the
+    # DFPHC's own share within 3 cm of the injected noise's cost (largest 0.027 m, seed 5),
+    # and the Raibert baseline's median std at least 3 times the DFPHC's (4.4 times)
+    dfphc = _experiment("random-walk", "--seeds", "0-9", "--jobs", "2")
+    assert dfphc["sensors"] == "realistic" and dfphc["estimation"] == "mocap"
+    assert dfphc["summary"]["own_share_met"] == {"true": 10, "of": 10}
+    for walk in dfphc["per_seed"]:
+        assert walk["falls"] == 0, walk["seed"]
+        assert walk["std_m"] <= math.sqrt(walk["noise_floor_m"] ** 2 + 0.03**2), walk["seed"]
+    raibert = _experiment("random-walk", "--controller", "raibert", "--seeds", "0-9", "--jobs", "2")
+    assert raibert["summary"]["std_m"]["median"] >= 3.0 * dfphc["summary"]["std_m"]["median"]
 
 
 @pytest.mark.parametrize("shove", [True, False])
