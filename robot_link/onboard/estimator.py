@@ -21,6 +21,9 @@ class EstimatorParams:
     """SHOVE's attitude corrector (``BrainParams.shove``)."""
     gyro_bias_gain: float = 0.0
     """Integral gain of the gyro bias estimate (``FirmwareParams.gyro_bias_gain``), 1."""
+    align_stance: int = 0
+    """The hop whose stance aligns the initial attitude with the leg's axis
+    (``FirmwareParams.align_stance``; 0: never)."""
     liftoff_after_correction: bool = False
     """Evaluate the liftoff velocity again with the corrected attitude
     (``FirmwareParams.liftoff_after_correction``)."""
@@ -46,11 +49,19 @@ class EstimatorParams:
         * The liftoff velocity ``v_LO = R [0, 0, l_dot] + R (omega x [0, 0, l])`` is
           evaluated again with the corrected attitude's R, so that the flight and the dead
           reckoning do not carry the error SHOVE has just found.
+        * The initial attitude is aligned with the leg in the second hop's stance, from the
+          direction of the accelerometer's specific force there
+          (``FirmwareParams.align_stance``), where the thesis stands up on the toe and
+          balances (section 3.2, "Initial Attitude Estimate"): the accelerometer's tilt at
+          rest carries the IMU's mounting error (1 degree std on realistic sensors), which
+          SHOVE would take several hops to remove while dead reckoning integrated it, and
+          which the bias integral would read as a drift.
         """
         return cls(
             shove=ShoveParams(k_x=math.radians(3.0), correction_max=math.radians(2.0)),
             gyro_bias_gain=0.1,
             liftoff_after_correction=True,
+            align_stance=2,
         )
 
 

@@ -256,6 +256,10 @@ class OnboardController:
         self.vz = 0.0
         self.leg_length = self.fw.td_leg_length
         self.foot = (0.0, 0.0)
+        self._align_sum = (0.0, 0.0)
+        """Sums of the accelerometer's (x, z) over the align_stance's samples, m/s^2."""
+        self._flights_unanchored = 0
+        """Flights since the height estimate was last known (reset, a foothold's surface)."""
         if getattr(self, "holding", None) is not None:
             self.brain.set_footholds([])  # the held spot was in the forgotten frame
         self.holding: Target | None = None
@@ -288,6 +292,7 @@ class OnboardController:
         self.phase = PHASE_FLIGHT
         self.x, self.z, self.vx, self.vz, self.pitch = x, z, vx, vz, pitch
         self.t_lo = -math.inf
+        self._flights_unanchored = 0
         self.brain.td_pitch_cmd = pitch
         self._land_pitch = pitch
 
@@ -298,6 +303,7 @@ class OnboardController:
     def set_position(self, x: float, z: float) -> None:
         """Dead-reckoning origin (m), e.g. where the robot was put down."""
         self.x, self.z = x, z
+        self._flights_unanchored = 0
 
     def on_mocap(self, x: float, z: float, vx: float, vz: float, pitch: float) -> None:
         """Motion capture (chapter 2): CG position (m), velocity (m/s), pitch (rad). Used in
@@ -376,6 +382,13 @@ class OnboardController:
         self.x = self.foot[0] + obs.leg_length * s
         self.z = self.foot[1] + obs.leg_length * c
         ts = r.t - self.t_td
+        if (
+            self.hops == fw.align_stance
+            and not self._standing
+            and ts >= fw.align_after
+            and fw.align_force[0] < math.hypot(r.accel_x, r.accel_z) < fw.align_force[1]
+        ):
+            self._align_sum = (self._align_sum[0] + r.accel_x, self._align_sum[1] + r.accel_z)
         if self._leap is not None:
             tau = self._leap_tick(r, obs, l_enc)
             if self._leap is None:  # lifted off this tick
@@ -541,6 +554,13 @@ class OnboardController:
         self.foot = (self.x - l_enc * s, self.z - l_enc * c)
         self.observer.start(r.crank_angle, self.vx * s + self.vz * c)
         arrived = self.brain.on_touchdown()
+        self._flights_unanchored += 1
+        gate = fw.foothold_height_gate * self._flights_unanchored
+        if arrived is not None and not fw.mocap and abs(self.foot[1] - arrived.z) <= gate:
+            # on the foothold's surface: its height is the foot's (foothold_height_gate)
+            self.foot = (self.foot[0], arrived.z)
+            self.z = arrived.z + l_enc * c
+            self._flights_unanchored = 0
         if not self.landing and (self.hopping or abs(self.vx) > fw.stand_max_speed):
             push = self.brain.touchdown_push()
             self._motor_cmd = min(max(self._q_td + push, 0.0), fw.motor_angle_max)
@@ -571,9 +591,14 @@ class OnboardController:
         # what this stance was asked to leave with (a brain on the ground: not known here)
         self.v_cmd_lo = getattr(self.brain, "planned", (math.nan, math.nan))
         self.stance_time = r.t - self.t_td if math.isfinite(self.t_td) else math.nan
+        align = self.hops == self.fw.align_stance and self._align_sum[1] > 0.0 and not self.fw.mocap
+        if align:  # the leg's axis in the accelerometer's frame (FirmwareParams.align_stance)
+            self.pitch -= math.atan2(-self._align_sum[0], self._align_sum[1])
+            self.v_lo = self.observer.liftoff_velocity(self.pitch, r.gyro_y)
         if not self.fw.mocap:
             self.vx, self.vz = self.v_lo
-        corr = self.brain.on_liftoff(self.v_lo, self.pitch_td, first=self._first_stance)
+        first = self._first_stance or align
+        corr = self.brain.on_liftoff(self.v_lo, self.pitch_td, first=first)
         self._first_stance = False
         if not self.fw.mocap:
             self.apply_correction(corr)

@@ -126,6 +126,43 @@ class FirmwareParams:
     """True: the flight's velocity is the liftoff velocity evaluated again with the pitch
     SHOVE has just corrected (False: the thesis, where the estimate before the correction
     flies on)."""
+    align_stance: int = 0
+    """The hop after a reset (1: the first touchdown) whose stance gives the leg's axis in the
+    accelerometer's frame, to correct the initial attitude with (0: never, the thesis'
+    estimator). The initial estimate is the accelerometer's tilt at rest (section 3.2,
+    "Initial Attitude Estimate"), which is the IMU's, not the leg's: its mounting error and
+    the accelerometer's cross-axis error (degrees, docs/experiments.md, "Sensor models") go
+    into it. The thesis removes them by standing up on the toe and balancing before the first
+    hop; a robot that starts hopping at once can read them in stance instead, where the
+    spring's force on the body acts along the leg (the stance model of section 3.2, "Velocity
+    Estimation", which neglects forces perpendicular to the leg): the specific force's
+    direction in the accelerometer's frame is then the leg's axis, and the same errors bend it
+    as they bent gravity at rest. So the pitch estimate drops by that direction's angle,
+    ``atan2(-sum a_x, sum a_z)`` over the stance (:attr:`align_after`,
+    :attr:`align_force`), at that liftoff, where SHOVE makes no correction. Not the first
+    touchdown: a soft landing from rest, it read +0.7 degrees beyond the mounting error (mean
+    of seeds 0-11, realistic sensors), the next hop -0.02 (std 0.19)."""
+    align_after: float = 0.025
+    """Accelerometer samples for :attr:`align_stance` from this long after touchdown, s: the
+    landing's ringing (8 ms decay, docs/experiments.md "Sensor models"; section 3.1) is over."""
+    align_force: tuple[float, float] = (3.0 * 9.81, 15.0 * 9.81)
+    """... and of a specific force within these (m/s^2): well loaded, below the +-16 g full
+    scale (a clipped axis would bend the direction)."""
+    foothold_height_gate: float = 0.08
+    """Onboard estimation in foothold mode: the foot's height at a touchdown is taken from
+    the foothold the flight aimed at when the dead-reckoned height is within this, per flight
+    since the height was last known, of the foothold's (m per flight; 0: never, dead
+    reckoning alone). Why: the planner puts the coming touchdown at the foothold's height
+    (section 2.2, "Velocity Planner": the flight from p_l to p_t) while the CG height it
+    measures that against is dead-reckoned, and nothing stops dead reckoning drifting in z
+    (the liftoff vz estimate reads a few cm/s high, section 3.3's rigid floor: ~3 cm of height
+    per hop); after a few hops the touchdown velocity it plans with is off by ~0.5 m/s and the
+    jumps onto the chair fall short (docs/experiments.md, "Chair and desk"). A surface
+    touched is a measurement of the foot's height, as the foothold is not of its horizontal
+    position. The gate keeps a touchdown beside the foothold (on the ground below the seat, on
+    the desk beyond it: 0.29 m or more in this course) on dead reckoning; it grows with the
+    flights since the height was last known (the reset's drop, or the last foothold taken),
+    as the dead-reckoned height's error does."""
     plan_every: int = 5
     """Ticks between brain evaluations in flight (5 -> 200 Hz)."""
     mocap: bool = False

@@ -71,6 +71,7 @@ def make_controller(
         mocap_attitude_noise=math.radians(attitude_noise_deg),
         gyro_bias_gain=est.gyro_bias_gain,
         liftoff_after_correction=est.liftoff_after_correction,
+        align_stance=est.align_stance,
         **firmware,
     )
     return OnboardController(

@@ -19,11 +19,25 @@ __all__ = ["add_arguments", "chair_desk_targets", "run"]
 
 ESTIMATION = "mocap"
 """Where the state comes from unless ``--estimation`` says (as the thesis ran it)."""
+WARMUP_VZ = 2.0
+"""Takeoff vz of the three hops in place before the course, m/s. The thesis' robot stands up
+on its toe and balances before its first hop, which zeroes its attitude estimate (section 3.2,
+"Initial Attitude Estimate"); dropped onto its toe, this one starts from the accelerometer's
+tilt, up to 2-3 degrees off on realistic sensors until the second stance aligns it with the
+leg (``FirmwareParams.align_stance``). Low hops keep what those first flights drift short (at
+3 m/s the robot drifted into the seat's front on some seeds); the thesis' dead-reckoning run
+hopped at 2.5 m/s (section 3.3)."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--angle-noise-deg", type=float, default=0.58, help="touchdown angle error std, degrees"
+    )
+    p.add_argument(
+        "--warmup-vz",
+        type=float,
+        default=WARMUP_VZ,
+        help="takeoff vz of the three hops in place before the course, m/s",
     )
 
 
@@ -55,6 +69,7 @@ def run(args: argparse.Namespace) -> dict:
         scenario="chair-desk",
         attitude_noise_deg=args.angle_noise_deg,
     )
+    sim.set_command(0.0, args.warmup_vz)
     sim.run(hops=3)
     targets = chair_desk_targets()
     result = follow_footholds(sim, targets)
