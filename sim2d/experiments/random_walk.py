@@ -33,7 +33,17 @@ import numpy as np
 
 from ._common import follow_footholds, make_sim, stack_options
 
-__all__ = ["add_arguments", "random_walk_targets", "run", "walk_errors", "walk_errors_vz"]
+__all__ = [
+    "add_arguments",
+    "floor_check",
+    "noise_costs",
+    "noise_floor",
+    "random_walk_targets",
+    "run",
+    "walk_errors",
+    "walk_errors_vz",
+    "walk_run",
+]
 
 ESTIMATION = "mocap"
 """Where the state comes from unless ``--estimation`` says (as the thesis ran it)."""
@@ -57,6 +67,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--footholds", type=int, default=95, help="footholds (default 95)")
     p.add_argument(
         "--angle-noise-deg", type=float, default=0.58, help="touchdown angle error std, degrees"
+    )
+    p.add_argument(
+        "--check-floor",
+        action="store_true",
+        help="run the walk again with the same draws zeroed and check noise_floor_m against "
+        "the difference (key floor_check)",
     )
 
 
@@ -130,10 +146,10 @@ def noise_costs(records) -> list[float]:
     planner's ``t_f + Ts / 2``, :meth:`robot_link.onboard.Brain.takeoff_velocity`).
     Footholds without known stance velocities (the first after a start or reset) are left out.
 
-    Checked in the closed loop (docs/experiments.md, "Random walk"): each walk run again with
-    the same draws zeroed; the difference of the two walks' foot errors, regressed on these
-    costs, has slope 1.008 +- 0.005 (seeds 10-17; 1.061 +- 0.006 with the flight time
-    alone)."""
+    Checked in the closed loop (``--check-floor``, :func:`floor_check`; docs/experiments.md,
+    "Random walk"): the difference of the two walks' foot errors, regressed on these costs,
+    has slope 1.022 +- 0.005 on seeds 10-17 (1.008 with the cubic fit's sensitivity; 1.076
+    with the flight time alone)."""
     return [-k * err for k, err in noise_terms(records)]
 
 
@@ -155,6 +171,49 @@ def noise_floor_sigma(records, noise_deg: float) -> float:
     return math.radians(noise_deg) * math.sqrt(sum(k * k for k, _ in terms) / len(terms))
 
 
+class _ZeroDraws:
+    """A random generator whose Gaussian draws are taken and thrown away (zero returned):
+    the controller's stream of draws stays the same, its injected errors are gone."""
+
+    def __init__(self, rng: random.Random) -> None:
+        self._rng = rng
+
+    def gauss(self, mu: float = 0.0, sigma: float = 1.0) -> float:
+        self._rng.gauss(mu, sigma)
+        return mu
+
+
+def floor_check(run_a, run_b) -> dict:
+    """The noise floor checked in the closed loop: RUN_A a walk with its injected errors and
+    RUN_B the same walk with the same draws zeroed (:class:`_ZeroDraws`); at each foothold both
+    judged, ``e_A - e_B`` is what the injected errors cost there. Returns the slope of that
+    difference regressed on :func:`noise_costs` (1 when the floor is right) with its standard
+    error, the RMS of the difference (m; it also holds the two walks' own errors drifting
+    apart) and the footholds compared."""
+    err_b = {tx: fx - tx for tx, _, fx, _ in run_b.touchdowns}
+    diff, cost = [], []
+    recs = run_a.records
+    costs = iter(noise_costs(recs))
+    for prev, rec in zip(recs, recs[1:], strict=False):
+        if math.isnan(rec.target_x) or math.isnan(prev.vx_liftoff) or math.isnan(rec.vx_liftoff):
+            continue  # the same footholds noise_costs judges, in its order
+        c = next(costs)
+        if rec.target_x in err_b:
+            diff.append((rec.foot_x - rec.target_x) - err_b[rec.target_x])
+            cost.append(c)
+    d, c = np.asarray(diff), np.asarray(cost)
+    if len(d) < 2 or not np.any(c):
+        return {"slope": math.nan, "slope_se": math.nan, "paired_rms_m": math.nan, "n": len(d)}
+    slope = float(c @ d / (c @ c))
+    resid = d - slope * c
+    return {
+        "slope": slope,
+        "slope_se": float(math.sqrt(resid.var() / (c @ c))),
+        "paired_rms_m": float(math.sqrt(np.mean(d * d))),
+        "n": len(d),
+    }
+
+
 def walk_errors(controller: str, n: int, seed: int, noise_deg: float, raibert_k=None, **stack):
     """Run one walk; returns (errors in m, falls, hops). STACK: :func:`make_sim`'s
     ``estimation`` and ``estimator``."""
@@ -162,10 +221,11 @@ def walk_errors(controller: str, n: int, seed: int, noise_deg: float, raibert_k=
     return errors, falls, hops
 
 
-def walk_errors_vz(controller: str, n: int, seed: int, noise_deg: float, raibert_k=None, **stack):
-    """Run one walk; returns (foot errors in m, falls, hops, takeoff vz errors ``v_oz - v_tz``
-    in m/s: the true takeoff vz of each flight toward a foothold minus that foothold's vz, NaN
-    after a reset, and the walk's hop records)."""
+def walk_run(
+    controller: str, n: int, seed: int, noise_deg: float, raibert_k=None, *, zeroed=False, **stack
+):
+    """Run one walk; returns its :class:`FootholdRun`. ZEROED: the injected errors' draws are
+    taken but zeroed (:class:`_ZeroDraws`)."""
     sim = make_sim(
         controller=controller,
         seed=seed,
@@ -173,15 +233,24 @@ def walk_errors_vz(controller: str, n: int, seed: int, noise_deg: float, raibert
         raibert_k=raibert_k,
         **{"estimation": ESTIMATION, **stack},
     )
+    if zeroed:
+        sim.controller._rng = _ZeroDraws(sim.controller._rng)
     sim.run(hops=3)
+    return follow_footholds(sim, random_walk_targets(n, seed))
+
+
+def walk_errors_vz(controller: str, n: int, seed: int, noise_deg: float, raibert_k=None, **stack):
+    """Run one walk; returns (foot errors in m, falls, hops, takeoff vz errors ``v_oz - v_tz``
+    in m/s: the true takeoff vz of each flight toward a foothold minus that foothold's vz, NaN
+    after a reset, and the walk's :class:`FootholdRun`)."""
+    run = walk_run(controller, n, seed, noise_deg, raibert_k, **stack)
     targets = random_walk_targets(n, seed)
-    run = follow_footholds(sim, targets)
     errors = np.array([fx - tx for tx, _, fx, _ in run.touchdowns])
     vz_of = {t.x: t.vz for t in targets}  # flat ground: v_tz is the foothold's vz
     vz_err = np.array(
         [vz - vz_of[tx] for (tx, _, _, _), vz in zip(run.touchdowns, run.vz_liftoff, strict=True)]
     )
-    return errors, run.falls, run.hops, vz_err, run.records
+    return errors, run.falls, run.hops, vz_err, run
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -204,9 +273,10 @@ def run(args: argparse.Namespace) -> dict:
                 best = (score, cand)
         k = best[1]
         out["raibert_k"] = k
-    errors, falls, hops, vz_err, records = walk_errors_vz(
+    errors, falls, hops, vz_err, walk = walk_errors_vz(
         args.controller, args.footholds, args.seed, args.angle_noise_deg, k, **stack
     )
+    records = walk.records
     floor = noise_floor(records)
     std = float(np.std(errors))
     out |= {
@@ -223,4 +293,15 @@ def run(args: argparse.Namespace) -> dict:
         # issue 17's criterion: the controller's own share within 3 cm
         "own_share_met": bool(std <= math.sqrt(floor**2 + OWN_SHARE_MAX_M**2)),
     }
+    if getattr(args, "check_floor", False):
+        zeroed = walk_run(
+            args.controller,
+            args.footholds,
+            args.seed,
+            args.angle_noise_deg,
+            k,
+            zeroed=True,
+            **stack,
+        )
+        out["floor_check"] = floor_check(walk, zeroed)
     return out
