@@ -49,17 +49,22 @@ def test_random_walk_dfphc_beats_raibert():
 
 @pytest.mark.parametrize("shove", [True, False])
 def test_pitch_disturbance_needs_shove(shove):
-    res = _experiment("pitch-disturbance", *([] if shove else ["--no-shove"]))
     if shove:  # our estimator on realistic sensors; thesis: 10 jumps, < 2 m
+        res = _experiment("pitch-disturbance")
         assert res["recovered"] and res["jumps_to_recover"] <= 6
-        # < 1 m is the median over seeds 0-9 (0.99 m; docs/experiments.md), seed 0: 1.05 m
+        # < 1 m is the median over seeds 0-9 (0.95 m; docs/experiments.md), seed 0: 0.72 m
         assert res["max_excursion_m"] < 2.0 and not res["fell"]
         assert abs(res["error_after_mean_deg"]) < 0.5  # the 5 degrees are gone
     else:  # gyro integration alone: the robot runs away (thesis: into a wall), and only the
-        # realistic gyro's own drift moves the error, tens of jumps later (seed 0: 35, 5.6 m)
-        assert not res["recovered"]
-        assert res["jumps_to_recover"] is None or res["jumps_to_recover"] > 10
-        assert res["max_excursion_m"] > 2.0
+        # realistic gyro's own drift moves the error, a random walk (each landing shock leaves
+        # ~0.4 degree) that brings it back within 1 degree tens of jumps later on some seeds
+        # and keeps it there on one in ten (seed 0 now, 24 jumps and 3.2 m; seed 1 before the
+        # initial attitude was aligned with the leg): judged over seeds 0-9
+        seeds = _experiment("pitch-disturbance", "--no-shove", "--seeds", "0-9", "--jobs", "2")
+        assert seeds["summary"]["recovered"]["true"] <= 1
+        for res in seeds["per_seed"]:
+            assert res["jumps_to_recover"] is None or res["jumps_to_recover"] > 10
+        assert seeds["summary"]["max_excursion_m"]["median"] > 2.0
 
 
 def test_dead_reckoning_200_s_onboard():
@@ -73,7 +78,19 @@ def test_chair_desk_succeeds_on_most_seeds():
     seeds = _experiment("chair-desk", "--seeds", "0-9", "--jobs", "2")
     assert seeds["sensors"] == "realistic" and seeds["estimation"] == "mocap"
     assert seeds["summary"]["success"]["true"] >= 9  # of 10
-    # (onboard estimation only, issue 17 asks >= 7 of 10: 0 of 10 today, docs/experiments.md)
+
+
+def test_chair_desk_onboard_estimation_only():
+    # the estimation logic: on ideal sensors the onboard estimate climbs (10 of 10 seeds; 0 of
+    # 10 while the planner measured the foothold's height against a drifting dead-reckoned one)
+    seeds = ("--seeds", "0-9", "--jobs", "2")
+    ideal = _experiment("chair-desk", "--sensors", "ideal", "--estimation", "onboard", *seeds)
+    assert ideal["estimation"] == "onboard" and ideal["summary"]["success"]["true"] >= 9
+    # realistic sensors: 2 of 10 (seeds 6 and 8; issue 17 asks >= 7, not met: the pitch error
+    # at liftoff, docs/experiments.md "Why the onboard climb failed")
+    onboard = _experiment("chair-desk", "--estimation", "onboard", *seeds)
+    assert onboard["sensors"] == "realistic"
+    assert onboard["summary"]["success"]["true"] >= 2
 
 
 def test_moving_platform_foam_and_step_teleop():

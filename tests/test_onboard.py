@@ -314,3 +314,25 @@ def test_onboard_stack_stands_balanced_then_hops_again():
     ctl.set_hopping(True)
     sim.run(hops=4)
     assert not sim.fallen and ctl.hops == hops + 4
+
+
+def test_foot_height_from_the_foothold_landed_on():
+    """Onboard estimation in foothold mode: a touchdown on the foothold's surface gives the
+    foot its height; one beside it (on the desk beyond the seat) keeps dead reckoning."""
+    from types import SimpleNamespace
+
+    from robot_link.onboard import BrainParams, FirmwareParams, OnboardController, Target
+
+    seat = Target(0.585, 0.42, 2.6)
+    for drift, anchored in ((0.05, True), (0.29, False)):
+        ctl = OnboardController(FirmwareParams(), BrainParams())
+        ctl.set_footholds([seat, seat])
+        ctl.brain.on_touchdown()  # the stance that launched toward the seat
+        leg = 0.2
+        ctl.x, ctl.z = 0.6, seat.z + drift + leg  # dead-reckoned: the foot `drift` above it
+        r = SimpleNamespace(t=1.0, crank_angle=0.5, spring_twist=0.1)
+        ctl._touchdown(r, leg, 0.0, 1.0)
+        if anchored:
+            assert ctl.foot[1] == seat.z and abs(ctl.z - (seat.z + leg)) < 1e-12
+        else:
+            assert abs(ctl.foot[1] - (seat.z + drift)) < 1e-12

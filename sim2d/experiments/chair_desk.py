@@ -5,8 +5,13 @@ The ``chair-desk`` scenario: a chair seat 0.44 m high at the front and 0.40 m at
 0.37 m deep, then a desk 0.71 m high and 0.70 m deep. As in chapter 2 the state comes from
 motion capture and the touchdown angle carries 0.58 degree errors. The footholds: two hops on
 the ground, the seat (takeoff vz 3.5 m/s; the thesis used 3.9), the desk, back to the seat, down
-to the ground. Success: no fall and every touchdown on the surface it aimed at (foot height
-within 2 cm of the target's). Keys: ``success, footholds, max_error_m``.
+to the ground, after three hops in place (``--warmup-vz``). Success: no fall and every
+touchdown on the surface it aimed at (foot height within 2 cm of the target's). Keys:
+``success, footholds, max_error_m``.
+
+With ``--estimation onboard`` the robot climbs on its own estimate: the touchdowns on the
+footholds give it its height (``FirmwareParams.foothold_height_gate``), nothing gives it
+its horizontal position (docs/experiments.md, "Why the onboard climb failed").
 """
 
 from __future__ import annotations
