@@ -58,8 +58,9 @@ def test_pitch_disturbance_needs_shove(shove):
     else:  # gyro integration alone: the robot runs away (thesis: into a wall), and only the
         # realistic gyro's own drift moves the error, a random walk (each landing shock leaves
         # ~0.4 degree) that brings it back within 1 degree tens of jumps later on some seeds
-        # and keeps it there on one in ten (seed 0 now, 24 jumps and 3.2 m; seed 1 before the
-        # initial attitude was aligned with the leg): judged over seeds 0-9
+        # and has kept it there on one in ten (seed 1 before the initial attitude was aligned
+        # with the leg; seed 0 with the alignment and before the shock median; none since):
+        # judged over seeds 0-9
         seeds = _experiment("pitch-disturbance", "--no-shove", "--seeds", "0-9", "--jobs", "2")
         assert seeds["summary"]["recovered"]["true"] <= 1
         for res in seeds["per_seed"]:
@@ -86,11 +87,11 @@ def test_chair_desk_onboard_estimation_only():
     seeds = ("--seeds", "0-9", "--jobs", "2")
     ideal = _experiment("chair-desk", "--sensors", "ideal", "--estimation", "onboard", *seeds)
     assert ideal["estimation"] == "onboard" and ideal["summary"]["success"]["true"] >= 9
-    # realistic sensors: 2 of 10 (seeds 6 and 8; issue 17 asks >= 7, not met: the pitch error
-    # at liftoff, docs/experiments.md "Why the onboard climb failed")
+    # realistic sensors: 5 of 10 (seeds 3 and 5-8; issue 17 asks >= 7, not met: the pitch
+    # error at liftoff, docs/experiments.md "Why the onboard climb failed")
     onboard = _experiment("chair-desk", "--estimation", "onboard", *seeds)
     assert onboard["sensors"] == "realistic"
-    assert onboard["summary"]["success"]["true"] >= 2
+    assert onboard["summary"]["success"]["true"] >= 5
 
 
 def test_moving_platform_foam_and_step_teleop():

@@ -21,6 +21,9 @@ class EstimatorParams:
     """SHOVE's attitude corrector (``BrainParams.shove``)."""
     gyro_bias_gain: float = 0.0
     """Integral gain of the gyro bias estimate (``FirmwareParams.gyro_bias_gain``), 1."""
+    shock_median: int = 0
+    """``FirmwareParams.shock_median``: samples of the running median that takes the landing
+    shocks' ringing out of the pitch (0: none)."""
     align_stance: int = 0
     """The hop whose stance aligns the initial attitude with the leg's axis
     (``FirmwareParams.align_stance``; 0: never)."""
@@ -62,6 +65,7 @@ class EstimatorParams:
             gyro_bias_gain=0.1,
             liftoff_after_correction=True,
             align_stance=2,
+            shock_median=7,
         )
 
 

@@ -283,6 +283,11 @@ class OnboardController:
         self._motor_cmd = self._q_td
         self._first_stance = True
         self._tail_prev: float | None = None
+        self._gyro_recent: deque[tuple[float, float]] = deque(maxlen=max(1, self.fw.shock_median))
+        """The last ``shock_median`` (time s, gyro rate rad/s) samples."""
+        self._shock_sum: float | None = None
+        """Sum of the gyro's departures from its running median since the touchdown, rad/s
+        (None outside a landing shock's window; FirmwareParams.shock_median)."""
         self._land_pitch = math.radians(-1.0)
         self._leap: tuple[float, float, float, float] | None = None
 
@@ -341,6 +346,8 @@ class OnboardController:
         if self._ticks % fw.attitude_every == 0:
             self.pitch += self._gyro_sum * dt
             self._gyro_sum = 0.0
+        if fw.shock_median:
+            self._shock_step(r)
         self.pitch_rate = r.gyro_y - self.gyro_bias
         pitch = self.pitch
         if self.phase == PHASE_FALLEN or abs(pitch) > fw.estop_angle:
@@ -428,6 +435,28 @@ class OnboardController:
         return out
 
     # --- helpers --------------------------------------------------------------------------------
+    def _shock_step(self, r) -> None:
+        """The landing shock's ringing (FirmwareParams.shock_median): in the stance's first
+        ``shock_window``, sum how far each gyro sample stands from the median of the samples
+        around it; at the window's end take that sum's angle out of the pitch estimate."""
+        fw = self.fw
+        recent = self._gyro_recent
+        recent.append((r.t, r.gyro_y - self.gyro_bias))
+        if self._shock_sum is None or len(recent) < fw.shock_median:
+            return
+        half = fw.shock_median // 2
+        t_c, w_c = recent[half]
+        age = t_c - self.t_td
+        if age >= fw.shock_window:
+            self._end_shock()
+        elif age >= 0.0:
+            self._shock_sum += w_c - sorted(w for _, w in recent)[half]
+
+    def _end_shock(self) -> None:
+        if self._shock_sum is not None:
+            self.pitch -= self._shock_sum * self.fw.tick
+            self._shock_sum = None
+
     def _tail_rate(self, r) -> float:
         """Wheel speed relative to the chassis from the tail encoder, rad/s."""
         prev = self._tail_prev
@@ -553,6 +582,8 @@ class OnboardController:
         self.pitch_td = self.pitch
         self.foot = (self.x - l_enc * s, self.z - l_enc * c)
         self.observer.start(r.crank_angle, self.vx * s + self.vz * c)
+        if fw.shock_median and not fw.mocap:
+            self._shock_sum = 0.0
         arrived = self.brain.on_touchdown()
         self._flights_unanchored += 1
         gate = fw.foothold_height_gate * self._flights_unanchored
@@ -587,6 +618,7 @@ class OnboardController:
 
     def _liftoff(self, r) -> None:
         out = self.out
+        self._end_shock()
         self.v_lo = self.observer.liftoff_velocity(self.pitch, r.gyro_y)
         # what this stance was asked to leave with (a brain on the ground: not known here)
         self.v_cmd_lo = getattr(self.brain, "planned", (math.nan, math.nan))

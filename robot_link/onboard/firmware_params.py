@@ -148,6 +148,20 @@ class FirmwareParams:
     align_force: tuple[float, float] = (3.0 * 9.81, 15.0 * 9.81)
     """... and of a specific force within these (m/s^2): well loaded, below the +-16 g full
     scale (a clipped axis would bend the direction)."""
+    shock_median: int = 0
+    """Samples of the running median that takes a landing shock's ringing out of the pitch
+    estimate (0: none, the thesis' estimator). Thesis section 3.1: the landings' vibrations
+    are large enough to saturate the gyro; rung at a chassis mode far faster than the body
+    turns (180 Hz here, 5.5 samples a period, against the stance's ~15 Hz), the rate the
+    gyro reports departs from the body's in a way a median over one period of samples does
+    not follow, while a ramp's median is its middle sample. In the stance's first
+    :attr:`shock_window` the departures from the median centred on each sample are summed and
+    that angle is taken out of the estimate at the window's end (or at liftoff). Seven samples:
+    a ring's net angle 0.41 -> 0.19 degrees std (five: 0.24; nine: 0.21; seeds 10-15,
+    realistic sensors); the sum of ideal sensors' departures is noise."""
+    shock_window: float = 0.03
+    """Length of a landing shock's window after touchdown, s (the ringing decays in 8 ms on
+    realistic sensors, docs/experiments.md "Sensor models")."""
     foothold_height_gate: float = 0.08
     """Onboard estimation in foothold mode: the foot's height at a touchdown is taken from
     the foothold the flight aimed at when the dead-reckoned height is within this, per flight

@@ -72,6 +72,7 @@ def make_controller(
         gyro_bias_gain=est.gyro_bias_gain,
         liftoff_after_correction=est.liftoff_after_correction,
         align_stance=est.align_stance,
+        shock_median=est.shock_median,
         **firmware,
     )
     return OnboardController(
