@@ -24,6 +24,8 @@ class EstimatorParams:
     shock_median: int = 0
     """``FirmwareParams.shock_median``: samples of the running median that takes the landing
     shocks' ringing out of the pitch (0: none)."""
+    shock_window: float = 0.03
+    """``FirmwareParams.shock_window``, s."""
     align_stance: int = 0
     """The hop whose stance aligns the initial attitude with the leg's axis
     (``FirmwareParams.align_stance``; 0: never)."""
@@ -52,6 +54,12 @@ class EstimatorParams:
         * The liftoff velocity ``v_LO = R [0, 0, l_dot] + R (omega x [0, 0, l])`` is
           evaluated again with the corrected attitude's R, so that the flight and the dead
           reckoning do not carry the error SHOVE has just found.
+        * In a stance's first 30 ms (the ringing decays in 8 ms) the pitch takes out how far
+          the gyro stands from its running median over 7 samples
+          (``FirmwareParams.shock_median``): the landing shock's ringing, at a chassis mode far
+          faster than the body turns, leaves a net angle in the integrated rate that SHOVE
+          sees only at the next touchdown (0.41 degrees std a touchdown on realistic sensors;
+          0.19 after the median).
         * The initial attitude is aligned with the leg in the second hop's stance, from the
           direction of the accelerometer's specific force there
           (``FirmwareParams.align_stance``), where the thesis stands up on the toe and
@@ -66,6 +74,7 @@ class EstimatorParams:
             liftoff_after_correction=True,
             align_stance=2,
             shock_median=7,
+            shock_window=0.03,
         )
 
 

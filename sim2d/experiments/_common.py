@@ -73,6 +73,7 @@ def make_controller(
         liftoff_after_correction=est.liftoff_after_correction,
         align_stance=est.align_stance,
         shock_median=est.shock_median,
+        shock_window=est.shock_window,
         **firmware,
     )
     return OnboardController(
