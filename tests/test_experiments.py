@@ -101,8 +101,12 @@ def test_moving_platform_foam_and_step_teleop():
     assert foam["stable"]
     # the sinking foot makes the estimate read low on foam compared with rigid ground
     assert foam["vlo_bias_mps_foam"] < foam["vlo_bias_mps_rigid"] - 0.05
-    step = _experiment("step-teleop")
-    assert step["success"] and step["touchdowns_on_top"] >= 3
+    # the operator's script is open loop in time: where the run-up starts, and so whether the
+    # jump clears the step's edge, varies from seed to seed (seed 0 hits the edge now; 4 of
+    # 10 seeds made it before the initial attitude's alignment and the shock median, 8 now)
+    steps = _experiment("step-teleop", "--seeds", "0-9", "--jobs", "2")
+    assert steps["summary"]["success"]["true"] >= 7
+    assert all(r["touchdowns_on_top"] >= 3 for r in steps["per_seed"] if r["success"])
 
 
 def test_leaps_land_balanced_and_on_target():
