@@ -41,12 +41,18 @@ class EstimatorParams:
 
     @classmethod
     def ours(cls) -> EstimatorParams:
-        """Ours: SHOVE's corrector with a larger gain and an integral term.
+        """Ours: SHOVE's corrector with scheduled gains and an integral term, and three more.
 
-        * K_x = 3 deg per m/s, the thesis' own K_vx ("approximately 3 degrees per m/s",
-          section 3.2), which it calls approximately deadbeat; on this robot the sensitivity
-          is ~0.17 (m/s)/deg, so K_x S ~ 0.5 per hop (thesis gains: 0.26). The clamp of one
-          hop's correction rises to 2 degrees so that a 5 degree error is not rate-limited.
+        * The corrector's gains scheduled per stance on the velocity controller's own
+          sensitivity, K_x = g K_vx and K_e = g with g = 0.8 (``ShoveParams.deadbeat_fraction``,
+          :func:`.shove.scheduled_gains`): the thesis calls K_x = K_vx "approximately
+          deadbeat" (section 3.2) and ran K_x = 1.5 deg per m/s; this robot's K_vx falls from
+          7.4 to 4.1 deg per m/s as the hop's vz rises from 2.5 to 3.5 m/s (Fig. 2.7A). K_x
+          and K_e from the thesis' K_vx (fixed 3 deg per m/s, 2 degree clamp) was ours until
+          the shock median (before it the landing shocks' noise made the scheduled gains
+          worse) and stays the gains where the controller gives no K_vx (Raibert). The
+          clamp of one hop's correction is 2 degrees, so a 5 degree error is not
+          rate-limited.
         * An integral term on the corrections learns the gyro bias
           (:func:`.attitude.gyro_bias_from_correction`), which the proportional corrector
           alone leaves as a standing pitch error (the bias walk, the g-sensitivity of every
@@ -69,7 +75,9 @@ class EstimatorParams:
           which the bias integral would read as a drift.
         """
         return cls(
-            shove=ShoveParams(k_x=math.radians(3.0), correction_max=math.radians(2.0)),
+            shove=ShoveParams(
+                k_x=math.radians(3.0), correction_max=math.radians(2.0), deadbeat_fraction=0.8
+            ),
             gyro_bias_gain=0.1,
             liftoff_after_correction=True,
             align_stance=2,
