@@ -52,14 +52,14 @@ def test_pitch_disturbance_needs_shove(shove):
     if shove:  # our estimator on realistic sensors; thesis: 10 jumps, < 2 m
         res = _experiment("pitch-disturbance")
         assert res["recovered"] and res["jumps_to_recover"] <= 6
-        # < 1 m is the median over seeds 0-9 (0.95 m; docs/experiments.md), seed 0: 0.72 m
+        # < 1 m is the median over seeds 0-9 (0.86 m; docs/experiments.md), seed 0: 0.95 m
         assert res["max_excursion_m"] < 2.0 and not res["fell"]
         assert abs(res["error_after_mean_deg"]) < 0.5  # the 5 degrees are gone
     else:  # gyro integration alone: the robot runs away (thesis: into a wall), and only the
         # realistic gyro's own drift moves the error, a random walk (each landing shock leaves
         # ~0.4 degree) that brings it back within 1 degree tens of jumps later on some seeds
         # and has kept it there on one in ten (seed 1 before the initial attitude was aligned
-        # with the leg; seed 0 with the alignment and before the shock median; none since):
+        # with the leg; seed 0 with the alignment and before the shock median; none now):
         # judged over seeds 0-9
         seeds = _experiment("pitch-disturbance", "--no-shove", "--seeds", "0-9", "--jobs", "2")
         assert seeds["summary"]["recovered"]["true"] <= 1
@@ -103,7 +103,7 @@ def test_moving_platform_foam_and_step_teleop():
     assert foam["vlo_bias_mps_foam"] < foam["vlo_bias_mps_rigid"] - 0.05
     # the operator's script is open loop in time: where the run-up starts, and so whether the
     # jump clears the step's edge, varies from seed to seed (seed 0 hits the edge now; 4 of
-    # 10 seeds made it before the initial attitude's alignment and the shock median, 8 now)
+    # 10 seeds made it before this estimator changes, 7 now: docs/experiments.md)
     steps = _experiment("step-teleop", "--seeds", "0-9", "--jobs", "2")
     assert steps["summary"]["success"]["true"] >= 7
     assert all(r["touchdowns_on_top"] >= 3 for r in steps["per_seed"] if r["success"])
