@@ -4,14 +4,16 @@ processes, one headless Chromium driving by faked pad, sampled every 15 s.
 Two minutes cannot show a slow leak, only a fast one. The bounds come from measured runs:
 
 - the simulator's RSS is flat (< 0.03 MB/min after the first minute);
-- the page's live JS heap (after a forced collection) is steady at ~23 MB (< 0.1 MB/min);
+- the page's live JS heap (after a forced collection) stays within 23-26 MB over 10 minutes,
+  rising and falling by up to 2.9 MB over about three minutes;
 - the station is still warming up in the second minute: +1.3 to 1.8 MB/min at load 2-5,
   up to +4.2 MB/min at load 5-11 (2 cores), with or without plots; it levels off after
   about 5 minutes (+5 to 8 MB in all, then flat within ~1 MB over the next 5 minutes).
 
 A decoded RobotState kept per message costs ~470 bytes: an unbounded queue of them grows
-+5.6 MB/min at 200 Hz; one of the raw 62-byte payloads +1.1 MB/min. So the sim's and the
-page's bounds catch a per-message leak of 100 bytes or more, but the station's only catches
++5.6 MB/min at 200 Hz; one of the raw 62-byte payloads +1.1 MB/min. So the sim's bound
+catches a per-message leak of 100 bytes or more, the page's one of ~350 bytes per state
+(or of every plot update), but the station's only catches
 one as big as a decoded state, and only just (its warm-up is too close): a slower station leak
 needs the 30-minute soak (``hopper bench soak``). Per-hop leaks (1.5 Hz) need it too.
 """
@@ -31,12 +33,13 @@ SIM_MAX_MB_PER_MIN = 0.75
 STATION_MAX_MB_PER_MIN = 6.0
 """The station's warm-up growth in the second minute, measured up to 4.2 MB/min on a loaded
 machine; its warm-up plus an unbounded queue of decoded states (+5.6 MB/min) exceeds it."""
-PAGE_HEAP_MAX_MB_PER_MIN = 2.0
-"""The page's live JS heap after window.gc(): no trend over 10 minutes (23.2 MB at 1 min,
-23.6 MB at 10 min, `hopper bench soak --minutes 10`), but samples a minute apart swing by up
-to 2.5 MB at load 5-11, and one CI run's 60 s fit gave +1.14 MB/min. A page keeping each plot
-update (~14 KB at 10 Hz, ~8 MB/min) or each 60 Hz input frame of 600 bytes or more exceeds
-it; slower leaks need the 30-minute bench."""
+PAGE_HEAP_MAX_MB_PER_MIN = 4.0
+"""The page's live JS heap after window.gc() has no trend over 10 minutes (23.2 MB at 1 min,
+23.6 MB at 10, `hopper bench soak --minutes 10`) but rises and falls by up to 2.9 MB over
+about three minutes, so the 60 s fit here reads the rising part as growth: +1.14 and
++2.73 MB/min in two CI runs at load 2-7. A page keeping each plot update (~14 KB at 10 Hz,
+~8 MB/min) exceeds the bound; anything slower than ~4 MB/min (each 60 Hz input frame kept
+would be ~1 MB/min) only the 30-minute bench can tell from that swing."""
 
 
 def _mb_per_min(report: dict, series) -> float:
