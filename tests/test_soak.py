@@ -37,9 +37,9 @@ PAGE_HEAP_MAX_MB_PER_MIN = 4.0
 """The page's live JS heap after window.gc() has no trend over 10 minutes (23.2 MB at 1 min,
 23.6 MB at 10, `hopper bench soak --minutes 10`) but rises and falls by up to 2.9 MB over
 about three minutes, so the 60 s fit here reads the rising part as growth: +1.14 and
-+2.73 MB/min in two runs (one of them CI) at load 2-7. A page keeping each plot update (~14 KB at 10 Hz,
-~8 MB/min) exceeds the bound; anything slower than ~4 MB/min (each 60 Hz input frame kept
-would be ~1 MB/min) only the 30-minute bench can tell from that swing."""
++2.73 MB/min in two runs (one of them CI) at load 2-7. A page keeping each plot update
+(~14 KB at 10 Hz, ~8 MB/min) exceeds the bound; anything slower than ~4 MB/min (each 60 Hz
+input frame kept would be ~1 MB/min) only the 30-minute bench can tell from that swing."""
 
 
 def _mb_per_min(report: dict, series) -> float:
