@@ -10,9 +10,14 @@ import pytest
 
 from tests.helpers import hopper
 
+JOBS = "1"
+"""Seed sweeps run in this test's own process tree, one at a time: the suite already runs on
+two pytest-xdist workers, and a sweep over two more processes starved the browser tests'
+pages on the 2-core CI machine (a click waited 30 s)."""
+
 
 def _experiment(*args: str) -> dict:
-    result = hopper("experiment", *args, "--json", timeout=300)
+    result = hopper("experiment", *args, "--json", timeout=900)
     assert result.returncode == 0, result.stderr
     return json.loads(result.stdout.splitlines()[-1])
 
@@ -49,17 +54,20 @@ def test_random_walk_dfphc_beats_raibert():
     assert raibert["vz_err_std_mps"] >= 0.15
 
 
+@pytest.mark.timeout(900)  # two sweeps of 10 walks one at a time: ~200 s on a quiet machine
 def test_random_walk_own_share_on_every_seed():
     # issue 17's criterion on each of seeds 0-9 (docs/experiments.md, "Random walk"): the
     # DFPHC's own share within 3 cm of the injected noise's cost (largest 0.027 m, seed 5),
     # and the Raibert baseline's median std at least 3 times the DFPHC's (4.4 times)
-    dfphc = _experiment("random-walk", "--seeds", "0-9", "--jobs", "2")
+    dfphc = _experiment("random-walk", "--seeds", "0-9", "--jobs", JOBS)
     assert dfphc["sensors"] == "realistic" and dfphc["estimation"] == "mocap"
     assert dfphc["summary"]["own_share_met"] == {"true": 10, "of": 10}
     for walk in dfphc["per_seed"]:
         assert walk["falls"] == 0, walk["seed"]
         assert walk["std_m"] <= math.sqrt(walk["noise_floor_m"] ** 2 + 0.03**2), walk["seed"]
-    raibert = _experiment("random-walk", "--controller", "raibert", "--seeds", "0-9", "--jobs", "2")
+    raibert = _experiment(
+        "random-walk", "--controller", "raibert", "--seeds", "0-9", "--jobs", JOBS
+    )
     assert raibert["summary"]["std_m"]["median"] >= 3.0 * dfphc["summary"]["std_m"]["median"]
 
 
@@ -77,7 +85,7 @@ def test_pitch_disturbance_needs_shove(shove):
         # and has kept it there on one in ten (seed 1 before the initial attitude was aligned
         # with the leg; seed 0 with the alignment and before the shock median; none now):
         # judged over seeds 0-9
-        seeds = _experiment("pitch-disturbance", "--no-shove", "--seeds", "0-9", "--jobs", "2")
+        seeds = _experiment("pitch-disturbance", "--no-shove", "--seeds", "0-9", "--jobs", JOBS)
         assert seeds["summary"]["recovered"]["true"] <= 1
         for res in seeds["per_seed"]:
             assert res["jumps_to_recover"] is None or res["jumps_to_recover"] > 10
@@ -92,7 +100,7 @@ def test_dead_reckoning_200_s_onboard():
 
 
 def test_chair_desk_succeeds_on_most_seeds():
-    seeds = _experiment("chair-desk", "--seeds", "0-9", "--jobs", "2")
+    seeds = _experiment("chair-desk", "--seeds", "0-9", "--jobs", JOBS)
     assert seeds["sensors"] == "realistic" and seeds["estimation"] == "mocap"
     assert seeds["summary"]["success"]["true"] >= 9  # of 10
 
@@ -100,7 +108,7 @@ def test_chair_desk_succeeds_on_most_seeds():
 def test_chair_desk_onboard_estimation_only():
     # the estimation logic: on ideal sensors the onboard estimate climbs (10 of 10 seeds; 0 of
     # 10 while the planner measured the foothold's height against a drifting dead-reckoned one)
-    seeds = ("--seeds", "0-9", "--jobs", "2")
+    seeds = ("--seeds", "0-9", "--jobs", JOBS)
     ideal = _experiment("chair-desk", "--sensors", "ideal", "--estimation", "onboard", *seeds)
     assert ideal["estimation"] == "onboard" and ideal["summary"]["success"]["true"] >= 9
     # realistic sensors: issue 17 asks >= 7 of 10 (9 of 10 measured: all but seed 2; 0 of 10
@@ -123,7 +131,7 @@ def test_moving_platform_foam_and_step_teleop():
     # issue's estimator changes; 7 with them on the cubic DFPHC fit; 5 with them on the
     # degree-5 fit (seeds 1-4, 7), which the random walk's criterion needs. The thesis' operator
     # watched the robot; a script that aims its run-up by position is not built (docs).
-    steps = _experiment("step-teleop", "--seeds", "0-9", "--jobs", "2")
+    steps = _experiment("step-teleop", "--seeds", "0-9", "--jobs", JOBS)
     assert steps["summary"]["success"]["true"] >= 5
     assert all(r["touchdowns_on_top"] >= 3 for r in steps["per_seed"] if r["success"])
 
