@@ -100,11 +100,7 @@ class SimNode:
         if options.controller != "reference":
             est = estimator_params(options.estimator)
             controller = OnboardController(
-                FirmwareParams(
-                    mocap=options.estimation == "mocap",
-                    gyro_bias_gain=est.gyro_bias_gain,
-                    liftoff_after_correction=est.liftoff_after_correction,
-                ),
+                FirmwareParams(mocap=options.estimation == "mocap", **est.firmware_fields()),
                 BrainParams(controller=options.controller, shove=est.shove),
             )
         params = SimParams(sensors=SENSOR_MODELS[options.sensors]())

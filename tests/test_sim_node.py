@@ -259,3 +259,22 @@ def test_idle_robot_keeps_its_station():
     assert held is not None and abs(held.x - x0) < 0.05
     assert not truth.fallen
     assert abs(truth.x - x0) <= 0.02, truth.x - x0
+
+
+@pytest.mark.parametrize("name", ["ours", "thesis"])
+def test_hopper_sim_runs_the_estimator_the_experiments_run(name):
+    """`hopper sim --estimator NAME` builds the same firmware and SHOVE as the experiments'
+    (every field of the estimator: a node once left out ours' shock median and alignment)."""
+    from robot_link.onboard.estimator import estimator_params
+    from sim2d.experiments._common import make_controller
+
+    with open_session(robot_side_config(listen=f"tcp/127.0.0.1:{free_port()}")) as robot:
+        node = SimNode(robot, NodeOptions(estimation="onboard", estimator=name))
+        try:
+            ctl = node.sim.controller
+            ref = make_controller(estimation="onboard", estimator=name)
+            assert ctl.fw == ref.fw
+            assert ctl.brain.params.shove == ref.brain.params.shove == estimator_params(name).shove
+            assert node.sim.params.sensors == type(node.sim.params.sensors).realistic()
+        finally:
+            node.close()

@@ -33,6 +33,17 @@ class EstimatorParams:
     """Evaluate the liftoff velocity again with the corrected attitude
     (``FirmwareParams.liftoff_after_correction``)."""
 
+    def firmware_fields(self) -> dict:
+        """The ``FirmwareParams`` fields this estimator sets (its ``shove`` goes into
+        ``BrainParams``): one place for every process that builds the onboard stack."""
+        return {
+            "gyro_bias_gain": self.gyro_bias_gain,
+            "liftoff_after_correction": self.liftoff_after_correction,
+            "align_stance": self.align_stance,
+            "shock_median": self.shock_median,
+            "shock_window": self.shock_window,
+        }
+
     @classmethod
     def thesis(cls) -> EstimatorParams:
         """As published: theta_s = K_x v_ex - K_e (theta_TD - theta_c) with K_x = 1.5 deg per

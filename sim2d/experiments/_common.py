@@ -69,12 +69,7 @@ def make_controller(
     fw = FirmwareParams(
         mocap=estimation == "mocap",
         mocap_attitude_noise=math.radians(attitude_noise_deg),
-        gyro_bias_gain=est.gyro_bias_gain,
-        liftoff_after_correction=est.liftoff_after_correction,
-        align_stance=est.align_stance,
-        shock_median=est.shock_median,
-        shock_window=est.shock_window,
-        **firmware,
+        **(est.firmware_fields() | firmware),
     )
     return OnboardController(
         fw, BrainParams(shove=est.shove, **(brain or {})), rng=random.Random(seed + 1000)
