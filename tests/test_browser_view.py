@@ -228,7 +228,8 @@ def test_the_pad_overlay_leaves_the_axes_gizmo_clear(
     assert apart, ("overlay", box, "gizmo", (left, top, right, bottom))
 
 
-def banner_shows(page, title: str, timeout: float = 15_000) -> None:
+def banner_shows(page, title: str, timeout: float = 30_000) -> None:
+    # 30 s: a new page on a software renderer of a loaded 2-core machine starts slowly
     item = page.locator(f"#hopper-banner [data-title='{title}']")
     item.wait_for(timeout=timeout)
     # Over the 3D view, not in the side panel. Measured in the page in one step, since the

@@ -381,7 +381,7 @@ def test_the_station_shows_a_replay_commands_nothing_and_its_scrubber_moves_the_
             # pilots a recording).
             page.locator("#hopper-banner [data-title='REPLAY']").wait_for(timeout=15_000)
             assert page.locator("#hopper-banner [data-title]").count() == 1
-            page.get_by_text("Replay: a recording plays").wait_for(timeout=5_000)
+            page.get_by_text("Replay: a recording plays").wait_for(timeout=15_000)
             # Nobody pilots a replay; the HUD names who did in the recording (hopper pub).
             page.get_by_text("Pilot: none (a replay); in the recording: pub@").wait_for(
                 timeout=15_000

@@ -239,11 +239,16 @@ def test_a_leap_over_the_radio_is_refused_and_the_robot_hops_on(link):
     plan.put(
         encode(FootholdPlan(seq=1, t_sent=time.time(), footholds=footholds, **lease.credentials()))
     )
+    time.sleep(1.0)  # the plan and the mode travel on two keys: the plan first, as a station does
     mode.put(
         encode(ModeCommand(seq=7, t_sent=time.time(), mode=ModeRequest.LEAP, **lease.credentials()))
     )
-    link.wait(lambda: any(a.command_seq == 7 for a in acks), 5, "the leap's Ack")
-    ack = next(a for a in acks if a.command_seq == 7)
+
+    def answer():  # the leap's Ack (the lease's heartbeats are answered on the same key)
+        return next((a for a in acks if a.command_seq == 7 and a.answers.name == "MODE"), None)
+
+    link.wait(lambda: answer() is not None, 5, "the leap's Ack")
+    ack = answer()
     assert not ack.accepted and "leap refused" in ack.reason and ack.mode.name == "HOP", ack
     t0 = len(link.truths)
     time.sleep(2.0)
