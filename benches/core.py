@@ -31,10 +31,12 @@ def bench_sim(seconds: float, *, repeat: int = 3) -> dict[str, float]:
     """Real-time factors: the closed loop (physics 2 kHz, the onboard stack's firmware at
     1 kHz reading the simulated sensors, its brain), the truth-fed reference controller, and
     pymunk alone stepping an identical world (the floor), by the wall clock; the closed loop
-    and the floor also in CPU time (on one core, whatever else the machine runs), beside two
+    and the floor also in CPU time (on one core, whatever else the machine runs), beside the
+    same closed loop on the Python physics loop (the baseline of the compiled one), and two
     lower floors in CPU time: the simulator's 2 kHz physics with the controller's commands
     frozen (no 1 kHz tick: the leg model and its pymunk reads and writes) and chipmunk's step
-    without pymunk's Python wrapper."""
+    without pymunk's Python wrapper. ``compiled_loop`` is 1 when the closed loop ran the
+    compiled physics loop, 0 when this machine could not build it."""
     from dataclasses import replace
 
     from pymunk._chipmunk import lib as cp
@@ -48,6 +50,8 @@ def bench_sim(seconds: float, *, repeat: int = 3) -> dict[str, float]:
 
     onboard = Simulation(seed=0, controller=OnboardController())
     closed_loop = _best_factors(loop(onboard), seconds, repeat)
+    in_python = Simulation(seed=0, controller=OnboardController(), physics_loop="python")
+    python_loop = _best_factors(loop(in_python), seconds, repeat)
     reference = _best_factors(loop(Simulation(seed=0)), seconds, repeat)
     p = SimParams()
     n = round(seconds / p.dt)
@@ -75,6 +79,8 @@ def bench_sim(seconds: float, *, repeat: int = 3) -> dict[str, float]:
         "ratio": closed_loop[0] / floor[0],
         "cpu_realtime_factor": closed_loop[1],
         "cpu_floor_realtime_factor": floor[1],
+        "python_loop_realtime_factor": python_loop[1],
+        "compiled_loop": 1.0 if onboard.physics_loop == "c" else 0.0,
         "physics_realtime_factor": physics[1],
         "chipmunk_realtime_factor": chipmunk[1],
     }

@@ -33,6 +33,7 @@ from robot_link.onboard.leg_model import (
 from robot_link.onboard.raibert import ControllerInput, RaibertController, RaibertParams
 
 from ._params import SimParams
+from ._physics_loop import STOP_LOG, STOP_TICK, new_loop, resolve_loop
 from ._records import EstimateSample, HopRecord, Log, TruthSample
 from ._robot import CT_CHASSIS, CT_FOOT, CT_GROUND, build_robot
 from ._sensors import Sensors
@@ -56,6 +57,8 @@ class Simulation:
         seed: int = 0,
         controller_params: RaibertParams | None = None,
         controller=None,
+        *,
+        physics_loop: str | None = None,
     ) -> None:
         self.params = params if params is not None else SimParams()
         p = self.params
@@ -77,7 +80,6 @@ class Simulation:
         self._tick_dt = p.dt * p.control_every  # the firmware period, s
         self.estop = False
         self._t = 0.0
-        self._nstep = 0
         self._log: Log | None = None
         self.attitude_error = 0.0
         """Injected error of the controller's attitude estimate, rad (see inject_...)."""
@@ -94,7 +96,10 @@ class Simulation:
             CT_FOOT, CT_GROUND, begin=self._on_foot_begin, separate=self._on_foot_sep
         )
         self._inp = ControllerInput()
-        self._contacts = 0
+        self.physics_loop = resolve_loop(physics_loop)
+        """``"c"`` or ``"python"``: which implementation of the physics step runs (see
+        :mod:`sim2d._physics_loop`; the same trajectory either way)."""
+        self._loop, self._hp_run = new_loop(p, space, self.robot, self.physics_loop)
         self._records: list[HopRecord] = []
         self._m_c = p.chassis_mass + p.wheel_mass
         self._m = p.total_mass
@@ -105,10 +110,24 @@ class Simulation:
         self._fallen = True
 
     def _on_foot_begin(self, arbiter, space, data) -> None:
-        self._contacts += 1
+        self._loop.contacts += 1
 
     def _on_foot_sep(self, arbiter, space, data) -> None:
-        self._contacts -= 1
+        self._loop.contacts -= 1
+
+    @property
+    def _contacts(self) -> int:
+        """Foot-ground arbiters (> 0: the toe touches), for the stance probes."""
+        return self._loop.contacts
+
+    @property
+    def _q3_cmd(self) -> float:
+        """The leg motor angle command in force, rad (the stance probes set it)."""
+        return self._loop.q_cmd
+
+    @_q3_cmd.setter
+    def _q3_cmd(self, value: float) -> None:
+        self._loop.q_cmd = value
 
     # --- commands ---------------------------------------------------------------------------
     def set_command(self, vx: float, vz: float = 3.0) -> tuple[float, float, bool]:
@@ -219,24 +238,26 @@ class Simulation:
             b.velocity = (vx, vz)
             b.angular_velocity = 0.0
             self.space.reindex_shapes_for_body(b)
-        self._q3 = motor_angle_at_rest(p.leg, leg) if motor_angle is None else motor_angle
-        self._q3_rate = 0.0
-        self._q3_cmd = self._q3
-        self._leg_limp = False
-        self._tail_cmd = 0.0
+        L = self._loop
+        L.q = motor_angle_at_rest(p.leg, leg) if motor_angle is None else motor_angle
+        L.qd = 0.0
+        L.q_cmd = L.q
+        L.limp = False
+        L.ut_cmd = 0.0
         self._fallen = False
-        # _contacts is left alone: it mirrors pymunk's arbiters, which outlive a teleport
+        # contacts is left alone: it mirrors pymunk's arbiters, which outlive a teleport
         # (pymunk reports the separation, or nothing if the toe still touches)
-        self._in_contact = False
-        self._t_contact = math.nan
-        self._lo_v = (math.nan, math.nan)
-        self._lo_z = math.nan
-        self._stance_dur = math.nan
-        self._contact_foot_x = math.nan
-        self._stance_slip = math.nan
-        self._peak_force = 0.0
-        self._last_peak_acc = math.nan
-        self._apex = -math.inf
+        L.in_contact = False
+        L.t_contact = math.nan
+        L.lo_vx = L.lo_vz = math.nan
+        L.lo_z = math.nan
+        L.stance_dur = math.nan
+        L.contact_foot_x = math.nan
+        L.stance_slip = math.nan
+        L.peak_force = 0.0
+        L.last_peak_acc = math.nan
+        L.apex = -math.inf
+        L.pending = False
         self._first_td = True
         self._prev_cv = (vx, vz)
         self._prev_leg_m = leg
@@ -298,11 +319,11 @@ class Simulation:
             vz=vz,
             leg_length=leg,
             tail_angle=-(r.wheel.angle - r.chassis.angle),
-            motor_angle=self._q3,
-            spring_twist=self._q3 / p.leg.gear_ratio - crank_angle(p.leg, leg),
+            motor_angle=self._loop.q,
+            spring_twist=self._loop.q / p.leg.gear_ratio - crank_angle(p.leg, leg),
             foot_x=fp.x,
             foot_z=fp.y - p.foot_radius,
-            in_stance=self._contacts > 0,
+            in_stance=self._loop.contacts > 0,
             fallen=self._fallen,
         )
 
@@ -346,8 +367,8 @@ class Simulation:
             e += 0.5 * b.mass * (v.x * v.x + v.y * v.y) + 0.5 * b.moment * b.angular_velocity**2
             e += b.mass * g * b.position.y
         leg, _ = self._leg_state()
-        twist = self._q3 / p.leg.gear_ratio - crank_angle(p.leg, leg)
-        e += spring_energy(p.leg, twist) + 0.5 * p.leg_motor_inertia * self._q3_rate**2
+        twist = self._loop.q / p.leg.gear_ratio - crank_angle(p.leg, leg)
+        e += spring_energy(p.leg, twist) + 0.5 * p.leg_motor_inertia * self._loop.qd**2
         return e
 
     def pop_hop_records(self) -> list[HopRecord]:
@@ -390,11 +411,56 @@ class Simulation:
     # --- stepping ---------------------------------------------------------------------------
     def step(self, duration_s: float) -> None:
         """Advance by ``round(duration_s / dt)`` physics steps with the controller inside."""
-        p = self.params
-        n = int(round(duration_s / p.dt))
-        dt = p.dt
-        every = p.control_every
+        dt = self.params.dt
+        n = int(round(duration_s / dt))
         space = self.space
+        if space._bodies_to_check:
+            space.step(0.0)  # pymunk's mass checks of new bodies (chipmunk skips dt = 0)
+        L = self._loop
+        L.log_every = self._log.every if self._log is not None else 0
+        try:
+            if self._hp_run is not None:
+                self._step_compiled(n)
+            else:
+                self._step_python(n)
+        finally:
+            self._t = L.nstep * dt
+        if space._add_later or space._remove_later or space._post_step_callbacks:
+            space.step(0.0)  # what a callback deferred: pymunk's wrapper handles it
+
+    def _step_compiled(self, n: int) -> None:
+        """``n`` physics steps in ``_physics_loop.c``, which returns for each firmware tick
+        (with the step's state read) and each log sample."""
+        L = self._loop
+        run = self._hp_run
+        dt = self.params.dt
+        terrain = self._terrain if self._terrain.has_moving else None
+        log = self._log
+        tick = self._control_tick
+        while n > 0:
+            if terrain is not None:  # one step at a time: the platforms move before each
+                if not L.pending:
+                    terrain.before_step(L.nstep * dt)
+                n -= run(L, 1)
+            else:
+                n -= run(L, n)
+            stop = L.stop
+            if stop == STOP_TICK:
+                self._t = L.nstep * dt
+                tick(
+                    L.a, L.w_c, L.leg_rate, L.w_rel, L.cpx, L.cpy, L.cvx, L.cvy,
+                    L.fpx, L.fpy, L.fvx, L.fvy, L.th_c, L.tail,
+                )  # fmt: skip
+            elif stop == STOP_LOG:
+                self._t = L.nstep * dt
+                log.append(self.truth(), self.estimate())
+
+    def _step_python(self, n: int) -> None:  # noqa: C901 - one physics step, read top-down
+        """``n`` physics steps in Python: the reference for ``_physics_loop.c``, which must
+        compute the same, operation for operation (change both together)."""
+        L = self._loop
+        dt = self.params.dt
+        every = L.every
         r = self.robot
         # pymunk's Body properties cost ~0.5 us each (Vec2d, setattr hooks); its cffi functions
         # ~0.15 us. This loop reads or writes bodies 12 times per step: call them directly
@@ -405,37 +471,24 @@ class Simulation:
         set_force, set_torque = _cp.cpBodySetForce, _cp.cpBodySetTorque
         # Space.step's Python wrapper (~1 us) only handles objects added or removed from
         # callbacks and post-step callbacks; the robot's collision callbacks just count, so
-        # chipmunk's step is called directly (the wrapper's bookkeeping is checked after).
+        # chipmunk's step is called directly (step() runs the wrapper's bookkeeping after).
+        space = self.space
         cp_step = _cp.cpHastySpaceStep if space.threaded else _cp.cpSpaceStep
         cp_space = space._space
-        if space._bodies_to_check:
-            space.step(0.0)  # pymunk's mass checks of new bodies (chipmunk skips dt = 0)
         terrain = self._terrain if self._terrain.has_moving else None
-        lp = p.leg
-        lmin, span = lp.leg_min, lp.leg_max - lp.leg_min
-        ma0, dma, ma_e = lp.ma_crouched, lp.ma_extended - lp.ma_crouched, lp.ma_exponent
-        ma_e1 = ma_e + 1.0
-        k1, k2, kf = lp.spring_k1, lp.spring_k2, lp.friction
-        inv_gear = 1.0 / lp.gear_ratio
-        c_leg = p.leg_damping
-        v_fric = p.leg_friction_speed
-        i3 = p.leg_motor_inertia
-        m_stall = p.leg_motor_stall_torque
-        m_free = p.leg_motor_free_speed
-        kp, kd = p.leg_motor_kp, p.leg_motor_kd
-        q_lo, q_hi = p.leg_motor_angle_min, p.leg_motor_angle_max
-        unsat_den = i3 + dt * kd + dt * dt * kp
-        sat_den = i3 + dt * m_stall / m_free
-        stall = p.tail_stall_torque
-        inv_free = 1.0 / p.tail_free_speed
+        lmin, span, ma0, dma, ma_e, ma_e1 = L.lmin, L.span, L.ma0, L.dma, L.ma_e, L.ma_e1
+        k1, k2, kf, inv_gear, c_leg, v_fric = L.k1, L.k2, L.kf, L.inv_gear, L.c_leg, L.v_fric
+        i3, m_stall, m_free, kp, kd = L.i3, L.m_stall, L.m_free, L.kp, L.kd
+        q_lo, q_hi, unsat_den, sat_den = L.q_lo, L.q_hi, L.unsat_den, L.sat_den
+        stall, inv_free = L.stall, L.inv_free
         sin, cos = math.sin, math.cos
         log = self._log
-        log_every = log.every if log is not None else 0
+        log_every = L.log_every
         # the per-step state lives in locals inside the loop (an attribute costs ~40 ns a
-        # read or write) and goes back to self before each control tick and at the end
-        nstep = self._nstep
-        q, qd = self._q3, self._q3_rate
-        q_cmd, limp, ut_cmd = self._q3_cmd, self._leg_limp, self._tail_cmd
+        # read or write) and goes back to L before each control tick and at the end
+        nstep = L.nstep
+        q, qd = L.q, L.qd
+        q_cmd, limp, ut_cmd = L.q_cmd, L.limp, L.ut_cmd
         try:
             for _ in range(n):
                 if terrain is not None:
@@ -457,10 +510,14 @@ class Simulation:
                 ma = ma0 + dma * u**ma_e
                 th_c = span * (ma0 * u + dma * u**ma_e1 / ma_e1)  # leg_model.crank_angle
                 if nstep % every == 0:
-                    self._nstep, self._t, self._q3 = nstep, nstep * dt, q
+                    L.nstep, L.q = nstep, q
+                    self._t = nstep * dt
                     tail = a - get_angle(wb)
-                    self._control_tick(a, w_c, leg_rate, w_rel, cp, cv, fp, fv, th_c, tail)
-                    q_cmd, limp, ut_cmd = self._q3_cmd, self._leg_limp, self._tail_cmd
+                    self._control_tick(
+                        a, w_c, leg_rate, w_rel, cp.x, cp.y, cv.x, cv.y,
+                        fp.x, fp.y, fv.x, fv.y, th_c, tail,
+                    )  # fmt: skip
+                    q_cmd, limp, ut_cmd = L.q_cmd, L.limp, L.ut_cmd
                 twist = q * inv_gear - th_c
                 tau_s = k1 * twist + k2 * twist * abs(twist)
                 f_spring = ma * tau_s
@@ -511,32 +568,29 @@ class Simulation:
                 set_torque(wb, ut)
                 cp_step(cp_space, dt)
                 nstep += 1
-                if self._contacts > 0:
-                    if not self._in_contact:
-                        self._in_contact = True
-                        self._t_contact = nstep * dt
-                        self._peak_force = force
-                        self._contact_foot_x = get_pos(fb).x
-                    elif force > self._peak_force:
-                        self._peak_force = force
-                elif self._in_contact:
-                    self._in_contact = False
-                    self._stance_dur = nstep * dt - self._t_contact
-                    self._stance_slip = abs(get_pos(fb).x - self._contact_foot_x)
-                    self._last_peak_acc = self._peak_force / self._m_c
-                    _, z, vx, vz = self._cg()
-                    self._lo_v = (vx, vz)
-                    self._lo_z = z
-                    self._apex = -math.inf
+                if L.contacts > 0:
+                    if not L.in_contact:
+                        L.in_contact = True
+                        L.t_contact = nstep * dt
+                        L.peak_force = force
+                        L.contact_foot_x = get_pos(fb).x
+                    elif force > L.peak_force:
+                        L.peak_force = force
+                elif L.in_contact:
+                    L.in_contact = False
+                    L.stance_dur = nstep * dt - L.t_contact
+                    L.stance_slip = abs(get_pos(fb).x - L.contact_foot_x)
+                    L.last_peak_acc = L.peak_force / L.m_c
+                    _, L.lo_z, L.lo_vx, L.lo_vz = self._cg()
+                    L.apex = -math.inf
                 if log_every and nstep % log_every == 0:
-                    self._nstep, self._t, self._q3, self._q3_rate = nstep, nstep * dt, q, qd
+                    L.nstep, L.q, L.qd = nstep, q, qd
+                    self._t = nstep * dt
                     log.append(self.truth(), self.estimate())
         finally:
-            self._nstep, self._t, self._q3, self._q3_rate = nstep, nstep * dt, q, qd
-        if space._add_later or space._remove_later or space._post_step_callbacks:
-            space.step(0.0)  # what a callback deferred: pymunk's wrapper handles it
+            L.nstep, L.q, L.qd = nstep, q, qd
 
-    def _reference_input(self, rd, a, leg_rate, w_rel, cv, fv, h):
+    def _reference_input(self, rd, a, leg_rate, w_rel, cvx, cvy, fvx, fvy, h):
         """Tick of the truth-fed reference controller: sensors for the leg and gyro, true
         pitch (plus noise and any injected error) and true CG velocity."""
         p = self.params
@@ -556,73 +610,76 @@ class Simulation:
         inp.motor_angle = rd.motor_angle
         inp.tail_rate = w_rel
         m, mc, mf = self._m, self._m_c, p.foot_mass
-        inp.vx = (mc * cv.x + mf * fv.x) / m
-        inp.vz = (mc * cv.y + mf * fv.y) / m
+        inp.vx = (mc * cvx + mf * fvx) / m
+        inp.vz = (mc * cvy + mf * fvy) / m
         return self.controller.step(inp)
 
-    def _control_tick(self, a, w_c, leg_rate, w_rel, cp, cv, fp, fv, th_c, tail) -> None:
+    def _control_tick(
+        self, a, w_c, leg_rate, w_rel, cpx, cpy, cvx, cvy, fpx, fpy, fvx, fvy, th_c, tail
+    ) -> None:
         """One firmware tick: sample the sensors from the bodies' state the physics loop read
-        (chassis angle ``a``, rates, cffi positions and velocities, crank angle ``th_c``, tail
-        angle relative to the chassis ``tail``) and run the controller."""
+        (chassis angle ``a``, rates, chassis and foot positions and velocities, crank angle
+        ``th_c``, tail angle relative to the chassis ``tail``) and run the controller."""
         p = self.params
         ctl = self.controller
         t = self._t
         # chassis specific force (accelerometer) from the velocity change since the last tick
         h = self._tick_dt
-        cvx, cvy = cv.x, cv.y
         prev = self._prev_cv
         ax = (cvx - prev[0]) / h
         az = (cvy - prev[1]) / h + p.gravity
         self._prev_cv = (cvx, cvy)
         s, co = math.sin(a), math.cos(a)  # a = -pitch; body x = (cos p, -sin p) = (co, s)
-        rd = self.sensors.read(t, -w_c, ax * co + az * s, -ax * s + az * co, th_c, self._q3, tail)
+        L = self._loop
+        rd = self.sensors.read(t, -w_c, ax * co + az * s, -ax * s + az * co, th_c, L.q, tail)
         mf = p.foot_mass
         m = self._m
         mc = self._m_c
-        z = (mc * cp.y + mf * fp.y) / m
-        if z > self._apex and not self._in_contact:
-            self._apex = z
+        z = (mc * cpy + mf * fpy) / m
+        if z > L.apex and not L.in_contact:
+            L.apex = z
         if self._onboard:
-            if ctl.fw.mocap and self._nstep % self._mocap_every == 0:
+            if ctl.fw.mocap and L.nstep % self._mocap_every == 0:
                 # chapter 2's motion capture at 100 Hz (the lab's Kalman filter; exact here)
                 ctl.on_mocap(
-                    (mc * cp.x + mf * fp.x) / m,
+                    (mc * cpx + mf * fpx) / m,
                     z,
-                    (mc * cvx + mf * fv.x) / m,
-                    (mc * cvy + mf * fv.y) / m,
+                    (mc * cvx + mf * fvx) / m,
+                    (mc * cvy + mf * fvy) / m,
                     -a,
                 )
             out = ctl.step(rd)
         else:
-            out = self._reference_input(rd, a, leg_rate, w_rel, cv, fv, h)
-        self._tail_cmd = out.tail_torque
-        self._q3_cmd = out.leg_motor_cmd
-        self._leg_limp = out.leg_limp
+            out = self._reference_input(rd, a, leg_rate, w_rel, cvx, cvy, fvx, fvy, h)
+        L.ut_cmd = out.tail_torque
+        L.q_cmd = out.leg_motor_cmd
+        L.limp = out.leg_limp
         if out.touchdown:
-            self._record_hop(t, a, fp)
+            self._record_hop(t, a, fpx, fpy)
 
-    def _record_hop(self, t: float, a: float, fp) -> None:
+    def _record_hop(self, t: float, a: float, fpx: float, fpy: float) -> None:
         """The hop record of the touchdown the controller just detected (foot at ``fp``)."""
         p = self.params
         ctl = self.controller
         first = self._first_td
         self._first_td = False
         nan = math.nan
+        L = self._loop
         self._records.append(
             HopRecord(
                 t=t,
                 hop=ctl.hops,
-                foot_x=fp.x,
-                foot_z=fp.y - p.foot_radius,
-                vx_liftoff=nan if first else self._lo_v[0],
-                vz_liftoff=nan if first else self._lo_v[1],
+                foot_x=fpx,
+                foot_z=fpy - p.foot_radius,
+                vx_liftoff=nan if first else L.lo_vx,
+                vz_liftoff=nan if first else L.lo_vz,
                 td_angle_cmd=ctl.td_angle_cmd,
                 td_angle=-a,
-                stance_duration=nan if first else self._stance_dur,
-                peak_accel=nan if first else self._last_peak_acc,
-                apex_z=self._apex,
-                liftoff_z=nan if first else self._lo_z,
-                slip=nan if first else self._stance_slip,
+                stance_duration=nan if first else L.stance_dur,
+                peak_accel=nan if first else L.last_peak_acc,
+                apex_z=L.apex,
+                liftoff_z=nan if first else L.lo_z,
+                slip=nan if first else L.stance_slip,
                 **self._onboard_hop_fields(),
             )
         )

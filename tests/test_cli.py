@@ -69,6 +69,8 @@ def test_bench_reports_each_number_beside_its_baseline():
         "ratio",
         "cpu_realtime_factor",
         "cpu_floor_realtime_factor",
+        "python_loop_realtime_factor",
+        "compiled_loop",
         "physics_realtime_factor",
         "chipmunk_realtime_factor",
         "codec_state_round_trip_us",
@@ -76,6 +78,7 @@ def test_bench_reports_each_number_beside_its_baseline():
         "zenoh_cmd_latency_p99_us",
         "zenoh_same_session_p50_us",
     }
+    assert numbers.pop("compiled_loop") == 1.0  # this machine has a C compiler
     assert all(v > 0 for v in numbers.values())
 
 
