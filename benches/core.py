@@ -6,6 +6,7 @@ from __future__ import annotations
 import statistics
 import threading
 import time
+from collections.abc import Callable
 
 import zenoh
 
@@ -13,18 +14,24 @@ from robot_link import RobotState, decode, encode, open_session, zenoh_config
 from sim2d import Simulation
 
 
-def _best_factors(run, seconds: float, repeat: int) -> tuple[float, float]:
-    """The best of ``repeat`` timings of ``run()`` (``seconds`` simulated) as real-time
+def _best_factors(
+    runs: dict[str, Callable[[], None]], seconds: float, repeat: int
+) -> dict[str, tuple[float, float]]:
+    """The best of ``repeat`` timings of each ``run()`` (``seconds`` simulated) as real-time
     factors: (wall clock, this process's CPU time). The best, as timeit takes: on a shared
-    machine a slower run measures the neighbours."""
-    wall = cpu = 0.0
+    machine a slower run measures the neighbours. The runs take turns (each round times every
+    run once), so that when the machine's speed changes during the bench (this project's
+    virtual machines run at two speeds, 1.5x apart, from minute to minute) each number sees
+    both."""
+    best = {name: (0.0, 0.0) for name in runs}
     for _ in range(repeat):
-        w0, c0 = time.perf_counter(), time.process_time()
-        run()
-        w1, c1 = time.perf_counter(), time.process_time()
-        wall = max(wall, seconds / (w1 - w0))
-        cpu = max(cpu, seconds / max(c1 - c0, 1e-9))
-    return wall, cpu
+        for name, run in runs.items():
+            w0, c0 = time.perf_counter(), time.process_time()
+            run()
+            w1, c1 = time.perf_counter(), time.process_time()
+            wall, cpu = best[name]
+            best[name] = (max(wall, seconds / (w1 - w0)), max(cpu, seconds / max(c1 - c0, 1e-9)))
+    return best
 
 
 def bench_sim(seconds: float, *, repeat: int = 3) -> dict[str, float]:
@@ -49,14 +56,10 @@ def bench_sim(seconds: float, *, repeat: int = 3) -> dict[str, float]:
         return lambda: sim.step(seconds)
 
     onboard = Simulation(seed=0, controller=OnboardController())
-    closed_loop = _best_factors(loop(onboard), seconds, repeat)
     in_python = Simulation(seed=0, controller=OnboardController(), physics_loop="python")
-    python_loop = _best_factors(loop(in_python), seconds, repeat)
-    reference = _best_factors(loop(Simulation(seed=0)), seconds, repeat)
     p = SimParams()
     n = round(seconds / p.dt)
     frozen = Simulation(replace(p, control_every=10**9), seed=0)  # ticks once, at step 0
-    physics = _best_factors(loop(frozen), seconds, repeat)
     bare = Simulation(seed=0)
     bare.step(0.5)
     space, dt = bare.space, p.dt
@@ -70,8 +73,20 @@ def bench_sim(seconds: float, *, repeat: int = 3) -> dict[str, float]:
         for _ in range(n):
             step(handle, dt)
 
-    floor = _best_factors(pymunk_alone, seconds, repeat)
-    chipmunk = _best_factors(chipmunk_alone, seconds, repeat)
+    f = _best_factors(
+        {
+            "closed_loop": loop(onboard),
+            "python_loop": loop(in_python),
+            "reference": loop(Simulation(seed=0)),
+            "physics": loop(frozen),
+            "floor": pymunk_alone,
+            "chipmunk": chipmunk_alone,
+        },
+        seconds,
+        repeat,
+    )
+    closed_loop, python_loop, reference = f["closed_loop"], f["python_loop"], f["reference"]
+    physics, floor, chipmunk = f["physics"], f["floor"], f["chipmunk"]
     return {
         "realtime_factor": closed_loop[0],
         "reference_realtime_factor": reference[0],
