@@ -407,7 +407,12 @@ def test_the_station_shows_a_replay_commands_nothing_and_its_scrubber_moves_the_
             label = page.locator("label", has_text="Replay time (s)")
             slider = page.locator(f"[id='{label.get_attribute('for')}']")
             box = slider.locator(".mantine-Slider-track").bounding_box()
-            for fraction in (0.25, 0.75):
+            for wanted in (0.25, 0.75):
+                # a click on the slider's current value changes nothing (no seek, no state):
+                # the pause may have come at any time of the looping recording, so move away
+                ok, status = c.command({"cmd": "status"})
+                paused = status["t"] / RECORD_S
+                fraction = wanted if abs(wanted - paused) > 0.1 else wanted + 0.15
                 t0 = time.monotonic()
                 page.mouse.click(box["x"] + box["width"] * fraction, box["y"] + box["height"] / 2)
                 assert wait_until(lambda t0=t0: c.since(t0), 5.0), "no state after the seek"
