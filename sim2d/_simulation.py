@@ -425,6 +425,9 @@ class Simulation:
                 self._step_python(n)
         finally:
             self._t = L.nstep * dt
+            # only a tick that raised leaves its step pending: the next call reads it again,
+            # as the Python loop does
+            L.pending = False
         if space._add_later or space._remove_later or space._post_step_callbacks:
             space.step(0.0)  # what a callback deferred: pymunk's wrapper handles it
 

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from robot_link.onboard import OnboardController
-from sim2d import Simulation
+from robot_link.onboard.raibert import RaibertController
+from sim2d import SimParams, Simulation
 
 
 def _run(loop: str, scenario: str, onboard: bool) -> tuple[dict, list, object]:
@@ -92,3 +93,33 @@ def test_without_a_compiler_the_simulator_says_so_and_runs_the_python_loop(tmp_p
     assert "the compiled physics loop cannot be built" in out[1]
     assert "runs its Python loop" in out[1]
     assert out[-1].startswith("refused: the compiled physics loop cannot be built")
+
+
+class _FailsOnce(RaibertController):
+    """The reference controller, raising once on its 300th tick (a bug in a controller)."""
+
+    def __init__(self) -> None:
+        super().__init__(SimParams().controller_params())
+        self.ticks = 0
+
+    def step(self, inp):
+        self.ticks += 1
+        if self.ticks == 300:
+            raise RuntimeError("controller bug")
+        return super().step(inp)
+
+
+def _run_through_a_failing_tick(loop: str) -> tuple[object, int]:
+    sim = Simulation(seed=2, controller=_FailsOnce(), physics_loop=loop)
+    with pytest.raises(RuntimeError, match="controller bug"):
+        sim.step(1.0)
+    t_fail = sim.t
+    sim.step(1.0)  # the failed tick's step runs again, with its state read again
+    return sim.truth(), round(t_fail / sim.params.dt)
+
+
+def test_a_tick_that_raises_leaves_both_loops_where_the_python_loop_stops():
+    c_end, c_step = _run_through_a_failing_tick("c")
+    py_end, py_step = _run_through_a_failing_tick("python")
+    assert c_step == py_step == 2 * 299  # stopped before the step of the 300th tick
+    assert c_end == py_end
