@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import os
 import select
+import statistics
 import struct
 import subprocess
 import sys
@@ -208,19 +209,35 @@ def test_state_at_100_hz_and_the_robot_follows_vx(link):
 
 def test_the_idle_robot_keeps_its_station_over_the_radio(link):
     """No velocity command: the ground's brain holds the spot where the robot is (as `hopper
-    sim` does) instead of commanding vx = 0, which drifts. Over 12 s the true x stays within
-    6 cm: the held spot is the dead-reckoned estimate, which drifts itself (about 3 cm in 12 s
-    with the brain on board); a zero-velocity command drifts about 14 cm in 12 s on board, and
-    over the radio, before the ground planner waited for the liftoff event, 150 cm."""
+    sim` does) instead of commanding vx = 0, which walks away: about 14 cm in 12 s on board,
+    and over the radio, before the ground planner waited for the liftoff event, 150 cm.
+
+    Over 12 s, every foothold within 8 cm of the first, and those of the last 8 s within 3 cm
+    of each other: the robot settles and stays. Measured: 1.2 cm in all on an idle machine;
+    with two CPU hogs beside the test (the radio loop runs in real time) 5.9 cm in the first
+    three hops, then 1.8 cm. The CG swings over the foot within each hop: within 10 cm of
+    where it was (3.3 cm idle, 6.9 cm under that load)."""
     time.sleep(3.0)  # the first hops after the start settle
+    n0 = len(link.truths)
     x0 = link.truths[-1].x
-    xs = []
-    end = time.monotonic() + 12.0
-    while time.monotonic() < end:
-        time.sleep(0.25)
-        xs.append(link.truths[-1].x - x0)
+    time.sleep(12.0)
+    window = link.truths[n0:]
     assert not any(t.fallen for t in link.truths)
-    assert max(abs(x) for x in xs) < 0.06, f"drift up to {max(xs, key=abs) * 100:.1f} cm"
+    footholds, planted = [], []  # (time, the foot's median x) of each stance in the window
+    for t in window:
+        if t.in_stance:
+            planted.append(t)
+        elif planted:
+            footholds.append((planted[0].t, statistics.median(p.foot_x for p in planted)))
+            planted = []
+    assert len(footholds) >= 12, f"{len(footholds)} stances in 12 s"
+    first_t, first_x = footholds[0]
+    moved = [round(x - first_x, 3) for _, x in footholds]
+    assert max(abs(d) for d in moved) < 0.08, f"footholds moved {moved} m"
+    late = [x for t, x in footholds if t >= first_t + 4.0]
+    assert max(late) - min(late) < 0.03, f"footholds still moving: {moved} m"
+    swing = max(abs(t.x - x0) for t in window)
+    assert swing < 0.10, f"the CG went {swing * 100:.1f} cm from where it was"
 
 
 def test_a_leap_over_the_radio_is_refused_and_the_robot_hops_on(link):
