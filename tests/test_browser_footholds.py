@@ -110,6 +110,7 @@ def test_a_click_on_the_moving_board_where_it_is_drawn_lands_on_its_top(
             }}, {{capture: true}})"""
     )
     entry = re.compile(r"\(1\) x (-?[0-9.]+) z (-?[0-9.]+)")
+    tries = []
     for _attempt in range(4):
         # Near the end of a sway (|dx| > 0.13 m: slow, <= 0.12 m/s), well away from t = 0.
         page.wait_for_function(
@@ -121,17 +122,20 @@ def test_a_click_on_the_moving_board_where_it_is_drawn_lands_on_its_top(
         bx, bz = page.evaluate("window.__boardAtClick")
         item = page.get_by_text(entry)
         item.wait_for(timeout=15_000)
-        if abs(bx - cx) < 0.05:
-            break
+        top = bz + 0.01
+        x, z = (float(v) for v in entry.search(item.inner_text()).groups())
+        where = {"aimed": (cx, cz + 0.01), "drawn at click": (bx, top), "foothold": (x, z)}
+        tries.append(where)
         # The page stalled between aiming and clicking (software WebGL starting up) and the
-        # board had moved on: the click was not on it. Undo and aim again.
+        # board had moved on, so the click was not on it; or the station took the click late
+        # and resolved it against a board that had moved on (a CI run at load 8-10: 0.44 s
+        # late, the board 3 cm lower). Undo and aim again.
+        if abs(bx - cx) < 0.05 and abs(z - top) <= 0.02:
+            break
         page.get_by_role("button", name="Undo", exact=True).click()
         item.wait_for(state="detached", timeout=15_000)
     else:
-        pytest.fail("the board never stayed put between aiming and clicking")
-    top = bz + 0.01
-    x, z = (float(v) for v in entry.search(item.inner_text()).groups())
-    where = {"aimed": (cx, cz + 0.01), "drawn at click": (bx, top), "foothold": (x, z)}
+        pytest.fail(f"no click landed on the board where it was drawn: {tries}")
     # On the board's top where it was drawn when clicked (the station may have moved it a
     # little further by the time the click arrives), not on the t = 0 board or the floor.
     assert z == pytest.approx(top, abs=0.02), where
