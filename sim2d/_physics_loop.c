@@ -56,7 +56,6 @@ static void read_state(hp_loop *L) {
     u = u < 0.0 ? 0.0 : u > 1.0 ? 1.0 : u;
     L->ma = L->ma0 + L->dma * pow(u, L->ma_e);
     L->th_c = L->span * (L->ma0 * u + L->dma * pow(u, L->ma_e1) / L->ma_e1);
-    L->tail = a - get_angle(L->wheel);
 }
 
 /* Forces from the state read_state took, chipmunk's step, the stance bookkeeping */
@@ -153,6 +152,8 @@ long long hp_run(hp_loop *L, long long n) {
         if (!L->pending) {
             read_state(L);
             if (L->nstep % L->every == 0) {
+                /* what only the tick reads: the tail angle relative to the chassis */
+                L->tail = L->a - ((hp_get_real)L->get_angle)(L->wheel);
                 L->pending = 1;
                 L->stop = STOP_TICK;
                 return done;

@@ -35,7 +35,7 @@ from pymunk._chipmunk import lib as _pymunk_lib
 
 from ._params import SimParams
 
-__all__ = ["PHYSICS_LOOPS", "STOP_LOG", "STOP_TICK", "LoopState", "new_loop", "resolve_loop"]
+__all__ = ["PHYSICS_LOOPS", "STOP_LOG", "STOP_TICK", "new_loop", "resolve_loop"]
 
 PHYSICS_LOOPS = ("auto", "c", "python")
 STOP_TICK = 1
@@ -52,9 +52,6 @@ _CFLAGS = ["-O2", "-ffp-contract=off", "-fno-fast-math"]
 _abi_ffi: cffi.FFI | None = None
 _compiled: ModuleType | None = None
 _compile_error: str | None = None
-
-LoopState = object
-"""A ``hp_loop *`` cdata (``_physics_loop.h``): fields read and written by attribute."""
 
 
 def _declarations() -> cffi.FFI:

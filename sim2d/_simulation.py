@@ -115,20 +115,6 @@ class Simulation:
     def _on_foot_sep(self, arbiter, space, data) -> None:
         self._loop.contacts -= 1
 
-    @property
-    def _contacts(self) -> int:
-        """Foot-ground arbiters (> 0: the toe touches), for the stance probes."""
-        return self._loop.contacts
-
-    @property
-    def _q3_cmd(self) -> float:
-        """The leg motor angle command in force, rad (the stance probes set it)."""
-        return self._loop.q_cmd
-
-    @_q3_cmd.setter
-    def _q3_cmd(self, value: float) -> None:
-        self._loop.q_cmd = value
-
     # --- commands ---------------------------------------------------------------------------
     def set_command(self, vx: float, vz: float = 3.0) -> tuple[float, float, bool]:
         """Desired liftoff velocity (m/s). Returns the clamped ``(vx, vz, clamped)``.
@@ -451,7 +437,7 @@ class Simulation:
             if stop == STOP_TICK:
                 self._t = L.nstep * dt
                 tick(
-                    L.a, L.w_c, L.leg_rate, L.w_rel, L.cpx, L.cpy, L.cvx, L.cvy,
+                    L.a, L.s, L.co, L.w_c, L.leg_rate, L.w_rel, L.cpx, L.cpy, L.cvx, L.cvy,
                     L.fpx, L.fpy, L.fvx, L.fvy, L.th_c, L.tail,
                 )  # fmt: skip
             elif stop == STOP_LOG:
@@ -517,7 +503,7 @@ class Simulation:
                     self._t = nstep * dt
                     tail = a - get_angle(wb)
                     self._control_tick(
-                        a, w_c, leg_rate, w_rel, cp.x, cp.y, cv.x, cv.y,
+                        a, s, co, w_c, leg_rate, w_rel, cp.x, cp.y, cv.x, cv.y,
                         fp.x, fp.y, fv.x, fv.y, th_c, tail,
                     )  # fmt: skip
                     q_cmd, limp, ut_cmd = L.q_cmd, L.limp, L.ut_cmd
@@ -618,11 +604,12 @@ class Simulation:
         return self.controller.step(inp)
 
     def _control_tick(
-        self, a, w_c, leg_rate, w_rel, cpx, cpy, cvx, cvy, fpx, fpy, fvx, fvy, th_c, tail
+        self, a, s, co, w_c, leg_rate, w_rel, cpx, cpy, cvx, cvy, fpx, fpy, fvx, fvy, th_c, tail
     ) -> None:
         """One firmware tick: sample the sensors from the bodies' state the physics loop read
-        (chassis angle ``a``, rates, chassis and foot positions and velocities, crank angle
-        ``th_c``, tail angle relative to the chassis ``tail``) and run the controller."""
+        (chassis angle ``a`` with its sine ``s`` and cosine ``co``, rates, chassis and foot
+        positions and velocities, crank angle ``th_c``, tail angle relative to the chassis
+        ``tail``) and run the controller."""
         p = self.params
         ctl = self.controller
         t = self._t
@@ -632,7 +619,7 @@ class Simulation:
         ax = (cvx - prev[0]) / h
         az = (cvy - prev[1]) / h + p.gravity
         self._prev_cv = (cvx, cvy)
-        s, co = math.sin(a), math.cos(a)  # a = -pitch; body x = (cos p, -sin p) = (co, s)
+        # a = -pitch; body x = (cos p, -sin p) = (co, s)
         L = self._loop
         rd = self.sensors.read(t, -w_c, ax * co + az * s, -ax * s + az * co, th_c, L.q, tail)
         mf = p.foot_mass
@@ -661,7 +648,8 @@ class Simulation:
             self._record_hop(t, a, fpx, fpy)
 
     def _record_hop(self, t: float, a: float, fpx: float, fpy: float) -> None:
-        """The hop record of the touchdown the controller just detected (foot at ``fp``)."""
+        """The hop record of the touchdown the controller just detected (foot at ``fpx``,
+        ``fpy``, m)."""
         p = self.params
         ctl = self.controller
         first = self._first_td

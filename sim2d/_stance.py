@@ -90,7 +90,7 @@ class StanceRunner:
         q_td = motor_angle_at_rest(p.leg, leg)
         self._probe.out.leg_motor_cmd = q_td + push
         sim.place(0.0, 0.0, pitch=pitch, leg_length=leg, vx=vx_td, vz=vz_td, motor_angle=q_td)
-        sim._q3_cmd = q_td + push  # the probe's command applies from the first physics step
+        sim._loop.q_cmd = q_td + push  # the probe's command applies from the first physics step
         dt = p.dt
         r = p.foot_radius
         foot = sim.robot.foot
@@ -100,7 +100,7 @@ class StanceRunner:
         started = False
         while sim.t - t0 < timeout_s:
             sim.step(dt)
-            touching = sim._contacts > 0
+            touching = sim._loop.contacts > 0
             if touching:
                 started = True
                 # rolling moves the toe centre by -r * (angle change); the rest is sliding

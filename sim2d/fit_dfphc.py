@@ -131,7 +131,7 @@ class FirmwareStanceRunner:
         started = False
         while sim.t - t0 < 0.4:
             sim.step(p.dt)
-            if sim._contacts > 0:
+            if sim._loop.contacts > 0:
                 started = True
                 slip = max(slip, abs((foot.position.x - x0) + r * (foot.angle - a0)))
             elif started:
