@@ -272,7 +272,16 @@ def test_a_60_s_demo_session_is_recorded_whole(session):
     hops = _assert_no_gaps(messages, "hopper/salto/hop")
     assert n_state >= 200 * SESSION_S * 0.95, counts  # the whole minute at 200 Hz
     assert hops >= 20, counts
-    assert counts["hopper/salto/cmd/velocity"] >= 20 * SESSION_S * 0.9, counts
+    # Every 20 Hz command sent while the recorder ran is in the log: the first (the publisher
+    # starts after the recorder), none missing, and as many as the overlap holds (the
+    # publisher's own start can take seconds on a loaded machine, and its last seconds may
+    # fall after the recorder's --duration: 929 of 1200 once at load 17).
+    cmds = [m for m in messages if m.key == "hopper/salto/cmd/velocity"]
+    n_cmd = _assert_no_gaps(messages, "hopper/salto/cmd/velocity")
+    assert cmds[0].data["seq"] == 1, cmds[0].data
+    overlap_s = min(messages[-1].log_time_ns - cmds[0].log_time_ns, SESSION_S * 1e9) / 1e9
+    assert overlap_s >= SESSION_S / 2, (overlap_s, counts)
+    assert n_cmd >= 20 * overlap_s * 0.9, (n_cmd, overlap_s, counts)
     assert counts["hopper/salto/cmd/mode"] == 1 and counts["hopper/salto/ack"] >= 1, counts
     info = read_info(session.whole)
     assert info is not None and "terrain" in info

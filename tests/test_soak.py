@@ -1,5 +1,5 @@
 """A two-minute soak of the demo (``hopper bench soak``): real `hopper sim` and `hopper station`
-processes, one headless Chromium driving by faked pad, sampled every 15 s.
+processes, one headless Chromium driving by faked pad, sampled every 10 s.
 
 Two minutes cannot show a slow leak, only a fast one. The bounds come from measured runs:
 
@@ -28,18 +28,21 @@ from benches.soak import SIM_RATE_HZ, bench_soak, growth
 
 CHROMIUM = "/usr/bin/chromium"
 WARMUP_S = 60.0
+SAMPLE_EVERY_S = 10.0
 SIM_MAX_MB_PER_MIN = 0.75
 """The simulator's RSS, measured flat (< 0.03 MB/min): a 200 Hz leak of 100 bytes exceeds it."""
 STATION_MAX_MB_PER_MIN = 6.0
 """The station's warm-up growth in the second minute, measured up to 4.2 MB/min on a loaded
 machine; its warm-up plus an unbounded queue of decoded states (+5.6 MB/min) exceeds it."""
-PAGE_HEAP_MAX_MB_PER_MIN = 4.0
+PAGE_HEAP_MAX_MB_PER_MIN = 6.5
 """The page's live JS heap after window.gc() has no trend over 10 minutes (23.2 MB at 1 min,
-23.6 MB at 10, `hopper bench soak --minutes 10`) but rises and falls by up to 2.9 MB over
-about three minutes, so the 60 s fit here reads the rising part as growth: +1.14 and
-+2.73 MB/min in two runs (one of them CI) at load 2-7. A page keeping each plot update
-(~14 KB at 10 Hz, ~8 MB/min) exceeds the bound; anything slower than ~4 MB/min (each 60 Hz
-input frame kept would be ~1 MB/min) only the 30-minute bench can tell from that swing."""
+23.6 MB at 10, `hopper bench soak --minutes 10`) but rises by about 2 MB over its first two
+to three minutes and swings by up to 2.9 MB over about three minutes later on, so the 60 s
+fit here reads part of that as growth: +1.14, +2.73 and +4.64 MB/min in three runs (two of
+them CI, the last at load 5-10), +0.6 MB/min at load 12-17 here. A page keeping each plot
+update (~14 KB at 10 Hz) exceeds the bound: a 14 KB array kept every 0.1 s in the page
+(8.4 MB/min) read +8.7 MB/min in this fit. Anything slower only the 30-minute bench tells
+from that swing."""
 
 
 def _mb_per_min(report: dict, series) -> float:
@@ -53,11 +56,11 @@ def _mb_per_min(report: dict, series) -> float:
 def test_two_minute_soak_grows_nothing_without_bound() -> None:
     if not Path(CHROMIUM).exists():
         pytest.fail(f"{CHROMIUM} not found: install Debian's chromium (apt-get install chromium)")
-    r = bench_soak(minutes=2.0, sample_every_s=15.0, warmup_s=WARMUP_S, chromium=CHROMIUM)
+    r = bench_soak(minutes=2.0, sample_every_s=SAMPLE_EVERY_S, warmup_s=WARMUP_S, chromium=CHROMIUM)
     load = (r["load_start"]["load_1min"], r["load_end"]["load_1min"])
     assert r["ended"] == "completed", (r["ended"], r["exit_codes"])
     samples = r["samples"]
-    assert len(samples) >= 8
+    assert len(samples) >= 11
 
     totals = r["totals"]
     # States go with Zenoh's congestion control "drop", by design: a slow subscriber never
@@ -73,9 +76,9 @@ def test_two_minute_soak_grows_nothing_without_bound() -> None:
     # The robot side keeps its rate and the pad really drives it, all along.
     rates = [s["state_hz"] for s in samples]
     assert sum(rates) / len(rates) == pytest.approx(SIM_RATE_HZ, rel=0.05), (rates, load)
-    # every sample flowing; a dip of one 15 s sample is the machine (a CI run at load 7.7-10:
-    # 159 Hz once, the rest 190-200 Hz), and the rate is the bench's to judge (200.0 Hz in
-    # every minute of a 30-minute run on a quiet machine, docs/benchmarks.md)
+    # every sample flowing; a dip of one sample is the machine (a CI run at load 7.7-10, in
+    # 15 s samples: 159 Hz once, the rest 190-200 Hz), and the rate is the bench's to judge
+    # (200.0 Hz in every minute of a 30-minute run on a quiet machine, docs/benchmarks.md)
     assert min(rates) > 0.5 * SIM_RATE_HZ, (rates, load)
     assert all(s["cmd_hz"] > 5.0 for s in samples), [s["cmd_hz"] for s in samples]
     assert totals["moving_commands"] > 0
@@ -87,6 +90,7 @@ def test_two_minute_soak_grows_nothing_without_bound() -> None:
     heap = _mb_per_min(r, lambda s: s["page"]["js_heap_mb"])
     assert sim < SIM_MAX_MB_PER_MIN, (sim, load)
     assert station < STATION_MAX_MB_PER_MIN, (station, load)
-    assert heap < PAGE_HEAP_MAX_MB_PER_MIN, (heap, load)
+    heaps = [(s["t_s"], round(s["page"]["js_heap_mb"], 2)) for s in samples]
+    assert heap < PAGE_HEAP_MAX_MB_PER_MIN, (heap, load, heaps)
     late = [s["page"]["dom_nodes"] for s in samples if s["t_s"] >= WARMUP_S]
     assert max(late) - min(late) <= 50, late  # no DOM element added per message
