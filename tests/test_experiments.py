@@ -54,6 +54,28 @@ def test_random_walk_dfphc_beats_raibert():
     assert raibert["vz_err_std_mps"] >= 0.15
 
 
+def test_the_sweeps_early_stop_never_drops_a_walk_that_could_still_win():
+    # the Raibert sweep stops a walk once its bound passes the best score so far, so the
+    # bound must never exceed the score the walk would end with, whatever comes next
+    import numpy as np
+
+    from sim2d.experiments.random_walk import SWEEP_FOOTHOLDS, sweep_score, sweep_score_bound
+
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        n = int(rng.integers(1, SWEEP_FOOTHOLDS + 1))
+        errors = rng.normal(rng.normal(0, 0.3), rng.uniform(0.01, 1.0), n)
+        errors[rng.random(n) < 0.1] += rng.normal(0, 3.0)  # the odd wild foothold
+        falls = int(rng.integers(0, 3))
+        final = sweep_score(errors, falls)
+        for k in range(n + 1):
+            assert sweep_score_bound(errors[:k], min(falls, k)) <= final + 1e-12
+    # and it is tight enough to stop: a walk three times as wide as a 0.3 m best stops
+    # within 12 of its 30 footholds
+    wide = rng.normal(0, 0.9, SWEEP_FOOTHOLDS)
+    assert sweep_score_bound(wide[:12], 0) > 0.3
+
+
 @pytest.mark.timeout(900)  # two sweeps of 10 walks one at a time: ~200 s on a quiet machine
 def test_random_walk_own_share_on_every_seed():
     # issue 17's criterion on each of seeds 0-9 (docs/experiments.md, "Random walk"): the

@@ -116,12 +116,22 @@ class FootholdRun:
     vz_liftoff: list[float] = field(default_factory=list)
     records: list = field(default_factory=list)
     """Every hop record (``sim2d.HopRecord``) of the run, in order, targeted or not."""
+    gave_up: bool = False
+    """The caller's ``give_up`` ended the run before the list did."""
 
 
-def follow_footholds(sim, targets, *, timeout_s: float = 600.0, max_falls: int = 10) -> FootholdRun:
+def follow_footholds(
+    sim,
+    targets,
+    *,
+    timeout_s: float = 600.0,
+    max_falls: int = 10,
+    give_up: Callable[[list, int], bool] | None = None,
+) -> FootholdRun:
     """Send ``targets`` (robot_link.onboard.Target) and hop until every one was aimed at and
     landed on. A fall costs a reset at the robot's position and the rest of the list; after
-    ``max_falls`` falls the run stops."""
+    ``max_falls`` falls the run stops, and so it does once ``give_up(touchdowns, falls)``
+    says so (asked after each hop and fall)."""
     ctl = sim.controller
     ctl.set_footholds(list(targets))
     sim.pop_hop_records()
@@ -141,10 +151,14 @@ def follow_footholds(sim, targets, *, timeout_s: float = 600.0, max_falls: int =
                 touchdowns.append((r.target_x, r.target_z, r.foot_x, r.foot_z))
                 vz_lo.append(r.vz_liftoff)
                 remaining -= 1
+                if give_up is not None and give_up(touchdowns, falls):
+                    return FootholdRun(touchdowns, falls, hops, vz_lo, records, gave_up=True)
         if sim.fallen:
             falls += 1
             if falls >= max_falls:
                 break
+            if give_up is not None and give_up(touchdowns, falls):
+                return FootholdRun(touchdowns, falls, hops, vz_lo, records, gave_up=True)
             rest = list(ctl.brain.queue)
             x = sim.truth().x
             sim.reset(x=x)

@@ -38,8 +38,11 @@ __all__ = [
     "floor_check",
     "noise_costs",
     "noise_floor",
+    "raibert_sweep",
     "random_walk_targets",
     "run",
+    "sweep_score",
+    "sweep_score_bound",
     "walk_errors",
     "walk_errors_vz",
     "walk_run",
@@ -51,6 +54,9 @@ ESTIMATION = "mocap"
 RAIBERT_SWEEP = (0.0, 0.004, 0.006, 0.007, 0.008, 0.009, 0.01, 0.011, 0.012, 0.013, 0.014)
 RAIBERT_SWEEP += (0.015, 0.016, 0.017, 0.018, 0.02, 0.03, 0.04)
 """Raibert gains K tried, s (1 ms steps around the optimum, 0.009-0.013 s on this robot)."""
+RAIBERT_SWEEP_FIRST = 0.017
+"""The gain the sweep tries first (then its neighbours in the table, outward), s: the middle
+of the optimum's range, so that the walks of gains far from it can stop early."""
 OWN_SHARE_MAX_M = 0.03
 """Issue 17: the DFPHC's own share of the foot error, ``sqrt(std_m^2 - noise_floor_m^2)``, m."""
 SWEEP_FOOTHOLDS = 30
@@ -222,10 +228,18 @@ def walk_errors(controller: str, n: int, seed: int, noise_deg: float, raibert_k=
 
 
 def walk_run(
-    controller: str, n: int, seed: int, noise_deg: float, raibert_k=None, *, zeroed=False, **stack
+    controller: str,
+    n: int,
+    seed: int,
+    noise_deg: float,
+    raibert_k=None,
+    *,
+    zeroed=False,
+    give_up=None,
+    **stack,
 ):
     """Run one walk; returns its :class:`FootholdRun`. ZEROED: the injected errors' draws are
-    taken but zeroed (:class:`_ZeroDraws`)."""
+    taken but zeroed (:class:`_ZeroDraws`); GIVE_UP: :func:`follow_footholds`'."""
     sim = make_sim(
         controller=controller,
         seed=seed,
@@ -236,7 +250,7 @@ def walk_run(
     if zeroed:
         sim.controller._rng = _ZeroDraws(sim.controller._rng)
     sim.run(hops=3)
-    return follow_footholds(sim, random_walk_targets(n, seed))
+    return follow_footholds(sim, random_walk_targets(n, seed), give_up=give_up)
 
 
 def walk_errors_vz(controller: str, n: int, seed: int, noise_deg: float, raibert_k=None, **stack):
@@ -253,25 +267,68 @@ def walk_errors_vz(controller: str, n: int, seed: int, noise_deg: float, raibert
     return errors, run.falls, run.hops, vz_err, run
 
 
+def sweep_score(errors, falls: int) -> float:
+    """A sweep walk's score: its foot error std (m) plus 0.5 m per fall (inf with no
+    touchdown)."""
+    return float(np.std(errors)) + 0.5 * falls if len(errors) else math.inf
+
+
+def sweep_score_bound(errors, falls: int, n: int = SWEEP_FOOTHOLDS) -> float:
+    """A lower bound on the final :func:`sweep_score` of a walk of at most ``n`` touchdowns
+    that has ERRORS and FALLS so far: the squared deviations of a subset from its own mean
+    sum to no more than the whole set's from the whole mean, so the final std is at least
+    ``sqrt(sum((e - mean(e))^2) / n)``; and falls only add."""
+    if not len(errors):
+        return 0.5 * falls
+    e = np.asarray(errors)
+    return math.sqrt(float(np.sum((e - e.mean()) ** 2)) / n) + 0.5 * falls
+
+
+def raibert_sweep(seed: int, noise_deg: float, **stack) -> float:
+    """The Raibert gain K (s) of :data:`RAIBERT_SWEEP` with the smallest
+    :func:`sweep_score` on the sweep's walk (seed + 7919), the first in the table's order
+    on a tie. The candidates run from the middle of the table out, and a walk stops as soon
+    as :func:`sweep_score_bound` shows it cannot beat the best so far: the same K as
+    running every walk whole, in about half the time."""
+    mid = RAIBERT_SWEEP.index(RAIBERT_SWEEP_FIRST)
+    order = sorted(range(len(RAIBERT_SWEEP)), key=lambda i: (abs(i - mid), i))
+    best_score, best_i = math.inf, None
+
+    def cannot_win(touchdowns, falls) -> bool:
+        errors = [fx - tx for tx, _, fx, _ in touchdowns]
+        return sweep_score_bound(errors, falls) > best_score
+
+    for i in order:
+        cand = RAIBERT_SWEEP[i]
+        walk = walk_run(
+            "raibert", SWEEP_FOOTHOLDS, seed + 7919, noise_deg, cand, give_up=cannot_win, **stack
+        )
+        errors = np.array([fx - tx for tx, _, fx, _ in walk.touchdowns])
+        if walk.gave_up:
+            print(
+                f"raibert K={cand:.3f} s: stopped after {len(errors)} footholds and "
+                f"{walk.falls} falls, cannot beat K={RAIBERT_SWEEP[best_i]:.3f} s",
+                file=sys.stderr,
+                flush=True,
+            )
+            continue
+        score = sweep_score(errors, walk.falls)
+        print(
+            f"raibert K={cand:.3f} s: std {np.std(errors):.3f} m, falls {walk.falls}",
+            file=sys.stderr,
+            flush=True,
+        )
+        if score < best_score or (score == best_score and i < best_i):
+            best_score, best_i = score, i
+    return RAIBERT_SWEEP[best_i]
+
+
 def run(args: argparse.Namespace) -> dict:
     out = {"experiment": "random-walk", "controller": args.controller, "seed": args.seed}
     k = None
     stack = stack_options(args, ESTIMATION)
     if args.controller == "raibert":
-        best = None
-        for cand in RAIBERT_SWEEP:
-            e, falls, _ = walk_errors(
-                "raibert", SWEEP_FOOTHOLDS, args.seed + 7919, args.angle_noise_deg, cand, **stack
-            )
-            score = float(np.std(e)) + 0.5 * falls if len(e) else math.inf
-            print(
-                f"raibert K={cand:.3f} s: std {np.std(e):.3f} m, falls {falls}",
-                file=sys.stderr,
-                flush=True,
-            )
-            if best is None or score < best[0]:
-                best = (score, cand)
-        k = best[1]
+        k = raibert_sweep(args.seed, args.angle_noise_deg, **stack)
         out["raibert_k"] = k
     errors, falls, hops, vz_err, walk = walk_errors_vz(
         args.controller, args.footholds, args.seed, args.angle_noise_deg, k, **stack
