@@ -12,7 +12,7 @@ Two minutes cannot show a slow leak, only a fast one. The bounds come from measu
 
 A decoded RobotState kept per message costs ~470 bytes: an unbounded queue of them grows
 +5.6 MB/min at 200 Hz; one of the raw 62-byte payloads +1.1 MB/min. So the sim's bound
-catches a per-message leak of 100 bytes or more, the page's one of ~350 bytes per state
+catches a per-message leak of 100 bytes or more, the page's one of ~540 bytes per state
 (or of every plot update), but the station's only catches
 one as big as a decoded state, and only just (its warm-up is too close): a slower station leak
 needs the 30-minute soak (``hopper bench soak``). Per-hop leaks (1.5 Hz) need it too.
