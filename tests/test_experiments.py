@@ -22,9 +22,28 @@ def _experiment(*args: str) -> dict:
     return json.loads(result.stdout.splitlines()[-1])
 
 
-def test_random_walk_dfphc_beats_raibert():
-    dfphc = _experiment("random-walk")
-    raibert = _experiment("random-walk", "--controller", "raibert")
+@pytest.fixture(scope="module")
+def random_walks() -> dict[str, dict]:
+    """``hopper experiment random-walk`` over seeds 0-9, DFPHC and Raibert: two sweeps of 10
+    walks one at a time (~100 s on a quiet machine, 200 s beside the browser tests)."""
+    return {
+        "dfphc": _experiment("random-walk", "--seeds", "0-9", "--jobs", JOBS),
+        "raibert": _experiment(
+            "random-walk", "--controller", "raibert", "--seeds", "0-9", "--jobs", JOBS
+        ),
+    }
+
+
+def _seed(walks: dict, seed: int) -> dict:
+    (walk,) = [w for w in walks["per_seed"] if w["seed"] == seed]
+    return walk
+
+
+@pytest.mark.timeout(900)
+def test_random_walk_dfphc_beats_raibert(random_walks):
+    # seed 0's walks, as `hopper experiment random-walk [--controller raibert]` runs them
+    dfphc = _seed(random_walks["dfphc"], 0)
+    raibert = _seed(random_walks["raibert"], 0)
     assert dfphc["sensors"] == raibert["sensors"] == "realistic"
     assert dfphc["estimation"] == "mocap"  # chapter 2's setup
     assert dfphc["footholds"] == 95 and dfphc["falls"] == 0
@@ -76,20 +95,18 @@ def test_the_sweeps_early_stop_never_drops_a_walk_that_could_still_win():
     assert sweep_score_bound(wide[:12], 0) > 0.3
 
 
-@pytest.mark.timeout(900)  # two sweeps of 10 walks one at a time: ~200 s on a quiet machine
-def test_random_walk_own_share_on_every_seed():
+@pytest.mark.timeout(900)
+def test_random_walk_own_share_on_every_seed(random_walks):
     # issue 17's criterion on each of seeds 0-9 (docs/experiments.md, "Random walk"): the
     # DFPHC's own share within 3 cm of the injected noise's cost (largest 0.027 m, seed 5),
     # and the Raibert baseline's median std at least 3 times the DFPHC's (4.4 times)
-    dfphc = _experiment("random-walk", "--seeds", "0-9", "--jobs", JOBS)
+    dfphc = random_walks["dfphc"]
     assert dfphc["sensors"] == "realistic" and dfphc["estimation"] == "mocap"
     assert dfphc["summary"]["own_share_met"] == {"true": 10, "of": 10}
     for walk in dfphc["per_seed"]:
         assert walk["falls"] == 0, walk["seed"]
         assert walk["std_m"] <= math.sqrt(walk["noise_floor_m"] ** 2 + 0.03**2), walk["seed"]
-    raibert = _experiment(
-        "random-walk", "--controller", "raibert", "--seeds", "0-9", "--jobs", JOBS
-    )
+    raibert = random_walks["raibert"]
     assert raibert["summary"]["std_m"]["median"] >= 3.0 * dfphc["summary"]["std_m"]["median"]
 
 
