@@ -120,6 +120,12 @@ class FootholdRun:
     """The caller's ``give_up`` ended the run before the list did."""
 
 
+def foot_errors_x(touchdowns) -> list[float]:
+    """The horizontal foot errors, foot x minus target x (m), of
+    :attr:`FootholdRun.touchdowns` (or of the list a ``give_up`` is handed so far)."""
+    return [fx - tx for tx, _, fx, _ in touchdowns]
+
+
 def follow_footholds(
     sim,
     targets,

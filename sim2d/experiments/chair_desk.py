@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import follow_footholds, make_sim, stack_options
+from ._common import follow_footholds, foot_errors_x, make_sim, stack_options
 
 __all__ = ["add_arguments", "chair_desk_targets", "run"]
 
@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> dict:
     sim.run(hops=3)
     targets = chair_desk_targets()
     result = follow_footholds(sim, targets)
-    errors = [fx - tx for tx, _, fx, _ in result.touchdowns]
+    errors = foot_errors_x(result.touchdowns)
     on_surface = [abs(fz - tz) < 0.02 for _, tz, _, fz in result.touchdowns]
     success = result.falls == 0 and len(result.touchdowns) == len(targets) and all(on_surface)
     return {

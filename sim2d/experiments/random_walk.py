@@ -31,7 +31,7 @@ import sys
 
 import numpy as np
 
-from ._common import follow_footholds, make_sim, stack_options
+from ._common import follow_footholds, foot_errors_x, make_sim, stack_options
 
 __all__ = [
     "add_arguments",
@@ -43,7 +43,6 @@ __all__ = [
     "run",
     "sweep_score",
     "sweep_score_bound",
-    "walk_errors",
     "walk_errors_vz",
     "walk_run",
 ]
@@ -220,13 +219,6 @@ def floor_check(run_a, run_b) -> dict:
     }
 
 
-def walk_errors(controller: str, n: int, seed: int, noise_deg: float, raibert_k=None, **stack):
-    """Run one walk; returns (errors in m, falls, hops). STACK: :func:`make_sim`'s
-    ``estimation`` and ``estimator``."""
-    errors, falls, hops, _, _ = walk_errors_vz(controller, n, seed, noise_deg, raibert_k, **stack)
-    return errors, falls, hops
-
-
 def walk_run(
     controller: str,
     n: int,
@@ -259,7 +251,7 @@ def walk_errors_vz(controller: str, n: int, seed: int, noise_deg: float, raibert
     after a reset, and the walk's :class:`FootholdRun`)."""
     run = walk_run(controller, n, seed, noise_deg, raibert_k, **stack)
     targets = random_walk_targets(n, seed)
-    errors = np.array([fx - tx for tx, _, fx, _ in run.touchdowns])
+    errors = np.array(foot_errors_x(run.touchdowns))
     vz_of = {t.x: t.vz for t in targets}  # flat ground: v_tz is the foothold's vz
     vz_err = np.array(
         [vz - vz_of[tx] for (tx, _, _, _), vz in zip(run.touchdowns, run.vz_liftoff, strict=True)]
@@ -289,21 +281,20 @@ def raibert_sweep(seed: int, noise_deg: float, **stack) -> float:
     :func:`sweep_score` on the sweep's walk (seed + 7919), the first in the table's order
     on a tie. The candidates run from the middle of the table out, and a walk stops as soon
     as :func:`sweep_score_bound` shows it cannot beat the best so far: the same K as
-    running every walk whole, in about half the time."""
+    running every walk whole (a whole seed-0 run: 6.7 s instead of 9.5)."""
     mid = RAIBERT_SWEEP.index(RAIBERT_SWEEP_FIRST)
     order = sorted(range(len(RAIBERT_SWEEP)), key=lambda i: (abs(i - mid), i))
     best_score, best_i = math.inf, None
 
     def cannot_win(touchdowns, falls) -> bool:
-        errors = [fx - tx for tx, _, fx, _ in touchdowns]
-        return sweep_score_bound(errors, falls) > best_score
+        return sweep_score_bound(foot_errors_x(touchdowns), falls) > best_score
 
     for i in order:
         cand = RAIBERT_SWEEP[i]
         walk = walk_run(
             "raibert", SWEEP_FOOTHOLDS, seed + 7919, noise_deg, cand, give_up=cannot_win, **stack
         )
-        errors = np.array([fx - tx for tx, _, fx, _ in walk.touchdowns])
+        errors = np.array(foot_errors_x(walk.touchdowns))
         if walk.gave_up:
             print(
                 f"raibert K={cand:.3f} s: stopped after {len(errors)} footholds and "
