@@ -113,11 +113,18 @@ def test_random_walk_own_share_on_every_seed(random_walks):
 @pytest.mark.parametrize("shove", [True, False])
 def test_pitch_disturbance_needs_shove(shove):
     if shove:  # our estimator on realistic sensors; thesis: 10 jumps, < 2 m
-        res = _experiment("pitch-disturbance")
-        assert res["recovered"] and res["jumps_to_recover"] <= 6
-        # < 1 m is the median over seeds 0-9 (0.86 m; docs/experiments.md), seed 0: 0.95 m
-        assert res["max_excursion_m"] < 2.0 and not res["fell"]
-        assert abs(res["error_after_mean_deg"]) < 0.5  # the 5 degrees are gone
+        # issue 17, over seeds 0-9: the median recovery within 6 jumps and under 1 m of
+        # excursion (3 jumps and 0.90 m measured; docs/experiments.md)
+        seeds = _experiment("pitch-disturbance", "--seeds", "0-9", "--jobs", JOBS)
+        assert seeds["sensors"] == "realistic" and seeds["estimation"] == "onboard"
+        assert seeds["estimator"] == "ours"
+        for res in seeds["per_seed"]:
+            assert res["recovered"] and res["jumps_to_recover"] <= 6, res["seed"]
+            assert res["max_excursion_m"] < 2.0 and not res["fell"], res["seed"]
+            assert abs(res["error_after_mean_deg"]) < 0.5, res["seed"]  # the 5 degrees are gone
+        summary = seeds["summary"]
+        assert summary["jumps_to_recover"]["median"] <= 6
+        assert summary["max_excursion_m"]["median"] < 1.0
     else:  # gyro integration alone: the robot runs away (thesis: into a wall), and only the
         # realistic gyro's own drift moves the error, a random walk (each landing shock leaves
         # ~0.4 degree) that brings it back within 1 degree tens of jumps later on some seeds
@@ -131,11 +138,25 @@ def test_pitch_disturbance_needs_shove(shove):
         assert seeds["summary"]["max_excursion_m"]["median"] > 2.0
 
 
+@pytest.mark.timeout(900)
 def test_dead_reckoning_200_s_onboard():
-    res = _experiment("dead-reckoning")
-    assert res["duration_s"] >= 199.9 and not res["fell"]
-    assert res["drift_m"] < 1.0
-    assert res["hops"] > 250
+    # issue 17 over seeds 0-9, realistic sensors, onboard estimation only: ours within its
+    # bars (0.57 degrees and 0.46 m measured), and the thesis' estimator where the sensor
+    # model was calibrated, on Fig. 3.7's 1.1 degrees +- 30 % and 0.5-2 m (0.88 and 1.13 m)
+    seeds = ("--seeds", "0-9", "--jobs", JOBS)
+    ours = _experiment("dead-reckoning", *seeds)
+    thesis = _experiment("dead-reckoning", "--estimator", "thesis", *seeds)
+    for run in (ours, thesis):
+        assert run["sensors"] == "realistic" and run["estimation"] == "onboard"
+        for res in run["per_seed"]:
+            assert res["duration_s"] >= 199.9 and not res["fell"], res["seed"]
+            assert res["hops"] > 250, res["seed"]
+    assert _seed(ours, 0)["drift_m"] < 1.0
+    assert ours["summary"]["pitch_err_std_deg"]["median"] <= 0.8
+    assert ours["summary"]["drift_m"]["median"] <= 1.0
+    assert thesis["estimator"] == "thesis"
+    assert 0.77 <= thesis["summary"]["pitch_err_std_deg"]["median"] <= 1.43
+    assert 0.5 <= thesis["summary"]["drift_m"]["median"] <= 2.0
 
 
 def test_chair_desk_succeeds_on_most_seeds():
