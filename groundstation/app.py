@@ -87,6 +87,9 @@ class GroundStation:
         self._taking: set[int] = set()
         """Browsers that asked to take control (told "You have control" when it comes)."""
         self._roles: dict[int, tuple[bool, str | None]] = {}
+        # each browser's "control taken" / "lease lost" notice: it stays until dismissed or
+        # until that browser pilots again, so a look away from the page cannot miss it
+        self._loss_notices: dict[int, viser.NotificationHandle] = {}
         """What each panel was last told: pilot or not, and who pilots."""
         self.driver = Driver(
             self.link, self.lease, send_mode=self.send_mode, on_action=self._after_action
@@ -158,6 +161,7 @@ class GroundStation:
         self.lease.forget(client.client_id)  # releases its lease, if it holds it
         self._taking.discard(client.client_id)
         self._roles.pop(client.client_id, None)
+        self._loss_notices.pop(client.client_id, None)
 
     def _set_role(self, panel: ClientPanel, is_pilot: bool, pilot: str | None) -> None:
         self._roles[panel.id] = (is_pilot, pilot)
@@ -185,9 +189,12 @@ class GroundStation:
                     "Lease lost",
                     f"{why[0].upper() + why[1:]}: this page is now view only.",
                 )
-            panels[old].client.add_notification(
-                title, body, color="orange", auto_close_seconds=10.0
+            self._drop_loss_notice(old)
+            self._loss_notices[old] = panels[old].client.add_notification(
+                title, body, color="orange"
             )
+        if new is not None:
+            self._drop_loss_notice(new)  # pilots again: the old loss is no longer true
         if new is not None and new in panels and new in self._taking:
             self._taking.discard(new)
             panels[new].client.add_notification(
@@ -214,6 +221,11 @@ class GroundStation:
             self._mode_requests.pop(next(iter(self._mode_requests)))
             self._mode_senders.pop(next(iter(self._mode_senders)))
         return cmd
+
+    def _drop_loss_notice(self, client_id: int) -> None:
+        notice = self._loss_notices.pop(client_id, None)
+        if notice is not None:  # a notice the user closed already: removing it is a no-op
+            notice.remove()
 
     def _notify(self, client_id: int, title: str, body: str) -> None:
         with self._panels_lock:

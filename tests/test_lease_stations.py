@@ -119,8 +119,13 @@ def test_two_stations_and_pub_share_the_robots_lease(rig, browser):  # noqa: F81
                     re.compile(rf"View only: the pilot is pub@\S+ pid {pub.pid}")
                 ).first.wait_for(timeout=20_000)
             assert pilots() == 0
+            # still told who took it (the notice stays) until it pilots again
+            assert a.get_by_text(re.compile(rf"Control taken by {name_b}")).count() == 1
             a.get_by_role("button", name="Take control").click()
             a.get_by_text("You are the pilot").wait_for(timeout=20_000)
+            a.get_by_text(re.compile(rf"Control taken by {name_b}")).wait_for(
+                state="hidden", timeout=20_000
+            )
             _, err = pub.communicate(timeout=20)
             assert pub.returncode == 4, err
             assert re.search(rf"hopper pub: error: control taken by {name_a}", err), err
