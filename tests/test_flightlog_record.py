@@ -118,6 +118,7 @@ class Session:
     limited_rc: int
     limited_err: str
     demo_log: Path | None
+    demo_err: str
     stations: dict[str, Station]
 
 
@@ -229,6 +230,7 @@ def session(tmp_path_factory) -> Session:
             _stop(st.proc)
         _, whole_err = rec.communicate(timeout=30)
         stop_process_tree(demo.proc)  # the demo's station finishes its own log
+        demo_err = demo.proc.stderr.read()
         demo_logs = sorted(demo_dir.glob("salto-*.mcap"))
         return Session(
             tmp=tmp,
@@ -241,6 +243,7 @@ def session(tmp_path_factory) -> Session:
             limited_rc=small.returncode,
             limited_err=limited_err,
             demo_log=demo_logs[0] if demo_logs else None,
+            demo_err=demo_err,
             stations=stations,
         )
     finally:
@@ -254,10 +257,17 @@ def session(tmp_path_factory) -> Session:
 # --------------------------------------------------------------------------- slow: the session
 
 
-def _assert_no_gaps(messages, key: str) -> int:
+def _assert_no_gaps(messages, key: str, *, also_in: Path | None = None) -> int:
+    """The seqs on KEY run without a gap; a failure says where, and whether the missing
+    messages are in the log ALSO_IN (the demo station's own: if they are, the robot sent
+    them and only this recorder's link lost them)."""
     seqs = [m.data["seq"] for m in messages if m.key == key]
     assert seqs, f"nothing on {key}"
     gaps = [(a, b) for a, b in zip(seqs, seqs[1:], strict=False) if b != a + 1]
+    if gaps and also_in is not None:
+        missing = {n for a, b in gaps for n in range(a + 1, b)}
+        there = {m.data["seq"] for m in read_log(also_in) if m.key == key} & missing
+        gaps.insert(0, f"first seq {seqs[0]}; {len(there)} of {len(missing)} in {also_in.name}")
     assert not gaps, f"{key}: seq gaps {gaps[:5]}"
     return len(seqs)
 
@@ -267,9 +277,11 @@ def test_a_60_s_demo_session_is_recorded_whole(session):
     assert is_complete(session.whole)
     messages = list(read_log(session.whole))
     counts = collections.Counter(m.key for m in messages)
-    n_state = _assert_no_gaps(messages, "hopper/salto/state")
-    _assert_no_gaps(messages, "hopper/salto/truth")
-    hops = _assert_no_gaps(messages, "hopper/salto/hop")
+    assert "could not publish" not in session.demo_err, session.demo_err  # the robot sent all
+    demo_log = session.demo_log
+    n_state = _assert_no_gaps(messages, "hopper/salto/state", also_in=demo_log)
+    _assert_no_gaps(messages, "hopper/salto/truth", also_in=demo_log)
+    hops = _assert_no_gaps(messages, "hopper/salto/hop", also_in=demo_log)
     assert n_state >= 200 * SESSION_S * 0.95, counts  # the whole minute at 200 Hz
     assert hops >= 20, counts
     # Every 20 Hz command sent while the recorder ran is in the log: the first (the publisher
