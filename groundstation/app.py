@@ -87,10 +87,10 @@ class GroundStation:
         self._taking: set[int] = set()
         """Browsers that asked to take control (told "You have control" when it comes)."""
         self._roles: dict[int, tuple[bool, str | None]] = {}
-        # each browser's "control taken" / "lease lost" notice: it stays until dismissed or
-        # until that browser pilots again, so a look away from the page cannot miss it
-        self._loss_notices: dict[int, viser.NotificationHandle] = {}
         """What each panel was last told: pilot or not, and who pilots."""
+        self._loss_notices: dict[int, viser.NotificationHandle] = {}
+        """Each browser's "Control taken" / "Lease lost" notice: it stays until closed or
+        until that browser pilots again, so a look away from the page cannot miss it."""
         self.driver = Driver(
             self.link, self.lease, send_mode=self.send_mode, on_action=self._after_action
         )
