@@ -264,11 +264,11 @@ setting up the routes to the new subscriber (and to the recorders joining beside
 cause was not found; docs/architecture.md says so."""
 
 
-def _assert_no_gaps(messages, key: str, *, also_in: Path | None = None) -> int:
-    """The seqs on KEY run without a gap from the recording's first second on; a failure
+def _assert_no_gaps(messages, key: str, *, settle_ns: int = 0, also_in: Path | None = None) -> int:
+    """The seqs on KEY run without a gap from SETTLE_NS into the recording on; a failure
     says where, and whether the missing messages are in the log ALSO_IN (the demo station's
     own: if they are, the robot sent them and only this recorder's link lost them)."""
-    settled = messages[0].log_time_ns + SETTLE_NS
+    settled = messages[0].log_time_ns + settle_ns
     seqs = [m.data["seq"] for m in messages if m.key == key and m.log_time_ns >= settled]
     assert seqs, f"nothing on {key}"
     gaps = [(a, b) for a, b in zip(seqs, seqs[1:], strict=False) if b != a + 1]
@@ -287,9 +287,10 @@ def test_a_60_s_demo_session_is_recorded_whole(session):
     counts = collections.Counter(m.key for m in messages)
     assert "could not publish" not in session.demo_err, session.demo_err  # the robot sent all
     demo_log = session.demo_log
-    n_state = _assert_no_gaps(messages, "hopper/salto/state", also_in=demo_log)
-    _assert_no_gaps(messages, "hopper/salto/truth", also_in=demo_log)
-    hops = _assert_no_gaps(messages, "hopper/salto/hop", also_in=demo_log)
+    robot = {"settle_ns": SETTLE_NS, "also_in": demo_log}  # the robot's streams
+    n_state = _assert_no_gaps(messages, "hopper/salto/state", **robot)
+    _assert_no_gaps(messages, "hopper/salto/truth", **robot)
+    hops = _assert_no_gaps(messages, "hopper/salto/hop", **robot)
     assert n_state >= 200 * SESSION_S * 0.95, counts  # the whole minute at 200 Hz
     assert hops >= 20, counts
     # Every 20 Hz command sent while the recorder ran is in the log: the first (the publisher
@@ -357,7 +358,7 @@ def test_a_sigkilled_recorder_reads_back_up_to_its_last_second(session):
     last_ns = max(m.log_time_ns for m in messages)
     lost_s = (session.kill_ns - last_ns) / 1e9
     assert 0 <= lost_s < 1.5, f"{lost_s:.2f} s before the kill is missing"
-    _assert_no_gaps(messages, "hopper/salto/state")
+    _assert_no_gaps(messages, "hopper/salto/state", settle_ns=SETTLE_NS)
     assert read_info(session.killed) is not None
     assert read_metadata(session.killed)["hopper"]["recorder"] == "hopper record"
 
