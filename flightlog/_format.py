@@ -253,8 +253,18 @@ class LogWriter:
         self._chunk_first_ns = None
         self.flushed_messages = self.messages
 
-    def finish(self, *, end_ns: int, dropped: int = 0, errors: str = "") -> None:
-        """Write the end metadata, indexes and summary: a complete file. Does not close."""
+    def finish(
+        self,
+        *,
+        end_ns: int,
+        dropped: int = 0,
+        lost: dict[str, int] | None = None,
+        errors: str = "",
+    ) -> None:
+        """Write the end metadata, indexes and summary: a complete file. Does not close.
+        ``lost``: messages that never reached the recorder, per key (``lost`` is their sum,
+        ``lost_by_key`` the JSON object)."""
+        lost = lost or {}
         self._writer.flush()
         self._writer.add_metadata(
             END_METADATA_NAME,
@@ -262,6 +272,8 @@ class LogWriter:
                 "end_time": iso_utc(end_ns),
                 "messages": str(self.messages),
                 "dropped": str(dropped),
+                "lost": str(sum(lost.values())),
+                "lost_by_key": json.dumps(lost, sort_keys=True),
                 "errors": errors,
             },
         )

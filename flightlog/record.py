@@ -38,6 +38,7 @@ from flightlog._format import (
     read_log,
     read_metadata,
 )
+from flightlog._seq_gaps import Gap, SeqGaps
 from robot_link import (
     DecodeError,
     MessageError,
@@ -99,11 +100,13 @@ class RecordStatus:
 
     ``file``: the log's path; ``bytes_written``: bytes pushed to the file (B);
     ``messages_written``: messages in it (the info included; those of the chunk still open, up
-    to a second's worth, are not counted yet); ``dropped``: messages lost to
-    a full queue; ``bad``: payloads that did not decode; ``last_error``: the latest problem
-    (None while all is well); ``writing``: still recording (False after a write or open
-    error, or once closed); ``info``: the robot's description is in the log; ``failed``: the
-    recording ended on an error (open or write); ``problem``: that error in a few words, for
+    to a second's worth, are not counted yet); ``dropped``: messages lost to a full queue;
+    ``lost``: messages the robot side numbered that never reached the recorder (jumps of their
+    ``seq``: ``flightlog._seq_gaps``); ``bad``: payloads that did not decode; ``last_error``:
+    the latest problem (None while all is well); ``writing``: still recording (False after a
+    write or open error, or once closed); ``info``: the robot's description is in the log;
+    ``failed``: the recording ended on an error (open or write); ``problem``: that error in a
+    few words, for
     the HUD (``stopped: disk full (ENOSPC)``).
     """
 
@@ -111,6 +114,7 @@ class RecordStatus:
     bytes_written: int = 0
     messages_written: int = 0
     dropped: int = 0
+    lost: int = 0
     bad: int = 0
     last_error: str | None = None
     writing: bool = True
@@ -127,6 +131,8 @@ class RecordStatus:
         """One line: ``logs/salto-....mcap: 1234 messages, 1.2 MB, 0 dropped`` (the problem
         itself is said once, when it happens)."""
         line = f"{self.file}: {self.messages_written} messages, {self.size}, {self.dropped} dropped"
+        if self.lost:
+            line += f", {self.lost} never arrived"
         if self.bad:
             line += f", {self.bad} undecodable"
         if self.failed:
@@ -189,6 +195,9 @@ class Recorder:
         """Zenoh samples that arrived (the dropped ones included)."""
         self._last_drop = -1e9
         self._bad_keys: set[str] = set()
+        self._gaps = SeqGaps()
+        self._new_gaps: list[Gap] = []  # the first gap of each key, for the writer to say
+        self._gap_keys: set[str] = set()
         self._types: dict[str, type | None] = {}
         self._file: IO[bytes] | None = None
         self._writer: LogWriter | None = None
@@ -225,7 +234,7 @@ class Recorder:
     def status(self) -> RecordStatus:
         """The current snapshot (cheap; any thread)."""
         with self._lock:
-            return dataclasses.replace(self._status, dropped=self._dropped)
+            return dataclasses.replace(self._status, dropped=self._dropped, lost=self._gaps.missing)
 
     def _update(self, **changes: Any) -> None:
         with self._lock:
@@ -256,6 +265,10 @@ class Recorder:
         (Unix ns) for the writer thread; False (and one more dropped) if the queue is full.
         Public for the benches, which feed the writer without Zenoh."""
         self.received += 1
+        gap = self._gaps.observe(key, payload)
+        if gap is not None and key not in self._gap_keys:
+            self._gap_keys.add(key)
+            self._new_gaps.append(gap)
         if len(self._queue) >= self._queue_max:
             self._dropped += 1
             return False
@@ -291,6 +304,12 @@ class Recorder:
             stopping = self._stop.wait(WAKE_S)
             if not self._drain():
                 break
+            while self._new_gaps:
+                gap = self._new_gaps.pop(0)
+                self._warn(
+                    f"{gap.text()}: lost before the recorder (later gaps on that key are "
+                    "counted, not said); recording goes on"
+                )
             dropped = self._dropped
             if dropped > reported_drops:
                 now = time.monotonic()
@@ -393,6 +412,7 @@ class Recorder:
                 writer.finish(
                     end_ns=time.time_ns(),
                     dropped=self._dropped,
+                    lost=dict(self._gaps.by_key),
                     errors=self._status.last_error or "",
                 )
                 self._update(

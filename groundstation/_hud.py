@@ -103,6 +103,8 @@ def recording_line(st: RecordStatus | None) -> str:
     line = f"Recording {st.file} ({size})"
     if st.dropped:
         line += f", **{st.dropped} messages dropped**"
+    if st.lost:  # lost on the way (radio, Zenoh): said, not alarmed
+        line += f", {st.lost} never arrived"
     if st.bad:
         line += f", {st.bad} undecodable"
     return line

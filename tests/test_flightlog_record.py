@@ -39,6 +39,7 @@ from flightlog import (
 from groundstation._hud import recording_line
 from robot_link import (
     RobotState,
+    Truth,
     VelocityCommand,
     encode,
     open_session,
@@ -280,6 +281,11 @@ def _assert_no_gaps(messages, key: str, *, settle_ns: int = 0, also_in: Path | N
     return len(seqs)
 
 
+def _missing(messages, key: str) -> int:
+    seqs = [m.data["seq"] for m in messages if m.key == key]
+    return sum(b - a - 1 for a, b in zip(seqs, seqs[1:], strict=False) if b > a + 1)
+
+
 def test_a_60_s_demo_session_is_recorded_whole(session):
     assert session.whole_rc == 0, session.whole_err
     assert is_complete(session.whole)
@@ -310,6 +316,12 @@ def test_a_60_s_demo_session_is_recorded_whole(session):
     assert meta["hopper"]["robot"] == "salto" and meta["hopper"]["recorder"] == "hopper record"
     assert meta["hopper"]["start_time"].endswith("Z")
     assert meta["hopper.end"]["dropped"] == "0"
+    # what never arrived (the first second included) is what the recorder counted and says
+    robot_keys = [f"hopper/salto/{t}" for t in ("state", "truth", "hop", "ack", "lease")]
+    missing = {k: _missing(messages, k) for k in robot_keys if _missing(messages, k)}
+    assert json.loads(meta["hopper.end"]["lost_by_key"]) == missing
+    assert meta["hopper.end"]["lost"] == str(sum(missing.values()))
+    assert ("never arrived" in session.whole_err) == bool(missing), session.whole_err
     # publish time: the robot clock for robot messages, t_sent for commands
     state = next(m for m in messages if m.key == "hopper/salto/state")
     assert state.publish_time_ns == round(state.data["t"] * 1e9)
@@ -450,6 +462,40 @@ def test_a_folder_that_cannot_be_made_is_a_status_and_one_line(tmp_path):
     hud = recording_line(st)
     assert hud.startswith("Recording: **cannot write: not a directory (ENOTDIR)** (")
     assert hud.endswith("0 B kept)"), hud
+
+
+def test_messages_that_never_arrived_are_counted_from_the_robots_seq_and_said_once(tmp_path):
+    """Jumps of a robot-side key's seq are messages lost before the recorder: counted per key
+    (a restart of the counter and the commands' per-sender seqs are not), said once per key,
+    in the HUD line and in the file's end metadata."""
+    lines: list[str] = []
+    with open_session(zenoh_config()) as s:
+        rec = Recorder(s, tmp_path / "g.mcap", report=lines.append)
+        state, truth = "hopper/salto/state", "hopper/salto/truth"
+        for seq in (1, 2, 3, 6, 7, 1, 2, 5):  # 4-5 missing; a restart; then 3-4 missing
+            rec.enqueue(state, encode(RobotState(seq=seq)), time.time_ns())
+        for seq in range(1, 6):
+            rec.enqueue(truth, encode(Truth(seq=seq)), time.time_ns())
+        for seq in (1, 9):  # numbered per sender: not checked
+            cmd = encode(VelocityCommand(seq=seq, t_sent=1.0))
+            rec.enqueue("hopper/salto/cmd/velocity", cmd, time.time_ns())
+        rec.enqueue(state, b"\x04", time.time_ns())  # too short to tell: undecodable only
+        deadline = time.monotonic() + 5
+        while not any("never arrived" in x for x in lines) and time.monotonic() < deadline:
+            time.sleep(0.05)  # said by the writer thread once it has drained the queue
+        live = rec.status()
+        st = rec.close()
+    assert live.lost == 4 and st.lost == 4 and st.dropped == 0 and st.bad == 1
+    said = [x for x in lines if "never arrived" in x]
+    assert said == [
+        "2 messages on hopper/salto/state never arrived (seq 4-5): lost before the recorder"
+        " (later gaps on that key are counted, not said); recording goes on"
+    ], lines
+    assert recording_line(live).endswith(", 4 never arrived, 1 undecodable"), recording_line(live)
+    assert "4 never arrived" in st.text()
+    end = read_metadata(tmp_path / "g.mcap")["hopper.end"]
+    assert end["lost"] == "4" and json.loads(end["lost_by_key"]) == {state: 4}
+    assert len([m for m in read_log(tmp_path / "g.mcap") if m.key == state]) == 8
 
 
 def test_a_full_queue_drops_counts_and_says_so_once(tmp_path):
