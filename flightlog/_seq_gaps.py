@@ -9,17 +9,14 @@ messages arrive, before the recorder's own queue, so the queue's drops are not c
 
 from __future__ import annotations
 
-import struct
 import threading
 from dataclasses import dataclass
 
-from robot_link import CATALOGUE, PROTOCOL_VERSION
+from robot_link import peek_seq
 from robot_link.messages import Ack, HopEvent, LeaseState, LinkStats, RobotState, Truth
 
 ROBOT_SENT = (RobotState, Truth, HopEvent, Ack, LinkStats, LeaseState)
-"""The message types one robot-side publisher numbers (first wire field ``seq``, u32)."""
-_HEAD = struct.Struct("<BBI")  # protocol version, type id, seq
-_CHECKED = {(PROTOCOL_VERSION, CATALOGUE[cls].type_id): cls for cls in ROBOT_SENT}
+"""What a robot side sends (no commands), each type numbered by one publisher."""
 
 
 @dataclass(frozen=True)
@@ -59,11 +56,10 @@ class SeqGaps:
         """The gap before this message, if its seq jumped; None otherwise (also for a key
         that is not the robot side's, a payload too short to tell, the key's first message,
         and a counter that went back: the robot side restarted)."""
-        if len(payload) < _HEAD.size:
+        peeked = peek_seq(payload)
+        if peeked is None or peeked[0] not in ROBOT_SENT:
             return None
-        version, type_id, seq = _HEAD.unpack_from(payload)
-        if (version, type_id) not in _CHECKED:
-            return None
+        seq = peeked[1]
         with self._lock:
             last = self._last.get(key)
             self._last[key] = seq

@@ -42,9 +42,9 @@ from typing import Any
 
 import zenoh
 
+from flightlog._seq_gaps import ROBOT_SENT
 from robot_link import (
     Ack,
-    HopEvent,
     LeaseState,
     LinkStats,
     MessageError,
@@ -58,10 +58,11 @@ from robot_link import (
     robot_side_config,
 )
 
-REPLAYED = (RobotState, Truth, HopEvent, Ack, LinkStats)
-"""The message types a replay republishes: what a robot side sends (no commands)."""
 READ_ONLY = (LeaseState,)
 """Read from the log as it plays, never republished: the recorded pilot goes in the status."""
+REPLAYED = tuple(cls for cls in ROBOT_SENT if cls not in READ_ONLY)
+"""The message types a replay republishes: what a robot side sends (no commands), but the
+lease."""
 HELD = (RobotState, Truth, LinkStats, LeaseState)
 """After a seek, the newest message of each of these at or before the new time goes out at
 once, so a paused replay shows the robot where the log had it."""

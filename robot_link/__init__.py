@@ -13,6 +13,7 @@ from robot_link._schema import (
     encode,
     from_json_dict,
     json_schema,
+    peek_seq,
     to_json_dict,
     validate,
 )
@@ -76,6 +77,7 @@ __all__ = [
     "encode",
     "from_json_dict",
     "json_schema",
+    "peek_seq",
     "message_type_for_key",
     "open_session",
     "operator_side_config",

@@ -249,6 +249,24 @@ def _decode_scalar(f: _FieldSpec, raw: Any, owner: str) -> Any:
     return raw
 
 
+_SEQ = struct.Struct("<I")
+
+
+def peek_seq(payload: bytes | bytearray | memoryview) -> tuple[type, int] | None:
+    """The message type and ``seq`` of encoded bytes, read from the header and the first
+    field without decoding the rest (cheap enough for a Zenoh callback). None when the bytes
+    are too short, of another protocol version or an unknown type, or of a type whose first
+    field is not a u32 ``seq``. It never raises; :func:`decode` says what is wrong."""
+    if len(payload) < _HEADER.size + _SEQ.size:
+        return None
+    version, type_id = _HEADER.unpack_from(payload)
+    spec = _BY_TYPE_ID.get(type_id) if version == PROTOCOL_VERSION else None
+    first = spec.fields[0] if spec is not None and spec.fields else None
+    if first is None or first.name != "seq" or first.kind != "u32":
+        return None
+    return spec.cls, _SEQ.unpack_from(payload, _HEADER.size)[0]
+
+
 def decode(payload: bytes | bytearray | memoryview, expected: type[T] | None = None) -> T:
     """Decode bytes made by :func:`encode`.
 

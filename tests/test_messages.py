@@ -31,6 +31,7 @@ from robot_link import (
     decode,
     encode,
     from_json_dict,
+    peek_seq,
     to_json_dict,
 )
 
@@ -134,6 +135,17 @@ def test_random_bytes_raise_only_decode_error(cls, junk):
     for payload in (junk, header + junk):
         with contextlib.suppress(DecodeError):  # anything else fails the test
             decode(payload)
+
+
+def test_peek_seq_reads_type_and_seq_from_the_header_alone():
+    """What the flight recorder reads in its Zenoh callback: a frame built by hand, then
+    bytes it must give up on without raising."""
+    frame = bytes([PROTOCOL_VERSION, CATALOGUE[RobotState].type_id]) + struct.pack("<I", 209)
+    assert peek_seq(frame) == (RobotState, 209)  # the rest of the frame is not read
+    assert peek_seq(encode(LeaseState(seq=70_000))) == (LeaseState, 70_000)
+    assert peek_seq(frame[:5]) is None  # too short to hold a seq
+    assert peek_seq(bytes([PROTOCOL_VERSION + 1]) + frame[1:]) is None  # another version
+    assert peek_seq(frame[:1] + bytes([250]) + frame[2:]) is None  # unknown type
 
 
 def test_velocity_command_frame_built_byte_by_byte():
