@@ -193,9 +193,10 @@ class GroundStation:
             self._loss_notices[old] = panels[old].client.add_notification(
                 title, body, color="orange"
             )
-        if new is not None:
-            self._drop_loss_notice(new)  # pilots again: the old loss is no longer true
-        if new is not None and new in panels and new in self._taking:
+        if new is None:
+            return
+        self._drop_loss_notice(new)  # pilots again: the old loss is no longer true
+        if new in panels and new in self._taking:
             self._taking.discard(new)
             panels[new].client.add_notification(
                 "You have control",
@@ -224,7 +225,7 @@ class GroundStation:
 
     def _drop_loss_notice(self, client_id: int) -> None:
         notice = self._loss_notices.pop(client_id, None)
-        if notice is not None:  # a notice the user closed already: removing it is a no-op
+        if notice is not None:  # also one the user closed already (viser then sends a removal)
             notice.remove()
 
     def _notify(self, client_id: int, title: str, body: str) -> None:
