@@ -48,7 +48,7 @@ def bench_sim(seconds: float, *, repeat: int = 3) -> dict[str, float]:
 
     from pymunk._chipmunk import lib as cp
 
-    from robot_link.onboard import OnboardController
+    from onboard import OnboardController
     from sim2d import SimParams
 
     def loop(sim):

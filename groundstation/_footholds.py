@@ -16,7 +16,7 @@
 
 Model of a hop: the CG-to-foot offset is the same at liftoff and touchdown, so the foot
 travels the CG's ballistic displacement: dx = vx T, dz = vz T - g T^2 / 2, landing on the way
-down. A leap (chapter 4) is planned as the robot plans it (``robot_link.onboard.plan_leap``:
+down. A leap (chapter 4) is planned as the robot plans it (``onboard.plan_leap``:
 the lean at liftoff, eq. 4.20's leg and eq. 4.12's touchdown angle), and its arc is the CG's.
 """
 
@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from robot_link.onboard import FirmwareParams, plan_leap
+from onboard import FirmwareParams, plan_leap
 from robot_link.terrain_path import platform_offset
 
 G = 9.81

@@ -1,6 +1,6 @@
 """The robot's pilot lease as one station sees it (docs/architecture.md, "Safety rules").
 
-The robot side keeps the lease (``robot_link.onboard.lease``); the station asks for it on
+The robot side keeps the lease (``robot_link.robot_side.lease``); the station asks for it on
 behalf of each of its browsers, one lease client each (``robot_link.lease_link.LeaseClient``,
 named ``station@HOST:PORT browser N``). The first browser to connect asks for it if free;
 another takes it over only by an explicit action (``take``), from a browser of this station

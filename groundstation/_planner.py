@@ -31,9 +31,9 @@ from groundstation._footholds import (
 from groundstation._gamepad import Limits
 from groundstation._lease import LeaseView
 from groundstation._link import RobotLink
+from onboard import FirmwareParams
+from onboard.leap_envelope import choose_leap, refusal
 from robot_link import Foothold, Mode, ModeRequest, Phase
-from robot_link.onboard import FirmwareParams
-from robot_link.onboard.leap_envelope import choose_leap, refusal
 
 OK_COLOR = (40, 170, 80)
 RISKY_COLOR = (240, 150, 20)

@@ -27,8 +27,8 @@ import numpy as np
 import viser
 
 from groundstation._link import RobotLink
+from onboard.leaning import LeaningParams, toppling_time_constant, wheel_velocity_gain
 from robot_link import HopEvent, RobotState, Truth
-from robot_link.onboard.leaning import LeaningParams, toppling_time_constant, wheel_velocity_gain
 
 STATE_CAPACITY = 200 * 120
 """Samples kept: two minutes of RobotState at 200 Hz."""

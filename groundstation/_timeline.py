@@ -37,7 +37,7 @@ CELL_WIDTH = f"calc((100% - {HOPS_SHOWN - 1}px) / {HOPS_SHOWN})"
 full, then moves one slot left per hop."""
 SHOVE_MARK_RAD = math.radians(0.2)
 """A SHOVE correction at least this large marks its hop: about a fifth of SHOVE's clamp of
-0.92 deg per hop (``robot_link.onboard.shove``); hopping in place corrects by hundredths."""
+0.92 deg per hop (``onboard.shove``); hopping in place corrects by hundredths."""
 SLIP_MARK_M = 0.003
 """A toe travel over the stance of at least this marks a slip: a stance on a floor of
 friction 1 moves the toe about 1 mm (it rolls), one at friction 0.1 about 4 mm (measured

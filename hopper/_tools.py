@@ -34,7 +34,7 @@ from robot_link import (
     to_json_dict,
 )
 from robot_link.lease_link import LeaseClient, pub_name
-from robot_link.onboard.supervisor import SafetyParams
+from robot_link.robot_side.supervisor import SafetyParams
 from robot_link.topics import robot_of_key
 
 EXIT_BAD_INPUT = 2

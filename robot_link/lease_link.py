@@ -32,8 +32,8 @@ from robot_link.messages import (
     LeaseRequest,
     LeaseState,
 )
-from robot_link.onboard.lease import LeaseParams, PilotLease
-from robot_link.onboard.supervisor import Supervisor
+from robot_link.robot_side.lease import LeaseParams, PilotLease
+from robot_link.robot_side.supervisor import Supervisor
 from robot_link.topics import Topics
 
 __all__ = ["STATE_HZ", "LeaseClient", "LeaseDesk", "lease_info", "pub_name", "since_text"]

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from robot_link.onboard.leg_model import LegParams
-from robot_link.onboard.raibert import RaibertParams
+from onboard.leg_model import LegParams
+from onboard.raibert import RaibertParams
 
 from ._sensors import SensorParams, default_sensor_params
 
@@ -58,7 +58,7 @@ class SimParams:
 
     # --- series-elastic leg ------------------------------------------------------------------
     leg: LegParams = field(default_factory=LegParams)
-    """Linkage, gearbox and torsional spring (robot_link.onboard.leg_model)."""
+    """Linkage, gearbox and torsional spring (onboard.leg_model)."""
     leg_damping: float = 0.5
     """Viscous damping along the leg (linkage bushings), N s/m."""
     leg_friction_speed: float = 0.02

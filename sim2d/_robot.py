@@ -7,7 +7,7 @@ the leg motor and the tail motor are forces/torques applied by the simulation ea
 
 pymunk frame: pymunk x = world x (forward), pymunk y = world z (up), gravity (0, -g). The
 pymunk body angle is counter-clockwise with x right / z up, i.e. about world -y, so
-``pitch = -body.angle`` (see :mod:`robot_link.onboard.raibert` for the pitch convention).
+``pitch = -body.angle`` (see :mod:`onboard.raibert` for the pitch convention).
 In the chassis' local frame the leg points along local -y (toward the foot).
 """
 

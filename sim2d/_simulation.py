@@ -1,7 +1,7 @@
 """Closed-loop planar Salto-1P simulation: pymunk physics at 2 kHz, firmware at 1 kHz.
 
 Each physics step applies, between chassis and foot along the leg axis, the series-elastic
-leg force of :mod:`robot_link.onboard.leg_model` (motor through a 25:1 gearbox, quadratic
+leg force of :mod:`onboard.leg_model` (motor through a 25:1 gearbox, quadratic
 torsional spring, variable mechanical advantage linkage, dry friction K_f, viscous damping),
 integrates the leg motor (rotor inertia I_3, a PD driver following the commanded motor angle,
 a torque-speed line and hard stops; its reaction torque acts on the chassis), and applies the
@@ -24,13 +24,13 @@ import random
 import pymunk
 from pymunk._chipmunk import lib as _cp
 
-from robot_link.onboard.leg_model import (
+from onboard.leg_model import (
     LegLookup,
     crank_angle,
     motor_angle_at_rest,
     spring_energy,
 )
-from robot_link.onboard.raibert import ControllerInput, RaibertController, RaibertParams
+from onboard.raibert import ControllerInput, RaibertController, RaibertParams
 
 from ._params import SimParams
 from ._physics_loop import STOP_LOG, STOP_TICK, new_loop, resolve_loop
@@ -73,7 +73,7 @@ class Simulation:
                 controller_params if controller_params is not None else p.controller_params()
             )
         self.controller = controller
-        # "sensors": the onboard stack (robot_link.onboard.OnboardController) reads sensors
+        # "sensors": the onboard stack (onboard.OnboardController) reads sensors
         # and estimates for itself; otherwise the truth-fed reference controller
         self._onboard = getattr(controller, "input_kind", "truth") == "sensors"
         self._mocap_every = max(1, int(round(0.01 / p.dt)))  # 100 Hz

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from robot_link.onboard.leg_model import motor_angle_at_rest
+from onboard.leg_model import motor_angle_at_rest
 
 from ._params import SimParams
 from ._simulation import Simulation
@@ -43,7 +43,7 @@ class _StanceProbe:
     """A controller stand-in with fixed outputs: push-off motor angle, tail brake."""
 
     def __init__(self, motor_cmd: float, brake: float) -> None:
-        from robot_link.onboard.raibert import ControllerOutput
+        from onboard.raibert import ControllerOutput
 
         self.out = ControllerOutput(leg_motor_cmd=motor_cmd)
         self.brake = brake

@@ -21,9 +21,9 @@ import threading
 import time
 import tty
 
+from onboard import FirmwareParams, OnboardController
+from onboard.remote import SetpointBrain
 from robot_link import Mode, ModeRequest, Topics, Truth, encode
-from robot_link.onboard import FirmwareParams, OnboardController
-from robot_link.onboard.remote import SetpointBrain
 from robot_link.radio import (
     MODE,
     MODE_ACK,

@@ -4,7 +4,7 @@ Thesis section 2.2: stances are simulated over a grid of touchdown conditions (h
 touchdown velocity -2.2..2.2 m/s and vertical -2.0..-4.4 m/s in 0.4 m/s steps, a grid of
 touchdown pitch and of push-off motor angle); stances with a body impact, a slip (mu = 1) or a
 takeoff velocity outside the touchdown range are dropped; third-order polynomials with the
-symmetries of :mod:`robot_link.onboard.dfphc` are fitted by least squares to the inverse map
+symmetries of :mod:`onboard.dfphc` are fitted by least squares to the inverse map
 (v_i, v_o) -> (theta, push). Runs on every core (one worker process each).
 
 Each stance starts the way the onboard firmware runs it (:class:`FirmwareStanceRunner`): the
@@ -14,7 +14,7 @@ vz and ~0.02 m/s of vx that the robot never saw), and the tail wheel turns at a 
 uniformly in +-60 rad/s (in flight the wheel carries the robot's angular momentum; 17 rad/s std
 in the random walk). The wheel speed is the fit's fifth input and the wheel speed at the next
 touchdown (angular momentum about the CG at takeoff over the wheel inertia) its third output
-(``f_spin``, see :mod:`robot_link.onboard.dfphc`).
+(``f_spin``, see :mod:`onboard.dfphc`).
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ class _FirmwareProbe:
     control tick, then goes to the push-off angle; the tail is braked."""
 
     def __init__(self, brake: float, td_twist: float) -> None:
-        from robot_link.onboard.raibert import ControllerOutput
+        from onboard.raibert import ControllerOutput
 
         self.out = ControllerOutput()
         self.brake = brake
@@ -83,8 +83,8 @@ class FirmwareStanceRunner:
     :class:`_FirmwareProbe`) and with the tail wheel turning; reuses one simulated world."""
 
     def __init__(self) -> None:
-        from robot_link.onboard import FirmwareParams
-        from robot_link.onboard.leg_model import motor_angle_at_rest
+        from onboard import FirmwareParams
+        from onboard.leg_model import motor_angle_at_rest
         from sim2d import SimParams, Simulation
 
         fw = FirmwareParams()
@@ -190,7 +190,7 @@ def fit(rows: np.ndarray, degree: int = 3):
     default); returns (model, report dict)."""
     from scipy.optimize import least_squares
 
-    from robot_link.onboard.dfphc import (
+    from onboard.dfphc import (
         CENTER_VZ,
         WHEEL_SCALE,
         DfphcModel,

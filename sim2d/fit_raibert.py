@@ -6,7 +6,7 @@ and steady-state hopping vertical velocity", and the stance duration of its neut
 ``v Ts / 2`` in "a second linearly interpolated lookup table of steady state hopping vertical
 velocity and stance duration". Here the push-off motor angle plays the part of Salto's leg
 length l: the simulated robot hops in place (velocity mode, vx = 0) with the onboard stack
-(:class:`robot_link.onboard.OnboardController`, motion capture as in chapter 2, Raibert
+(:class:`onboard.OnboardController`, motion capture as in chapter 2, Raibert
 controller) at each of six fixed push angles until its hopping is steady, and the table pairs
 are its mean takeoff vz (the simulator's truth, as motion capture measured it) and its mean
 stance duration as the firmware detects it (spring-twist touchdown to liftoff detection: what
@@ -15,7 +15,7 @@ the robot itself can time; the foot's ground contact lasts ~2 ms longer).
 Steady: after 10 hops to settle, hops are taken in windows of 10 until two consecutive window
 means of takeoff vz agree within 0.02 m/s (at most 12 windows); the pair is the mean of those
 last two windows. The printed tables are the defaults of
-:attr:`robot_link.onboard.BrainParams.raibert_push_table` and ``raibert_stance_table``.
+:attr:`onboard.BrainParams.raibert_push_table` and ``raibert_stance_table``.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def hop_in_place(push: float, seed: int = 0) -> dict:
     """Hop in place at a fixed push-off angle (rad) until steady (module docstring). Returns
     ``push`` (rad), ``vz`` (m/s, mean takeoff vz), ``vz_std`` (m/s), ``stance_s`` (s, mean
     firmware-detected stance), ``contact_s`` (s, mean foot contact), ``hops``, ``steady``."""
-    from robot_link.onboard import BrainParams, FirmwareParams, OnboardController
+    from onboard import BrainParams, FirmwareParams, OnboardController
     from sim2d import Simulation
 
     bp = BrainParams(

@@ -21,6 +21,9 @@ from dataclasses import dataclass
 
 import zenoh
 
+from onboard import BrainParams, FirmwareParams, OnboardController, Target
+from onboard.estimator import ESTIMATORS, estimator_params
+from onboard.leap_envelope import choose_leap, refusal
 from robot_link import (
     Ack,
     FootholdPlan,
@@ -35,13 +38,10 @@ from robot_link import (
     Truth,
     encode,
 )
-from robot_link.command_inbox import CommandInbox
 from robot_link.lease_link import LeaseDesk, lease_info
-from robot_link.onboard import BrainParams, FirmwareParams, OnboardController, Target
-from robot_link.onboard.estimator import ESTIMATORS, estimator_params
-from robot_link.onboard.leap_envelope import choose_leap, refusal
-from robot_link.onboard.lease import PilotLease
-from robot_link.onboard.supervisor import SafetyParams, Supervisor
+from robot_link.robot_side.inbox import CommandInbox
+from robot_link.robot_side.lease import PilotLease
+from robot_link.robot_side.supervisor import SafetyParams, Supervisor
 from sim2d import SENSOR_MODELS, SimParams, Simulation, terrain_geometry
 
 CONTROLLERS = ("dfphc", "raibert", "reference")
@@ -78,7 +78,7 @@ class NodeOptions:
     """Sensor model (``sim2d._sensors.SENSOR_MODELS``): "realistic", as imperfect as
     Salto-1P's (docs/robot.md), or "ideal"."""
     estimator: str = "ours"
-    """Onboard estimator (``robot_link.onboard.estimator.ESTIMATORS``): "ours" or "thesis"."""
+    """Onboard estimator (``onboard.estimator.ESTIMATORS``): "ours" or "thesis"."""
 
 
 class SimNode:

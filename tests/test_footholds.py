@@ -153,11 +153,11 @@ def test_a_leap_scatters_by_the_lean_error_not_the_touchdown_angle_error():
 
 
 def test_a_leap_is_drawn_as_the_robot_plans_it():
-    """The leap's arc is the CG's flight of the robot's own plan (robot_link.onboard.plan_leap):
+    """The leap's arc is the CG's flight of the robot's own plan (onboard.plan_leap):
     it leaves ~0.22 m above the foot leaning toward the target, and ends where the leg, at eq.
     4.12's touchdown angle, puts the foot on the target; the plan's vx is slower than a
     foot-to-foot parabola's because the CG starts ahead of the foot."""
-    from robot_link.onboard import FirmwareParams, plan_leap
+    from onboard import FirmwareParams, plan_leap
 
     leap = plan_hop((0.0, 0.0), (0.4, 0.0), 3.0, v_in=(0.0, 0.0), leap=True)
     theta_c, _, flight = plan_leap(FirmwareParams(), (0.0, 0.0), (0.4, 0.0), 3.0)

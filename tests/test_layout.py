@@ -15,21 +15,25 @@ PACKAGES = (
     "flightlog",
     "groundstation",
     "hopper",
+    "onboard",
     "robot_link",
     "sim2d",
     "web_assets",
 )
 ALLOWED = {
-    "robot_link": set(),
-    "sim2d": {"robot_link"},
+    "onboard": set(),
+    "robot_link": {"onboard"},
+    "sim2d": {"robot_link", "onboard"},
     "flightlog": {"robot_link"},
-    "groundstation": {"robot_link", "web_assets", "flightlog"},
+    "groundstation": {"onboard", "robot_link", "web_assets", "flightlog"},
     "web_assets": set(),
-    "benches": {"robot_link", "sim2d", "groundstation", "web_assets", "flightlog"},
-    "hopper": {"robot_link", "sim2d", "groundstation", "benches", "flightlog"},
+    "benches": {"onboard", "robot_link", "sim2d", "groundstation", "web_assets", "flightlog"},
+    "hopper": {"onboard", "robot_link", "sim2d", "groundstation", "benches", "flightlog"},
 }
-"""Which of our packages each may import: groundstation -> robot_link <- sim2d, the flight
-log beside the link (the station records), the command line and the benches on top."""
+"""Which of our packages each may import: onboard (the robot's algorithms, pure) at the
+bottom, robot_link (the contract, the transport and the robot side's core) above it,
+groundstation -> robot_link <- sim2d, the flight log beside the link (the station records),
+the command line and the benches on top."""
 
 
 def _modules() -> dict[str, Path]:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from robot_link.onboard.launch_landing import (
+from onboard.launch_landing import (
     balance_angle_limit,
     balance_velocity_limit,
     coupling_correction,
@@ -19,7 +19,7 @@ from robot_link.onboard.launch_landing import (
     push_off_motor_angle,
     touchdown_angle,
 )
-from robot_link.onboard.leaning import (
+from onboard.leaning import (
     LeaningGains,
     LeaningParams,
     balance_offset_step,

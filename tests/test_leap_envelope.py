@@ -10,10 +10,10 @@ import time
 import pytest
 import zenoh
 
+from onboard import FirmwareParams
+from onboard import _leap_envelope_table as table
+from onboard.leap_envelope import LeapLimits, choose_leap, landing_rate, refusal
 from robot_link import Foothold, FootholdPlan, ModeCommand, ModeRequest, Topics, encode
-from robot_link.onboard import FirmwareParams
-from robot_link.onboard import _leap_envelope_table as table
-from robot_link.onboard.leap_envelope import LeapLimits, choose_leap, landing_rate, refusal
 from sim2d.experiments.leap_envelope import leap_once
 from tests.helpers import hopper
 from tests.test_sim_node import mode_ack, node_and_station, pilot, wait_until_matched  # noqa: F401

@@ -1,4 +1,4 @@
-"""The robot side's pilot lease (robot_link/onboard/lease.py and the supervisor's use of it),
+"""The robot side's pilot lease (robot_link/robot_side/lease.py and the supervisor's use of it),
 pure code with the times passed in."""
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from robot_link import (
     ModeRequest,
     VelocityCommand,
 )
-from robot_link.onboard.lease import LeaseParams, PilotLease
-from robot_link.onboard.supervisor import Supervisor
+from robot_link.robot_side.lease import LeaseParams, PilotLease
+from robot_link.robot_side.supervisor import Supervisor
 
 T0 = 1_700_000_000.0
 ACQUIRE, TAKE, RELEASE, HEARTBEAT = (

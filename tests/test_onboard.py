@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from robot_link.onboard import (
+from onboard import (
     Brain,
     BrainParams,
     FirmwareParams,
@@ -20,12 +20,12 @@ from robot_link.onboard import (
     pitch_correction,
     planned_takeoff_velocity,
 )
-from robot_link.onboard.attitude import attitude_from_accelerometer, euler_zxy_rates
-from robot_link.onboard.brain import interpolate
-from robot_link.onboard.dfphc import DfphcModel, push_monomials, theta_monomials
-from robot_link.onboard.leg_model import LegParams, crank_angle
-from robot_link.onboard.observer import ObserverParams, StanceObserver, cg_velocity_from_leg
-from robot_link.onboard.shove import roll_correction
+from onboard.attitude import attitude_from_accelerometer, euler_zxy_rates
+from onboard.brain import interpolate
+from onboard.dfphc import DfphcModel, push_monomials, theta_monomials
+from onboard.leg_model import LegParams, crank_angle
+from onboard.observer import ObserverParams, StanceObserver, cg_velocity_from_leg
+from onboard.shove import roll_correction
 
 G = 9.81
 
@@ -326,7 +326,7 @@ def test_foot_height_from_the_foothold_landed_on():
     foot its height; one beside it (on the desk beyond the seat) keeps dead reckoning."""
     from types import SimpleNamespace
 
-    from robot_link.onboard import BrainParams, FirmwareParams, OnboardController, Target
+    from onboard import BrainParams, FirmwareParams, OnboardController, Target
 
     seat = Target(0.585, 0.42, 2.6)
     for drift, anchored in ((0.05, True), (0.29, False)):

@@ -12,8 +12,8 @@ import sys
 import numpy as np
 import pytest
 
-from robot_link.onboard import OnboardController
-from robot_link.onboard.raibert import RaibertController
+from onboard import OnboardController
+from onboard.raibert import RaibertController
 from sim2d import SimParams, Simulation
 
 

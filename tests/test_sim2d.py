@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from robot_link.onboard import RaibertController, RaibertParams
+from onboard import RaibertController, RaibertParams
 from sim2d import SimParams, Simulation, terrain_geometry
 
 G = 9.81

@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from robot_link.onboard.leg_model import (
+from onboard.leg_model import (
     LegLookup,
     LegParams,
     crank_angle,

@@ -265,7 +265,7 @@ def test_idle_robot_keeps_its_station():
 def test_hopper_sim_runs_the_estimator_the_experiments_run(name):
     """`hopper sim --estimator NAME` builds the same firmware and SHOVE as the experiments'
     (every field of the estimator: a node once left out ours' shock median and alignment)."""
-    from robot_link.onboard.estimator import estimator_params
+    from onboard.estimator import estimator_params
     from sim2d.experiments._common import make_controller
 
     with open_session(robot_side_config(listen=f"tcp/127.0.0.1:{free_port()}")) as robot:

@@ -11,12 +11,12 @@ def test_lean_plot_momentum_is_eq_4_2():
     import math
 
     from groundstation._plots import MOMENTUM, TelemetryPlots
-    from robot_link import RobotState
-    from robot_link.onboard.leaning import (
+    from onboard.leaning import (
         LeaningParams,
         toppling_time_constant,
         wheel_velocity_gain,
     )
+    from robot_link import RobotState
 
     link = SimpleNamespace(listeners={"state": [], "truth": [], "hop": []})
     plots = TelemetryPlots(link)

@@ -6,8 +6,8 @@ from __future__ import annotations
 import functools
 
 from robot_link import LeaseAction, LeaseRequest, Mode, ModeCommand, ModeRequest, VelocityCommand
-from robot_link.onboard.lease import LeaseParams, PilotLease
-from robot_link.onboard.supervisor import SafetyParams, Supervisor
+from robot_link.robot_side.lease import LeaseParams, PilotLease
+from robot_link.robot_side.supervisor import SafetyParams, Supervisor
 
 T0 = 1_700_000_000.0
 

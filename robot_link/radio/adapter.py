@@ -25,6 +25,8 @@ import time
 
 import serial
 
+from onboard import Brain, BrainParams, Target
+from onboard.remote import GroundPlanner
 from robot_link import (
     Ack,
     FootholdPlan,
@@ -38,13 +40,8 @@ from robot_link import (
     Topics,
     encode,
 )
-from robot_link.command_inbox import CommandInbox
 from robot_link.lease_link import LeaseDesk, lease_info
 from robot_link.messages import IGNORED_TYPES_SHOWN, FrameTypeCount
-from robot_link.onboard import Brain, BrainParams, Target
-from robot_link.onboard.lease import PilotLease
-from robot_link.onboard.remote import GroundPlanner
-from robot_link.onboard.supervisor import SafetyParams, Supervisor
 from robot_link.radio import _salto1p
 from robot_link.radio._link import Framing
 from robot_link.radio._payloads import (
@@ -58,6 +55,9 @@ from robot_link.radio._payloads import (
     encode_radio,
 )
 from robot_link.radio._serial import serial_error_reason, serial_open_problem
+from robot_link.robot_side.inbox import CommandInbox
+from robot_link.robot_side.lease import PilotLease
+from robot_link.robot_side.supervisor import SafetyParams, Supervisor
 
 __all__ = ["SerialLink", "XBeeAdapter", "run_xbee"]
 

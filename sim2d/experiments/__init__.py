@@ -12,7 +12,7 @@ import argparse
 import os
 import re
 
-from robot_link.onboard.estimator import ESTIMATORS
+from onboard.estimator import ESTIMATORS
 
 from . import summary
 from ._common import ESTIMATIONS, OptionError

@@ -37,7 +37,7 @@ class OptionError(ValueError):
 ESTIMATIONS = ("onboard", "mocap")
 """``--estimation``: the robot's own sensors (chapter 3) or motion capture (chapter 2)."""
 DEFAULT_ESTIMATOR = "ours"
-"""``--estimator`` default (``robot_link.onboard.estimator.ESTIMATORS``)."""
+"""``--estimator`` default (``onboard.estimator.ESTIMATORS``)."""
 
 
 def stack_options(args: argparse.Namespace, estimation: str) -> dict:
@@ -59,11 +59,11 @@ def make_controller(
     brain: dict | None = None,
     **firmware,
 ):
-    """The onboard stack (robot_link.onboard.OnboardController) with ESTIMATION ("onboard"
+    """The onboard stack (onboard.OnboardController) with ESTIMATION ("onboard"
     or "mocap") and ESTIMATOR ("ours" or "thesis"); BRAIN and FIRMWARE: BrainParams and
     FirmwareParams fields to change."""
-    from robot_link.onboard import BrainParams, FirmwareParams, OnboardController
-    from robot_link.onboard.estimator import estimator_params
+    from onboard import BrainParams, FirmwareParams, OnboardController
+    from onboard.estimator import estimator_params
 
     est = estimator_params(estimator)
     fw = FirmwareParams(
@@ -134,7 +134,7 @@ def follow_footholds(
     max_falls: int = 10,
     give_up: Callable[[list, int], bool] | None = None,
 ) -> FootholdRun:
-    """Send ``targets`` (robot_link.onboard.Target) and hop until every one was aimed at and
+    """Send ``targets`` (onboard.Target) and hop until every one was aimed at and
     landed on. A fall costs a reset at the robot's position and the rest of the list; after
     ``max_falls`` falls the run stops, and so it does once ``give_up(touchdowns, falls)``
     says so (asked after each hop and fall)."""

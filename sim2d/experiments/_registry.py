@@ -25,7 +25,7 @@ DEFAULT_SENSORS = "realistic"
 """``--sensors`` default: the realistic model, calibrated on Fig. 3.7 with the thesis'
 estimator (docs/experiments.md, "Sensor models"); "ideal" keeps the clean sensors."""
 DEFAULT_ESTIMATOR = _common.DEFAULT_ESTIMATOR
-"""``--estimator`` default: ours (``robot_link.onboard.estimator``)."""
+"""``--estimator`` default: ours (``onboard.estimator``)."""
 
 ENTRIES = {
     "hop-in-place": hop_in_place,

@@ -48,7 +48,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def chair_desk_targets():
     """The foothold list (x, z of the surface there, takeoff vz toward it)."""
-    from robot_link.onboard import Target
+    from onboard import Target
 
     seat_x = 0.585
     seat_z = 0.44 - 0.04 * (seat_x - 0.40) / 0.37  # the sloped seat's height there

@@ -37,7 +37,7 @@ def balances(
     **firmware,
 ) -> bool:
     """One drop: True if the robot stands upright 2 s after touching down."""
-    from robot_link.onboard.launch_landing import touchdown_angle
+    from onboard.launch_landing import touchdown_angle
     from sim2d import Simulation
 
     ctl = make_controller(estimation=estimation, estimator=estimator, **firmware)
@@ -64,7 +64,7 @@ def _limit(ok, hi: float, steps: int = 12) -> float:
 
 
 def run(args: argparse.Namespace) -> dict:
-    from robot_link.onboard.launch_landing import balance_angle_limit, balance_velocity_limit
+    from onboard.launch_landing import balance_angle_limit, balance_velocity_limit
 
     vz, seed = args.vz, args.seed
     stack = stack_options(args, ESTIMATION)

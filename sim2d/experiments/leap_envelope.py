@@ -3,7 +3,7 @@ section 4.4 taken over distance and height).
 
 For each cell of a grid of horizontal distance (``--distances``, foot to target, m) and height
 change (``--heights``, m) the robot stands crouched (motion capture, as in section 4.4), leaps
-to the target the way the robot side plans it (:func:`robot_link.onboard.leap_envelope.
+to the target the way the robot side plans it (:func:`onboard.leap_envelope.
 choose_leap`: the lowest liftoff vz whose lean stays in the launch's range, eqs. 4.6-4.8) and
 is judged: it **landed** when, 2.5 s after the launch, it stands balanced on the target's
 surface (not fallen, foot down, upright within 0.1 rad), its foot within ``--tolerance``
@@ -16,7 +16,7 @@ Keys: ``distances_m``, ``heights_m``; per cell, height-major, ``landed`` (1 or 0
 ``planned`` (1 or 0), ``vz_mps`` (the chosen liftoff vz, NaN without a plan) and
 ``foot_error_m`` (foot x minus target x, NaN unless it landed); ``landed_cells``.
 ``python -m sim2d.experiments.leap_table RESULT.json`` turns the JSON of a ``--seeds`` run into
-the robot's table (``robot_link/onboard/_leap_envelope_table.py``).
+the robot's table (``onboard/_leap_envelope_table.py``).
 """
 
 from __future__ import annotations
@@ -68,8 +68,8 @@ def leap_once(
     """One leap of ``dx`` forward and ``dz`` up (m) from a crouched stand; its verdict.
     ``vz`` (m/s): take off at this vz whatever the lean (the robot side before the envelope:
     the foothold's vz) instead of :func:`choose_leap`'s."""
-    from robot_link.onboard import FirmwareParams, OnboardController
-    from robot_link.onboard.leap_envelope import LeapLimits, choose_leap
+    from onboard import FirmwareParams, OnboardController
+    from onboard.leap_envelope import LeapLimits, choose_leap
     from sim2d import Simulation
 
     out = {"planned": 0, "landed": 0, "vz_mps": math.nan, "foot_error_m": math.nan}

@@ -1,5 +1,5 @@
 """``python -m sim2d.experiments.leap_table RESULT.json [COMMAND]``: the robot's leap table
-(``robot_link/onboard/_leap_envelope_table.py``) from the JSON of a ``hopper experiment
+(``onboard/_leap_envelope_table.py``) from the JSON of a ``hopper experiment
 leap-envelope --seeds A-B --json`` run (its last line); COMMAND is written into the table as
 the command that produced it."""
 
@@ -29,7 +29,7 @@ horizontal distance (foot to target) and height change. Measured, not written by
     {command}
 
 (seeds {seeds[0]}-{seeds[-1]}; :mod:`sim2d.experiments.leap_envelope` says what a landing is).
-Read by :mod:`robot_link.onboard.leap_envelope`; docs/experiments.md shows it as a table.
+Read by :mod:`onboard.leap_envelope`; docs/experiments.md shows it as a table.
 """
 
 DISTANCES_M = {tuple(d)!r}

@@ -30,7 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> dict:
-    from robot_link.onboard import Target
+    from onboard import Target
     from sim2d import SCENARIOS, platform_offset
 
     board = next(p for p in SCENARIOS["moving-platform"].pieces if p.kind == "platform")

@@ -83,7 +83,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def random_walk_targets(n: int, seed: int, g: float = 9.81):
     """n footholds on z = 0 starting next to x = 0 (see the module docstring)."""
-    from robot_link.onboard import Target
+    from onboard import Target
 
     rng = random.Random(seed)
     x, vz, v_prev = 0.0, 3.0, 0.0
@@ -107,7 +107,7 @@ def takeoff_sensitivity(v_i: tuple[float, float], v_o: tuple[float, float], mode
     takeoff velocity ``v_o`` (m/s), from the DFPHC fit: the inverse of ``d f_theta / d v_tx``
     (section 2.3, "Foot Placement Sensitivity to Touchdown Leg Angle", Fig. 2.7A). MODEL: a
     ``DfphcModel`` (default: the committed fit)."""
-    from robot_link.onboard import load_default_model
+    from onboard import load_default_model
 
     model = model if model is not None else load_default_model()
     h = 0.01
@@ -122,7 +122,7 @@ def takeoff_sensitivity(v_i: tuple[float, float], v_o: tuple[float, float], mode
 def noise_terms(records) -> list[tuple[float, float]]:
     """Per judged foothold, (the foot error per radian of touchdown-angle error, m/rad; the
     injected error, rad): see :func:`noise_costs`."""
-    from robot_link.onboard import load_default_model
+    from onboard import load_default_model
 
     model = load_default_model()
     out = []
@@ -148,7 +148,7 @@ def noise_costs(records) -> list[float]:
     time over which the velocity error moves the CG: the flight to the foothold (thesis
     section 2.3: the foot placement error is the takeoff velocity error times the flight
     time) plus half the stance (the error grows through the stance with the leg force; the
-    planner's ``t_f + Ts / 2``, :meth:`robot_link.onboard.Brain.takeoff_velocity`).
+    planner's ``t_f + Ts / 2``, :meth:`onboard.Brain.takeoff_velocity`).
     Footholds without known stance velocities (the first after a start or reset) are left out.
 
     Checked in the closed loop (``--check-floor``, :func:`floor_check`; docs/experiments.md,

@@ -12,7 +12,7 @@ Rules:
 * commands outside the robot's limits are clamped and the clamp is reported;
 * E-stop latches until an explicit CLEAR_ESTOP; while latched, every other mode request is
   refused (with a reason in the Ack);
-* the pilot lease (:mod:`robot_link.onboard.lease`): velocity, foothold and mode commands
+* the pilot lease (:mod:`robot_link.robot_side.lease`): velocity, foothold and mode commands
   without the current lease token are dropped and counted; E-stop is accepted from anyone,
   clearing it needs the lease; when the holder changes (take, release, lapse) the command in
   force ends at once, so the no-command rules apply.
@@ -31,7 +31,7 @@ from robot_link.messages import (
     ModeRequest,
     VelocityCommand,
 )
-from robot_link.onboard.lease import LeaseDecision, PilotLease
+from robot_link.robot_side.lease import LeaseDecision, PilotLease
 
 
 @dataclass(frozen=True)

@@ -64,7 +64,7 @@ class LeapLimits:
 @dataclass(frozen=True)
 class LeapChoice:
     """A planned leap: liftoff vz (m/s), lean theta_c (rad), trajectory scale a (rad/s^2)
-    and the flight (:func:`robot_link.onboard.plan_leap`)."""
+    and the flight (:func:`onboard.plan_leap`)."""
 
     vz: float
     theta_c: float

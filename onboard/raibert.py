@@ -18,7 +18,7 @@ baseline controller of the thesis (``reference/salto1p_thesis.txt``):
   above the touchdown angle is linear in the commanded takeoff ``v_tz`` (in the spirit of the
   launch relation eq. 4.19, ``q3c = 17 r_c + 18.5``) plus a per-hop integral on the measured
   liftoff vertical velocity error, so ``v_oz`` converges in a few hops. The leg itself is
-  modelled in :mod:`robot_link.onboard.leg_model`.
+  modelled in :mod:`onboard.leg_model`.
 
 Sign conventions (shared with ``sim2d``): world x forward, z up, y left. ``pitch`` (theta) is
 the rotation of the body about world +y (ZXY Euler pitch, thesis section 1.4). Positive pitch

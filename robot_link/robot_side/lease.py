@@ -3,7 +3,7 @@
 Pure code: times are passed in (Unix seconds for heartbeats, as the clients' clocks are Unix
 clocks; the robot clock only to report "since"), nothing is read from a clock or sent. The
 robot-side process (simulator node, XBee adapter) feeds it LeaseRequests through
-:class:`~robot_link.onboard.supervisor.Supervisor` and publishes what it says.
+:class:`~robot_link.robot_side.supervisor.Supervisor` and publishes what it says.
 
 Rules:
 

@@ -5,7 +5,7 @@ horizontal distance (foot to target) and height change. Measured, not written by
     python -m sim2d.experiments.leap_table RESULT.json
 
 (seeds 0-5; :mod:`sim2d.experiments.leap_envelope` says what a landing is).
-Read by :mod:`robot_link.onboard.leap_envelope`; docs/experiments.md shows it as a table.
+Read by :mod:`onboard.leap_envelope`; docs/experiments.md shows it as a table.
 """
 
 DISTANCES_M = (-0.6, -0.4, -0.2, 0.0, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)

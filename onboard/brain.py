@@ -6,13 +6,13 @@ liftoff and during flight, with its estimates.
   (horizontal speed limited when the commanded vz is low, so the robot does not stumble).
 * Foothold mode: a queue of targets; at each touchdown the next one becomes the target of the
   flight after this stance (section 2.2, "Physical experiments"); the velocity planner
-  (:func:`robot_link.onboard.dfphc.planned_takeoff_velocity`) turns it into a takeoff velocity.
+  (:func:`onboard.dfphc.planned_takeoff_velocity`) turns it into a takeoff velocity.
 * Velocity controller: DFPHC (the fitted polynomials, re-evaluated through flight as the
   estimated vz changes, section 3.2 "Velocity Control") or the Raibert baseline (section 2.3:
   foot offset ``v Ts/2 + K (v - v_des)``; the push-off looked up from the target takeoff vz
   in a linearly interpolated table of six measured (push, steady-state hopping vz) pairs, and
   Ts in a second one of (steady-state vz, stance duration); no feedback on the thrust).
-* SHOVE attitude correction at liftoff (:mod:`robot_link.onboard.shove`).
+* SHOVE attitude correction at liftoff (:mod:`onboard.shove`).
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@
   latest SETPOINTS from the radio: touchdown pitch, push-off, SHOVE corrections (applied once
   each). Its watchdog: with no setpoints for ``hold_after_s`` the robot hops in place on its
   own (a local brain, velocity 0), and after ``stop_after_s`` it stops hopping and stands.
-* :class:`GroundPlanner` runs the :class:`~robot_link.onboard.brain.Brain` on the ground from
+* :class:`GroundPlanner` runs the :class:`~onboard.brain.Brain` on the ground from
   the robot's TELEMETRY and STANCE_EVENTs and produces the SETPOINTS.
 """
 
@@ -32,7 +32,7 @@ class WatchdogParams:
 
 
 class SetpointBrain:
-    """The brain interface of :class:`~robot_link.onboard.firmware.OnboardController`, served
+    """The brain interface of :class:`~onboard.firmware.OnboardController`, served
     from radio setpoints, with a local hop-in-place brain as the watchdog's fallback."""
 
     def __init__(self, params: BrainParams | None = None, watchdog: WatchdogParams | None = None):

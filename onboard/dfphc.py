@@ -344,8 +344,8 @@ class DfphcModel:
 
 
 def load_default_model() -> DfphcModel:
-    """The committed fit, ``robot_link/onboard/dfphc_planar.json`` (``hopper fit-dfphc``)."""
-    text = resources.files("robot_link.onboard").joinpath("dfphc_planar.json").read_text()
+    """The committed fit, ``onboard/dfphc_planar.json`` (``hopper fit-dfphc``)."""
+    text = resources.files("onboard").joinpath("dfphc_planar.json").read_text()
     return DfphcModel.from_json(text)
 
 
