@@ -57,6 +57,7 @@ from robot_link import (
     open_session,
     robot_side_config,
 )
+from robot_link.robot_side.core import RobotSide, RobotSideError
 
 READ_ONLY = (LeaseState,)
 """Read from the log as it plays, never republished: the recorded pilot goes in the status."""
@@ -330,7 +331,7 @@ class Replayer:
         """Messages republished so far."""
         self.bad = 0
         """Log messages that did not rebuild into a catalogue message (skipped)."""
-        self._info = json.dumps(replay_info(log)).encode()
+        self._info = replay_info(log)
         self._stop = threading.Event()
         self._commands: queue.SimpleQueue[_Pending] = queue.SimpleQueue()
         self._types = {k: _replayed_type(k) for k in log.keys}
@@ -349,14 +350,19 @@ class Replayer:
         self._next: tuple[str, int, bytes] | None = None
         self._at_end = False
         self._seek(start_s)
-        self._info_q = session.declare_queryable(self.topics.info, self._answer_info)
+        # info and alive from the robot side's core; never beside a live robot of this name
+        self._side = RobotSide(
+            session,
+            log.robot,
+            info=lambda: self._info,
+            publishes=(),
+            clock=lambda: 0.0,
+            name="hopper replay",
+            exclusive=True,
+        )
         self._control_q = session.declare_queryable(control_key(log.robot), self._answer_control)
-        self._alive = session.liveliness().declare_token(self.topics.alive)
 
     # -- Zenoh callbacks: hand off and wait ---------------------------------------------------
-
-    def _answer_info(self, query: zenoh.Query) -> None:
-        query.reply(query.key_expr, self._info)
 
     def _answer_control(self, query: zenoh.Query) -> None:
         payload = query.payload.to_bytes() if query.payload is not None else b""
@@ -516,9 +522,8 @@ class Replayer:
             next_status = time.monotonic() + 1.0 / STATUS_HZ
 
     def close(self) -> None:
-        self._alive.undeclare()
+        self._side.close()
         self._control_q.undeclare()
-        self._info_q.undeclare()
         for pub in self._pubs.values():
             pub.undeclare()
         self._status_pub.undeclare()
@@ -543,7 +548,7 @@ def run_replay(args: argparse.Namespace) -> int:
     with open_session(cfg) as session:
         try:
             replayer = Replayer(session, log, speed=args.speed, start_s=args.start, loop=args.loop)
-        except LogError as exc:
+        except (LogError, RobotSideError) as exc:
             return fail(str(exc))
         print(
             f"Replay: {log.path.name}, robot {log.robot!r}, {log.duration_s:.1f} s "

@@ -30,6 +30,7 @@ from robot_link import (
     decode,
     encode,
 )
+from robot_link.zenoh_link import MODE_QOS
 
 
 @dataclass(frozen=True)
@@ -150,7 +151,7 @@ class RobotLink:
         }
         """Called on the Zenoh callback thread with each decoded message: keep them tiny."""
         self._pub_velocity = session.declare_publisher(t.cmd_velocity)
-        self._pub_mode = session.declare_publisher(t.cmd_mode)
+        self._pub_mode = session.declare_publisher(t.cmd_mode, **MODE_QOS)
         self._pub_footholds = session.declare_publisher(t.cmd_footholds)
         self._subs = [
             session.declare_subscriber(t.state, self._on_state),
@@ -329,8 +330,16 @@ class RobotLink:
         """Publish a mode request; the robot answers with an Ack (``last_ack``). ``lease``:
         the pilot's lease token (an E-stop needs none); ``sender``: who asks."""
         with self._send_lock:
+            # a clear names the latch it clears: the newest the robot reported
+            state = self.state
+            epoch = state.estop_epoch if state is not None else 0
             cmd = ModeCommand(
-                seq=self._next_seq(), t_sent=time.time(), mode=mode, lease=lease, sender=sender
+                seq=self._next_seq(),
+                t_sent=time.time(),
+                mode=mode,
+                lease=lease,
+                sender=sender,
+                estop_epoch=epoch if mode is ModeRequest.CLEAR_ESTOP else 0,
             )
             self._put(self._pub_mode, cmd)
         return cmd

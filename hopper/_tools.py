@@ -24,6 +24,7 @@ from robot_link import (
     MessageError,
     ModeCommand,
     ModeRequest,
+    RobotState,
     VelocityCommand,
     decode,
     encode,
@@ -36,6 +37,7 @@ from robot_link import (
 from robot_link.lease_link import LeaseClient, pub_name
 from robot_link.robot_side.supervisor import SafetyParams
 from robot_link.topics import robot_of_key
+from robot_link.zenoh_link import MODE_QOS
 
 EXIT_BAD_INPUT = 2
 
@@ -265,7 +267,23 @@ def _publish(
     msg = parse_message(args.key, args.json, seq=1, defaults=defaults)
     if isinstance(msg, VelocityCommand):
         _warn_clamps(session, args.key, msg)
-    pub = session.declare_publisher(args.key)
+    if (
+        isinstance(msg, ModeCommand)
+        and msg.mode is ModeRequest.CLEAR_ESTOP
+        and "estop_epoch" not in _json_object(args.json, ModeCommand)
+    ):
+        epoch = _estop_epoch(session, args.key)
+        if epoch is None:
+            return _fail(
+                "pub",
+                f"no RobotState on {_robot_key(args.key, 'state')} in {ACK_WAIT_S:g} s: a clear "
+                'names the E-stop latch it clears (give it: {"mode": "clear_estop", '
+                '"estop_epoch": N})',
+                code=1,
+            )
+        defaults["estop_epoch"] = epoch
+        msg = parse_message(args.key, args.json, seq=1, defaults=defaults)
+    pub = session.declare_publisher(args.key, **MODE_QOS if isinstance(msg, ModeCommand) else {})
     deadline = time.monotonic() + 3.0
     while not pub.matching_status.matching and time.monotonic() < deadline:
         time.sleep(0.01)
@@ -305,6 +323,26 @@ ESTOP_WAIT_S = 10.0
 """How long ``hopper pub`` keeps re-sending an unacknowledged E-stop, s."""
 ESTOP_RESEND_S = 0.2
 """An unacknowledged E-stop goes out again this often, s."""
+
+
+def _estop_epoch(session: zenoh.Session, key: str) -> int | None:
+    """The E-stop epoch in the robot's newest RobotState (None if none came in time)."""
+    states: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+    sub = session.declare_subscriber(
+        _robot_key(key, "state"), lambda s: states.put(s.payload.to_bytes())
+    )
+    deadline = time.monotonic() + ACK_WAIT_S
+    try:
+        while (remaining := deadline - time.monotonic()) > 0:
+            try:
+                return decode(states.get(timeout=remaining), RobotState).estop_epoch
+            except queue.Empty:
+                return None
+            except DecodeError:
+                continue
+        return None
+    finally:
+        sub.undeclare()
 
 
 def _robot_key(key: str, suffix: str) -> str:

@@ -1,9 +1,6 @@
-"""The pilot lease over Zenoh (docs/architecture.md, "Safety rules").
+"""The pilot lease over Zenoh, the clients' side (docs/architecture.md, "Safety rules"); the
+robot side's desk is :mod:`robot_link.robot_side.lease_desk`.
 
-* :class:`LeaseDesk`, robot side (the simulator node, the XBee adapter): answers each
-  LeaseRequest on ``cmd/lease`` with an Ack through the process's own ack function, lets a
-  silent holder's lease lapse, publishes LeaseState on ``lease`` at every change and at
-  ``STATE_HZ``. It runs on the process's own loop (requests come through its CommandInbox).
 * :class:`LeaseClient`, one client of one robot (``hopper pub``, a script, each browser of a
   station): asks for the lease, heartbeats while it holds it, stamps commands with its token,
   and notices losing it (taken over, lapsed) from the refused heartbeat or the LeaseState.
@@ -18,7 +15,6 @@ import secrets
 import socket
 import threading
 import time
-from collections.abc import Callable
 from typing import Any
 
 import zenoh
@@ -32,21 +28,10 @@ from robot_link.messages import (
     LeaseRequest,
     LeaseState,
 )
-from robot_link.robot_side.lease import LeaseParams, PilotLease
-from robot_link.robot_side.supervisor import Supervisor
+from robot_link.robot_side.lease import LeaseParams
 from robot_link.topics import Topics
 
-__all__ = ["STATE_HZ", "LeaseClient", "LeaseDesk", "lease_info", "pub_name", "since_text"]
-
-STATE_HZ = 2.0
-"""LeaseState messages per second besides the ones sent at each change."""
-REJECTED_NEWS_S = 0.1
-"""A change of the rejected-command count alone is published at most this often, s."""
-
-
-def lease_info(params: LeaseParams) -> dict[str, float]:
-    """The ``"lease"`` entry of a robot side's ``info``: how clients keep the lease."""
-    return {"lapse_s": params.lapse_s, "heartbeat_s": params.heartbeat_s}
+__all__ = ["LeaseClient", "pub_name", "since_text"]
 
 
 def since_text(unix_s: float) -> str:
@@ -57,86 +42,6 @@ def since_text(unix_s: float) -> str:
 def pub_name(tool: str = "pub") -> str:
     """The name of a command-line client: ``pub@HOST pid 1234``."""
     return f"{tool}@{socket.gethostname()} pid {os.getpid()}"
-
-
-class LeaseDesk:
-    """The robot side's lease desk. ``clock()`` is the robot clock (s); ``ack(**fields)``
-    publishes an Ack the process completes (seq, t, mode) from ``command_seq``, ``accepted``,
-    ``reason``, ``answers``, ``client`` and ``lease``."""
-
-    def __init__(
-        self,
-        session: zenoh.Session,
-        topics: Topics,
-        supervisor: Supervisor,
-        *,
-        clock: Callable[[], float],
-        ack: Callable[..., None],
-    ) -> None:
-        self.supervisor = supervisor
-        self._clock = clock
-        self._ack = ack
-        self._pub = session.declare_publisher(topics.lease)
-        self._seq = itertools.count(1)
-        self._next_periodic = 0.0
-        self._last_publish = 0.0
-        self._published_rejected = 0
-
-    @property
-    def lease(self) -> PilotLease:
-        return self.supervisor.lease
-
-    def on_request(self, req: LeaseRequest, arrived: float) -> None:
-        """A LeaseRequest that arrived at Unix time ``arrived``: decide, answer, publish."""
-        decision = self.supervisor.on_lease(req, arrived, self._clock())
-        self._ack(
-            command_seq=req.seq,
-            accepted=decision.accepted,
-            reason=decision.reason,
-            answers=Answered.LEASE,
-            client=req.client,
-            lease=decision.token,
-        )
-        if decision.changed:
-            self.publish()
-
-    def tick(self, now: float | None = None) -> None:
-        """From the process's loop: lapse a silent holder, publish when due."""
-        now = time.time() if now is None else now
-        lapsed = self.supervisor.tick(now, self._clock())
-        rejected_news = (
-            self.lease.rejected != self._published_rejected
-            and now - self._last_publish >= REJECTED_NEWS_S
-        )
-        if lapsed or rejected_news or now >= self._next_periodic:
-            self.publish(now)
-
-    def state(self, now: float | None = None) -> LeaseState:
-        lease = self.lease
-        h = lease.holder
-        return LeaseState(
-            seq=next(self._seq),
-            t=self._clock(),
-            t_unix=time.time() if now is None else now,
-            holder=h.client if h else "",
-            holder_name=h.name if h else "",
-            since=lease.since,
-            since_unix=lease.since_unix,
-            change=lease.change,
-            previous_name=lease.previous_name,
-            rejected=min(lease.rejected, 0xFFFFFFFF),
-            last_rejected=lease.last_rejected[:255],
-        )
-
-    def publish(self, now: float | None = None) -> None:
-        now = time.time() if now is None else now
-        self._pub.put(encode(self.state(now)))
-        self._last_publish = now
-        self._next_periodic = now + 1.0 / STATE_HZ
-        self._published_rejected = self.lease.rejected
-
-    def close(self) -> None:
-        self._pub.undeclare()
 
 
 class LeaseClient:

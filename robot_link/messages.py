@@ -92,7 +92,7 @@ class Phase(enum.IntEnum):
 @message(type_id=1, topic="state")
 @dataclass(frozen=True, kw_only=True, slots=True)
 class RobotState:
-    """Estimator state, robot -> station at 100-200 Hz. 66 bytes encoded."""
+    """Estimator state, robot -> station at 100-200 Hz. 70 bytes encoded."""
 
     seq: int = wire("u32", doc="message counter, +1 per message; gaps are losses", default=0)
     t: float = wire("f64", unit="s", doc="robot clock", default=0.0)
@@ -115,6 +115,11 @@ class RobotState:
         "u32",
         doc="seq of the newest velocity command the robot side accepted (0: none), echoed so "
         "the sender can time the command round trip",
+        default=0,
+    )
+    estop_epoch: int = wire(
+        "u32",
+        doc="E-stop requests accepted since start: the latch a clear_estop must name",
         default=0,
     )
 
@@ -306,6 +311,12 @@ class ModeCommand:
     mode: ModeRequest = wire("enum", enum_type=ModeRequest, doc="requested mode")
     lease: int = _lease_token()
     sender: str = _sender_name()
+    estop_epoch: int = wire(
+        "u32",
+        doc="clear_estop: the E-stop latch it clears (RobotState.estop_epoch); a clear naming "
+        "another epoch is refused, so a late or retried clear never undoes a newer E-stop",
+        default=0,
+    )
 
 
 @message(type_id=13, topic="ack")

@@ -25,6 +25,15 @@ ROUTER_ENDPOINT = "tcp/127.0.0.1:7446"
 LEASE_MS = 1000
 """Transport lease: a peer that goes silent is declared gone (liveliness dropped) after 1 s."""
 
+MODE_QOS: dict = {
+    "priority": zenoh.Priority.REAL_TIME,
+    "express": True,
+    "congestion_control": zenoh.CongestionControl.BLOCK,
+}
+"""Publisher options of E-stop and mode commands and of their Acks (docs/safety.md,
+invariant 4): Zenoh's highest priority, sent at once rather than batched, and never dropped
+by a congested queue (a put waits instead)."""
+
 
 def zenoh_config(
     *,

@@ -1,17 +1,14 @@
 """The simulator process: sim2d physics + onboard stack behind the robot's Zenoh API.
 
-Publishes RobotState and Truth every control tick (200 Hz by default), a HopEvent per
-touchdown, an Ack per ModeCommand and LeaseRequest, and LeaseState (the pilot lease, kept
-here: ``robot_link.lease_link.LeaseDesk``); takes VelocityCommand, FootholdPlan and
-ModeCommand from the lease holder only (E-stop from anyone) and LeaseRequest; answers
-``hopper/{robot}/info`` with the robot description and terrain geometry; holds the liveliness
-token ``hopper/{robot}/alive``. Subscriber callbacks only queue the raw bytes: decoding and the
-supervisor run on the simulation thread, so a slow callback never delays the session.
+Publishes RobotState and Truth every control tick (200 Hz by default) and a HopEvent per
+touchdown. Everything else a robot owes the bus (the Acks, the pilot lease, the command
+inboxes, ``info``, the liveliness token ``alive``) is the robot side's core,
+:class:`robot_link.robot_side.core.RobotSide`, which this node runs on the simulation
+thread, so a slow callback never delays the session.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import secrets
 import sys
@@ -25,7 +22,6 @@ from onboard import BrainParams, FirmwareParams, OnboardController, Target
 from onboard.estimator import ESTIMATORS, estimator_params
 from onboard.leap_envelope import choose_leap, refusal
 from robot_link import (
-    Ack,
     FootholdPlan,
     HopEvent,
     MessageError,
@@ -36,10 +32,9 @@ from robot_link import (
     RobotState,
     Topics,
     Truth,
-    encode,
 )
-from robot_link.lease_link import LeaseDesk, lease_info
-from robot_link.robot_side.inbox import CommandInbox
+from robot_link.robot_side.core import CommandHandlers, RobotSide
+from robot_link.robot_side.info import CommandLimits, LeaseTiming, RobotInfo
 from robot_link.robot_side.lease import PilotLease
 from robot_link.robot_side.supervisor import SafetyParams, Supervisor
 from sim2d import SENSOR_MODELS, SimParams, Simulation, terrain_geometry
@@ -116,58 +111,50 @@ class SimNode:
         self._setpoint_clamped = False
         self._publish_errors = 0
         self._stop = threading.Event()
-        self._seq = {"state": 0, "truth": 0, "hop": 0, "ack": 0}
-        t = self.topics
-        self._session = session
-        self._pub_state = session.declare_publisher(t.state)
-        self._pub_truth = session.declare_publisher(t.truth)
-        self._pub_hop = session.declare_publisher(t.hop)
-        self._pub_ack = session.declare_publisher(t.ack)
-        self.lease = LeaseDesk(session, t, self.supervisor, clock=lambda: self.sim.t, ack=self._ack)
-        self._commands = CommandInbox(
+        self.side = RobotSide(
             session,
-            t,
-            on_velocity=self.supervisor.on_velocity,
-            on_mode=self._on_mode,
-            on_footholds=self._on_footholds,
-            on_lease=self.lease.on_request,
+            options.robot,
+            info=self.describe,
+            publishes=("state", "truth", "hop"),
+            clock=lambda: self.sim.t,
             name="sim",
+            supervisor=self.supervisor,
+            commands=CommandHandlers(on_mode=self._on_mode, on_footholds=self._on_footholds),
         )
-        self._info = session.declare_queryable(t.info, self._answer_info)
-        self._alive = session.liveliness().declare_token(t.alive)
 
-    # -- Zenoh callbacks: tiny, they only hand off ------------------------------------------
+    @property
+    def lease(self):
+        """The lease desk (``robot_link.robot_side.lease_desk.LeaseDesk``)."""
+        return self.side.lease
 
     @property
     def bad_messages(self) -> int:
         """Commands that did not decode plus messages that could not be published."""
-        return self._commands.bad_messages + self._publish_errors
+        return self.side.bad_messages + self._publish_errors
 
-    def _answer_info(self, query: zenoh.Query) -> None:
-        query.reply(query.key_expr, json.dumps(self.describe()).encode())
-
-    def describe(self) -> dict:
+    def describe(self) -> RobotInfo:
         """The robot description served on ``hopper/{robot}/info``."""
         p = self.supervisor.params
-        return {
-            "robot": self.options.robot,
-            "kind": "simulator",
-            "planar": True,
-            "scenario": self.options.scenario,
-            "terrain": terrain_geometry(self.options.scenario),
-            "limits": {"vx_max": p.vx_max, "vz_min": p.vz_min, "vz_max": p.vz_max},
-            "vz_nominal": p.vz_nominal,
-            "rate_hz": self.options.rate_hz,
-            "has_truth": True,
-            "controller": self.options.controller,
-            "estimation": self.options.estimation,
-            "sensors": self.options.sensors,
-            "estimator": self.options.estimator if self.options.controller != "reference" else None,
-            "footholds": self.options.controller != "reference",
-            "friction_mu": self.sim.params.foot_friction * self.sim.params.ground_friction,
-            "lease": lease_info(self.supervisor.lease.params),
-            "t": self.sim.t,
-        }
+        o = self.options
+        return RobotInfo(
+            robot=o.robot,
+            kind="simulator",
+            planar=True,
+            scenario=o.scenario,
+            terrain=tuple(terrain_geometry(o.scenario)),
+            limits=CommandLimits.of(p),
+            vz_nominal=p.vz_nominal,
+            rate_hz=o.rate_hz,
+            has_truth=True,
+            controller=o.controller,
+            estimation=o.estimation,
+            sensors=o.sensors,
+            estimator=o.estimator if o.controller != "reference" else None,
+            footholds=o.controller != "reference",
+            friction_mu=self.sim.params.foot_friction * self.sim.params.ground_friction,
+            lease=LeaseTiming.of(self.supervisor.lease.params),
+            t=self.sim.t,
+        )
 
     # -- the simulation thread --------------------------------------------------------------
 
@@ -182,8 +169,8 @@ class SimNode:
         while not self._stop.is_set():
             if duration is not None and self.sim.t - start_sim >= duration:
                 break
-            self._commands.drain()
-            self.lease.tick()
+            self.side.drain()
+            self.side.tick()
             self._apply_setpoint()
             self.sim.step(dt)
             try:
@@ -211,7 +198,7 @@ class SimNode:
     def _onboard(self) -> bool:
         return self.options.controller != "reference"
 
-    def _on_mode(self, cmd: ModeCommand) -> None:
+    def _on_mode(self, cmd: ModeCommand, arrived: float) -> None:
         n = len(self._footholds) if self._onboard else 0
         previous = self.supervisor.mode
         decision = self.supervisor.on_mode(cmd, footholds=n)
@@ -250,9 +237,7 @@ class SimNode:
         )
 
     def _ack(self, **fields) -> None:
-        """Publish an Ack (a ModeCommand's or, through the lease desk, a LeaseRequest's)."""
-        fields.setdefault("mode", self.supervisor.mode)
-        self._pub_ack.put(encode(Ack(seq=self._next("ack"), t=self.sim.t, **fields)))
+        self.side.ack(**fields)
 
     def _leap(self, decision, previous: Mode):
         """LEAP: from standing, to the plan's first foothold (chapter 4), at the liftoff vz
@@ -283,7 +268,7 @@ class SimNode:
     def _apply_setpoint(self) -> None:
         if self.supervisor.mode is Mode.FOOTHOLDS:
             return  # the footholds set the velocity
-        sp = self.supervisor.setpoint(time.time())
+        sp = self.side.setpoint()
         if self._onboard and self.supervisor.mode is Mode.HOP:
             # Idle means station-keeping: with no fresh command the robot holds the spot
             # where commands stopped instead of hopping at vx = 0, which drifts.
@@ -295,8 +280,7 @@ class SimNode:
         self._setpoint_clamped = sp.clamped or self.sim.set_command(vx=sp.vx, vz=sp.vz)[2]
 
     def _next(self, name: str) -> int:
-        self._seq[name] += 1
-        return self._seq[name]
+        return self.side.next_seq(name)
 
     def _publish(self) -> None:
         truth = self.sim.truth()
@@ -322,27 +306,27 @@ class SimNode:
             estop=sup.estop,
             hops=est.hops,
             cmd_seq=sup.echo_seq,
+            estop_epoch=sup.estop_epoch,
         )
-        self._pub_state.put(encode(state))
-        self._pub_truth.put(
-            encode(
-                Truth(
-                    seq=self._next("truth"),
-                    t=truth.t,
-                    x=truth.x,
-                    z=truth.z,
-                    pitch=truth.pitch,
-                    pitch_rate=truth.pitch_rate,
-                    vx=truth.vx,
-                    vz=truth.vz,
-                    leg_length=truth.leg_length,
-                    tail_angle=truth.tail_angle,
-                    foot_x=truth.foot_x,
-                    foot_z=truth.foot_z,
-                    in_stance=truth.in_stance,
-                    fallen=truth.fallen,
-                )
-            )
+        self.side.put("state", state)
+        self.side.put(
+            "truth",
+            Truth(
+                seq=self._next("truth"),
+                t=truth.t,
+                x=truth.x,
+                z=truth.z,
+                pitch=truth.pitch,
+                pitch_rate=truth.pitch_rate,
+                vx=truth.vx,
+                vz=truth.vz,
+                leg_length=truth.leg_length,
+                tail_angle=truth.tail_angle,
+                foot_x=truth.foot_x,
+                foot_z=truth.foot_z,
+                in_stance=truth.in_stance,
+                fallen=truth.fallen,
+            ),
         )
         for rec in self.sim.pop_hop_records():
             has_target = math.isfinite(rec.target_x)
@@ -367,11 +351,8 @@ class SimNode:
                 stance_time=_or_zero(rec.stance_duration),
                 slip=_or_zero(rec.slip),
             )
-            self._pub_hop.put(encode(event))
+            self.side.put("hop", event)
 
     def close(self) -> None:
         """Undeclare everything (the session itself is closed by its owner)."""
-        self._alive.undeclare()
-        self._info.undeclare()
-        self._commands.close()
-        self.lease.close()
+        self.side.close()

@@ -62,7 +62,11 @@ def record_sim_flight(path: Path, *, scenario: str = "flat") -> None:
 
         def send_mode(request: ModeRequest) -> None:
             seq["m"] += 1
-            mode.put(encode(ModeCommand(seq=seq["m"], t_sent=time.time(), mode=request, **pilot)))
+            epoch = node.supervisor.estop_epoch  # a clear names the latch it clears
+            cmd = ModeCommand(
+                seq=seq["m"], t_sent=time.time(), mode=request, estop_epoch=epoch, **pilot
+            )
+            mode.put(encode(cmd))
 
         try:
             end = time.monotonic() + 2.5  # drive forward at 0.4 m/s, 20 Hz commands

@@ -26,7 +26,7 @@ ACQUIRE, TAKE, RELEASE, HEARTBEAT = (
 
 
 def ask(lease: PilotLease, action: LeaseAction, client: str, t: float = T0):
-    return lease.request(action, client, f"name of {client}", now_unix=t, now_robot=t - T0)
+    return lease.request(action, client, f"name of {client}", now=t, now_unix=t, now_robot=t - T0)
 
 
 def test_acquire_is_granted_while_free_and_refused_while_held():
@@ -92,9 +92,9 @@ def test_the_lease_lapses_without_heartbeats():
     for k in range(1, 9):  # a heartbeat every 0.25 s keeps it
         hb = ask(lease, HEARTBEAT, "a", T0 + 0.25 * k)
         assert hb.accepted and hb.token == token
-    assert not lease.lapse(T0 + 2.0 + 0.99, 2.99)
+    assert not lease.lapse(T0 + 2.0 + 0.99, T0 + 2.0 + 0.99, 2.99)
     assert lease.holder is not None
-    assert lease.lapse(T0 + 2.0 + 1.01, 3.01)
+    assert lease.lapse(T0 + 2.0 + 1.01, T0 + 2.0 + 1.01, 3.01)
     assert lease.holder is None and lease.change is LeaseChange.LAPSED
     assert lease.previous_name == "name of a"
     # the lapsed holder's next heartbeat is refused: it learns it lost the lease
@@ -130,13 +130,13 @@ def test_tokens_check_commands_and_count_the_rest_with_their_sender():
 
 def test_a_request_without_a_client_id_is_refused():
     lease = PilotLease()
-    assert not lease.request(ACQUIRE, "", "x", now_unix=T0, now_robot=0.0).accepted
+    assert not lease.request(ACQUIRE, "", "x", now=T0, now_unix=T0, now_robot=0.0).accepted
     assert lease.holder is None
 
 
 def granted(sup: Supervisor, client: str = "a", t: float = T0) -> int:
-    req = LeaseRequest(action=LeaseAction.ACQUIRE, client=client, name=client)
-    d = sup.on_lease(req, t, t - T0)
+    req = LeaseRequest(t_sent=t, action=LeaseAction.ACQUIRE, client=client, name=client)
+    d = sup.on_lease(req, t, t, t - T0)
     assert d.accepted
     return d.token
 
@@ -144,9 +144,9 @@ def granted(sup: Supervisor, client: str = "a", t: float = T0) -> int:
 def test_supervisor_drops_commands_without_the_current_token():
     sup = Supervisor()
     vel = VelocityCommand(t_sent=T0, vx=0.5, sender="rogue")
-    assert not sup.on_velocity(vel, now=T0 + 0.01)
+    assert not sup.on_velocity(vel, T0 + 0.01, T0 + 0.01)
     token = granted(sup)
-    assert sup.on_velocity(VelocityCommand(t_sent=T0, vx=0.5, lease=token), now=T0 + 0.01)
+    assert sup.on_velocity(VelocityCommand(t_sent=T0, vx=0.5, lease=token), T0 + 0.01, T0 + 0.01)
     assert sup.setpoint(T0 + 0.02).vx == 0.5
     assert not sup.authorize(FootholdPlan(lease=token + 1, sender="old plan"))
     assert sup.authorize(FootholdPlan(lease=token))
@@ -170,25 +170,30 @@ def test_estop_from_anyone_latches_and_clearing_it_needs_the_lease():
     clear = sup.on_mode(ModeCommand(mode=ModeRequest.CLEAR_ESTOP, sender="watcher"))
     assert not clear.accepted and sup.estop
     assert not sup.on_mode(ModeCommand(mode=ModeRequest.HOP, lease=token)).accepted  # latched
-    assert sup.on_mode(ModeCommand(mode=ModeRequest.CLEAR_ESTOP, lease=token)).accepted
+    clear = ModeCommand(mode=ModeRequest.CLEAR_ESTOP, lease=token, estop_epoch=sup.estop_epoch)
+    assert sup.on_mode(clear).accepted
     assert not sup.estop
     # with nobody holding the lease, an E-stop still latches
-    sup.on_lease(LeaseRequest(action=LeaseAction.RELEASE, client="a"), T0 + 1, 1.0)
+    sup.on_lease(LeaseRequest(action=LeaseAction.RELEASE, client="a"), T0 + 1, T0 + 1, 1.0)
     assert sup.on_mode(ModeCommand(mode=ModeRequest.ESTOP)).accepted and sup.estop
 
 
 def test_a_takeover_or_lapse_ends_the_command_in_force_at_once():
     sup = Supervisor()
     a = granted(sup, "a")
-    assert sup.on_velocity(VelocityCommand(t_sent=T0, vx=1.0, lease=a), now=T0)
+    assert sup.on_velocity(VelocityCommand(t_sent=T0, vx=1.0, lease=a), T0, T0)
     assert sup.setpoint(T0 + 0.1).fresh
-    b = sup.on_lease(LeaseRequest(action=LeaseAction.TAKE, client="b"), T0 + 0.1, 0.1).token
+    # b's clock is 0.07 s behind the robot's: its take says so, and its commands are judged so
+    take = LeaseRequest(t_sent=T0 + 0.03, action=LeaseAction.TAKE, client="b")
+    b = sup.on_lease(take, T0 + 0.1, T0 + 0.1, 0.1).token
     sp = sup.setpoint(T0 + 0.11)  # not 0.3 s later: now
     assert (sp.fresh, sp.vx) == (False, 0.0)
-    assert not sup.on_velocity(VelocityCommand(t_sent=T0 + 0.12, vx=1.0, lease=a), now=T0 + 0.12)
+    assert not sup.on_velocity(
+        VelocityCommand(t_sent=T0 + 0.12, vx=1.0, lease=a), T0 + 0.12, T0 + 0.12
+    )
     # the new holder's clock may be behind the old one's: its commands are not "out of order"
-    assert sup.on_velocity(VelocityCommand(t_sent=T0 + 0.05, vx=0.3, lease=b), now=T0 + 0.13)
+    assert sup.on_velocity(VelocityCommand(t_sent=T0 + 0.05, vx=0.3, lease=b), T0 + 0.13, T0 + 0.13)
     assert sup.setpoint(T0 + 0.14).vx == 0.3
-    assert not sup.tick(T0 + 0.9, 0.9)
-    assert sup.tick(T0 + 1.2, 1.2)  # b sent no heartbeat since its take at T0 + 0.1
+    assert not sup.tick(T0 + 0.9, T0 + 0.9, 0.9)
+    assert sup.tick(T0 + 1.2, T0 + 1.2, 1.2)  # b sent no heartbeat since its take at T0 + 0.1
     assert sup.lease.holder is None and not sup.setpoint(T0 + 1.21).fresh

@@ -135,7 +135,11 @@ def test_one_pilot_tokens_checked_estop_from_anyone_and_a_silent_holder_lapses(r
         mode.put(encode(ModeCommand(seq=2, mode=ModeRequest.CLEAR_ESTOP, sender="client A")))
         time.sleep(0.3)
         assert robot.states[-1].estop
-        mode.put(encode(ModeCommand(seq=3, mode=ModeRequest.CLEAR_ESTOP, **b.credentials())))
+        epoch = robot.states[-1].estop_epoch
+        clear = ModeCommand(
+            seq=3, mode=ModeRequest.CLEAR_ESTOP, estop_epoch=epoch, **b.credentials()
+        )
+        mode.put(encode(clear))
         robot.wait(lambda: not robot.states[-1].estop, what="estop cleared by the pilot")
         # B goes silent (no release, no heartbeat): its lease lapses within about a second
         b.close(release=False)

@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import collections
 import contextlib
-import json
 import secrets
 import sys
 import threading
@@ -28,7 +27,6 @@ import serial
 from onboard import Brain, BrainParams, Target
 from onboard.remote import GroundPlanner
 from robot_link import (
-    Ack,
     FootholdPlan,
     HopEvent,
     LinkStats,
@@ -38,9 +36,7 @@ from robot_link import (
     Phase,
     RobotState,
     Topics,
-    encode,
 )
-from robot_link.lease_link import LeaseDesk, lease_info
 from robot_link.messages import IGNORED_TYPES_SHOWN, FrameTypeCount
 from robot_link.radio import _salto1p
 from robot_link.radio._link import Framing
@@ -55,7 +51,8 @@ from robot_link.radio._payloads import (
     encode_radio,
 )
 from robot_link.radio._serial import serial_error_reason, serial_open_problem
-from robot_link.robot_side.inbox import CommandInbox
+from robot_link.robot_side.core import CommandHandlers, RobotSide
+from robot_link.robot_side.info import CommandLimits, LeaseTiming, RobotInfo
 from robot_link.robot_side.lease import PilotLease
 from robot_link.robot_side.supervisor import SafetyParams, Supervisor
 
@@ -216,7 +213,7 @@ class XBeeAdapter:
         protocol: str = "hopper",
         controller: str = "dfphc",
     ) -> None:
-        self.topics = t = Topics(robot)
+        self.topics = Topics(robot)
         self.link = link
         self.protocol = protocol
         self.robot = robot
@@ -225,25 +222,19 @@ class XBeeAdapter:
         )
         self.planner = GroundPlanner(Brain(BrainParams(controller=controller)))
         self._session = session
-        self._pub = {
-            name: session.declare_publisher(getattr(t, name))
-            for name in ("state", "hop", "ack", "link")
-        }
         # The adapter's clock for Ack.t and LeaseState.t is its Unix time.
-        self.lease = LeaseDesk(session, t, self.supervisor, clock=time.time, ack=self._ack_fields)
-        self._commands = CommandInbox(
+        self.side = RobotSide(
             session,
-            t,
-            on_velocity=self.supervisor.on_velocity,
-            on_mode=self._on_mode,
-            on_footholds=self._on_footholds,
-            on_lease=self.lease.on_request,
+            robot,
+            info=self.describe,
+            publishes=("state", "hop", "link"),
+            clock=time.time,
             name="xbee",
+            supervisor=self.supervisor,
+            commands=CommandHandlers(on_mode=self._on_mode, on_footholds=self._on_footholds),
         )
-        self._info = session.declare_queryable(t.info, self._answer_info)
-        self._alive = session.liveliness().declare_token(t.alive)
+        self.lease = self.side.lease
         self._stop = threading.Event()
-        self._seq = collections.Counter()
         self._footholds: list[Target] = []
         self._holding: Target | None = None
         """The spot held while no velocity command comes (station-keeping), or None."""
@@ -273,31 +264,28 @@ class XBeeAdapter:
 
     # --- Zenoh ---------------------------------------------------------------------------------
 
-    def _answer_info(self, query) -> None:
+    def describe(self) -> RobotInfo:
+        """The robot description served on ``hopper/{robot}/info``."""
         p = self.supervisor.params
-        info = {
-            "robot": self.robot,
-            "kind": "xbee",
-            "protocol": self.protocol,
-            "planar": True,
-            "terrain": [{"kind": "ground", "z": 0.0}],
-            "limits": {"vx_max": p.vx_max, "vz_min": p.vz_min, "vz_max": p.vz_max},
-            "vz_nominal": p.vz_nominal,
-            "has_truth": False,
-            "lease": lease_info(self.supervisor.lease.params),
-            "telemetry": self.protocol == "hopper",
-            "footholds": self.protocol == "hopper",
-            "notes": (
-                ""
-                if self.protocol == "hopper"
-                else "salto1p firmware streams no telemetry: only commands go out"
-            ),
-        }
-        query.reply(query.key_expr, json.dumps(info).encode())
+        hopper = self.protocol == "hopper"
+        return RobotInfo(
+            robot=self.robot,
+            kind="xbee",
+            protocol=self.protocol,
+            planar=True,
+            terrain=({"kind": "ground", "z": 0.0},),
+            limits=CommandLimits.of(p),
+            vz_nominal=p.vz_nominal,
+            has_truth=False,
+            lease=LeaseTiming.of(self.supervisor.lease.params),
+            telemetry=hopper,
+            footholds=hopper,
+            estop_confirmed=hopper,
+            notes="" if hopper else "salto1p firmware streams no telemetry: only commands go out",
+        )
 
     def _next(self, name: str) -> int:
-        self._seq[name] += 1
-        return self._seq[name]
+        return self.side.next_seq(name)
 
     def _on_footholds(self, plan: FootholdPlan) -> None:
         if not self.supervisor.authorize(plan):  # the lease holder's plans only
@@ -312,11 +300,9 @@ class XBeeAdapter:
         )
 
     def _ack_fields(self, **fields) -> None:
-        """Publish an Ack (a ModeCommand's or, through the lease desk, a LeaseRequest's)."""
-        fields.setdefault("mode", self.supervisor.mode)
-        self._pub["ack"].put(encode(Ack(seq=self._next("ack"), t=time.time(), **fields)))
+        self.side.ack(**fields)
 
-    def _on_mode(self, cmd: ModeCommand) -> None:
+    def _on_mode(self, cmd: ModeCommand, arrived: float) -> None:
         n = len(self._footholds) if self.protocol == "hopper" else 0
         previous = self.supervisor.mode
         decision = self.supervisor.on_mode(cmd, footholds=n)
@@ -410,29 +396,29 @@ class XBeeAdapter:
         self._x_est = float(f["x"])
         brain = self.planner.brain
         sp = self.supervisor
-        self._pub["state"].put(
-            encode(
-                RobotState(
-                    seq=self._next("state"),
-                    t=f["t"],
-                    mode=sp.mode if not self.robot_estop else Mode.ESTOP,
-                    phase=Phase(int(f["phase"])),
-                    x=f["x"],
-                    z=f["z"],
-                    pitch=f["pitch"],
-                    pitch_rate=f["pitch_rate"],
-                    vx=f["vx"],
-                    vz=f["vz"],
-                    leg_length=f["leg_length"],
-                    tail_angle=f["tail_angle"],
-                    cmd_vx=brain.vx_cmd,
-                    cmd_vz=brain.vz_cmd,
-                    clamped=self._clamped,
-                    estop=self.robot_estop,
-                    hops=int(f["hops"]),
-                    cmd_seq=self._cmd_seq,
-                )
-            )
+        self.side.put(
+            "state",
+            RobotState(
+                seq=self._next("state"),
+                t=f["t"],
+                mode=sp.mode if not self.robot_estop else Mode.ESTOP,
+                phase=Phase(int(f["phase"])),
+                x=f["x"],
+                z=f["z"],
+                pitch=f["pitch"],
+                pitch_rate=f["pitch_rate"],
+                vx=f["vx"],
+                vz=f["vz"],
+                leg_length=f["leg_length"],
+                tail_angle=f["tail_angle"],
+                cmd_vx=brain.vx_cmd,
+                cmd_vz=brain.vz_cmd,
+                clamped=self._clamped,
+                estop=self.robot_estop,
+                hops=int(f["hops"]),
+                cmd_seq=self._cmd_seq,
+                estop_epoch=sp.estop_epoch,
+            ),
         )
 
     def _on_stance_event(self, f: dict) -> None:
@@ -448,28 +434,27 @@ class XBeeAdapter:
         vx_lo, vz_lo, vx_cmd, vz_cmd, stance_time = self._last_stance
         self._last_stance = (0.0, 0.0, 0.0, 0.0, 0.0)  # a lost liftoff event: zeros, not stale
         target = self.planner.arrived
-        self._pub["hop"].put(
-            encode(
-                HopEvent(
-                    seq=self._next("hop"),
-                    t=f["t"],
-                    hop=int(f["hop"]),
-                    has_target=target is not None,
-                    target_x=target.x if target else 0.0,
-                    target_z=target.z if target else 0.0,
-                    foot_x=f["foot_x"],
-                    foot_z=f["foot_z"],
-                    error_x=f["foot_x"] - target.x if target else 0.0,
-                    td_angle_cmd=f["td_pitch_cmd"],
-                    td_angle=f["pitch_td"],
-                    shove_correction=self.planner.correction,
-                    vx_lo=vx_lo,
-                    vz_lo=vz_lo,
-                    vx_cmd=vx_cmd,
-                    vz_cmd=vz_cmd,
-                    stance_time=stance_time,
-                )
-            )
+        self.side.put(
+            "hop",
+            HopEvent(
+                seq=self._next("hop"),
+                t=f["t"],
+                hop=int(f["hop"]),
+                has_target=target is not None,
+                target_x=target.x if target else 0.0,
+                target_z=target.z if target else 0.0,
+                foot_x=f["foot_x"],
+                foot_z=f["foot_z"],
+                error_x=f["foot_x"] - target.x if target else 0.0,
+                td_angle_cmd=f["td_pitch_cmd"],
+                td_angle=f["pitch_td"],
+                shove_correction=self.planner.correction,
+                vx_lo=vx_lo,
+                vz_lo=vz_lo,
+                vx_cmd=vx_cmd,
+                vz_cmd=vz_cmd,
+                stance_time=stance_time,
+            ),
         )
 
     # --- salto1p ---------------------------------------------------------------------------
@@ -486,7 +471,7 @@ class XBeeAdapter:
     _clamped = False
 
     def _send_setpoints(self) -> None:
-        sp = self.supervisor.setpoint(time.time())
+        sp = self.side.setpoint()
         if self.supervisor.mode is not Mode.FOOTHOLDS:
             if self.protocol == "hopper" and self.supervisor.mode is Mode.HOP:
                 self._keep_station(sp.fresh, sp.vz)
@@ -539,29 +524,28 @@ class XBeeAdapter:
         }
         self._rates = rates
         ignored = sorted(c.ignored.items(), key=lambda kv: (-kv[1], kv[0]))
-        self._pub["link"].put(
-            encode(
-                LinkStats(
-                    seq=self._next("link"),
-                    t=time.time(),
-                    connected=self.link.connected,
-                    alive=now - self.last_telemetry < 0.5,
-                    frames_per_s=rates[0],
-                    bytes_per_s=rates[1],
-                    tx_bytes_per_s=rates[2],
-                    checksum_errors=c.checksum_errors,
-                    lost_frames=self.lost_frames,
-                    rssi_dbm=c.rssi_dbm or 0.0,
-                    rtt_ms=self.rtt_ms,
-                    reopens=self.link.reopens,
-                    ignored_frames=min(c.ignored_total, 0xFFFFFFFF),
-                    ignored_types=tuple(
-                        FrameTypeCount(api_id=k, count=min(n, 0xFFFFFFFF))
-                        for k, n in ignored[:IGNORED_TYPES_SHOWN]
-                    ),
-                    serial_error="" if self.link.connected else self.link.problem[:255],
-                )
-            )
+        self.side.put(
+            "link",
+            LinkStats(
+                seq=self._next("link"),
+                t=time.time(),
+                connected=self.link.connected,
+                alive=now - self.last_telemetry < 0.5,
+                frames_per_s=rates[0],
+                bytes_per_s=rates[1],
+                tx_bytes_per_s=rates[2],
+                checksum_errors=c.checksum_errors,
+                lost_frames=self.lost_frames,
+                rssi_dbm=c.rssi_dbm or 0.0,
+                rtt_ms=self.rtt_ms,
+                reopens=self.link.reopens,
+                ignored_frames=min(c.ignored_total, 0xFFFFFFFF),
+                ignored_types=tuple(
+                    FrameTypeCount(api_id=k, count=min(n, 0xFFFFFFFF))
+                    for k, n in ignored[:IGNORED_TYPES_SHOWN]
+                ),
+                serial_error="" if self.link.connected else self.link.problem[:255],
+            ),
         )
 
     @property
@@ -578,8 +562,8 @@ class XBeeAdapter:
         while not self._stop.is_set():
             if duration is not None and time.monotonic() - t0 >= duration:
                 break
-            self._commands.drain()
-            self.lease.tick()
+            self.side.drain()
+            self.side.tick()
             self._handle_radio()
             self._retry_modes()
             if n % 2 == 0:
@@ -598,12 +582,7 @@ class XBeeAdapter:
             self._stop.wait(0.01)
 
     def close(self) -> None:
-        self._alive.undeclare()
-        self._info.undeclare()
-        self._commands.close()
-        self.lease.close()
-        for p in self._pub.values():
-            p.undeclare()
+        self.side.close()
 
 
 def run_xbee(args: argparse.Namespace) -> int:

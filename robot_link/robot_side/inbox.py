@@ -1,9 +1,14 @@
-"""The robot side's command subscribers, shared by every robot-side process (the simulator
-node, the XBee adapter).
+"""The robot side's command subscribers, one bounded inbox per key.
 
 Zenoh callbacks only queue the raw bytes (a slow callback would delay the whole session,
 docs/architecture.md, "Libraries"); :meth:`CommandInbox.drain`, called from the process's own
 loop, decodes and dispatches. Bad bytes are counted and reported on stderr, never raised.
+
+Each key has its own bounded queue, so a flood on one key (lease requests, velocity) never
+pushes out another key's messages (docs/safety.md, invariant 4), and E-stops have a lane of
+their own, drained first, that a flood of other mode commands cannot fill
+(the callback reads the request byte of a ModeCommand; nothing else is decoded there). A full
+inbox drops the arriving message and counts it in ``dropped[key]``.
 """
 
 from __future__ import annotations
@@ -16,18 +21,35 @@ from collections.abc import Callable
 import zenoh
 
 from robot_link._schema import DecodeError, decode
-from robot_link.messages import FootholdPlan, LeaseRequest, ModeCommand, VelocityCommand
+from robot_link.messages import (
+    FootholdPlan,
+    LeaseRequest,
+    ModeCommand,
+    ModeRequest,
+    VelocityCommand,
+)
 from robot_link.topics import Topics
 
-__all__ = ["CommandInbox"]
+__all__ = ["ESTOP_LANE", "INBOX_SIZES", "CommandInbox"]
+
+INBOX_SIZES = {"mode": 64, "lease": 64, "footholds": 8, "velocity": 32}
+"""Messages each key's inbox holds before it drops what arrives (a drain runs every control
+tick, 5 ms in the simulator, 10 ms in the adapter: these are floods, not bursts)."""
+ESTOP_LANE = "estop"
+"""The inbox of E-stop requests (ModeCommands asking ESTOP), drained before everything."""
+_ESTOP_LANE_SIZE = 16
+_DRAIN_ORDER = (ESTOP_LANE, "lease", "footholds", "mode", "velocity")
+"""A plan before the mode that follows it, a grant before the commands it allows."""
+_MODE_BYTE = 2 + 4 + 8
+"""Offset of a ModeCommand's ``mode`` byte: header (version, type), seq u32, t_sent f64."""
 
 
 class CommandInbox:
     """Subscribes to cmd/velocity, cmd/mode, cmd/footholds and cmd/lease of ``topics``.
 
-    ``on_velocity(cmd, arrived_unix_s)``, ``on_mode(cmd)``, ``on_footholds(plan)``,
-    ``on_lease(request, arrived_unix_s)`` run on the thread that calls :meth:`drain`. ``name``
-    prefixes the stderr lines.
+    ``on_velocity(cmd, arrived)``, ``on_mode(cmd, arrived)``, ``on_footholds(plan)``,
+    ``on_lease(request, arrived)`` run on the thread that calls :meth:`drain`; ``arrived`` is
+    the receive time on ``clock`` (monotonic by default). ``name`` prefixes the stderr lines.
     """
 
     def __init__(
@@ -36,40 +58,85 @@ class CommandInbox:
         topics: Topics,
         *,
         on_velocity: Callable[[VelocityCommand, float], object],
-        on_mode: Callable[[ModeCommand], object],
+        on_mode: Callable[[ModeCommand, float], object],
         on_footholds: Callable[[FootholdPlan], object],
         on_lease: Callable[[LeaseRequest, float], object],
         name: str,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.name = name
         self.bad_messages = 0
         """Commands dropped because their bytes did not decode."""
-        self._queue: collections.deque[tuple[str, bytes, float]] = collections.deque(maxlen=256)
-        self._routes = {
-            topics.cmd_velocity: (VelocityCommand, lambda m, at: on_velocity(m, at)),
-            topics.cmd_mode: (ModeCommand, lambda m, at: on_mode(m)),
-            topics.cmd_footholds: (FootholdPlan, lambda m, at: on_footholds(m)),
-            topics.cmd_lease: (LeaseRequest, lambda m, at: on_lease(m, at)),
+        self.dropped = dict.fromkeys(_DRAIN_ORDER, 0)
+        """Commands dropped because their key's inbox was full, by inbox."""
+        self._clock = clock
+        self._routes: dict[str, tuple[type, Callable]] = {
+            "mode": (ModeCommand, on_mode),
+            "lease": (LeaseRequest, on_lease),
+            "footholds": (FootholdPlan, lambda m, at: on_footholds(m)),
+            "velocity": (VelocityCommand, on_velocity),
         }
-        self._subs = [session.declare_subscriber(k, self._enqueue) for k in self._routes]
+        self._routes[ESTOP_LANE] = self._routes["mode"]
+        sizes = {**INBOX_SIZES, ESTOP_LANE: _ESTOP_LANE_SIZE}
+        self._queues: dict[str, collections.deque[tuple[bytes, float]]] = {
+            lane: collections.deque() for lane in _DRAIN_ORDER
+        }
+        self._sizes = sizes
+        keys = {
+            "mode": topics.cmd_mode,
+            "lease": topics.cmd_lease,
+            "footholds": topics.cmd_footholds,
+            "velocity": topics.cmd_velocity,
+        }
+        self._keys = {**keys, ESTOP_LANE: topics.cmd_mode}
+        self._subs = [
+            session.declare_subscriber(key, self._enqueuer(lane)) for lane, key in keys.items()
+        ]
 
-    def _enqueue(self, sample: zenoh.Sample) -> None:
-        self._queue.append((str(sample.key_expr), sample.payload.to_bytes(), time.time()))
+    def _enqueuer(self, lane: str) -> Callable[[zenoh.Sample], None]:
+        def enqueue(sample: zenoh.Sample) -> None:
+            self.put(lane, sample.payload.to_bytes())
+
+        return enqueue
+
+    def put(self, lane: str, payload: bytes) -> bool:
+        """Queue one message as its subscriber does; False if its inbox was full (counted)."""
+        if (
+            lane == "mode"
+            and len(payload) > _MODE_BYTE
+            and payload[_MODE_BYTE] == ModeRequest.ESTOP
+        ):
+            lane = ESTOP_LANE
+        queue = self._queues[lane]
+        if len(queue) >= self._sizes[lane]:
+            self.dropped[lane] += 1
+            return False
+        queue.append((payload, self._clock()))
+        return True
+
+    @property
+    def dropped_total(self) -> int:
+        return sum(self.dropped.values())
 
     def drain(self) -> None:
-        """Decode and dispatch everything queued so far."""
-        while self._queue:
-            key, payload, arrived = self._queue.popleft()
-            cls, handler = self._routes[key]
-            try:
-                msg = decode(payload, cls)
-            except DecodeError as exc:
-                self.bad_messages += 1
-                print(
-                    f"{self.name}: dropped bad message on {key}: {exc}", file=sys.stderr, flush=True
-                )
-                continue
-            handler(msg, arrived)
+        """Decode and dispatch everything queued so far: E-stops first, then lease requests,
+        foothold plans, mode and velocity commands (each key in its arrival order)."""
+        for lane in _DRAIN_ORDER:
+            queue = self._queues[lane]
+            cls, handler = self._routes[lane]
+            while queue:
+                payload, arrived = queue.popleft()
+                try:
+                    msg = decode(payload, cls)
+                except DecodeError as exc:
+                    self.bad_messages += 1
+                    print(
+                        f"{self.name}: dropped bad message on {self._keys[lane]}: {exc}",
+                        file=sys.stderr,
+                        flush=True,
+                    )
+                    continue
+                handler(msg, arrived)
 
     def close(self) -> None:
         for sub in self._subs:

@@ -1,8 +1,9 @@
 """The pilot lease, kept by the robot side (docs/architecture.md, "Safety rules").
 
-Pure code: times are passed in (Unix seconds for heartbeats, as the clients' clocks are Unix
-clocks; the robot clock only to report "since"), nothing is read from a clock or sent. The
-robot-side process (simulator node, XBee adapter) feeds it LeaseRequests through
+Pure code: times are passed in, nothing is read from a clock or sent. ``now`` is the robot
+side's monotonic clock (the lapse is judged on it, so a wall-clock step changes nothing);
+``now_unix`` and ``now_robot`` only label the changes ("since 14:03"). The robot-side process
+(simulator node, XBee adapter) feeds it LeaseRequests through
 :class:`~robot_link.robot_side.supervisor.Supervisor` and publishes what it says.
 
 Rules:
@@ -14,11 +15,16 @@ Rules:
   the current one, the rest are dropped, counted and their sender named;
 * the holder sends a heartbeat at least every ``heartbeat_s``; after ``lapse_s`` without one
   (or an accepted request of its own) the lease lapses;
-* E-stop needs no lease (accepted from anyone: the supervisor's rule), clearing it does.
+* E-stop needs no lease (accepted from anyone: the supervisor's rule), clearing it does;
+* the holder's clock offset is measured from its own requests (their ``t_sent`` against the
+  robot's receive time): the smallest of the last ``offset_window_s``, by which the
+  supervisor judges the age of its commands.
 """
 
 from __future__ import annotations
 
+import collections
+import math
 from dataclasses import dataclass
 
 from robot_link.messages import LeaseAction, LeaseChange
@@ -36,6 +42,10 @@ class LeaseParams:
     """Without a heartbeat for this long the lease lapses, s."""
     heartbeat_s: float = 0.25
     """How often a holder is asked to send a heartbeat, s (told in ``info``)."""
+    offset_window_s: float = 2.0
+    """The holder's clock offset is the smallest seen over this long, s (a clock step of
+    the holder's backward makes its commands look old for at most this long: they are
+    dropped and the robot holds, the safe side)."""
 
 
 @dataclass(frozen=True)
@@ -53,7 +63,7 @@ class Holder:
     since_unix: float
     """Unix time at the grant, s."""
     heard: float
-    """Unix time of its last heartbeat or accepted request, s."""
+    """Monotonic time of its last heartbeat or accepted request, s."""
 
 
 @dataclass(frozen=True)
@@ -90,14 +100,25 @@ class PilotLease:
         self.changes = 0
         """Holder changes so far (the process publishes the state when this moves)."""
         self._next_token = (first_token & TOKEN_MASK) or 1
+        self._offsets: collections.deque[tuple[float, float]] = collections.deque()
+        """(monotonic receive time, receive Unix time - t_sent) of the holder's requests."""
 
     # -- requests -----------------------------------------------------------------------------
 
     def request(
-        self, action: LeaseAction, client: str, name: str, *, now_unix: float, now_robot: float
+        self,
+        action: LeaseAction,
+        client: str,
+        name: str,
+        *,
+        now: float,
+        now_unix: float,
+        now_robot: float,
+        t_sent: float | None = None,
     ) -> LeaseDecision:
-        """Apply one LeaseRequest that arrived at ``now_unix`` (robot clock ``now_robot``)."""
-        self.lapse(now_unix, now_robot)
+        """Apply one LeaseRequest that arrived at monotonic ``now`` (Unix ``now_unix``, robot
+        clock ``now_robot``), sent at the client's Unix ``t_sent``."""
+        self.lapse(now, now_unix, now_robot)
         if not client:
             return LeaseDecision(False, "a lease request needs a client id")
         name = name or client
@@ -106,7 +127,7 @@ class PilotLease:
         if action is LeaseAction.HEARTBEAT:
             if not mine:
                 return LeaseDecision(False, f"lease lost: {self.describe(now_unix)}")
-            self._heard(now_unix)
+            self._heard(now, now_unix, t_sent)
             return LeaseDecision(True, "", token=h.token)
         if action is LeaseAction.RELEASE:
             if not mine:
@@ -114,27 +135,40 @@ class PilotLease:
             self._set(None, LeaseChange.RELEASED, now_unix, now_robot)
             return LeaseDecision(True, "lease released", changed=True)
         if mine:  # acquire or take by the holder itself: a repeat (its Ack may have been lost)
-            self._heard(now_unix)
+            self._heard(now, now_unix, t_sent)
             return LeaseDecision(True, "already the pilot", token=h.token)
         if action is LeaseAction.ACQUIRE and h is not None:
             return LeaseDecision(False, self.describe(now_unix))
         if action not in (LeaseAction.ACQUIRE, LeaseAction.TAKE):
             return LeaseDecision(False, f"unknown lease action {action!r}")
         token = self._new_token()
-        holder = Holder(client, name, token, now_robot, now_unix, now_unix)
+        holder = Holder(client, name, token, now_robot, now_unix, now)
         if h is None:
             self._set(holder, LeaseChange.GRANTED, now_unix, now_robot)
-            return LeaseDecision(True, "you are the pilot", token=token, changed=True)
-        self._set(holder, LeaseChange.TAKEN, now_unix, now_robot)
-        return LeaseDecision(True, f"control taken from {h.name}", token=token, changed=True)
+            decision = LeaseDecision(True, "you are the pilot", token=token, changed=True)
+        else:
+            self._set(holder, LeaseChange.TAKEN, now_unix, now_robot)
+            why = f"control taken from {h.name}"
+            decision = LeaseDecision(True, why, token=token, changed=True)
+        self._heard(now, now_unix, t_sent)
+        return decision
 
-    def lapse(self, now_unix: float, now_robot: float) -> bool:
-        """Let the lease lapse if its holder has been silent too long; True if it did now."""
+    def lapse(self, now: float, now_unix: float, now_robot: float) -> bool:
+        """Let the lease lapse if its holder has been silent too long (monotonic ``now``);
+        True if it did now."""
         h = self.holder
-        if h is None or now_unix - h.heard <= self.params.lapse_s:
+        if h is None or now - h.heard <= self.params.lapse_s:
             return False
         self._set(None, LeaseChange.LAPSED, now_unix, now_robot)
         return True
+
+    @property
+    def clock_offset(self) -> float | None:
+        """The holder's clock offset: receive Unix time minus its ``t_sent``, the smallest
+        over the last ``offset_window_s`` (None without a holder or a measurement), s."""
+        if self.holder is None or not self._offsets:
+            return None
+        return min(sample for _, sample in self._offsets)
 
     # -- commands -----------------------------------------------------------------------------
 
@@ -162,16 +196,24 @@ class PilotLease:
         self._next_token = ((token + 1) & TOKEN_MASK) or 1
         return token
 
-    def _heard(self, now_unix: float) -> None:
+    def _heard(self, now: float, now_unix: float, t_sent: float | None) -> None:
         h = self.holder
-        if h is not None:
-            self.holder = Holder(h.client, h.name, h.token, h.since, h.since_unix, now_unix)
+        if h is None:
+            return
+        self.holder = Holder(h.client, h.name, h.token, h.since, h.since_unix, now)
+        if t_sent is not None and math.isfinite(t_sent):
+            self._offsets.append((now, now_unix - t_sent))
+            while (
+                len(self._offsets) > 1 and now - self._offsets[0][0] > self.params.offset_window_s
+            ):
+                self._offsets.popleft()
 
     def _set(
         self, holder: Holder | None, change: LeaseChange, now_unix: float, now_robot: float
     ) -> None:
         self.previous_name = self.holder.name if self.holder is not None else ""
         self.holder = holder
+        self._offsets.clear()  # a new holder: a new sender's clock
         self.change = change
         self.since, self.since_unix = now_robot, now_unix
         self.changes += 1

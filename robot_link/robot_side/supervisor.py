@@ -1,17 +1,24 @@
 """Command handling and watchdogs of the brain (docs/architecture.md, "Safety rules").
 
-Pure code: every time is passed in (Unix seconds for command ages, as commands carry their
-sender's Unix time), nothing is read from a clock and nothing is sent. The process around it
-(simulator node, XBee adapter) feeds commands in and applies what :class:`Supervisor` decides.
+Pure code: every time is passed in, nothing is read from a clock and nothing is sent. ``now``
+and ``arrived`` are the robot side's monotonic clock (every timeout is judged on it); a
+command's age is its receive Unix time (``arrived_unix``, the robot side's Unix clock anchored
+to its monotonic one) minus its ``t_sent`` minus the holder's clock offset, which the lease
+measures from the holder's own requests. The process around it (simulator node, XBee adapter)
+feeds commands in and applies what :class:`Supervisor` decides.
 
 Rules:
 * a velocity command older than ``SafetyParams.command_budget_s`` on arrival is dropped, and so
-  is one sent before the newest accepted one (out of order);
+  is one sent before the newest accepted one (out of order) and one that claims to be sent
+  more than ``SafetyParams.future_tolerance_s`` after it arrived (a negative age);
 * no fresh velocity command for ``SafetyParams.hold_timeout_s`` means hop in place (v = 0,
   nominal vz);
 * commands outside the robot's limits are clamped and the clamp is reported;
 * E-stop latches until an explicit CLEAR_ESTOP; while latched, every other mode request is
-  refused (with a reason in the Ack);
+  refused (with a reason in the Ack). Every E-stop request accepted, latched already or not,
+  starts a new epoch (``estop_epoch``, reported in RobotState); a clear is honoured only if
+  it names the current epoch, so a delayed, duplicated or retried clear never undoes a later
+  E-stop;
 * the pilot lease (:mod:`robot_link.robot_side.lease`): velocity, foothold and mode commands
   without the current lease token are dropped and counted; E-stop is accepted from anyone,
   clearing it needs the lease; when the holder changes (take, release, lapse) the command in
@@ -50,6 +57,9 @@ class SafetyParams:
     """Largest takeoff vertical velocity, m/s."""
     vz_nominal: float = 3.0
     """Hop-in-place takeoff vertical velocity, m/s (apex ~0.46 m)."""
+    future_tolerance_s: float = 0.05
+    """A command whose age (offset removed) is below minus this is dropped, s: the offset's
+    jitter is the spread of one-way delays, well below it on a LAN or a radio."""
 
 
 @dataclass(frozen=True)
@@ -87,6 +97,12 @@ class Supervisor:
     estop: bool = False
     dropped_stale: int = 0
     """Velocity commands dropped for being too old or out of order."""
+    dropped_future: int = 0
+    """Velocity commands dropped for a negative age (sent after they arrived)."""
+    estop_epoch: int = 0
+    """How many E-stop requests were accepted since start: the latch a clear must name."""
+    refused_clears: int = 0
+    """Clears refused for naming an older epoch than the latch in force."""
     echo_seq: int = 0
     """Seq of the newest velocity command taken (RobotState.cmd_seq: the sender's round
     trip)."""
@@ -98,18 +114,27 @@ class Supervisor:
 
     # -- the pilot lease ----------------------------------------------------------------------
 
-    def on_lease(self, req: LeaseRequest, now: float, t_robot: float) -> LeaseDecision:
-        """Apply a LeaseRequest that arrived at Unix time ``now`` (robot clock ``t_robot``)."""
+    def on_lease(
+        self, req: LeaseRequest, now: float, now_unix: float, t_robot: float
+    ) -> LeaseDecision:
+        """Apply a LeaseRequest that arrived at monotonic ``now`` (Unix ``now_unix``, robot
+        clock ``t_robot``)."""
         decision = self.lease.request(
-            req.action, req.client, req.name, now_unix=now, now_robot=t_robot
+            req.action,
+            req.client,
+            req.name,
+            now=now,
+            now_unix=now_unix,
+            now_robot=t_robot,
+            t_sent=req.t_sent,
         )
         if decision.changed:
             self._end_command()
         return decision
 
-    def tick(self, now: float, t_robot: float) -> bool:
+    def tick(self, now: float, now_unix: float, t_robot: float) -> bool:
         """Let a silent holder's lease lapse; True if it lapsed now (publish the state)."""
-        if self.lease.lapse(now, t_robot):
+        if self.lease.lapse(now, now_unix, t_robot):
             self._end_command()
             return True
         return False
@@ -129,13 +154,23 @@ class Supervisor:
 
     # -- commands -----------------------------------------------------------------------------
 
-    def on_velocity(self, cmd: VelocityCommand, now: float) -> bool:
-        """Take a velocity command that arrived at Unix time ``now``; False if dropped (no
-        lease, stale or out of order)."""
+    def command_age(self, t_sent: float, arrived_unix: float) -> float:
+        """A holder's command's age on arrival: receive Unix time minus ``t_sent`` minus the
+        holder's clock offset (none measured yet: 0), s."""
+        offset = self.lease.clock_offset
+        return arrived_unix - t_sent - (offset if offset is not None else 0.0)
+
+    def on_velocity(self, cmd: VelocityCommand, arrived: float, arrived_unix: float) -> bool:
+        """Take a velocity command that arrived at monotonic ``arrived`` (Unix
+        ``arrived_unix``); False if dropped (no lease, stale, from the future or out of
+        order)."""
         if not self.authorize(cmd):
             return False
         p = self.params
-        age = now - cmd.t_sent
+        age = self.command_age(cmd.t_sent, arrived_unix)
+        if age < -p.future_tolerance_s:
+            self.dropped_future += 1
+            return False
         if age > p.command_budget_s or cmd.t_sent < self._last_sent:
             self.dropped_stale += 1
             return False
@@ -144,12 +179,12 @@ class Supervisor:
         self._clamped = vx != cmd.vx or vz != cmd.vz
         self._vx, self._vz = vx, vz
         self._last_sent = cmd.t_sent
-        self._last_arrival = now
+        self._last_arrival = arrived
         self.echo_seq = cmd.seq
         return True
 
     def setpoint(self, now: float) -> VelocitySetpoint:
-        """The velocity in force at Unix time ``now`` (hop in place when commands stop)."""
+        """The velocity in force at monotonic ``now`` (hop in place when commands stop)."""
         p = self.params
         if now - self._last_arrival > p.hold_timeout_s or self._vz is None:
             return VelocitySetpoint(0.0, p.vz_nominal, clamped=False, fresh=False)
@@ -162,7 +197,8 @@ class Supervisor:
         if req is ModeRequest.ESTOP:  # from anyone, lease or not
             self.estop = True
             self.mode = Mode.ESTOP
-            return ModeDecision(True, self.mode, "e-stop latched")
+            self.estop_epoch = (self.estop_epoch + 1) & 0xFFFFFFFF
+            return ModeDecision(True, self.mode, f"e-stop latched (epoch {self.estop_epoch})")
         if not self.authorize(cmd):
             # the Ack's reason carries no time: a Unix "now" is not passed to mode requests
             who = self.lease.holder
@@ -171,6 +207,13 @@ class Supervisor:
         if req is ModeRequest.CLEAR_ESTOP:
             if not self.estop:
                 return ModeDecision(True, self.mode, "no e-stop was latched")
+            if cmd.estop_epoch != self.estop_epoch:
+                self.refused_clears += 1
+                why = (
+                    f"clear refused: it names e-stop epoch {cmd.estop_epoch}, the latch in "
+                    f"force is epoch {self.estop_epoch} (a later e-stop)"
+                )
+                return ModeDecision(False, self.mode, why)
             self.estop = False
             self.mode = Mode.IDLE
             return ModeDecision(True, self.mode, "e-stop cleared; robot idle")
