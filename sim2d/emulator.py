@@ -96,6 +96,12 @@ class Emulator:
         self._seq = {"tel": 0, "ev": 0, "truth": 0}
         self.mode = Mode.HOP
         self.estop = False
+        self._mode_applied: int | None = None
+        """The newest MODE seq applied (MODE requests apply in seq order)."""
+        self._mode_answer: dict | None = None
+        """The MODE_ACK of that request, sent again for a duplicate."""
+        self.stale_modes = 0
+        """MODE requests refused for being older than the newest applied."""
         self.bad_payloads = 0
         self.dropped_out = 0
         self.read_error: str | None = None
@@ -170,7 +176,23 @@ class Emulator:
                 self._on_mode(fields)
 
     def _on_mode(self, fields: dict) -> None:
-        req = int(fields["request"])
+        """A MODE request, applied in seq order: a duplicate of the newest applied (a retry
+        whose answer was lost) is answered again, not applied again; an older one is refused,
+        so a retried clear arriving after a later E-stop never unlatches it. An E-stop is
+        applied whatever its seq."""
+        seq, req = int(fields["seq"]), int(fields["request"])
+        last = self._mode_applied
+        ahead = 1 if last is None else (seq - last) % 65536
+        if ahead == 0 and self._mode_answer is not None:
+            self._send(encode_radio(MODE_ACK, self._mode_answer))
+            return
+        if not 0 < ahead < 32768 and req != ModeRequest.ESTOP:
+            self.stale_modes += 1
+            ack = {"seq": seq, "accepted": 0, "mode": int(self.mode), "applied_seq": last}
+            self._send(encode_radio(MODE_ACK, ack))
+            return
+        if 0 < ahead < 32768:
+            self._mode_applied = seq
         accepted = True
         if req == ModeRequest.ESTOP:
             self.estop = True
@@ -192,7 +214,11 @@ class Emulator:
         else:
             accepted = False
         self.ctl.set_estop(self.estop)
-        ack = {"seq": fields["seq"], "accepted": int(accepted), "mode": int(self.mode)}
+        applied = self._mode_applied if self._mode_applied is not None else seq
+        ack = {"seq": seq, "accepted": int(accepted), "mode": int(self.mode)}
+        ack["applied_seq"] = applied
+        if applied == seq:
+            self._mode_answer = ack
         self._send(encode_radio(MODE_ACK, ack))
 
     # --- the robot ---------------------------------------------------------------------------

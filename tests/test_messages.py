@@ -150,7 +150,7 @@ def test_peek_seq_reads_type_and_seq_from_the_header_alone():
 
 def test_velocity_command_frame_built_byte_by_byte():
     frame = (
-        bytes([4, 10])  # protocol version 4, VelocityCommand
+        bytes([5, 10])  # protocol version 5, VelocityCommand
         + struct.pack("<I", 7)  # seq
         + struct.pack("<d", 1700000000.25)  # t_sent, Unix s
         + struct.pack("<ffff", 0.5, 0.0, 3.0, 0.0)  # vx, vy, vz, yaw_rate
@@ -165,7 +165,7 @@ def test_velocity_command_frame_built_byte_by_byte():
 
 def test_foothold_plan_frame_built_byte_by_byte():
     frame = (
-        bytes([4, 11])  # protocol version 4, FootholdPlan
+        bytes([5, 11])  # protocol version 5, FootholdPlan
         + struct.pack("<Id", 3, 2.0)
         + bytes([2])  # two footholds
         + struct.pack("<fffff", 0.5, 0.0, 0.0, 0.0, 3.0)

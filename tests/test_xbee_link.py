@@ -380,12 +380,12 @@ def _api_frame(frame_data: bytes) -> bytes:
 
 
 def _telemetry_payload(seq: int) -> bytes:
-    """A TELEMETRY radio payload (docs/protocol.md) from raw fixed-point values: version 1,
+    """A TELEMETRY radio payload (docs/protocol.md) from raw fixed-point values: version 2,
     type 0x01, seq, t 12.5 s = 12500 ms, mode 2 (hop), phase 1 (flight), flags 0, x 1234 mm,
     z 456 mm, pitch 0, pitch rate 0, vx 500 mm/s, vz 0, leg 0.3 m = 30000 x 1e-5, tail 0,
     hops 7, setpoint seq 0."""
     raw = struct.pack(
-        "<BBHIBBBhhhhhhHhHH", 1, 0x01, seq, 12500, 2, 1, 0, 1234, 456, 0, 0, 500, 0, 30000, 0, 7, 0
+        "<BBHIBBBhhhhhhHhHH", 2, 0x01, seq, 12500, 2, 1, 0, 1234, 456, 0, 0, 500, 0, 30000, 0, 7, 0
     )
     assert len(raw) == 31
     return raw

@@ -56,7 +56,10 @@ from robot_link.robot_side.info import CommandLimits, LeaseTiming, RobotInfo
 from robot_link.robot_side.lease import PilotLease
 from robot_link.robot_side.supervisor import SafetyParams, Supervisor
 
-__all__ = ["SerialLink", "XBeeAdapter", "run_xbee"]
+__all__ = ["SALTO1P_STOP_PERIOD_S", "SerialLink", "XBeeAdapter", "run_xbee"]
+
+SALTO1P_STOP_PERIOD_S = 0.2
+"""While latched, the salto1p stop (0xA0) goes out again this often, s (5 Hz)."""
 
 
 class SerialLink:
@@ -243,7 +246,10 @@ class XBeeAdapter:
         self._pending_modes: dict[int, tuple[ModeCommand, float, int]] = {}
         """MODE commands awaiting the robot's MODE_ACK: seq -> (command, sent, tries)."""
         self._pending_req: dict[int, ModeRequest] = {}
-        self._mode_seq = 0
+        self._mode_seq = secrets.randbelow(65536)
+        self._robot_applied: int | None = None
+        """The newest MODE seq the robot says it applied (its MODE_ACKs)."""
+        self._next_salto1p_stop = 0.0
         self._sent_at: dict[int, float] = {}
         self._echo_of: dict[int, int] = {}
         """Setpoints seq -> seq of the velocity command in force when they were sent."""
@@ -322,15 +328,40 @@ class XBeeAdapter:
         self.planner.hopping = self.supervisor.mode in (Mode.HOP, Mode.FOOTHOLDS)
         if self.protocol == "salto1p":
             sent = self._salto1p_mode(cmd.mode)
-            note = " (salto1p: not acknowledged)" if sent else f" (not sent: {self.link.problem})"
+            if cmd.mode is ModeRequest.ESTOP:
+                self._next_salto1p_stop = time.monotonic() + SALTO1P_STOP_PERIOD_S
+                note = " (E-stop sent; salto1p firmware cannot confirm; re-sent at 5 Hz)"
+            else:
+                note = " (salto1p: not acknowledged)"
+            if not sent:
+                note = f" (not sent: {self.link.problem})"
             self._ack(cmd, sent, decision.mode, decision.reason + note)
             return
+        if cmd.mode is ModeRequest.ESTOP:
+            self._cancel_pending("cancelled: a later e-stop was sent")
         # the robot's firmware holds the e-stop and the mode: ask it, acknowledge its answer
         radio_req = {ModeRequest.FOOTHOLDS: ModeRequest.HOP}.get(cmd.mode, cmd.mode)
-        self._mode_seq = (self._mode_seq + 1) % 65536
-        self._pending_modes[self._mode_seq] = (cmd, 0.0, 0)
-        self._pending_req[self._mode_seq] = radio_req
-        self._radio_mode(self._mode_seq, radio_req)
+        seq = self._new_mode_seq()
+        self._pending_modes[seq] = (cmd, 0.0, 0)
+        self._pending_req[seq] = radio_req
+        self._radio_mode(seq, radio_req)
+
+    def _new_mode_seq(self) -> int:
+        """The next MODE seq: after this adapter's last and after the newest the robot says it
+        applied (a restarted adapter must not send seqs the robot takes for old ones)."""
+        base = self._mode_seq
+        if self._robot_applied is not None and 0 < (self._robot_applied - base) % 65536 < 32768:
+            base = self._robot_applied
+        self._mode_seq = (base + 1) % 65536
+        return self._mode_seq
+
+    def _cancel_pending(self, why: str) -> None:
+        """An E-stop goes out: no earlier request is retried after it (a clear's retry would
+        otherwise reach the robot after the E-stop and unlatch it)."""
+        for seq, (cmd, _, _) in list(self._pending_modes.items()):
+            del self._pending_modes[seq]
+            self._pending_req.pop(seq, None)
+            self._ack(cmd, False, self.supervisor.mode, why)
 
     def _radio_mode(self, seq: int, req: ModeRequest) -> None:
         cmd, _, tries = self._pending_modes[seq]
@@ -359,26 +390,52 @@ class XBeeAdapter:
             try:
                 msg, f = decode_radio(payload)
             except RadioError as exc:
-                self.bad_messages += 1
-                print(
-                    f"hopper xbee: dropped a bad radio payload: {exc}",
-                    file=sys.stderr,
-                    flush=True,
-                )
+                self._bad_radio(str(exc))
                 continue
             if msg is TELEMETRY:
                 self._on_telemetry(f)
             elif msg is STANCE_EVENT:
                 self._on_stance_event(f)
             elif msg is MODE_ACK:
-                pending = self._pending_modes.pop(int(f["seq"]), None)
-                self._pending_req.pop(int(f["seq"]), None)
-                self.robot_mode = Mode(int(f["mode"]))
-                if pending is not None:
-                    reason = "" if f["accepted"] else "refused by the robot"
-                    self._ack(pending[0], bool(f["accepted"]), Mode(int(f["mode"])), reason)
+                self._on_mode_ack(f)
+
+    def _on_mode_ack(self, f: dict) -> None:
+        seq, applied = int(f["seq"]), int(f["applied_seq"])
+        self._robot_applied = applied
+        try:
+            mode = Mode(int(f["mode"]))
+        except ValueError:
+            self._bad_radio(f"mode_ack: mode {int(f['mode'])} is not a robot_link.Mode")
+            return
+        self.robot_mode = mode
+        stale = not f["accepted"] and 0 < (applied - seq) % 65536 < 32768
+        if stale and seq in self._pending_modes:
+            # the robot has applied newer seqs than this one (this adapter restarted): the
+            # same request again under a seq after them
+            cmd, _, _ = self._pending_modes.pop(seq)
+            req = self._pending_req.pop(seq)
+            new = self._new_mode_seq()
+            self._pending_modes[new] = (cmd, 0.0, 0)
+            self._pending_req[new] = req
+            self._radio_mode(new, req)
+            return
+        pending = self._pending_modes.pop(seq, None)
+        self._pending_req.pop(seq, None)
+        if pending is not None:
+            reason = "" if f["accepted"] else "refused by the robot"
+            self._ack(pending[0], bool(f["accepted"]), mode, reason)
+
+    def _bad_radio(self, why: str) -> None:
+        """A payload that decoded but says what cannot be: counted, said, skipped."""
+        self.bad_messages += 1
+        print(f"hopper xbee: dropped a bad radio payload: {why}", file=sys.stderr, flush=True)
 
     def _on_telemetry(self, f: dict) -> None:
+        try:
+            phase = Phase(int(f["phase"]))
+        except ValueError:
+            self._bad_radio(f"telemetry: phase {int(f['phase'])} is not a robot_link.Phase")
+            return
         now = time.monotonic()
         self.last_telemetry = now
         seq = int(f["seq"])
@@ -402,7 +459,7 @@ class XBeeAdapter:
                 seq=self._next("state"),
                 t=f["t"],
                 mode=sp.mode if not self.robot_estop else Mode.ESTOP,
-                phase=Phase(int(f["phase"])),
+                phase=phase,
                 x=f["x"],
                 z=f["z"],
                 pitch=f["pitch"],
@@ -478,6 +535,14 @@ class XBeeAdapter:
             _, _, clamped = self.planner.brain.set_velocity(sp.vx, sp.vz)
             self._clamped = sp.clamped or clamped
         if self.protocol == "salto1p":
+            if self.supervisor.estop:
+                # latched: no velocity goes out, and the stop again at 5 Hz (that firmware
+                # cannot say whether it stopped) until the operator clears
+                now = time.monotonic()
+                if now >= self._next_salto1p_stop:
+                    self.link.write(_salto1p.stop_payload())
+                    self._next_salto1p_stop = now + SALTO1P_STOP_PERIOD_S
+                return
             vx, vz = self.planner.brain.vx_cmd, self.planner.brain.vz_cmd
             self.link.write(_salto1p.velocity_payload(vx, 0.0, vz, 0.0))
             return
