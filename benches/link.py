@@ -97,8 +97,10 @@ def _one(baud: int, seconds: float, telemetry_hz: float) -> dict[str, float]:
             for i in range(10):
                 k = len(acks)
                 sent = time.monotonic()
-                cmd = ModeCommand(
-                    seq=i + 1, t_sent=time.time(), mode=ModeRequest.HOP, **lease.credentials()
+                cmd = lease.sign(
+                    ModeCommand(
+                        seq=i + 1, t_sent=time.time(), mode=ModeRequest.HOP, **lease.credentials()
+                    )
                 )
                 pub.put(encode(cmd))
                 while len(acks) == k and time.monotonic() - sent < 1.0:

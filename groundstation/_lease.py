@@ -115,13 +115,14 @@ class RobotLease:
 
     def credentials(self, client_id: int | None) -> dict[str, Any]:
         """What a command from this browser carries: its lease token (0 unless it holds the
-        lease: an E-stop needs none) and its name."""
+        lease: an E-stop needs none), its name, and ``signer``, which signs it with the
+        grant's key (None without a lease client)."""
         with self._lock:
             c = self._clients.get(client_id) if client_id is not None else None
         if c is None:
             name = self.name if client_id is None else self.browser_name(client_id)
-            return {"lease": 0, "sender": name}
-        return c.credentials()
+            return {"lease": 0, "sender": name, "signer": None}
+        return {**c.credentials(), "signer": c.sign}
 
     def pilot_text(self) -> str | None:
         """Who pilots the robot, for people: ``NAME since 14:03:27``, or None when nobody

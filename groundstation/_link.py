@@ -10,6 +10,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TypeVar
 
 import zenoh
 
@@ -31,6 +32,10 @@ from robot_link import (
     encode,
 )
 from robot_link.zenoh_link import MODE_QOS
+
+T = TypeVar("T")
+Signer = Callable[[T], T]
+"""Signs a command with the pilot lease's key (``LeaseClient.sign``)."""
 
 
 @dataclass(frozen=True)
@@ -152,6 +157,7 @@ class RobotLink:
         """Called on the Zenoh callback thread with each decoded message: keep them tiny."""
         self._pub_velocity = session.declare_publisher(t.cmd_velocity)
         self._pub_mode = session.declare_publisher(t.cmd_mode, **MODE_QOS)
+        self._pub_estop = session.declare_publisher(t.cmd_estop, **MODE_QOS)
         self._pub_footholds = session.declare_publisher(t.cmd_footholds)
         self._subs = [
             session.declare_subscriber(t.state, self._on_state),
@@ -289,11 +295,15 @@ class RobotLink:
         info = self.info
         return isinstance(info, dict) and info.get("kind") == "replay"
 
-    def _put(self, pub: zenoh.Publisher, msg: object) -> None:
+    def _put(self, pub: zenoh.Publisher, msg: T, signer: Signer | None) -> T:
+        """Sign (the pilot's commands) and publish ``msg``; the message sent."""
+        if signer is not None:
+            msg = signer(msg)
         if self.read_only:
             self.refused += 1
-            return
+            return msg
         pub.put(encode(msg))
+        return msg
 
     def _next_seq(self) -> int:
         self._cmd_seq += 1
@@ -308,9 +318,11 @@ class RobotLink:
         yaw_rate: float = 0.0,
         lease: int = 0,
         sender: str = "",
+        signer: Signer | None = None,
     ) -> VelocityCommand:
         """Publish a liftoff velocity command (m/s, yaw rate rad/s) with seq and send time
-        (not to a replay: :attr:`read_only`)."""
+        (not to a replay: :attr:`read_only`), signed by ``signer`` (the pilot's
+        ``LeaseClient.sign``)."""
         with self._send_lock:
             cmd = VelocityCommand(
                 seq=self._next_seq(),
@@ -322,13 +334,22 @@ class RobotLink:
                 lease=lease,
                 sender=sender,
             )
-            self._put(self._pub_velocity, cmd)
+            cmd = self._put(self._pub_velocity, cmd, signer)
             self.round_trips.sent(cmd.seq, time.monotonic())
         return cmd
 
-    def send_mode(self, mode: ModeRequest, *, lease: int = 0, sender: str = "") -> ModeCommand:
-        """Publish a mode request; the robot answers with an Ack (``last_ack``). ``lease``:
-        the pilot's lease token (an E-stop needs none); ``sender``: who asks."""
+    def send_mode(
+        self,
+        mode: ModeRequest,
+        *,
+        lease: int = 0,
+        sender: str = "",
+        signer: Signer | None = None,
+    ) -> ModeCommand:
+        """Publish a mode request; the robot answers with an Ack (``last_ack``). ``lease``
+        and ``signer``: the pilot's token and signature (an E-stop needs neither, and goes
+        unsigned on ``cmd/estop``, the key watchers may publish on too); ``sender``: who
+        asks."""
         with self._send_lock:
             # a clear names the latch it clears: the newest the robot reported
             state = self.state
@@ -341,11 +362,17 @@ class RobotLink:
                 sender=sender,
                 estop_epoch=epoch if mode is ModeRequest.CLEAR_ESTOP else 0,
             )
-            self._put(self._pub_mode, cmd)
-        return cmd
+            if mode is ModeRequest.ESTOP:
+                return self._put(self._pub_estop, cmd, None)
+            return self._put(self._pub_mode, cmd, signer)
 
     def send_footholds(
-        self, footholds: Sequence[Foothold], *, lease: int = 0, sender: str = ""
+        self,
+        footholds: Sequence[Foothold],
+        *,
+        lease: int = 0,
+        sender: str = "",
+        signer: Signer | None = None,
     ) -> FootholdPlan:
         """Publish the whole foothold queue (it replaces the robot's previous plan)."""
         with self._send_lock:
@@ -356,8 +383,7 @@ class RobotLink:
                 lease=lease,
                 sender=sender,
             )
-            self._put(self._pub_footholds, plan)
-        return plan
+            return self._put(self._pub_footholds, plan, signer)
 
     def close(self) -> None:
         self._alive_sub.undeclare()

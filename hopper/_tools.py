@@ -20,6 +20,7 @@ from robot_link import (
     Answered,
     DecodeError,
     FootholdPlan,
+    LeaseGrant,
     LeaseRequest,
     MessageError,
     ModeCommand,
@@ -283,14 +284,21 @@ def _publish(
             )
         defaults["estop_epoch"] = epoch
         msg = parse_message(args.key, args.json, seq=1, defaults=defaults)
-    pub = session.declare_publisher(args.key, **MODE_QOS if isinstance(msg, ModeCommand) else {})
+    if isinstance(msg, LeaseRequest):
+        return _query_and_print_grant(session, args.key, msg)
+    sign = lease.sign if lease is not None else (lambda m: m)
+    msg = sign(msg)
+    key = args.key
+    if isinstance(msg, ModeCommand) and msg.mode is ModeRequest.ESTOP:
+        key = _robot_key(key, "cmd/estop")  # the E-stop key, open to watchers too
+    pub = session.declare_publisher(key, **MODE_QOS if isinstance(msg, ModeCommand) else {})
     deadline = time.monotonic() + 3.0
     while not pub.matching_status.matching and time.monotonic() < deadline:
         time.sleep(0.01)
     if not pub.matching_status.matching:
-        print(f"hopper pub: warning: no subscriber for {args.key} (yet)", file=sys.stderr)
+        print(f"hopper pub: warning: no subscriber for {key} (yet)", file=sys.stderr)
     if args.rate is None:
-        if isinstance(msg, ModeCommand | LeaseRequest):
+        if isinstance(msg, ModeCommand):
             return _put_and_print_ack(session, pub, args.key, msg)
         pub.put(encode(msg))
         if isinstance(msg, VelocityCommand):
@@ -311,7 +319,7 @@ def _publish(
         now = time.monotonic()
         if now >= end:
             break
-        pub.put(encode(parse_message(args.key, args.json, seq=n + 1, defaults=defaults)))
+        pub.put(encode(sign(parse_message(args.key, args.json, seq=n + 1, defaults=defaults))))
         time.sleep(max(0.0, start + (n + 1) * period - time.monotonic()))
     time.sleep(0.05)
     return 0
@@ -350,20 +358,34 @@ def _robot_key(key: str, suffix: str) -> str:
     return "/".join(key.split("/")[:2] + [suffix])
 
 
+def _query_and_print_grant(session: zenoh.Session, key: str, msg: LeaseRequest) -> int:
+    """Ask the robot's lease desk (a query) and print its answer, the key left out: exit 0
+    if accepted, 1 if refused or unanswered."""
+    what = f"lease {msg.action.name.lower()}"
+    for reply in session.get(key, payload=encode(msg), timeout=ACK_WAIT_S):
+        if reply.ok is None:
+            continue
+        try:
+            grant = decode(reply.ok.payload.to_bytes(), LeaseGrant)
+        except DecodeError:
+            continue
+        verdict = "accepted" if grant.accepted else "refused"
+        reason = f" ({grant.reason})" if grant.reason else ""
+        print(f"Grant: {what} {verdict}, token {grant.lease}{reason}", flush=True)
+        return 0 if grant.accepted else 1
+    return _fail("pub", f"no answer to the {what} in {ACK_WAIT_S:g} s (is it running?)", code=1)
+
+
 def _put_and_print_ack(
-    session: zenoh.Session, pub: zenoh.Publisher, key: str, msg: ModeCommand | LeaseRequest
+    session: zenoh.Session, pub: zenoh.Publisher, key: str, msg: ModeCommand
 ) -> int:
-    """Send a mode command (or a lease request) and print the robot's answer: exit 0 if
-    accepted, 1 if refused or unanswered (the command may still have arrived: the robot side
-    may be down)."""
+    """Send a mode command and print the robot's answer: exit 0 if accepted, 1 if refused or
+    unanswered (the command may still have arrived: the robot side may be down)."""
     acks: queue.SimpleQueue[bytes] = queue.SimpleQueue()
     sub = session.declare_subscriber(
         _robot_key(key, "ack"), lambda s: acks.put(s.payload.to_bytes())
     )
-    if isinstance(msg, ModeCommand):
-        answers, whom, what = Answered.MODE, msg.sender, msg.mode.name.lower()
-    else:
-        answers, whom, what = Answered.LEASE, msg.client, f"lease {msg.action.name.lower()}"
+    answers, whom, what = Answered.MODE, msg.sender, msg.mode.name.lower()
     # An E-stop goes out again every ESTOP_RESEND_S until the robot acknowledges one (a put
     # can be lost while a session re-opens through a router); other commands go once.
     estop = isinstance(msg, ModeCommand) and msg.mode is ModeRequest.ESTOP

@@ -28,7 +28,8 @@ gained the ignored-frame counts and the serial error; 3: the commands carry a pi
 and their sender, Ack says what and whom it answers and gives the token, LeaseRequest and
 LeaseState added; 4: HopEvent gained the commanded takeoff velocity, the stance time
 and the slip of the stance before its flight; 5: ModeCommand names the E-stop epoch it clears,
-RobotState reports the epoch in force)."""
+RobotState reports the epoch in force; commands and LeaseRequest are signed (lease, auth_seq,
+auth); LeaseGrant, the reply to a lease query, carries the grant's key)."""
 
 _HEADER = struct.Struct("<BB")
 

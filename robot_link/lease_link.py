@@ -2,29 +2,32 @@
 robot side's desk is :mod:`robot_link.robot_side.lease_desk`.
 
 * :class:`LeaseClient`, one client of one robot (``hopper pub``, a script, each browser of a
-  station): asks for the lease, heartbeats while it holds it, stamps commands with its token,
-  and notices losing it (taken over, lapsed) from the refused heartbeat or the LeaseState.
+  station): asks for the lease (a query: the grant's key comes back to it alone), heartbeats
+  while it holds it, signs its commands with the key, and notices losing it (taken over,
+  lapsed) from the refused heartbeat or the LeaseState.
 """
 
 from __future__ import annotations
 
+import collections
 import contextlib
+import dataclasses
 import itertools
 import os
 import secrets
 import socket
 import threading
 import time
-from typing import Any
+from typing import Any, TypeVar
 
 import zenoh
 
 from robot_link._schema import DecodeError, decode, encode
+from robot_link.lease_auth import sign
 from robot_link.messages import (
-    Ack,
-    Answered,
     LeaseAction,
     LeaseChange,
+    LeaseGrant,
     LeaseRequest,
     LeaseState,
 )
@@ -32,6 +35,8 @@ from robot_link.robot_side.lease import LeaseParams
 from robot_link.topics import Topics
 
 __all__ = ["LeaseClient", "pub_name", "since_text"]
+
+T = TypeVar("T")
 
 
 def since_text(unix_s: float) -> str:
@@ -48,10 +53,12 @@ class LeaseClient:
     """One client's hold on one robot's pilot lease.
 
     ``name`` is for people (``station@host:8080 browser 3``, :func:`pub_name`); the client id
-    adds a random suffix so that a restarted client is a new one. While it holds the lease a
-    thread sends a heartbeat every ``heartbeat_s``. Zenoh callbacks only decode and store.
-    ``lost`` says why a held lease was lost (``control taken by NAME``, ``lease lapsed``...)
-    until the next grant.
+    adds a random suffix so that a restarted client is a new one. Requests are queries on
+    ``cmd/lease``: the grant's token and secret key come back in the reply, to this client
+    alone. While it holds the lease a thread sends a signed heartbeat every ``heartbeat_s``;
+    :meth:`sign` signs each command it sends (robot_link.lease_auth). Zenoh callbacks only
+    decode and store. ``lost`` says why a held lease was lost (``control taken by NAME``,
+    ``lease lapsed``...) until the next grant.
     """
 
     def __init__(
@@ -73,16 +80,13 @@ class LeaseClient:
         self.token = 0
         """The token of the lease this client holds (0: it holds none)."""
         self.lost: str | None = None
+        self._key = b""
         self._granted_t = -1.0
-        self._cond = threading.Condition()
-        self._acks: dict[int, Ack] = {}
+        self._auth_seq: collections.Counter[type] = collections.Counter()
+        self._lock = threading.Lock()
         self._seq = itertools.count(1)
-        self._send_lock = threading.Lock()
-        self._pub = session.declare_publisher(t.cmd_lease)
-        self._subs = [
-            session.declare_subscriber(t.ack, self._on_ack),
-            session.declare_subscriber(t.lease, self._on_state),
-        ]
+        self._session = session
+        self._subs = [session.declare_subscriber(t.lease, self._on_state)]
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._heartbeats, name="lease", daemon=True)
         self._thread.start()
@@ -96,12 +100,23 @@ class LeaseClient:
 
     @property
     def granted_at(self) -> float:
-        """Robot clock of the grant of the token held (its Ack's time), s."""
+        """Robot clock of the grant of the token held (its LeaseGrant's time), s."""
         return self._granted_t
 
     def credentials(self) -> dict[str, Any]:
-        """The fields a command of this client carries: ``lease`` and ``sender``."""
+        """The fields a command of this client carries before :meth:`sign`: ``lease`` and
+        ``sender``."""
         return {"lease": self.token, "sender": self.name}
+
+    def sign(self, msg: T) -> T:
+        """``msg`` (a command or a heartbeat/release) with this grant's token, the next
+        ``auth_seq`` of its kind and its signature; unsigned (token 0) when no lease is held.
+        Send signed commands of one kind in the order they were signed."""
+        with self._lock:
+            if not self.token:
+                return dataclasses.replace(msg, lease=0, auth_seq=0, auth="")
+            self._auth_seq[type(msg)] += 1
+            return sign(msg, self._key, lease=self.token, auth_seq=self._auth_seq[type(msg)])
 
     def holder_text(self) -> str:
         """``piloted by NAME since 14:03:27`` or ``free``, from the newest LeaseState."""
@@ -114,37 +129,50 @@ class LeaseClient:
 
     # -- requests -----------------------------------------------------------------------------
 
-    def send(self, action: LeaseAction) -> int:
-        """Send one request; its seq (the Ack comes to :meth:`wait`)."""
-        with self._send_lock:
-            seq = next(self._seq)
-            req = LeaseRequest(
-                seq=seq, t_sent=time.time(), action=action, client=self.client_id, name=self.name
-            )
-            self._pub.put(encode(req))
-        return seq
+    def _request(self, action: LeaseAction) -> LeaseRequest:
+        req = LeaseRequest(
+            seq=next(self._seq),
+            t_sent=time.time(),
+            action=action,
+            client=self.client_id,
+            name=self.name,
+        )
+        if action in (LeaseAction.HEARTBEAT, LeaseAction.RELEASE):
+            req = self.sign(req)
+        return req
 
-    def wait(self, seq: int, timeout: float) -> Ack | None:
-        """The Ack of request ``seq``, or None after ``timeout`` s."""
-        deadline = time.monotonic() + timeout
-        with self._cond:
-            while seq not in self._acks:
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    return None
-                self._cond.wait(remaining)
-            return self._acks.pop(seq)
+    def _query(self, req: LeaseRequest, timeout: float) -> LeaseGrant | None:
+        """Send one request; its LeaseGrant, or None after ``timeout`` s."""
+        replies = self._session.get(
+            self.topics.cmd_lease, payload=encode(req), timeout=max(timeout, 0.001)
+        )
+        if timeout <= 0:
+            return None
+        for reply in replies:
+            if reply.ok is None:
+                continue
+            try:
+                grant = decode(reply.ok.payload.to_bytes(), LeaseGrant)
+            except DecodeError:
+                continue
+            if grant.client == self.client_id and grant.command_seq == req.seq:
+                self._on_grant(req.action, grant)
+                return grant
+        return None
 
-    def ask(self, action: LeaseAction, timeout: float = 2.0, *, retry_s: float = 0.5) -> Ack | None:
-        """Send ``action`` and wait for its Ack, resending every ``retry_s`` (the first request
-        of a new session may go out before the robot's subscriber matched it)."""
+    def ask(
+        self, action: LeaseAction, timeout: float = 2.0, *, retry_s: float = 0.5
+    ) -> LeaseGrant | None:
+        """Send ``action`` and wait for its LeaseGrant, asking again every ``retry_s`` (the
+        first query of a new session may go out before the robot's queryable is matched)."""
         deadline = time.monotonic() + timeout
-        while not self._pub.matching_status.matching and time.monotonic() < deadline:
-            time.sleep(0.01)  # a fresh session: the robot's subscriber is not matched yet
         while (remaining := deadline - time.monotonic()) > 0:
-            ack = self.wait(self.send(action), min(retry_s, remaining))
-            if ack is not None:
-                return ack
+            try:
+                grant = self._query(self._request(action), min(retry_s, remaining))
+            except zenoh.ZError:  # the session is closing
+                return None
+            if grant is not None:
+                return grant
         return None
 
     def ask_later(self, action: LeaseAction, timeout: float = 2.0) -> None:
@@ -152,70 +180,69 @@ class LeaseClient:
         shows in :attr:`held` and :attr:`state`)."""
         threading.Thread(target=self.ask, args=(action, timeout), daemon=True).start()
 
-    def acquire(self, timeout: float = 2.0) -> Ack | None:
+    def acquire(self, timeout: float = 2.0) -> LeaseGrant | None:
         return self.ask(LeaseAction.ACQUIRE, timeout)
 
-    def take(self, timeout: float = 2.0) -> Ack | None:
+    def take(self, timeout: float = 2.0) -> LeaseGrant | None:
         return self.ask(LeaseAction.TAKE, timeout)
 
-    def release(self, timeout: float = 1.0) -> Ack | None:
-        """Give the lease up (if held); the Ack, or None."""
+    def release(self, timeout: float = 1.0) -> LeaseGrant | None:
+        """Give the lease up (if held); the LeaseGrant answering it, or None (``timeout`` 0:
+        sent, not waited for)."""
         if not self.held:
             return None
-        self.token = 0
-        return self.wait(self.send(LeaseAction.RELEASE), timeout)
+        req = self._request(LeaseAction.RELEASE)
+        with self._lock:
+            self.token, self._key = 0, b""
+        return self._query(req, timeout)
 
     def wait_held(self, timeout: float) -> bool:
-        """Wait until this client holds the lease (e.g. after a non-blocking ``send``)."""
+        """Wait until this client holds the lease (e.g. after :meth:`ask_later`)."""
         deadline = time.monotonic() + timeout
         while not self.held and time.monotonic() < deadline:
             time.sleep(0.01)
         return self.held
 
-    # -- callbacks (Zenoh threads: decode and store only) --------------------------------------
+    # -- answers ------------------------------------------------------------------------------
 
-    def _on_ack(self, sample: zenoh.Sample) -> None:
-        try:
-            ack = decode(sample.payload.to_bytes(), Ack)
-        except DecodeError:
-            return
-        if ack.answers is not Answered.LEASE or ack.client != self.client_id:
-            return
-        with self._cond:
-            if ack.accepted and ack.lease:
-                if self.token != ack.lease:
-                    self._granted_t = ack.t
-                    self.lost = None
-                self.token = ack.lease
-            elif not ack.accepted and self.token and ack.reason.startswith("lease lost"):
-                self.token = 0
-                self.lost = ack.reason
-            self._acks[ack.command_seq] = ack
-            if len(self._acks) > 64:
-                self._acks.pop(next(iter(self._acks)))
-            self._cond.notify_all()
+    def _on_grant(self, action: LeaseAction, grant: LeaseGrant) -> None:
+        with self._lock:
+            if grant.accepted and grant.key and action in (LeaseAction.ACQUIRE, LeaseAction.TAKE):
+                try:
+                    key = bytes.fromhex(grant.key)
+                except ValueError:
+                    return
+                self.token, self._key = grant.lease, key
+                self._granted_t = grant.t
+                self._auth_seq.clear()
+                self.lost = None
+            elif not grant.accepted and self.token and action is LeaseAction.HEARTBEAT:
+                self.token, self._key = 0, b""
+                self.lost = grant.reason
 
     def _on_state(self, sample: zenoh.Sample) -> None:
         try:
             st = decode(sample.payload.to_bytes(), LeaseState)
         except DecodeError:
             return
-        with self._cond:
+        with self._lock:
             self.state = st
             if self.token and st.holder != self.client_id and st.t >= self._granted_t:
-                self.token = 0
+                self.token, self._key = 0, b""
                 self.lost = _loss_reason(st)
 
     def _heartbeats(self) -> None:
         while not self._stop.wait(self.heartbeat_s):
             st = self.state
-            # also when the robot says this client holds it but the grant's Ack was missed:
-            # the heartbeat's Ack carries the token
-            if self.token or (st is not None and st.holder == self.client_id):
-                try:
-                    self.send(LeaseAction.HEARTBEAT)
-                except zenoh.ZError:  # the session is closing
-                    return
+            try:
+                if self.token:
+                    self._query(self._request(LeaseAction.HEARTBEAT), self.heartbeat_s)
+                elif st is not None and st.holder == self.client_id and st.t > self._granted_t:
+                    # the robot says this client holds it but the grant's reply never came:
+                    # without its key nothing can be signed; ask for a new grant
+                    self._query(self._request(LeaseAction.ACQUIRE), self.heartbeat_s)
+            except zenoh.ZError:  # the session is closing
+                return
 
     def close(self, *, release: bool = True) -> None:
         """Stop the heartbeats (releasing a held lease first unless told not to). Closing
@@ -229,7 +256,7 @@ class LeaseClient:
             pass
         self._stop.set()
         self._thread.join(timeout=2)
-        for declared in (*self._subs, self._pub):
+        for declared in self._subs:
             with contextlib.suppress(zenoh.ZError):
                 declared.undeclare()
 

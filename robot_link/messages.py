@@ -249,6 +249,26 @@ def _lease_token() -> Any:
     )
 
 
+def _auth_seq() -> Any:
+    """The replay counter of a signed command (robot_link.lease_auth)."""
+    return wire(
+        "u32",
+        doc="the holder's counter for this kind of command under its grant: it must increase, "
+        "so a command seen once is never accepted again (0: unsigned)",
+        default=0,
+    )
+
+
+def _auth() -> Any:
+    """The signature of a signed command (robot_link.lease_auth)."""
+    return wire(
+        "str",
+        doc="HMAC-SHA256 of the command with auth '' under the grant's secret key, its first "
+        "16 bytes as 32 hex digits ('' unsigned: an E-stop needs none)",
+        default="",
+    )
+
+
 def _sender_name() -> Any:
     """The sender field every command carries, so a dropped command can be named."""
     return wire(
@@ -275,6 +295,8 @@ class VelocityCommand:
     yaw_rate: float = wire("f32", unit="rad/s", doc="yaw rate (3D robots)", default=0.0)
     lease: int = _lease_token()
     sender: str = _sender_name()
+    auth_seq: int = _auth_seq()
+    auth: str = _auth()
 
 
 @item
@@ -299,6 +321,8 @@ class FootholdPlan:
     footholds: tuple[Foothold, ...] = wire("list", item=Foothold, doc="targets in order")
     lease: int = _lease_token()
     sender: str = _sender_name()
+    auth_seq: int = _auth_seq()
+    auth: str = _auth()
 
 
 @message(type_id=12, topic="cmd/mode")
@@ -317,6 +341,8 @@ class ModeCommand:
         "another epoch is refused, so a late or retried clear never undoes a newer E-stop",
         default=0,
     )
+    auth_seq: int = _auth_seq()
+    auth: str = _auth()
 
 
 @message(type_id=13, topic="ack")
@@ -350,8 +376,9 @@ class Ack:
 @message(type_id=14, topic="cmd/lease")
 @dataclass(frozen=True, kw_only=True, slots=True)
 class LeaseRequest:
-    """A client asks for, takes over, keeps or gives up the robot's pilot lease; answered by
-    an Ack (answers lease, the token in Ack.lease). docs/architecture.md, "Safety rules"."""
+    """A client asks for, takes over, keeps or gives up the robot's pilot lease: the payload
+    of a query on ``cmd/lease``, answered by a LeaseGrant in the reply (to the querier only).
+    Heartbeat and release are signed with the grant's key (docs/safety.md, invariant 2)."""
 
     seq: int = wire("u32", doc="sender's counter, echoed in the Ack", default=0)
     t_sent: float = wire("f64", unit="s", doc="sender's Unix time", default=0.0)
@@ -365,6 +392,38 @@ class LeaseRequest:
     name: str = wire(
         "str",
         doc="the client's name for people, e.g. 'station@host:8080 browser 3', 'pub@host pid 1234'",
+        default="",
+    )
+    lease: int = wire(
+        "u32",
+        doc="heartbeat and release: the token of the grant they keep or give up (0 otherwise)",
+        default=0,
+    )
+    auth_seq: int = _auth_seq()
+    auth: str = _auth()
+
+
+@message(type_id=16, topic="cmd/lease/reply")
+@dataclass(frozen=True, kw_only=True, slots=True)
+class LeaseGrant:
+    """The robot side's answer to one LeaseRequest, in the reply to its query (never
+    published: the key reaches only the client that asked)."""
+
+    seq: int = wire("u32", doc="message counter", default=0)
+    t: float = wire("f64", unit="s", doc="robot clock", default=0.0)
+    command_seq: int = wire("u32", doc="seq of the LeaseRequest answered", default=0)
+    accepted: bool = wire("bool", doc="the request was carried out", default=False)
+    reason: str = wire("str", doc="why, when refused or when it matters", default="")
+    client: str = wire("str", doc="the LeaseRequest's client id", default="")
+    lease: int = wire(
+        "u32",
+        doc="the grant's token, which the holder's commands carry (0 when refused)",
+        default=0,
+    )
+    key: str = wire(
+        "str",
+        doc="an accepted acquire or take: the grant's secret key, 32 hex digits, with which "
+        "the holder signs its commands ('' otherwise)",
         default="",
     )
 

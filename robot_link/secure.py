@@ -47,7 +47,10 @@ USERS = ("robot", "pilot", "watcher")
 
 DEFAULT_HOSTS = ("localhost", "127.0.0.1")
 
-_READ = ["declare_subscriber", "query", "declare_liveliness_subscriber", "liveliness_query"]
+_READ = ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"]
+_READ_QUERIES = ["hopper/*/info"]
+"""What a watcher may query: the robot's description (not the lease: asking for it is a
+pilot's act)."""
 _ALL = [
     "put",
     "delete",
@@ -68,9 +71,10 @@ def access_control() -> dict:
       liveliness, and to the robot the commands that passed ingress);
     - ``robot`` may do everything under ``hopper/**`` (publish telemetry, answer ``info``,
       declare its liveliness token, subscribe to its commands);
-    - ``pilot`` may subscribe and query, declare liveliness tokens, and publish under
-      ``hopper/*/cmd/**`` only;
-    - ``watcher`` may only subscribe and query (data and liveliness).
+    - ``pilot`` may subscribe, query ``info`` and the lease (``hopper/*/cmd/lease``), declare
+      liveliness tokens, and publish under ``hopper/*/cmd/**`` only;
+    - ``watcher`` may subscribe (data and liveliness), query ``info``, and publish E-stops on
+      ``hopper/*/cmd/estop`` (docs/safety.md, invariant 10): nothing else.
 
     A denied publication is dropped at the router: it never reaches the robot, and the
     publisher is not told (Zenoh's access control is silent).
@@ -102,6 +106,27 @@ def access_control() -> dict:
                 "permission": "allow",
             },
             {
+                "id": "read-queries",
+                "messages": ["query"],
+                "flows": ["ingress"],
+                "key_exprs": _READ_QUERIES,
+                "permission": "allow",
+            },
+            {
+                "id": "pilot-lease",
+                "messages": ["query"],
+                "flows": ["ingress"],
+                "key_exprs": ["hopper/*/cmd/lease"],
+                "permission": "allow",
+            },
+            {
+                "id": "estop",
+                "messages": ["put"],
+                "flows": ["ingress"],
+                "key_exprs": ["hopper/*/cmd/estop"],
+                "permission": "allow",
+            },
+            {
                 "id": "pilot-liveliness",
                 "messages": ["liveliness_token"],
                 "flows": ["ingress"],
@@ -124,10 +149,20 @@ def access_control() -> dict:
         "policies": [
             {"rules": ["to-everyone", "robot-all"], "subjects": ["robot"]},
             {
-                "rules": ["to-everyone", "read", "pilot-liveliness", "pilot-commands"],
+                "rules": [
+                    "to-everyone",
+                    "read",
+                    "read-queries",
+                    "pilot-lease",
+                    "pilot-liveliness",
+                    "pilot-commands",
+                ],
                 "subjects": ["pilot"],
             },
-            {"rules": ["to-everyone", "read"], "subjects": ["watcher"]},
+            {
+                "rules": ["to-everyone", "read", "read-queries", "estop"],
+                "subjects": ["watcher"],
+            },
         ],
     }
 

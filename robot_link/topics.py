@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 from robot_link._schema import CATALOGUE, MessageError
 
+CATALOGUE_BY_NAME = {cls.__name__: cls for cls in CATALOGUE}
+
 DEFAULT_ROBOT = "salto"
 
 
@@ -47,12 +49,19 @@ class Topics:
         return self.key("cmd/mode")
 
     @property
+    def cmd_estop(self) -> str:
+        """E-stop requests only (ModeCommand, mode estop): the one command key the router
+        lets watchers publish on (docs/safety.md, invariant 10)."""
+        return self.key("cmd/estop")
+
+    @property
     def ack(self) -> str:
         return self.key("ack")
 
     @property
     def cmd_lease(self) -> str:
-        """Pilot lease requests (acquire, take, release, heartbeat), answered on ``ack``."""
+        """Pilot lease requests (acquire, take, release, heartbeat): queries, each answered
+        by a LeaseGrant in its reply."""
         return self.key("cmd/lease")
 
     @property
@@ -93,8 +102,10 @@ def message_type_for_key(key: str) -> type:
     parts = key.split("/", 2)
     if len(parts) != 3 or parts[0] != "hopper" or not parts[1]:
         raise MessageError(f"{key!r} is not a hopper/ROBOT/TOPIC key")
+    if parts[2] == "cmd/estop":  # E-stop requests: ModeCommands on a key of their own
+        return CATALOGUE_BY_NAME["ModeCommand"]
     for cls, spec in CATALOGUE.items():
         if spec.topic == parts[2]:
             return cls
-    known = ", ".join(sorted(s.topic for s in CATALOGUE.values()))
+    known = ", ".join(sorted([*(s.topic for s in CATALOGUE.values()), "cmd/estop"]))
     raise MessageError(f"no message travels on {parts[2]!r}; known topics: {known}")

@@ -57,26 +57,27 @@ def record_sim_flight(path: Path, *, scenario: str = "flat") -> None:
         thread.start()
         lease = LeaseClient(station, "salto", name="tests")  # commands need the pilot lease
         assert lease.acquire() is not None and lease.held, "no pilot lease"
-        pilot = lease.credentials()
         seq = {"v": 0, "m": 0}
 
         def send_mode(request: ModeRequest) -> None:
             seq["m"] += 1
             epoch = node.supervisor.estop_epoch  # a clear names the latch it clears
-            cmd = ModeCommand(
-                seq=seq["m"], t_sent=time.time(), mode=request, estop_epoch=epoch, **pilot
-            )
-            mode.put(encode(cmd))
+            cmd = ModeCommand(seq=seq["m"], t_sent=time.time(), mode=request, estop_epoch=epoch)
+            mode.put(encode(lease.sign(cmd)))
 
         try:
             end = time.monotonic() + 2.5  # drive forward at 0.4 m/s, 20 Hz commands
             while time.monotonic() < end:
                 seq["v"] += 1
-                vel.put(encode(VelocityCommand(seq=seq["v"], t_sent=time.time(), vx=0.4, **pilot)))
+                vel.put(
+                    encode(lease.sign(VelocityCommand(seq=seq["v"], t_sent=time.time(), vx=0.4)))
+                )
                 time.sleep(0.05)
             x = node.sim.truth().x
             footholds = tuple(Foothold(x=x + 0.25 * (i + 1)) for i in range(4))
-            plan.put(encode(FootholdPlan(seq=1, t_sent=time.time(), footholds=footholds, **pilot)))
+            plan.put(
+                encode(lease.sign(FootholdPlan(seq=1, t_sent=time.time(), footholds=footholds)))
+            )
             time.sleep(0.1)
             send_mode(ModeRequest.FOOTHOLDS)
             time.sleep(3.0)

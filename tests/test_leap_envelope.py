@@ -98,14 +98,13 @@ def test_the_robot_side_refuses_a_leap_beyond_the_envelope_whoever_sends_it(
     mode_pub = station.declare_publisher(topics.cmd_mode)
     plan_pub = station.declare_publisher(topics.cmd_footholds)
     wait_until_matched(mode_pub, plan_pub)
-    creds = pilot.credentials()
 
     def mode(seq: int, request: ModeRequest):
-        mode_pub.put(encode(ModeCommand(seq=seq, t_sent=time.time(), mode=request, **creds)))
+        mode_pub.put(encode(pilot.sign(ModeCommand(seq=seq, t_sent=time.time(), mode=request))))
         return mode_ack(acks)
 
     assert mode(1, ModeRequest.STAND).accepted
-    far = FootholdPlan(seq=1, t_sent=time.time(), footholds=(Foothold(x=0.95),), **creds)
+    far = pilot.sign(FootholdPlan(seq=1, t_sent=time.time(), footholds=(Foothold(x=0.95),)))
     plan_pub.put(encode(far))
     deadline = time.monotonic() + 10
     while not node.sim.controller.standing:

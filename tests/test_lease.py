@@ -1,7 +1,11 @@
 """The robot side's pilot lease (robot_link/robot_side/lease.py and the supervisor's use of it),
-pure code with the times passed in."""
+pure code with the times passed in. Clients here sign as robot_link.lease_link.LeaseClient
+does, with the key of their grant (docs/safety.md, invariant 2)."""
 
 from __future__ import annotations
+
+import dataclasses
+import itertools
 
 from robot_link import (
     FootholdPlan,
@@ -13,7 +17,8 @@ from robot_link import (
     ModeRequest,
     VelocityCommand,
 )
-from robot_link.robot_side.lease import LeaseParams, PilotLease
+from robot_link.lease_auth import sign
+from robot_link.robot_side.lease import LeaseDecision, LeaseParams, PilotLease
 from robot_link.robot_side.supervisor import Supervisor
 
 T0 = 1_700_000_000.0
@@ -25,8 +30,26 @@ ACQUIRE, TAKE, RELEASE, HEARTBEAT = (
 )
 
 
-def ask(lease: PilotLease, action: LeaseAction, client: str, t: float = T0):
-    return lease.request(action, client, f"name of {client}", now=t, now_unix=t, now_robot=t - T0)
+_GRANTS: dict[tuple[int, str], tuple[int, bytes]] = {}
+"""(id of the lease, client) -> (token, key) of that client's newest grant."""
+_SEQ = itertools.count(1)
+
+
+def signer(lease: object, client: str):
+    """Sign a message as ``client``'s LeaseClient would, with its newest grant."""
+    token, key = _GRANTS.get((id(lease), client), (0, b"\0" * 16))
+    return lambda msg: sign(msg, key, lease=token, auth_seq=next(_SEQ))
+
+
+def ask(lease: PilotLease, action: LeaseAction, client: str, t: float = T0) -> LeaseDecision:
+    """One request of ``client`` (heartbeats and releases signed with its grant's key)."""
+    req = LeaseRequest(t_sent=t, action=action, client=client, name=f"name of {client}")
+    if action in (HEARTBEAT, RELEASE):
+        req = signer(lease, client)(req)
+    d = lease.request(req, now=t, now_unix=t, now_robot=t - T0)
+    if d.key:
+        _GRANTS[(id(lease), client)] = (d.token, d.key)
+    return d
 
 
 def test_acquire_is_granted_while_free_and_refused_while_held():
@@ -39,8 +62,10 @@ def test_acquire_is_granted_while_free_and_refused_while_held():
     assert not b.accepted and not b.changed and b.token == 0
     assert b.reason == "piloted by name of a for 5 s"
     assert lease.holder.client == "a"
-    again = ask(lease, ACQUIRE, "a", T0 + 0.5)  # a repeat (its Ack lost): same token
-    assert again.accepted and not again.changed and again.token == 41
+    # a repeat (its reply lost, or someone using a's public id): a new grant, announced, the
+    # old key void
+    again = ask(lease, ACQUIRE, "a", T0 + 0.5)
+    assert again.accepted and again.changed and again.token == 42 and again.key != a.key
 
 
 def test_lease_first_come_explicit_takeover_and_release():
@@ -114,54 +139,88 @@ def test_a_request_arriving_after_the_lapse_sees_the_lease_free():
 
 def test_tokens_check_commands_and_count_the_rest_with_their_sender():
     lease = PilotLease(first_token=0xFFFFFFFF)
-    assert not lease.authorize(0, "early bird")  # nobody holds it: every command is refused
+    # nobody holds it: every command is refused
+    assert not lease.authorize(VelocityCommand(sender="early bird"))
     token = ask(lease, ACQUIRE, "a").token
     assert token == 0xFFFFFFFF
-    assert lease.authorize(token, "name of a")
-    assert not lease.authorize(0, "")
+    assert lease.authorize(signer(lease, "a")(VelocityCommand(sender="name of a")))
+    assert not lease.authorize(VelocityCommand(lease=0))
     assert lease.last_rejected == "a sender with no name"
-    assert not lease.authorize(token - 1, "pub@h pid 9")
+    assert not lease.authorize(VelocityCommand(lease=token - 1, sender="pub@h pid 9"))
     assert (lease.rejected, lease.last_rejected) == (3, "pub@h pid 9")
+    a_signs = signer(lease, "a")
     took = ask(lease, TAKE, "b")
     assert took.token == 1  # wrapped past 0: a token is never 0
-    assert not lease.authorize(token, "name of a")  # the old holder's token is dead
-    assert lease.authorize(1, "name of b")
+    assert not lease.authorize(a_signs(VelocityCommand()))  # the old holder's grant is dead
+    assert lease.authorize(signer(lease, "b")(VelocityCommand(sender="name of b")))
+
+
+def test_a_command_is_the_holder_s_only_if_signed_with_its_key_and_never_twice():
+    """Invariant 2, the robot's half: a command that carries the holder's token (it is seen
+    on every command) but is not signed with the grant's key, or is signed with another key,
+    or is a signed command seen before, is refused and counted by reason."""
+    lease = PilotLease()
+    d = ask(lease, ACQUIRE, "pilot")
+    signed = sign(VelocityCommand(vx=0.5), d.key, lease=d.token, auth_seq=1)
+    assert lease.authorize(signed)
+    forged = dataclasses.replace(signed, vx=1.5)  # the pilot's token and signature, new vx
+    assert not lease.authorize(forged)
+    other_key = sign(VelocityCommand(vx=1.5), b"\x01" * 16, lease=d.token, auth_seq=2)
+    assert not lease.authorize(other_key)
+    unsigned = VelocityCommand(vx=1.5, lease=d.token, auth_seq=3)
+    assert not lease.authorize(unsigned)
+    assert not lease.authorize(signed)  # replayed as it was
+    older = sign(VelocityCommand(vx=0.1), d.key, lease=d.token, auth_seq=1)
+    assert not lease.authorize(older)  # a counter that does not increase
+    assert lease.rejected_by_reason == {"bad signature": 3, "replayed": 2}
+    # each kind of command counts on its own (they travel on different keys)
+    assert lease.authorize(
+        sign(ModeCommand(mode=ModeRequest.HOP), d.key, lease=d.token, auth_seq=1)
+    )
+    # a heartbeat or a release with the holder's public id but without its key is refused
+    forged_release = LeaseRequest(action=RELEASE, client="pilot", lease=d.token, auth_seq=9)
+    refused = lease.request(forged_release, now=T0, now_unix=T0, now_robot=0.0)
+    assert not refused.accepted and lease.holder is not None and lease.holder.client == "pilot"
 
 
 def test_a_request_without_a_client_id_is_refused():
     lease = PilotLease()
-    assert not lease.request(ACQUIRE, "", "x", now=T0, now_unix=T0, now_robot=0.0).accepted
+    req = LeaseRequest(action=ACQUIRE, client="", name="x")
+    assert not lease.request(req, now=T0, now_unix=T0, now_robot=0.0).accepted
     assert lease.holder is None
 
 
-def granted(sup: Supervisor, client: str = "a", t: float = T0) -> int:
+def granted(sup: Supervisor, client: str = "a", t: float = T0):
+    """Acquire for ``client``: its signer (a function that signs a command with its grant)."""
     req = LeaseRequest(t_sent=t, action=LeaseAction.ACQUIRE, client=client, name=client)
     d = sup.on_lease(req, t, t, t - T0)
     assert d.accepted
-    return d.token
+    _GRANTS[(id(sup.lease), client)] = (d.token, d.key)
+    return signer(sup.lease, client)
 
 
 def test_supervisor_drops_commands_without_the_current_token():
     sup = Supervisor()
     vel = VelocityCommand(t_sent=T0, vx=0.5, sender="rogue")
     assert not sup.on_velocity(vel, T0 + 0.01, T0 + 0.01)
-    token = granted(sup)
-    assert sup.on_velocity(VelocityCommand(t_sent=T0, vx=0.5, lease=token), T0 + 0.01, T0 + 0.01)
+    signed = granted(sup)
+    assert sup.on_velocity(signed(VelocityCommand(t_sent=T0, vx=0.5)), T0 + 0.01, T0 + 0.01)
     assert sup.setpoint(T0 + 0.02).vx == 0.5
+    token = sup.lease.holder.token
     assert not sup.authorize(FootholdPlan(lease=token + 1, sender="old plan"))
-    assert sup.authorize(FootholdPlan(lease=token))
+    assert sup.authorize(signed(FootholdPlan()))
     stand = sup.on_mode(ModeCommand(mode=ModeRequest.STAND, lease=0, sender="x"))
     assert (
         not stand.accepted and stand.unauthorized and stand.reason == "not the pilot: piloted by a"
     )
     assert sup.mode is Mode.HOP
-    assert sup.on_mode(ModeCommand(mode=ModeRequest.STAND, lease=token)).accepted
+    assert sup.on_mode(signed(ModeCommand(mode=ModeRequest.STAND))).accepted
     assert sup.lease.rejected == 3 and sup.lease.last_rejected == "x"
 
 
 def test_estop_from_anyone_latches_and_clearing_it_needs_the_lease():
     sup = Supervisor()
-    token = granted(sup)
+    signed = granted(sup)
     # a client without the lease stops the robot
     stop = sup.on_mode(ModeCommand(mode=ModeRequest.ESTOP, sender="watcher"))
     assert stop.accepted and sup.estop and sup.mode is Mode.ESTOP
@@ -169,30 +228,31 @@ def test_estop_from_anyone_latches_and_clearing_it_needs_the_lease():
     # ... but cannot clear it, nor can anyone but the holder
     clear = sup.on_mode(ModeCommand(mode=ModeRequest.CLEAR_ESTOP, sender="watcher"))
     assert not clear.accepted and sup.estop
-    assert not sup.on_mode(ModeCommand(mode=ModeRequest.HOP, lease=token)).accepted  # latched
-    clear = ModeCommand(mode=ModeRequest.CLEAR_ESTOP, lease=token, estop_epoch=sup.estop_epoch)
+    assert not sup.on_mode(signed(ModeCommand(mode=ModeRequest.HOP))).accepted  # latched
+    clear = signed(ModeCommand(mode=ModeRequest.CLEAR_ESTOP, estop_epoch=sup.estop_epoch))
     assert sup.on_mode(clear).accepted
     assert not sup.estop
     # with nobody holding the lease, an E-stop still latches
-    sup.on_lease(LeaseRequest(action=LeaseAction.RELEASE, client="a"), T0 + 1, T0 + 1, 1.0)
+    release = signed(LeaseRequest(action=LeaseAction.RELEASE, client="a"))
+    assert sup.on_lease(release, T0 + 1, T0 + 1, 1.0).accepted and sup.lease.holder is None
     assert sup.on_mode(ModeCommand(mode=ModeRequest.ESTOP)).accepted and sup.estop
 
 
 def test_a_takeover_or_lapse_ends_the_command_in_force_at_once():
     sup = Supervisor()
     a = granted(sup, "a")
-    assert sup.on_velocity(VelocityCommand(t_sent=T0, vx=1.0, lease=a), T0, T0)
+    assert sup.on_velocity(a(VelocityCommand(t_sent=T0, vx=1.0)), T0, T0)
     assert sup.setpoint(T0 + 0.1).fresh
     # b's clock is 0.07 s behind the robot's: its take says so, and its commands are judged so
     take = LeaseRequest(t_sent=T0 + 0.03, action=LeaseAction.TAKE, client="b")
-    b = sup.on_lease(take, T0 + 0.1, T0 + 0.1, 0.1).token
+    took = sup.on_lease(take, T0 + 0.1, T0 + 0.1, 0.1)
+    _GRANTS[(id(sup.lease), "b")] = (took.token, took.key)
+    b = signer(sup.lease, "b")
     sp = sup.setpoint(T0 + 0.11)  # not 0.3 s later: now
     assert (sp.fresh, sp.vx) == (False, 0.0)
-    assert not sup.on_velocity(
-        VelocityCommand(t_sent=T0 + 0.12, vx=1.0, lease=a), T0 + 0.12, T0 + 0.12
-    )
+    assert not sup.on_velocity(a(VelocityCommand(t_sent=T0 + 0.12, vx=1.0)), T0 + 0.12, T0 + 0.12)
     # the new holder's clock may be behind the old one's: its commands are not "out of order"
-    assert sup.on_velocity(VelocityCommand(t_sent=T0 + 0.05, vx=0.3, lease=b), T0 + 0.13, T0 + 0.13)
+    assert sup.on_velocity(b(VelocityCommand(t_sent=T0 + 0.05, vx=0.3)), T0 + 0.13, T0 + 0.13)
     assert sup.setpoint(T0 + 0.14).vx == 0.3
     assert not sup.tick(T0 + 0.9, T0 + 0.9, 0.9)
     assert sup.tick(T0 + 1.2, T0 + 1.2, 1.2)  # b sent no heartbeat since its take at T0 + 0.1

@@ -106,7 +106,7 @@ def test_one_pilot_tokens_checked_estop_from_anyone_and_a_silent_holder_lapses(r
         assert robot.lease.last_rejected == "rogue script"
         # the holder's commands drive
         for _ in range(10):
-            vel.put(encode(VelocityCommand(t_sent=time.time(), vx=0.4, **a.credentials())))
+            vel.put(encode(a.sign(VelocityCommand(t_sent=time.time(), vx=0.4, **a.credentials()))))
             time.sleep(0.05)
         assert robot.states[-1].cmd_vx == pytest.approx(0.4)
         # B takes control: A is told by whom, A's commands no longer count and the command
@@ -136,8 +136,8 @@ def test_one_pilot_tokens_checked_estop_from_anyone_and_a_silent_holder_lapses(r
         time.sleep(0.3)
         assert robot.states[-1].estop
         epoch = robot.states[-1].estop_epoch
-        clear = ModeCommand(
-            seq=3, mode=ModeRequest.CLEAR_ESTOP, estop_epoch=epoch, **b.credentials()
+        clear = b.sign(
+            ModeCommand(seq=3, mode=ModeRequest.CLEAR_ESTOP, estop_epoch=epoch, **b.credentials())
         )
         mode.put(encode(clear))
         robot.wait(lambda: not robot.states[-1].estop, what="estop cleared by the pilot")

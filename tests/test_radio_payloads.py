@@ -196,8 +196,10 @@ def test_salto1p_profile_sends_velocity_at_50_hz_and_stop_three_times(tmp_path):
             assert lease.acquire() is not None and lease.held
             pub.put(
                 encode(
-                    ModeCommand(
-                        seq=1, t_sent=time.time(), mode=ModeRequest.STAND, **lease.credentials()
+                    lease.sign(
+                        ModeCommand(
+                            seq=1, t_sent=time.time(), mode=ModeRequest.STAND, **lease.credentials()
+                        )
                     )
                 )
             )

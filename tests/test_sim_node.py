@@ -108,7 +108,11 @@ def test_mode_command_is_acknowledged_with_its_seq(node_and_station, pilot):
     wait_until_matched(pub)
     pub.put(
         encode(
-            ModeCommand(seq=77, t_sent=time.time(), mode=ModeRequest.LEAP, **pilot.credentials())
+            pilot.sign(
+                ModeCommand(
+                    seq=77, t_sent=time.time(), mode=ModeRequest.LEAP, **pilot.credentials()
+                )
+            )
         )
     )
     ack = mode_ack(acks)
@@ -128,8 +132,10 @@ def test_foothold_plan_is_followed_and_reported_in_hop_events(node_and_station, 
     # no plan yet: refused with a reason
     mode_pub.put(
         encode(
-            ModeCommand(
-                seq=1, t_sent=time.time(), mode=ModeRequest.FOOTHOLDS, **pilot.credentials()
+            pilot.sign(
+                ModeCommand(
+                    seq=1, t_sent=time.time(), mode=ModeRequest.FOOTHOLDS, **pilot.credentials()
+                )
             )
         )
     )
@@ -139,11 +145,13 @@ def test_foothold_plan_is_followed_and_reported_in_hop_events(node_and_station, 
     while node.sim.hop_count < 3:  # hopping steadily after the initial drop
         assert time.monotonic() < deadline
         time.sleep(0.05)
-    plan = FootholdPlan(
-        seq=1,
-        t_sent=time.time(),
-        footholds=(Foothold(x=0.4), Foothold(x=0.4)),
-        **pilot.credentials(),
+    plan = pilot.sign(
+        FootholdPlan(
+            seq=1,
+            t_sent=time.time(),
+            footholds=(Foothold(x=0.4), Foothold(x=0.4)),
+            **pilot.credentials(),
+        )
     )
     plan_pub.put(encode(plan))
     # the plan and the mode travel on different keys: like an operator, ask again until the
@@ -151,8 +159,13 @@ def test_foothold_plan_is_followed_and_reported_in_hop_events(node_and_station, 
     for seq in range(2, 40):
         mode_pub.put(
             encode(
-                ModeCommand(
-                    seq=seq, t_sent=time.time(), mode=ModeRequest.FOOTHOLDS, **pilot.credentials()
+                pilot.sign(
+                    ModeCommand(
+                        seq=seq,
+                        t_sent=time.time(),
+                        mode=ModeRequest.FOOTHOLDS,
+                        **pilot.credentials(),
+                    )
                 )
             )
         )
@@ -206,13 +219,19 @@ def test_land_then_leap_to_a_foothold(node_and_station, pilot):
     while node.sim.hop_count < 2:
         time.sleep(0.05)
     mode_pub.put(
-        encode(ModeCommand(seq=1, t_sent=time.time(), mode=ModeRequest.LAND, **pilot.credentials()))
+        encode(
+            pilot.sign(
+                ModeCommand(seq=1, t_sent=time.time(), mode=ModeRequest.LAND, **pilot.credentials())
+            )
+        )
     )
     assert mode_ack(acks).accepted
     plan_pub.put(
         encode(
-            FootholdPlan(
-                seq=1, t_sent=time.time(), footholds=(Foothold(x=0.3),), **pilot.credentials()
+            pilot.sign(
+                FootholdPlan(
+                    seq=1, t_sent=time.time(), footholds=(Foothold(x=0.3),), **pilot.credentials()
+                )
             )
         )
     )
@@ -220,7 +239,11 @@ def test_land_then_leap_to_a_foothold(node_and_station, pilot):
     if not node.sim.controller.standing:  # still coming down: a leap is refused, with why
         mode_pub.put(
             encode(
-                ModeCommand(seq=9, t_sent=time.time(), mode=ModeRequest.LEAP, **pilot.credentials())
+                pilot.sign(
+                    ModeCommand(
+                        seq=9, t_sent=time.time(), mode=ModeRequest.LEAP, **pilot.credentials()
+                    )
+                )
             )
         )
         ack = mode_ack(acks)
@@ -232,7 +255,11 @@ def test_land_then_leap_to_a_foothold(node_and_station, pilot):
     time.sleep(1.0)
     x0 = decode(truths.recv().payload.to_bytes(), Truth).foot_x
     mode_pub.put(
-        encode(ModeCommand(seq=2, t_sent=time.time(), mode=ModeRequest.LEAP, **pilot.credentials()))
+        encode(
+            pilot.sign(
+                ModeCommand(seq=2, t_sent=time.time(), mode=ModeRequest.LEAP, **pilot.credentials())
+            )
+        )
     )
     ack = mode_ack(acks)
     assert ack.accepted and ack.mode.name == "LEAP", ack

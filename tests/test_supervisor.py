@@ -3,9 +3,10 @@ The commands here come from the lease holder (the lease itself: tests/test_lease
 
 from __future__ import annotations
 
-import functools
+import itertools
 
 from robot_link import LeaseAction, LeaseRequest, Mode, ModeCommand, ModeRequest, VelocityCommand
+from robot_link.lease_auth import sign
 from robot_link.robot_side.lease import LeaseParams, PilotLease
 from robot_link.robot_side.supervisor import SafetyParams, Supervisor
 
@@ -14,15 +15,19 @@ T0 = 1_700_000_000.0
 
 def piloted(params: SafetyParams | None = None) -> tuple[Supervisor, type, type]:
     """A supervisor whose lease one client holds (and never lapses here), with the velocity
-    and mode command classes bound to its token."""
+    and mode command builders that sign with its grant."""
     sup = Supervisor(params or SafetyParams(), lease=PilotLease(LeaseParams(lapse_s=1e9)))
     req = LeaseRequest(t_sent=T0, action=LeaseAction.ACQUIRE, client="pilot", name="pilot")
-    token = sup.on_lease(req, T0, T0, 0.0).token
-    return (
-        sup,
-        functools.partial(VelocityCommand, lease=token),
-        functools.partial(ModeCommand, lease=token),
-    )
+    d = sup.on_lease(req, T0, T0, 0.0)
+    counter = itertools.count(1)
+
+    def signed(cls):
+        def build(**fields):
+            return sign(cls(**fields), d.key, lease=d.token, auth_seq=next(counter))
+
+        return build
+
+    return sup, signed(VelocityCommand), signed(ModeCommand)
 
 
 def test_fresh_command_is_followed_then_hop_in_place_after_timeout():
@@ -74,7 +79,10 @@ def test_a_clear_naming_an_older_latch_never_undoes_a_later_estop():
     assert sup.on_mode(clear).accepted and not sup.estop
     assert sup.on_mode(ModeCommand(mode=ModeRequest.ESTOP)).accepted
     assert sup.estop_epoch == first + 1
-    late = sup.on_mode(clear)  # the same clear again
+    replayed = sup.on_mode(clear)  # the same bytes again: a replay, refused as one
+    assert not replayed.accepted and replayed.unauthorized and sup.estop
+    # the same clear sent again (a retry, newly signed): it names the old latch
+    late = sup.on_mode(ModeCommand(mode=ModeRequest.CLEAR_ESTOP, estop_epoch=first))
     assert not late.accepted and sup.estop and sup.mode is Mode.ESTOP
     assert f"epoch {first}" in late.reason and sup.refused_clears == 1
     # an E-stop while latched starts a new epoch too: a clear sent before it is stale
@@ -92,13 +100,19 @@ def test_command_age_is_judged_against_the_holder_s_clock_offset():
     sup = Supervisor(lease=PilotLease(LeaseParams(lapse_s=1e9)))
     behind = 5.0
     req = LeaseRequest(t_sent=T0 - behind, action=LeaseAction.ACQUIRE, client="p", name="p")
-    token = sup.on_lease(req, 100.0, T0, 0.0).token
+    d = sup.on_lease(req, 100.0, T0, 0.0)
     assert sup.lease.clock_offset == behind
-    fresh = VelocityCommand(t_sent=T0 + 1.0 - behind - 0.01, vx=0.4, lease=token)
+    fresh = sign(
+        VelocityCommand(t_sent=T0 + 1.0 - behind - 0.01, vx=0.4), d.key, lease=d.token, auth_seq=1
+    )
     assert sup.on_velocity(fresh, 101.0, T0 + 1.0)
-    stale = VelocityCommand(t_sent=T0 + 2.0 - behind - 0.4, vx=0.5, lease=token)
+    stale = sign(
+        VelocityCommand(t_sent=T0 + 2.0 - behind - 0.4, vx=0.5), d.key, lease=d.token, auth_seq=2
+    )
     assert not sup.on_velocity(stale, 102.0, T0 + 2.0) and sup.dropped_stale == 1
-    future = VelocityCommand(t_sent=T0 + 3.0 - behind + 0.2, vx=0.6, lease=token)
+    future = sign(
+        VelocityCommand(t_sent=T0 + 3.0 - behind + 0.2, vx=0.6), d.key, lease=d.token, auth_seq=3
+    )
     assert not sup.on_velocity(future, 103.0, T0 + 3.0) and sup.dropped_future == 1
     assert sup.setpoint(101.2).vx == 0.4 and not sup.setpoint(101.31).fresh
 

@@ -184,7 +184,9 @@ def test_state_at_100_hz_and_the_robot_follows_vx(link):
     lease = LeaseClient(link.session, "salto", name="test station")  # the adapter keeps it
     assert lease.acquire() is not None and lease.held
     for i in range(80):
-        cmd = VelocityCommand(seq=i + 1, t_sent=time.time(), vx=0.5, vz=3.0, **lease.credentials())
+        cmd = lease.sign(
+            VelocityCommand(seq=i + 1, t_sent=time.time(), vx=0.5, vz=3.0, **lease.credentials())
+        )
         pub.put(encode(cmd))
         time.sleep(0.05)
     lease.close()
@@ -254,11 +256,19 @@ def test_a_leap_over_the_radio_is_refused_and_the_robot_hops_on(link):
     time.sleep(0.5)  # the publishers matched
     footholds = (Foothold(x=link.truths[-1].x + 0.3),)
     plan.put(
-        encode(FootholdPlan(seq=1, t_sent=time.time(), footholds=footholds, **lease.credentials()))
+        encode(
+            lease.sign(
+                FootholdPlan(seq=1, t_sent=time.time(), footholds=footholds, **lease.credentials())
+            )
+        )
     )
     time.sleep(1.0)  # the plan and the mode travel on two keys: the plan first, as a station does
     mode.put(
-        encode(ModeCommand(seq=7, t_sent=time.time(), mode=ModeRequest.LEAP, **lease.credentials()))
+        encode(
+            lease.sign(
+                ModeCommand(seq=7, t_sent=time.time(), mode=ModeRequest.LEAP, **lease.credentials())
+            )
+        )
     )
 
     def answer():  # the leap's Ack (the lease's heartbeats are answered on the same key)

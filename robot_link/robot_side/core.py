@@ -88,9 +88,7 @@ class RobotSide:
         self.inbox: CommandInbox | None = None
         if supervisor is not None and commands is not None:
             self._pubs["ack"] = session.declare_publisher(t.ack, **MODE_QOS)
-            self.lease = LeaseDesk(
-                session, t, supervisor, clock=clock, ack=self.ack, times=self.times
-            )
+            self.lease = LeaseDesk(session, t, supervisor, clock=clock, times=self.times)
             self.inbox = CommandInbox(
                 session,
                 t,

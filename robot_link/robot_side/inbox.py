@@ -1,4 +1,4 @@
-"""The robot side's command subscribers, one bounded inbox per key.
+"""The robot side's command subscribers (and the lease queryable), one bounded inbox per key.
 
 Zenoh callbacks only queue the raw bytes (a slow callback would delay the whole session,
 docs/architecture.md, "Libraries"); :meth:`CommandInbox.drain`, called from the process's own
@@ -8,12 +8,15 @@ Each key has its own bounded queue, so a flood on one key (lease requests, veloc
 pushes out another key's messages (docs/safety.md, invariant 4), and E-stops have a lane of
 their own, drained first, that a flood of other mode commands cannot fill
 (the callback reads the request byte of a ModeCommand; nothing else is decoded there). A full
-inbox drops the arriving message and counts it in ``dropped[key]``.
+inbox drops the arriving message and counts it in ``dropped[key]``. Lease requests are
+queries (the reply carries the grant's key to the asker alone): their query objects wait in the
+inbox with the bytes and are answered from the loop.
 """
 
 from __future__ import annotations
 
 import collections
+import contextlib
 import sys
 import time
 from collections.abc import Callable
@@ -45,11 +48,14 @@ _MODE_BYTE = 2 + 4 + 8
 
 
 class CommandInbox:
-    """Subscribes to cmd/velocity, cmd/mode, cmd/footholds and cmd/lease of ``topics``.
+    """Subscribes to cmd/velocity, cmd/mode, cmd/estop and cmd/footholds of ``topics`` and
+    answers queries on cmd/lease.
 
     ``on_velocity(cmd, arrived)``, ``on_mode(cmd, arrived)``, ``on_footholds(plan)``,
-    ``on_lease(request, arrived)`` run on the thread that calls :meth:`drain`; ``arrived`` is
-    the receive time on ``clock`` (monotonic by default). ``name`` prefixes the stderr lines.
+    ``on_lease(request, arrived, query)`` run on the thread that calls :meth:`drain`;
+    ``arrived`` is the receive time on ``clock`` (monotonic by default); ``on_lease`` must
+    reply to ``query``. ``name`` prefixes the stderr lines. A message on cmd/estop that is not
+    an E-stop request is dropped as a bad message.
     """
 
     def __init__(
@@ -60,7 +66,7 @@ class CommandInbox:
         on_velocity: Callable[[VelocityCommand, float], object],
         on_mode: Callable[[ModeCommand, float], object],
         on_footholds: Callable[[FootholdPlan], object],
-        on_lease: Callable[[LeaseRequest, float], object],
+        on_lease: Callable[[LeaseRequest, float, zenoh.Query], object],
         name: str,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
@@ -78,20 +84,21 @@ class CommandInbox:
         }
         self._routes[ESTOP_LANE] = self._routes["mode"]
         sizes = {**INBOX_SIZES, ESTOP_LANE: _ESTOP_LANE_SIZE}
-        self._queues: dict[str, collections.deque[tuple[bytes, float]]] = {
+        self._queues: dict[str, collections.deque[tuple[bytes, float, object]]] = {
             lane: collections.deque() for lane in _DRAIN_ORDER
         }
         self._sizes = sizes
         keys = {
             "mode": topics.cmd_mode,
-            "lease": topics.cmd_lease,
             "footholds": topics.cmd_footholds,
             "velocity": topics.cmd_velocity,
         }
-        self._keys = {**keys, ESTOP_LANE: topics.cmd_mode}
+        self._keys = {**keys, ESTOP_LANE: topics.cmd_estop, "lease": topics.cmd_lease}
         self._subs = [
             session.declare_subscriber(key, self._enqueuer(lane)) for lane, key in keys.items()
         ]
+        self._subs.append(session.declare_subscriber(topics.cmd_estop, self._on_estop_key))
+        self._subs.append(session.declare_queryable(topics.cmd_lease, self._on_lease_query))
 
     def _enqueuer(self, lane: str) -> Callable[[zenoh.Sample], None]:
         def enqueue(sample: zenoh.Sample) -> None:
@@ -99,19 +106,28 @@ class CommandInbox:
 
         return enqueue
 
-    def put(self, lane: str, payload: bytes) -> bool:
+    def _on_estop_key(self, sample: zenoh.Sample) -> None:
+        payload = sample.payload.to_bytes()
+        if len(payload) > _MODE_BYTE and payload[_MODE_BYTE] == ModeRequest.ESTOP:
+            self.put(ESTOP_LANE, payload)
+        else:
+            self.bad_messages += 1  # only E-stops travel there (the watchers' key)
+
+    def _on_lease_query(self, query: zenoh.Query) -> None:
+        payload = query.payload.to_bytes() if query.payload is not None else b""
+        if not self.put("lease", payload, query):
+            query.drop()
+
+    def put(self, lane: str, payload: bytes, query: object = None) -> bool:
         """Queue one message as its subscriber does; False if its inbox was full (counted)."""
-        if (
-            lane == "mode"
-            and len(payload) > _MODE_BYTE
-            and payload[_MODE_BYTE] == ModeRequest.ESTOP
-        ):
+        estop = len(payload) > _MODE_BYTE and payload[_MODE_BYTE] == ModeRequest.ESTOP
+        if lane == "mode" and estop:
             lane = ESTOP_LANE
         queue = self._queues[lane]
         if len(queue) >= self._sizes[lane]:
             self.dropped[lane] += 1
             return False
-        queue.append((payload, self._clock()))
+        queue.append((payload, self._clock(), query))
         return True
 
     @property
@@ -125,7 +141,7 @@ class CommandInbox:
             queue = self._queues[lane]
             cls, handler = self._routes[lane]
             while queue:
-                payload, arrived = queue.popleft()
+                payload, arrived, query = queue.popleft()
                 try:
                     msg = decode(payload, cls)
                 except DecodeError as exc:
@@ -135,8 +151,18 @@ class CommandInbox:
                         file=sys.stderr,
                         flush=True,
                     )
+                    if query is not None:
+                        with contextlib.suppress(zenoh.ZError):
+                            query.reply_err(f"not a LeaseRequest: {exc}".encode())
+                        query.drop()
                     continue
-                handler(msg, arrived)
+                if query is None:
+                    handler(msg, arrived)
+                    continue
+                try:
+                    handler(msg, arrived, query)
+                finally:
+                    query.drop()
 
     def close(self) -> None:
         for sub in self._subs:

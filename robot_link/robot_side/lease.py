@@ -11,8 +11,14 @@ Rules:
 * one client holds the lease at a time; ``acquire`` gets it only while it is free, ``take``
   gets it whoever holds it (the previous holder is named in the state, so it can be told);
   ``release`` frees it (its holder only);
-* each grant gives a new token (u32, never 0); velocity, foothold and mode commands must carry
-  the current one, the rest are dropped, counted and their sender named;
+* each grant gives a new token (u32, never 0) and a new secret key, which reaches only the
+  client that asked (the reply to its query); velocity, foothold and mode commands, and the
+  holder's heartbeats and release, must carry the current token, be signed with the key and
+  carry an ``auth_seq`` above the last one accepted of their kind (robot_link.lease_auth);
+  the rest are dropped, counted by reason and their sender named;
+* an acquire or take from the holder's own client id (a retry whose reply was lost, or
+  anyone: the id is public in LeaseState) is a new grant, with a new token and key, and is
+  announced like any other;
 * the holder sends a heartbeat at least every ``heartbeat_s``; after ``lapse_s`` without one
   (or an accepted request of its own) the lease lapses;
 * E-stop needs no lease (accepted from anyone: the supervisor's rule), clearing it does;
@@ -27,7 +33,8 @@ import collections
 import math
 from dataclasses import dataclass
 
-from robot_link.messages import LeaseAction, LeaseChange
+from robot_link.lease_auth import new_key, verify
+from robot_link.messages import LeaseAction, LeaseChange, LeaseRequest
 
 __all__ = ["Holder", "LeaseDecision", "LeaseParams", "PilotLease"]
 
@@ -58,6 +65,8 @@ class Holder:
     """Its name for people."""
     token: int
     """The token its commands carry."""
+    key: bytes
+    """The grant's secret: its commands are signed with it."""
     since: float
     """Robot clock at the grant, s."""
     since_unix: float
@@ -74,6 +83,8 @@ class LeaseDecision:
     reason: str
     token: int = 0
     """The holder's token after an accepted acquire, take or heartbeat (0 otherwise)."""
+    key: bytes = b""
+    """The grant's key after an accepted acquire or take (empty otherwise)."""
     changed: bool = False
     """The holder changed (publish the lease state at once)."""
 
@@ -94,9 +105,15 @@ class PilotLease:
         self.since_unix = 0.0
         """Unix time of the last change, s."""
         self.rejected = 0
-        """Commands dropped for not carrying the current token."""
+        """Commands dropped for not being the holder's (no lease, a wrong token, a bad
+        signature, a replay)."""
+        self.rejected_by_reason: collections.Counter[str] = collections.Counter()
+        """The same, by reason: "no lease", "not the current grant", "bad signature",
+        "replayed"."""
         self.last_rejected = ""
         """The sender of the last dropped command."""
+        self._last_auth: dict[type, int] = {}
+        """The newest auth_seq accepted of each kind of command under the current grant."""
         self.changes = 0
         """Holder changes so far (the process publishes the state when this moves)."""
         self._next_token = (first_token & TOKEN_MASK) or 1
@@ -106,52 +123,46 @@ class PilotLease:
     # -- requests -----------------------------------------------------------------------------
 
     def request(
-        self,
-        action: LeaseAction,
-        client: str,
-        name: str,
-        *,
-        now: float,
-        now_unix: float,
-        now_robot: float,
-        t_sent: float | None = None,
+        self, req: LeaseRequest, *, now: float, now_unix: float, now_robot: float
     ) -> LeaseDecision:
         """Apply one LeaseRequest that arrived at monotonic ``now`` (Unix ``now_unix``, robot
-        clock ``now_robot``), sent at the client's Unix ``t_sent``."""
+        clock ``now_robot``)."""
         self.lapse(now, now_unix, now_robot)
+        action, client = req.action, req.client
         if not client:
             return LeaseDecision(False, "a lease request needs a client id")
-        name = name or client
+        name = req.name or client
         h = self.holder
         mine = h is not None and h.client == client
-        if action is LeaseAction.HEARTBEAT:
+        if action in (LeaseAction.HEARTBEAT, LeaseAction.RELEASE):
             if not mine:
-                return LeaseDecision(False, f"lease lost: {self.describe(now_unix)}")
-            self._heard(now, now_unix, t_sent)
-            return LeaseDecision(True, "", token=h.token)
-        if action is LeaseAction.RELEASE:
-            if not mine:
+                if action is LeaseAction.HEARTBEAT:
+                    return LeaseDecision(False, f"lease lost: {self.describe(now_unix)}")
                 return LeaseDecision(False, f"not the holder: {self.describe(now_unix)}")
-            self._set(None, LeaseChange.RELEASED, now_unix, now_robot)
-            return LeaseDecision(True, "lease released", changed=True)
-        if mine:  # acquire or take by the holder itself: a repeat (its Ack may have been lost)
-            self._heard(now, now_unix, t_sent)
-            return LeaseDecision(True, "already the pilot", token=h.token)
-        if action is LeaseAction.ACQUIRE and h is not None:
+            if not self.authorize(req):
+                return LeaseDecision(False, "refused: not signed with the holder's key")
+            if action is LeaseAction.RELEASE:
+                self._set(None, LeaseChange.RELEASED, now_unix, now_robot)
+                return LeaseDecision(True, "lease released", changed=True)
+            self._heard(now, now_unix, req.t_sent)
+            return LeaseDecision(True, "", token=h.token)
+        if action is LeaseAction.ACQUIRE and h is not None and not mine:
             return LeaseDecision(False, self.describe(now_unix))
         if action not in (LeaseAction.ACQUIRE, LeaseAction.TAKE):
             return LeaseDecision(False, f"unknown lease action {action!r}")
         token = self._new_token()
-        holder = Holder(client, name, token, now_robot, now_unix, now)
+        holder = Holder(client, name, token, new_key(), now_robot, now_unix, now)
         if h is None:
             self._set(holder, LeaseChange.GRANTED, now_unix, now_robot)
-            decision = LeaseDecision(True, "you are the pilot", token=token, changed=True)
+            why = "you are the pilot"
+        elif mine:  # its reply was lost, or someone else uses its id: a new grant, announced
+            self._set(holder, LeaseChange.GRANTED, now_unix, now_robot)
+            why = "a new grant for this client (the previous key is void)"
         else:
             self._set(holder, LeaseChange.TAKEN, now_unix, now_robot)
             why = f"control taken from {h.name}"
-            decision = LeaseDecision(True, why, token=token, changed=True)
-        self._heard(now, now_unix, t_sent)
-        return decision
+        self._heard(now, now_unix, req.t_sent)
+        return LeaseDecision(True, why, token=token, key=holder.key, changed=True)
 
     def lapse(self, now: float, now_unix: float, now_robot: float) -> bool:
         """Let the lease lapse if its holder has been silent too long (monotonic ``now``);
@@ -172,13 +183,25 @@ class PilotLease:
 
     # -- commands -----------------------------------------------------------------------------
 
-    def authorize(self, token: int, sender: str) -> bool:
-        """Whether a command carrying ``token`` comes from the holder; if not, it is counted
-        and ``sender`` named."""
+    def authorize(self, cmd: object) -> bool:
+        """Whether ``cmd`` (a command or a heartbeat/release LeaseRequest) comes from the
+        holder: the current token, the grant's signature, an ``auth_seq`` above the last one
+        of its kind. If not, it is counted by reason and its sender named."""
         h = self.holder
-        if h is not None and token == h.token:
+        if h is None:
+            why = "no lease"
+        elif cmd.lease != h.token:
+            why = "not the current grant"
+        elif not verify(cmd, h.key):
+            why = "bad signature"
+        elif cmd.auth_seq <= self._last_auth.get(type(cmd), 0):
+            why = "replayed"
+        else:
+            self._last_auth[type(cmd)] = cmd.auth_seq
             return True
         self.rejected += 1
+        self.rejected_by_reason[why] += 1
+        sender = getattr(cmd, "sender", None) or getattr(cmd, "name", "")
         self.last_rejected = sender or "a sender with no name"
         return False
 
@@ -200,7 +223,7 @@ class PilotLease:
         h = self.holder
         if h is None:
             return
-        self.holder = Holder(h.client, h.name, h.token, h.since, h.since_unix, now)
+        self.holder = Holder(h.client, h.name, h.token, h.key, h.since, h.since_unix, now)
         if t_sent is not None and math.isfinite(t_sent):
             self._offsets.append((now, now_unix - t_sent))
             while (
@@ -214,6 +237,7 @@ class PilotLease:
         self.previous_name = self.holder.name if self.holder is not None else ""
         self.holder = holder
         self._offsets.clear()  # a new holder: a new sender's clock
+        self._last_auth.clear()
         self.change = change
         self.since, self.since_unix = now_robot, now_unix
         self.changes += 1

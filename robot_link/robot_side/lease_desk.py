@@ -1,13 +1,14 @@
 """The robot side's lease desk: the pilot lease over Zenoh (docs/safety.md).
 
-It answers each LeaseRequest on ``cmd/lease`` with an Ack through the process's own ack
-function, lets a silent holder's lease lapse, and publishes LeaseState on ``lease`` at every
+It answers each LeaseRequest (a query on ``cmd/lease``) with a LeaseGrant in the query's
+reply, lets a silent holder's lease lapse, and publishes LeaseState on ``lease`` at every
 change and at ``STATE_HZ``. It runs on the process's own loop (requests come through its
 CommandInbox); clients are :class:`robot_link.lease_link.LeaseClient`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import time
 from collections.abc import Callable
@@ -15,7 +16,7 @@ from collections.abc import Callable
 import zenoh
 
 from robot_link._schema import encode
-from robot_link.messages import Answered, LeaseRequest, LeaseState
+from robot_link.messages import LeaseGrant, LeaseRequest, LeaseState
 from robot_link.robot_side.lease import PilotLease
 from robot_link.robot_side.supervisor import Supervisor
 from robot_link.topics import Topics
@@ -47,9 +48,8 @@ class RobotClock:
 
 
 class LeaseDesk:
-    """The robot side's lease desk. ``clock()`` is the robot clock (s); ``ack(**fields)``
-    publishes an Ack the process completes (seq, t, mode) from ``command_seq``, ``accepted``,
-    ``reason``, ``answers``, ``client`` and ``lease``."""
+    """The robot side's lease desk. ``clock()`` is the robot clock (s) of LeaseGrant.t and
+    LeaseState.t; ``times`` the monotonic and Unix clocks."""
 
     def __init__(
         self,
@@ -58,15 +58,14 @@ class LeaseDesk:
         supervisor: Supervisor,
         *,
         clock: Callable[[], float],
-        ack: Callable[..., None],
         times: RobotClock,
     ) -> None:
         self.supervisor = supervisor
         self._clock = clock
         self._times = times
-        self._ack = ack
         self._pub = session.declare_publisher(topics.lease)
         self._seq = itertools.count(1)
+        self._grant_seq = itertools.count(1)
         self._next_periodic = 0.0
         self._last_publish = 0.0
         self._published_rejected = 0
@@ -75,18 +74,24 @@ class LeaseDesk:
     def lease(self) -> PilotLease:
         return self.supervisor.lease
 
-    def on_request(self, req: LeaseRequest, arrived: float) -> None:
-        """A LeaseRequest that arrived at monotonic ``arrived``: decide, answer, publish."""
+    def on_request(self, req: LeaseRequest, arrived: float, query: zenoh.Query) -> None:
+        """A LeaseRequest (the payload of ``query``) that arrived at monotonic ``arrived``:
+        decide, answer in the query's reply (the grant's key goes to the asker alone),
+        publish the new state."""
         unix = self._times.unix(arrived)
         decision = self.supervisor.on_lease(req, arrived, unix, self._clock())
-        self._ack(
+        grant = LeaseGrant(
+            seq=next(self._grant_seq),
+            t=self._clock(),
             command_seq=req.seq,
             accepted=decision.accepted,
-            reason=decision.reason,
-            answers=Answered.LEASE,
-            client=req.client,
+            reason=decision.reason[:255],
+            client=req.client[:255],
             lease=decision.token,
+            key=decision.key.hex(),
         )
+        with contextlib.suppress(zenoh.ZError):  # the asker may have given up
+            query.reply(query.key_expr, encode(grant))
         if decision.changed:
             self.publish()
 

@@ -20,7 +20,8 @@ Rules:
   it names the current epoch, so a delayed, duplicated or retried clear never undoes a later
   E-stop;
 * the pilot lease (:mod:`robot_link.robot_side.lease`): velocity, foothold and mode commands
-  without the current lease token are dropped and counted; E-stop is accepted from anyone,
+  that are not the holder's (its token, signed with its grant's key, not replayed) are
+  dropped and counted; E-stop is accepted from anyone,
   clearing it needs the lease; when the holder changes (take, release, lapse) the command in
   force ends at once, so the no-command rules apply.
 """
@@ -119,15 +120,7 @@ class Supervisor:
     ) -> LeaseDecision:
         """Apply a LeaseRequest that arrived at monotonic ``now`` (Unix ``now_unix``, robot
         clock ``t_robot``)."""
-        decision = self.lease.request(
-            req.action,
-            req.client,
-            req.name,
-            now=now,
-            now_unix=now_unix,
-            now_robot=t_robot,
-            t_sent=req.t_sent,
-        )
+        decision = self.lease.request(req, now=now, now_unix=now_unix, now_robot=t_robot)
         if decision.changed:
             self._end_command()
         return decision
@@ -140,11 +133,11 @@ class Supervisor:
         return False
 
     def authorize(self, cmd: VelocityCommand | FootholdPlan | ModeCommand) -> bool:
-        """Whether ``cmd`` carries the current lease token (E-stop needs none); a command that
-        does not is counted in ``lease.rejected``."""
+        """Whether ``cmd`` is the lease holder's (its token, signed with its grant's key, not
+        a replay; E-stop needs none); one that is not is counted in ``lease.rejected``."""
         if isinstance(cmd, ModeCommand) and cmd.mode is ModeRequest.ESTOP:
             return True
-        return self.lease.authorize(cmd.lease, cmd.sender)
+        return self.lease.authorize(cmd)
 
     def _end_command(self) -> None:
         """The holder changed: nothing the previous one sent stays in force, and the new one
