@@ -50,7 +50,9 @@ def router_config(
     else:
         cfg = zenoh.Config()
         cfg.insert_json5("scouting/multicast/enabled", "false")
-        cfg.insert_json5("scouting/gossip/enabled", "false")
+        # gossip: the router tells the peers on this machine about each other (they then
+        # connect directly: a router relays for clients, not from one peer to another)
+        cfg.insert_json5("scouting/gossip/enabled", "true")
         cfg.insert_json5("transport/link/tx/lease", str(LEASE_MS))
         listen = listen or [ROUTER_ENDPOINT]
         connect = connect or []

@@ -61,7 +61,14 @@ def zenoh_config(
         cfg = zenoh.Config()
         cfg.insert_json5("mode", '"peer"')
         cfg.insert_json5("scouting/multicast/enabled", "false")
-        cfg.insert_json5("scouting/gossip/enabled", "false")
+        # Gossip only among this machine's own sessions: two peers that reach each other only
+        # through a router never hear each other (eclipse-zenoh 1.10), so peers connected to
+        # loopback endpoints (the robot side and the tools beside a `hopper router` on the
+        # robot host) learn each other's loopback endpoints from the router and connect
+        # directly; a peer connected beyond this machine never gossips (another host's
+        # 127.0.0.1 is not ours).
+        local = bool(connect) and all(_is_loopback(endpoint_host(e)) for e in connect)
+        cfg.insert_json5("scouting/gossip/enabled", "true" if local else "false")
         cfg.insert_json5("transport/link/tx/lease", str(LEASE_MS))
         # A peer listens on every interface unless told otherwise: pin it to loopback.
         if listen is None:

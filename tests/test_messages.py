@@ -20,6 +20,7 @@ from robot_link import (
     Foothold,
     FootholdPlan,
     LeaseAction,
+    LeaseGrant,
     LeaseRequest,
     LeaseState,
     MessageError,
@@ -157,8 +158,14 @@ def test_velocity_command_frame_built_byte_by_byte():
         + struct.pack("<I", 0xC0FFEE)  # lease token
         + bytes([3])
         + b"pub"  # sender
+        + struct.pack("<I", 12)  # auth_seq
+        + bytes([4])
+        + b"ab01"  # auth (a real one is 32 hex digits: robot_link.lease_auth)
     )
-    msg = VelocityCommand(seq=7, t_sent=1700000000.25, vx=0.5, vz=3.0, lease=0xC0FFEE, sender="pub")
+    msg = VelocityCommand(
+        seq=7, t_sent=1700000000.25, vx=0.5, vz=3.0, lease=0xC0FFEE, sender="pub", auth_seq=12,
+        auth="ab01",
+    )  # fmt: skip
     assert decode(frame) == msg
     assert encode(msg) == frame
 
@@ -172,6 +179,8 @@ def test_foothold_plan_frame_built_byte_by_byte():
         + struct.pack("<fffff", 1.0, 0.0, 0.43, 0.0, 3.5)
         + struct.pack("<I", 9)  # lease token
         + bytes([0])  # no sender name
+        + struct.pack("<I", 0)  # auth_seq
+        + bytes([0])  # no auth
     )
     plan = decode(frame)
     assert plan == FootholdPlan(
@@ -187,13 +196,17 @@ def test_foothold_plan_frame_built_byte_by_byte():
 
 def test_mode_command_ack_and_lease_frames_built_byte_by_byte():
     mode = (
-        bytes([4, 12])  # protocol version 4, ModeCommand
+        bytes([5, 12])  # protocol version 5, ModeCommand
         + struct.pack("<Id", 5, 2.5)  # seq, t_sent
-        + bytes([ModeRequest.ESTOP])
+        + bytes([ModeRequest.ESTOP])  # byte 14: the inbox's E-stop lane reads it there
         + struct.pack("<I", 0)  # no lease: E-stop needs none
         + bytes([1])
         + b"w"
+        + struct.pack("<I", 0)  # estop_epoch (a clear names the latch it clears)
+        + struct.pack("<I", 0)  # auth_seq
+        + bytes([0])  # no auth: an E-stop is not signed
     )
+    assert mode[14] == ModeRequest.ESTOP
     assert decode(mode) == ModeCommand(seq=5, t_sent=2.5, mode=ModeRequest.ESTOP, sender="w")
     ack = Ack(
         seq=1,
@@ -202,26 +215,31 @@ def test_mode_command_ack_and_lease_frames_built_byte_by_byte():
         accepted=True,
         mode=Mode.HOP,
         reason="",
-        answers=Answered.LEASE,
+        answers=Answered.MODE,
         client="c",
-        lease=77,
+        lease=0,
     )
     assert encode(ack) == (
-        bytes([4, 13])
+        bytes([5, 13])
         + struct.pack("<IdI?B", 1, 0.5, 4, True, Mode.HOP)
         + bytes([0])  # reason
-        + bytes([Answered.LEASE, 1])
+        + bytes([Answered.MODE, 1])
         + b"c"
-        + struct.pack("<I", 77)
+        + struct.pack("<I", 0)
     )
     req = LeaseRequest(seq=2, t_sent=1.0, action=LeaseAction.TAKE, client="id", name="me")
     assert encode(req) == (
-        bytes([4, 14]) + struct.pack("<Id", 2, 1.0) + bytes([LeaseAction.TAKE, 2]) + b"id"
-        + bytes([2]) + b"me"
+        bytes([5, 14]) + struct.pack("<Id", 2, 1.0) + bytes([LeaseAction.TAKE, 2]) + b"id"
+        + bytes([2]) + b"me" + struct.pack("<II", 0, 0) + bytes([0])  # lease, auth_seq, auth
+    )  # fmt: skip
+    grant = LeaseGrant(seq=3, t=1.5, command_seq=2, accepted=True, client="id", lease=8, key="0f")
+    assert encode(grant) == (
+        bytes([5, 16]) + struct.pack("<IdI?", 3, 1.5, 2, True) + bytes([0]) + bytes([2]) + b"id"
+        + struct.pack("<I", 8) + bytes([2]) + b"0f"
     )  # fmt: skip
     state = LeaseState(seq=1, holder="id", holder_name="me", rejected=3, last_rejected="x")
     raw = encode(state)
-    assert raw[:2] == bytes([4, 15]) and decode(raw) == state
+    assert raw[:2] == bytes([5, 15]) and decode(raw) == state
 
 
 def test_nan_and_bad_enum_in_bytes_are_decode_errors():

@@ -17,6 +17,7 @@ import pytest
 from robot_link.radio._link import Framing, Pacer
 from robot_link.radio._payloads import (
     RADIO_MESSAGES,
+    RADIO_VERSION,
     SETPOINTS,
     TELEMETRY,
     RadioError,
@@ -34,7 +35,7 @@ def _example(msg) -> dict:
 def test_every_payload_round_trips_and_fits_the_line():
     for msg in RADIO_MESSAGES.values():
         raw = encode_radio(msg, _example(msg))
-        assert raw[:2] == bytes([1, msg.type_id]) and len(raw) == msg.size
+        assert raw[:2] == bytes([RADIO_VERSION, msg.type_id]) and len(raw) == msg.size
         back, fields = decode_radio(raw)
         assert back is msg
         for f in msg.fields:
@@ -59,7 +60,7 @@ def test_fixed_point_bytes_are_as_declared():
     raw = encode_radio(SETPOINTS, sp)
     # seq 258 = 02 01; mode 2; td_pitch -1000 (1e-4 rad) = 18 fc; push 2000 (1e-2 rad) = d0 07;
     # correction 100 (1e-5 rad) = 64 00; correction_seq 7
-    assert raw == bytes([1, 0x10, 0x02, 0x01, 2, 0x18, 0xFC, 0xD0, 0x07, 0x64, 0x00, 7])
+    assert raw == bytes([2, 0x10, 0x02, 0x01, 2, 0x18, 0xFC, 0xD0, 0x07, 0x64, 0x00, 7])
 
 
 def test_bad_values_raise_naming_the_field():
@@ -86,9 +87,9 @@ def test_bad_values_raise_naming_the_field():
     )
     for bad, why in [
         (b"", "too short"),
-        (b"\x02\x01", "version"),
-        (b"\x01\x77", "unknown"),
-        (b"\x01\x10\x00", "expected"),
+        (b"\x01\x01", "version"),  # radio version 1: before MODE_ACK said the seq applied
+        (b"\x02\x77", "unknown"),
+        (b"\x02\x10\x00", "expected"),
     ]:
         with pytest.raises(RadioError, match=why):
             decode_radio(bad)

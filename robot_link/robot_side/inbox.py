@@ -26,6 +26,7 @@ import zenoh
 from robot_link._schema import DecodeError, decode
 from robot_link.messages import (
     FootholdPlan,
+    LeaseAction,
     LeaseRequest,
     ModeCommand,
     ModeRequest,
@@ -33,18 +34,32 @@ from robot_link.messages import (
 )
 from robot_link.topics import Topics
 
-__all__ = ["ESTOP_LANE", "INBOX_SIZES", "CommandInbox"]
+__all__ = ["ESTOP_LANE", "HOLDER_LANE", "INBOX_SIZES", "PER_DRAIN", "CommandInbox"]
 
-INBOX_SIZES = {"mode": 64, "lease": 64, "footholds": 8, "velocity": 32}
-"""Messages each key's inbox holds before it drops what arrives (a drain runs every control
-tick, 5 ms in the simulator, 10 ms in the adapter: these are floods, not bursts)."""
 ESTOP_LANE = "estop"
 """The inbox of E-stop requests (ModeCommands asking ESTOP), drained before everything."""
-_ESTOP_LANE_SIZE = 16
-_DRAIN_ORDER = (ESTOP_LANE, "lease", "footholds", "mode", "velocity")
+HOLDER_LANE = "holder"
+"""The inbox of heartbeats and releases (a flood of acquire or take requests never delays
+the holder's heartbeats, so it cannot make the holder's lease lapse)."""
+INBOX_SIZES = {
+    ESTOP_LANE: 16,
+    HOLDER_LANE: 16,
+    "lease": 64,
+    "footholds": 8,
+    "mode": 64,
+    "velocity": 32,
+}
+"""Messages each inbox holds before it drops what arrives (a drain runs every control tick,
+5 ms in the simulator, 10 ms in the adapter: these are floods, not bursts)."""
+PER_DRAIN = {HOLDER_LANE: 8, "lease": 4}
+"""At most this many of these are handled per drain (each is answered with a reply): a
+flood waits in its inbox, then is dropped and counted, and the control tick stays on time.
+The other inboxes are drained whole."""
+_DRAIN_ORDER = (ESTOP_LANE, HOLDER_LANE, "lease", "footholds", "mode", "velocity")
 """A plan before the mode that follows it, a grant before the commands it allows."""
-_MODE_BYTE = 2 + 4 + 8
-"""Offset of a ModeCommand's ``mode`` byte: header (version, type), seq u32, t_sent f64."""
+_KIND_BYTE = 2 + 4 + 8
+"""Offset of a ModeCommand's ``mode`` byte and of a LeaseRequest's ``action`` byte: header
+(version, type), seq u32, t_sent f64."""
 
 
 class CommandInbox:
@@ -83,7 +98,8 @@ class CommandInbox:
             "velocity": (VelocityCommand, on_velocity),
         }
         self._routes[ESTOP_LANE] = self._routes["mode"]
-        sizes = {**INBOX_SIZES, ESTOP_LANE: _ESTOP_LANE_SIZE}
+        sizes = INBOX_SIZES
+        self._routes[HOLDER_LANE] = self._routes["lease"]
         self._queues: dict[str, collections.deque[tuple[bytes, float, object]]] = {
             lane: collections.deque() for lane in _DRAIN_ORDER
         }
@@ -94,6 +110,7 @@ class CommandInbox:
             "velocity": topics.cmd_velocity,
         }
         self._keys = {**keys, ESTOP_LANE: topics.cmd_estop, "lease": topics.cmd_lease}
+        self._keys[HOLDER_LANE] = topics.cmd_lease
         self._subs = [
             session.declare_subscriber(key, self._enqueuer(lane)) for lane, key in keys.items()
         ]
@@ -108,7 +125,7 @@ class CommandInbox:
 
     def _on_estop_key(self, sample: zenoh.Sample) -> None:
         payload = sample.payload.to_bytes()
-        if len(payload) > _MODE_BYTE and payload[_MODE_BYTE] == ModeRequest.ESTOP:
+        if len(payload) > _KIND_BYTE and payload[_KIND_BYTE] == ModeRequest.ESTOP:
             self.put(ESTOP_LANE, payload)
         else:
             self.bad_messages += 1  # only E-stops travel there (the watchers' key)
@@ -120,9 +137,11 @@ class CommandInbox:
 
     def put(self, lane: str, payload: bytes, query: object = None) -> bool:
         """Queue one message as its subscriber does; False if its inbox was full (counted)."""
-        estop = len(payload) > _MODE_BYTE and payload[_MODE_BYTE] == ModeRequest.ESTOP
-        if lane == "mode" and estop:
+        kind = payload[_KIND_BYTE] if len(payload) > _KIND_BYTE else -1
+        if lane == "mode" and kind == ModeRequest.ESTOP:
             lane = ESTOP_LANE
+        elif lane == "lease" and kind in (LeaseAction.HEARTBEAT, LeaseAction.RELEASE):
+            lane = HOLDER_LANE
         queue = self._queues[lane]
         if len(queue) >= self._sizes[lane]:
             self.dropped[lane] += 1
@@ -140,7 +159,9 @@ class CommandInbox:
         for lane in _DRAIN_ORDER:
             queue = self._queues[lane]
             cls, handler = self._routes[lane]
-            while queue:
+            for _ in range(PER_DRAIN.get(lane, len(queue))):
+                if not queue:
+                    break
                 payload, arrived, query = queue.popleft()
                 try:
                     msg = decode(payload, cls)

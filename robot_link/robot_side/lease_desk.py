@@ -66,6 +66,8 @@ class LeaseDesk:
         self._pub = session.declare_publisher(topics.lease)
         self._seq = itertools.count(1)
         self._grant_seq = itertools.count(1)
+        self.answered = 0
+        """Lease requests answered so far."""
         self._next_periodic = 0.0
         self._last_publish = 0.0
         self._published_rejected = 0
@@ -92,6 +94,7 @@ class LeaseDesk:
         )
         with contextlib.suppress(zenoh.ZError):  # the asker may have given up
             query.reply(query.key_expr, encode(grant))
+        self.answered += 1
         if decision.changed:
             self.publish()
 
