@@ -222,6 +222,12 @@ class Emulator:
         self._send(encode_radio(MODE_ACK, ack))
 
     # --- the robot ---------------------------------------------------------------------------
+    def step_robot(self, period: float = 0.008) -> None:
+        """The robot's part of one loop step: its watchdog, then ``period`` s of physics and
+        firmware (no serial line: ``hopper experiment watchdog-landing`` drives this)."""
+        self._apply_watchdog()
+        self.sim.step(period)
+
     def _apply_watchdog(self) -> None:
         state = self.brain.state(self.sim.t)
         if state == "stop":
@@ -241,6 +247,12 @@ class Emulator:
             self.brain.pending_correction = 0.0
 
     def _telemetry(self) -> None:
+        for msg, fields in self.robot_messages():
+            self._send(encode_radio(msg, fields, saturate=True))
+
+    def robot_messages(self) -> list[tuple[object, dict]]:
+        """What the robot's radio sends now, as (message, fields) before encoding: one
+        TELEMETRY, then a STANCE_EVENT per touchdown or liftoff since the last call."""
         c, t = self.ctl, self.sim.t
         state = self.brain.state(t)
         flags = int(self.estop) | (int(state == "fresh") << 1) | (int(state == "hold") << 2)
@@ -263,7 +275,7 @@ class Emulator:
             "hops": c.hops % 65536,
             "setpoint_seq": self.brain.seq,
         }
-        self._send(encode_radio(TELEMETRY, fields, saturate=True))
+        out: list[tuple[object, dict]] = [(TELEMETRY, fields)]
         for kind, t_ev in c.pop_events():
             self._seq["ev"] += 1
             ev = {
@@ -278,8 +290,9 @@ class Emulator:
                 "pitch_td": c.pitch_td,
                 "td_pitch_cmd": c.brain.td_pitch_cmd,
             }
-            self._send(encode_radio(STANCE_EVENT, ev, saturate=True))
+            out.append((STANCE_EVENT, ev))
         c.pop_hop_infos()
+        return out
 
     def _publish_truth(self) -> None:
         if self.truth_pub is None:
@@ -321,8 +334,7 @@ class Emulator:
             if duration is not None and self.sim.t - start_sim >= duration:
                 break
             self._pump_in()
-            self._apply_watchdog()
-            self.sim.step(period)
+            self.step_robot(period)
             n += 1
             for _ in range(max(1, round(self.telemetry_hz * period))):
                 self._telemetry()

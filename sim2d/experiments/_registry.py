@@ -19,6 +19,7 @@ from . import (
     pitch_disturbance,
     random_walk,
     step_teleop,
+    watchdog_landing,
 )
 
 DEFAULT_SENSORS = "realistic"
@@ -41,6 +42,7 @@ ENTRIES = {
     "leap-targets": leaping.targets,
     "leap-grid": leaping.grid,
     "leap-envelope": leap_envelope.envelope,
+    "watchdog-landing": watchdog_landing,
 }
 """Experiment name -> module (or Experiment) with ``add_arguments`` and ``run``."""
 
@@ -68,5 +70,7 @@ def run_with_sensors(entry, args: argparse.Namespace) -> dict:
         use_sensor_model("ideal")
     result["sensors"] = model
     result["estimation"] = asked or own
-    result["estimator"] = (getattr(args, "estimator", None) or DEFAULT_ESTIMATOR) if own else None
+    fixed = getattr(entry, "ESTIMATOR", None)  # an entry whose robot has its own (the emulator's)
+    asked_est = getattr(args, "estimator", None) or DEFAULT_ESTIMATOR
+    result["estimator"] = fixed or (asked_est if own else None)
     return result
