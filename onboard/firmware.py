@@ -161,6 +161,8 @@ class OnboardController:
         self.estop = False
         self.hopping = True
         self.landing = False
+        self.landing_pending = False
+        """A landing asked past a flight's apex, armed at the next liftoff (set_landing)."""
         self.attitude_offset = 0.0
         """Added to mocap attitude (chapter 2 experiments: touchdown-angle noise), rad."""
         self.hop_infos: list[HopInfo] = []
@@ -228,8 +230,21 @@ class OnboardController:
         return True
 
     def set_landing(self, on: bool) -> None:
-        """Land (chapter 4): the next touchdown uses eq. 4.12's angle for the predicted
-        touchdown velocity and ends in a balanced stand, whatever the speed."""
+        """Land (chapter 4): a flight that ends in eq. 4.12's touchdown angle for the predicted
+        touchdown velocity and a balanced stand, whatever the speed.
+
+        Asked in stance or before the apex, it is the coming (or this) flight. Asked past the
+        apex it is the next one: the hop under way touches down and pushes off as planned
+        and the landing starts at its liftoff (:attr:`landing_pending`). Armed in a descent,
+        eq. 4.20 sends the leg from the held length toward full extension at once (the
+        faster the fall, the longer): the motor's reaction twists the spring past
+        ``td_twist`` with the toe still in the air, a touchdown that is none, and the leg
+        then crouches to stand before the real impact, too late to turn to eq. 4.12's
+        angle."""
+        self.landing_pending = False
+        if on and not self.landing and self.phase == PHASE_FLIGHT and self.vz < 0.0:
+            self.landing_pending = True
+            return
         self.landing = bool(on)
         if self.landing:
             self.hopping = False
@@ -238,6 +253,7 @@ class OnboardController:
         self.hopping = bool(on)
         if self.hopping:
             self.landing = False
+            self.landing_pending = False
 
     @property
     def standing(self) -> bool:
@@ -293,6 +309,7 @@ class OnboardController:
         (None outside a landing shock's window; FirmwareParams.shock_median)."""
         self._land_pitch = math.radians(-1.0)
         self._leap: tuple[float, float, float, float] | None = None
+        self.landing_pending = False
 
     def assume_flight(self, x: float, z: float, vx: float, vz: float, pitch: float) -> None:
         """Start from a known flight state (m, m/s, rad) with the touchdown lockout over:
@@ -595,7 +612,8 @@ class OnboardController:
             self.foot = (self.foot[0], arrived.z)
             self.z = arrived.z + l_enc * c
             self._flights_unanchored = 0
-        if not self.landing and (self.hopping or abs(self.vx) > fw.stand_max_speed):
+        hop = self.hopping or self.landing_pending  # a pending landing's hop pushes off
+        if not self.landing and (hop or abs(self.vx) > fw.stand_max_speed):
             push = self.brain.touchdown_push()
             self._motor_cmd = min(max(self._q_td + push, 0.0), fw.motor_angle_max)
             self._standing = False
@@ -648,6 +666,9 @@ class OnboardController:
                 self.vx, self.vz = self.observer.liftoff_velocity(self.pitch, r.gyro_y)
         elif self.fw.mocap_attitude_noise > 0.0:
             self.attitude_offset = self._rng.gauss(0.0, self.fw.mocap_attitude_noise)
+        if self.landing_pending:  # set_landing past the last flight's apex: this flight
+            self.landing_pending = False
+            self.landing, self.hopping = True, False
         self.phase = PHASE_FLIGHT
         self.t_lo = r.t
         self.events.append(("liftoff", r.t))

@@ -231,10 +231,12 @@ class Emulator:
     def _apply_watchdog(self) -> None:
         state = self.brain.state(self.sim.t)
         if state == "stop":
-            # no setpoints for long: come down at the next touchdown, balanced (eq. 4.12),
-            # whatever the speed
-            if not self.ctl.landing and not self.ctl.standing:
-                self.ctl.set_landing(True)
+            # no setpoints for long: land balanced (eq. 4.12), whatever the speed, at the end
+            # of this flight if the stop came before its apex or in stance, else of the next
+            # (the firmware latches a landing asked in a descent until the liftoff)
+            c = self.ctl
+            if not (c.landing or c.landing_pending or c.standing):
+                c.set_landing(True)
             return self._apply_correction()
         hopping = (self.brain.mode_hop or state == "hold") and self.mode is Mode.HOP
         if hopping != self.ctl.hopping or (hopping and self.ctl.landing):
