@@ -26,7 +26,9 @@ class WatchdogParams:
     hold_after_s: float = 1.0
     """Without setpoints for this long the robot hops in place on its own, s."""
     stop_after_s: float = 3.0
-    """Without setpoints for this long it stops hopping and stands, s."""
+    """Without setpoints for this long it stops hopping and lands balanced, s: in the flight
+    under way if it is before its apex (or from the stance under way), else in the next
+    (``OnboardController.set_landing`` latches it until the liftoff)."""
     hold_vz: float = 3.0
     """Takeoff vz of the watchdog's hop in place, m/s."""
 
