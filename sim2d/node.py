@@ -119,7 +119,11 @@ class SimNode:
             clock=lambda: self.sim.t,
             name="sim",
             supervisor=self.supervisor,
-            commands=CommandHandlers(on_mode=self._on_mode, on_footholds=self._on_footholds),
+            commands=CommandHandlers(
+                on_mode=self._on_mode,
+                on_footholds=self._on_footholds,
+                on_holder_change=self._drop_plan,
+            ),
         )
 
     @property
@@ -193,6 +197,13 @@ class SimNode:
         self._footholds = [Target(f.x, f.z, f.vz) for f in plan.footholds]
         if self.supervisor.mode is Mode.FOOTHOLDS and self._onboard:
             self.sim.controller.set_footholds(self._footholds)
+
+    def _drop_plan(self) -> None:
+        """A new pilot (or none): the old one's footholds are not followed (the robot holds
+        the spot until the new pilot commands)."""
+        self._footholds = []
+        if self._onboard:
+            self.sim.controller.set_footholds([])
 
     @property
     def _onboard(self) -> bool:

@@ -257,3 +257,16 @@ def test_a_takeover_or_lapse_ends_the_command_in_force_at_once():
     assert not sup.tick(T0 + 0.9, T0 + 0.9, 0.9)
     assert sup.tick(T0 + 1.2, T0 + 1.2, 1.2)  # b sent no heartbeat since its take at T0 + 0.1
     assert sup.lease.holder is None and not sup.setpoint(T0 + 1.21).fresh
+
+
+def test_a_takeover_ends_the_old_holder_s_foothold_mode():
+    """What the old pilot asked for does not outlive its lease: foothold mode falls back to
+    hopping (the robot holds the spot) and the process is told to drop the plan."""
+    sup = Supervisor()
+    a = granted(sup, "a")
+    assert sup.on_mode(a(ModeCommand(mode=ModeRequest.FOOTHOLDS)), footholds=2).accepted
+    assert sup.mode is Mode.FOOTHOLDS
+    changes = sup.holder_changes
+    take = LeaseRequest(t_sent=T0 + 1, action=LeaseAction.TAKE, client="b", name="b")
+    assert sup.on_lease(take, T0 + 1, T0 + 1, 1.0).accepted
+    assert sup.mode is Mode.HOP and sup.holder_changes == changes + 1

@@ -234,7 +234,11 @@ class XBeeAdapter:
             clock=time.time,
             name="xbee",
             supervisor=self.supervisor,
-            commands=CommandHandlers(on_mode=self._on_mode, on_footholds=self._on_footholds),
+            commands=CommandHandlers(
+                on_mode=self._on_mode,
+                on_footholds=self._on_footholds,
+                on_holder_change=self._drop_plan,
+            ),
         )
         self.lease = self.side.lease
         self._stop = threading.Event()
@@ -299,6 +303,12 @@ class XBeeAdapter:
         self._footholds = [Target(f.x, f.z, f.vz) for f in plan.footholds]
         if self.supervisor.mode is Mode.FOOTHOLDS:
             self.planner.brain.set_footholds(self._footholds)
+
+    def _drop_plan(self) -> None:
+        """A new pilot (or none): the old one's footholds are not followed."""
+        self._footholds = []
+        self._holding = None
+        self.planner.brain.set_footholds([])
 
     def _ack(self, cmd: ModeCommand, accepted: bool, mode: Mode, reason: str) -> None:
         self._ack_fields(

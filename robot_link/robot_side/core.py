@@ -43,6 +43,9 @@ class CommandHandlers:
 
     on_mode: Callable[[ModeCommand, float], object]
     on_footholds: Callable[[FootholdPlan], object]
+    on_holder_change: Callable[[], object] | None = None
+    """The lease changed hands: drop what the previous holder asked for (its foothold
+    plan); the supervisor has ended its velocity and foothold mode already."""
 
 
 class RobotSide:
@@ -99,6 +102,8 @@ class RobotSide:
                 name=name,
                 clock=self.times.monotonic,
             )
+        self._commands = commands
+        self._holder_changes = 0
         self._info = session.declare_queryable(t.info, self._answer_info)
         self._alive = session.liveliness().declare_token(t.alive)
 
@@ -144,11 +149,21 @@ class RobotSide:
         """Handle every command queued since the last call (from the process's loop)."""
         if self.inbox is not None:
             self.inbox.drain()
+            self._holder_news()
 
     def tick(self) -> None:
         """From the process's loop: lapse a silent pilot's lease, publish LeaseState."""
         if self.lease is not None:
             self.lease.tick()
+            self._holder_news()
+
+    def _holder_news(self) -> None:
+        sup, handlers = self.supervisor, self._commands
+        if sup is None or sup.holder_changes == self._holder_changes:
+            return
+        self._holder_changes = sup.holder_changes
+        if handlers is not None and handlers.on_holder_change is not None:
+            handlers.on_holder_change()
 
     def setpoint(self):
         """The velocity in force now (hop in place when commands stop)."""

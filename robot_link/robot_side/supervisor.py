@@ -23,7 +23,8 @@ Rules:
   that are not the holder's (its token, signed with its grant's key, not replayed) are
   dropped and counted; E-stop is accepted from anyone,
   clearing it needs the lease; when the holder changes (take, release, lapse) the command in
-  force ends at once, so the no-command rules apply.
+  force ends at once (velocity, foothold plan and foothold mode), so the no-command rules
+  apply.
 """
 
 from __future__ import annotations
@@ -104,6 +105,9 @@ class Supervisor:
     """How many E-stop requests were accepted since start: the latch a clear must name."""
     refused_clears: int = 0
     """Clears refused for naming an older epoch than the latch in force."""
+    holder_changes: int = 0
+    """Lease holder changes so far: the process drops the old holder's foothold plan when
+    this moves."""
     echo_seq: int = 0
     """Seq of the newest velocity command taken (RobotState.cmd_seq: the sender's round
     trip)."""
@@ -140,10 +144,14 @@ class Supervisor:
         return self.lease.authorize(cmd)
 
     def _end_command(self) -> None:
-        """The holder changed: nothing the previous one sent stays in force, and the new one
+        """The holder changed: nothing the previous one sent stays in force (its velocity,
+        its foothold plan and foothold mode: the robot holds the spot), and the new one
         starts its own ordering (its clock may differ)."""
         self._last_arrival = -math.inf
         self._last_sent = -math.inf
+        if self.mode is Mode.FOOTHOLDS:
+            self.mode = Mode.HOP
+        self.holder_changes += 1
 
     # -- commands -----------------------------------------------------------------------------
 
