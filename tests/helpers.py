@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import collections
 import os
 import signal
 import socket
@@ -104,3 +105,22 @@ def stop_process_tree(proc: subprocess.Popen) -> None:
     for k in kids:
         if pid_alive(k):
             os.kill(k, signal.SIGKILL)
+
+
+class RecordingLine:
+    """Stands in for ``hopper xbee``'s serial link in unit tests of the adapter's logic: what
+    the adapter writes is decoded and kept, what it reads is queued in ``inbox`` (the real
+    link on a pty: tests/test_xbee_link.py)."""
+
+    connected = True
+    problem = ""
+
+    def __init__(self) -> None:
+        self.inbox: collections.deque[bytes] = collections.deque()
+        self.written: list[dict] = []
+
+    def write(self, payload: bytes) -> bool:
+        from robot_link.radio import decode_radio
+
+        self.written.append(decode_radio(payload)[1] | {"type": payload[1]})
+        return True

@@ -4,7 +4,6 @@ the robot's firmware (the emulator's) applies MODE requests in seq order."""
 
 from __future__ import annotations
 
-import collections
 import itertools
 import os
 import time
@@ -24,7 +23,7 @@ from robot_link.lease_auth import sign
 from robot_link.radio import MODE, MODE_ACK, decode_radio, encode_radio
 from robot_link.radio.adapter import XBeeAdapter
 from sim2d.emulator import Emulator
-from tests.helpers import free_port
+from tests.helpers import RecordingLine, free_port
 
 
 @pytest.fixture
@@ -65,26 +64,10 @@ def test_the_firmware_applies_mode_requests_in_seq_order(emulator):
     assert not emu.estop and acks[-1]["applied_seq"] == 12
 
 
-class _Line:
-    """The adapter's serial link, recording what it writes (a unit test of the adapter's
-    retry logic: the real link is tests/test_xbee_link.py)."""
-
-    connected = True
-    problem = ""
-
-    def __init__(self) -> None:
-        self.inbox: collections.deque[bytes] = collections.deque()
-        self.written: list[dict] = []
-
-    def write(self, payload: bytes) -> bool:
-        self.written.append(decode_radio(payload)[1] | {"type": payload[1]})
-        return True
-
-
 def test_an_estop_cancels_the_pending_clear_s_retries():
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     with open_session(robot_side_config(listen=endpoint)) as session:
-        line = _Line()
+        line = RecordingLine()
         adapter = XBeeAdapter(session, line)
         try:
             sup = adapter.supervisor

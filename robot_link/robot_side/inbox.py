@@ -149,6 +149,12 @@ class CommandInbox:
         queue.append((payload, self._clock(), query))
         return True
 
+    def queued(self, lane: str = "lease") -> int:
+        """Messages waiting in one inbox (lease: both lease inboxes)."""
+        if lane == "lease":
+            return len(self._queues["lease"]) + len(self._queues[HOLDER_LANE])
+        return len(self._queues[lane])
+
     @property
     def dropped_total(self) -> int:
         return sum(self.dropped.values())
