@@ -275,16 +275,31 @@ class RobotLink:
         return None
 
     def fetch_info(self, timeout_s: float = 1.0) -> dict | None:
-        """Ask ``hopper/{robot}/info`` once; keep and return the description."""
-        for reply in self._session.get(self.topics.info, timeout=timeout_s):
-            if reply.ok is not None:
-                try:
-                    self.info = json.loads(reply.ok.payload.to_bytes())
-                except ValueError:
-                    self.bad_messages += 1
-                    continue
-                return self.info
-        return None
+        """Ask ``hopper/{robot}/info`` once; keep and return the description. When several
+        robot sides answer, a live one's wins over a replay's (docs/safety.md, invariant 5:
+        a replay must not make the station give up commanding, E-stop included, a robot
+        that is alive)."""
+        found: list[dict] = []
+        # every answer, not Zenoh's default of one per key: a replay and a live robot answer
+        # on the same key
+        replies = self._session.get(
+            self.topics.info, timeout=timeout_s, consolidation=zenoh.ConsolidationMode.NONE
+        )
+        for reply in replies:
+            if reply.ok is None:
+                continue
+            try:
+                info = json.loads(reply.ok.payload.to_bytes())
+            except ValueError:
+                self.bad_messages += 1
+                continue
+            if isinstance(info, dict):
+                found.append(info)
+        if not found:
+            return None
+        live = [i for i in found if i.get("kind") != "replay"]
+        self.info = (live or found)[0]
+        return self.info
 
     # -- commanding ---------------------------------------------------------------------------
 
@@ -362,8 +377,9 @@ class RobotLink:
                 sender=sender,
                 estop_epoch=epoch if mode is ModeRequest.CLEAR_ESTOP else 0,
             )
-            if mode is ModeRequest.ESTOP:
-                return self._put(self._pub_estop, cmd, None)
+            if mode is ModeRequest.ESTOP:  # sent even to a replay: never held back
+                self._pub_estop.put(encode(cmd))
+                return cmd
             return self._put(self._pub_mode, cmd, signer)
 
     def send_footholds(

@@ -346,6 +346,49 @@ def test_a_missing_or_damaged_file_is_one_line_and_exit_2(flight_log, tmp_path):
     assert out.returncode == 2 and "outside the log" in out.stderr
 
 
+def test_a_replay_refuses_to_pose_as_a_live_robot(flight_log):
+    """Invariant 5: beside a live robot of the same name (a simulator listening, the replay
+    connecting to it) the replay refuses in one line, exit 2; and a station's link that hears
+    a replay and a live robot answer ``info`` takes the live one's (not read-only)."""
+    from groundstation._link import RobotLink
+
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    sim = subprocess.Popen([*HOPPER, "sim", "--listen", ep], stdout=subprocess.PIPE, text=True)
+    try:
+        assert sim.stdout.readline().startswith("Simulator:")
+        out = hopper("replay", str(flight_log.path), "--connect", ep, "--listen",
+                     f"tcp/127.0.0.1:{free_port()}")  # fmt: skip
+        assert out.returncode == 2, out
+        assert "a live robot side named 'salto' is on this bus" in out.stderr
+        # a station that hears both a replay's info and the live robot's (a replay that came
+        # first on a bus of its own): the live one's wins, nothing is disabled
+        other_ep = f"tcp/127.0.0.1:{free_port()}"
+        with open_session(zenoh_config(listen=[other_ep])) as other:
+            replay_info = json.dumps({"robot": "salto", "kind": "replay"})
+            q = other.declare_queryable(
+                "hopper/salto/info", lambda query: query.reply(query.key_expr, replay_info)
+            )
+            with (
+                open_session(zenoh_config(connect=[ep, other_ep])) as both,
+                open_session(zenoh_config(connect=[other_ep])) as replay_only,
+            ):
+                link, alone = RobotLink(both, "salto"), RobotLink(replay_only, "salto")
+                try:
+                    assert wait_until(lambda: link.fetch_info() is not None)
+                    every = {"consolidation": zenoh.ConsolidationMode.NONE}
+                    assert wait_until(
+                        lambda: len(list(both.get("hopper/salto/info", **every))) == 2
+                    )
+                    assert link.fetch_info()["kind"] == "simulator" and not link.read_only
+                    assert alone.fetch_info()["kind"] == "replay" and alone.read_only
+                finally:
+                    link.close()
+                    alone.close()
+            q.undeclare()
+    finally:
+        stop_process_tree(sim)
+
+
 def test_the_station_shows_a_replay_commands_nothing_and_its_scrubber_moves_the_robot(
     flight_log,
     replay_of,

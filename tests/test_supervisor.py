@@ -125,3 +125,18 @@ def test_modes_that_need_footholds_are_refused_without_a_plan():
         assert sup.mode is Mode.HOP
     assert sup.on_mode(ModeCommand(mode=ModeRequest.LEAP), footholds=1).mode is Mode.LEAP
     assert sup.on_mode(ModeCommand(mode=ModeRequest.LAND)).mode is Mode.LAND
+
+
+def test_the_robot_s_clock_ignores_wall_clock_steps(monkeypatch):
+    """Invariant 6: the robot side's Unix time of a receive is its monotonic time anchored at
+    the start, so a step of the wall clock (NTP, a user) changes no command age."""
+    import time
+
+    from robot_link.robot_side.lease_desk import RobotClock
+
+    clock = RobotClock()
+    before = clock.unix()
+    real = time.time
+    monkeypatch.setattr(time, "time", lambda: real() + 3600.0)  # the wall clock jumps 1 h
+    after = clock.unix()
+    assert 0.0 <= after - before < 0.5
