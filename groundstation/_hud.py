@@ -15,9 +15,12 @@ def link_lines(
     truth: Truth | None,
     *,
     estop_sends: int | None = None,
+    estop_unconfirmed: bool = False,
 ) -> list[str]:
     """The link and robot lines (the same for every browser). ``estop_sends``: E-stops sent
-    for one the robot has not yet said is latched (None: none pending)."""
+    for one the robot has not yet said is latched (None: none pending).
+    ``estop_unconfirmed``: an E-stop went out to a robot that cannot say it latched (its
+    ``info.estop_confirmed`` is false: the salto1p firmware), so never LATCHED."""
     link = "**ALIVE**" if st.alive else "**LOST**"
     age = "never" if st.state_age_s is None else f"{st.state_age_s * 1000:.0f} ms"
     if st.max_gap_s is not None:
@@ -56,6 +59,8 @@ def link_lines(
             lines.append(f"Ignored frames: {', '.join(parts)}")
     if estop_sends is not None:  # LATCHED only once the robot says so (groundstation._estop)
         lines.append(f"E-stop: **sent, waiting for the robot...** ({estop_sends}x)")
+    elif estop_unconfirmed:
+        lines.append("E-stop: **sent** (salto1p firmware cannot confirm; re-sent at 5 Hz)")
     if state is not None:
         lines += [
             f"Mode: {state.mode.name.lower()}, phase: {state.phase.name.lower()}",

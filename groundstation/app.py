@@ -330,8 +330,17 @@ class GroundStation:
             self.footholds.refresh()  # the first foothold becomes a leap once the robot stands
         state = self.link.state
         truth = self.link.fresh_truth()
+        last = self.link.last_ack
+        unconfirmable = (self.link.info or {}).get("estop_confirmed") is False
         lines = _hud.link_lines(
-            self.link.status(), state, truth, estop_sends=self.driver.estop.pending_sends
+            self.link.status(),
+            state,
+            truth,
+            estop_sends=self.driver.estop.pending_sends,
+            estop_unconfirmed=unconfirmable
+            and last is not None
+            and last.accepted
+            and last.mode is Mode.ESTOP,
         )
         replay_pilot = self.replay.pilot_line()  # a replay: the recorded pilot, not "unknown"
         lines += [replay_pilot] if replay_pilot else _hud.lease_lines(self.lease.state)
