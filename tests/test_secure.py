@@ -162,6 +162,26 @@ def test_a_watcher_cannot_command_and_a_pilot_can(setup):
     assert back.returncode == 0, back.stderr
 
 
+def test_a_watcher_s_estop_latches_the_robot_through_the_tls_router(setup):
+    """Invariant 10: watchers may put E-stops (cmd/estop) and nothing else; a watcher's E-stop
+    latches the robot through the router over TLS, its clear does not (it cannot even ask for
+    the lease), the pilot's does."""
+    watcher, pilot = setup.cfg("watcher"), setup.cfg("pilot")
+    stop = hopper("pub", "hopper/salto/cmd/mode", '{"mode": "estop"}', "--zenoh-config", watcher)
+    assert stop.returncode == 0, (stop.stdout, stop.stderr)
+    assert stop.stdout.startswith("Ack: estop accepted"), stop.stdout
+    assert setup.state()["estop"] is True
+    clear = '{"mode": "clear_estop"}'
+    refused = hopper("pub", "hopper/salto/cmd/mode", clear, "--zenoh-config", watcher)
+    assert refused.returncode != 0
+    assert setup.state()["estop"] is True
+    cleared = hopper("pub", "hopper/salto/cmd/mode", clear, "--zenoh-config", pilot)
+    assert cleared.returncode == 0, (cleared.stdout, cleared.stderr)
+    assert setup.state()["estop"] is False
+    back = hopper("pub", "hopper/salto/cmd/mode", '{"mode": "hop"}', "--zenoh-config", pilot)
+    assert back.returncode == 0, back.stderr
+
+
 def _one_error_line(result: subprocess.CompletedProcess, command: str) -> str:
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1, result.stderr
