@@ -112,6 +112,29 @@ def test_router_relays_the_robot_side_to_another_machine(lab, procs):
     assert json.loads(result.stdout)["kind"] == "simulator"
 
 
+def test_tools_on_the_robot_host_see_the_robot_through_the_router(lab, procs):
+    """Invariant 11: the README's robot-host commands work verbatim: with `hopper router` on
+    the robot host's loopback and `hopper sim --connect` to it, `hopper echo --connect
+    tcp/127.0.0.1:7446` there sees the robot (state, info), and `hopper pub` through the
+    same router gets the lease, and its mode command is accepted and answered."""
+    start_router(lab, procs)
+    start_sim(lab, procs)
+    here = f"tcp/127.0.0.1:{ROUTER_PORT}"
+    echo = ["-m", "hopper", "echo", "hopper/salto/state", "--count", "3", "--timeout", "30"]
+    result = lab.robot.run([sys.executable, *echo, "--json", "--connect", here])
+    assert result.returncode == 0, result.stderr
+    assert all(seq(line) is not None for line in result.stdout.splitlines())
+    info = lab.robot.run([sys.executable, "-m", "hopper", "echo", "hopper/salto/info"]
+                         + ["--connect", here])  # fmt: skip
+    assert info.returncode == 0, info.stderr
+    assert json.loads(info.stdout)["kind"] == "simulator"
+    for mode in ("stand", "hop"):
+        pub = lab.robot.run([sys.executable, "-m", "hopper", "pub", "hopper/salto/cmd/mode"]
+                            + [json.dumps({"mode": mode}), "--connect", here])  # fmt: skip
+        assert pub.returncode == 0, (pub.stdout, pub.stderr)
+        assert pub.stdout.startswith(f"Ack: {mode} accepted"), pub.stdout
+
+
 def test_station_in_the_other_namespace_serves_with_its_token(lab, procs):
     start_router(lab, procs)
     start_sim(lab, procs)
