@@ -10,6 +10,8 @@
   telemetry with 1 and 3 browsers, bytes/s per browser, gamepad-to-robot latency;
 * ``link`` (only when asked): the XBee line at each rate, adapter and emulator over a pty;
 * ``record`` (only when asked): the flight recorder's sustained rate against the live rate;
+* ``safety`` (only when asked): E-stop press to the robot's Ack on loopback, through a TLS
+  router, over the radio with frame loss and under a lease flood, against the idle figure;
 * ``soak`` (only when asked; ``hopper bench soak``): the demo driven for minutes.
 """
 
@@ -35,6 +37,10 @@ def run_benches(what: str, *, seconds: float, port: int) -> dict[str, float]:
         from benches.link import bench_link
 
         results |= bench_link(min(seconds, 4.0))
+    if what == "safety":  # not in "all": six robot sides in turn, ~2 min
+        from benches.safety import bench_safety
+
+        results |= bench_safety()
     if what == "record":  # not in "all": a demo for the live rate, then the sustained rate
         from benches.record import bench_record
 

@@ -204,7 +204,15 @@ def test_a_lease_flood_never_starves_an_estop(robot):
             assert pilot.acquire() is not None
             stop = station.declare_publisher(topics.cmd_estop)
             mode = station.declare_publisher(topics.cmd_mode)
-            flood = _adversary("flood-lease", "--connect", endpoint, "--seconds", "6")
+            flood = subprocess.Popen(
+                [sys.executable, "-m", "benches.safety", "flood", "--connect", endpoint]
+                + ["--seconds", "6"],
+                cwd=ROOT,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+            assert flood.stdout.readline().strip() == "FLOODING"
             try:
                 time.sleep(1.0)  # the flood is on
                 latencies = []
