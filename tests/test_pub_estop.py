@@ -54,7 +54,8 @@ def test_pub_resends_an_estop_until_the_robot_acknowledges_one():
             )
             ack_pub.put(encode(ack))
 
-        sub = robot.declare_subscriber("hopper/salto/cmd/mode", on_mode)
+        # the E-stop is asked on cmd/mode and goes out on cmd/estop, the key of E-stops
+        sub = robot.declare_subscriber("hopper/salto/cmd/estop", on_mode)
         result = subprocess.run(
             [sys.executable, "-m", "hopper", "pub", "hopper/salto/cmd/mode", '{"mode": "estop"}']
             + ["--connect", ep],

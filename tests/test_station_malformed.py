@@ -118,14 +118,17 @@ def station(tmp_path_factory) -> Iterator[Station]:
         url = line.split(": ", 1)[1].strip().replace("http://", "ws://", 1)
         modes: list[ModeCommand] = []
         with open_session(zenoh_config(connect=[st_ep])) as session:
-            sub = session.declare_subscriber(
-                Topics("salto").cmd_mode,
-                lambda s: modes.append(decode(s.payload.to_bytes(), ModeCommand)),
-            )
+            subs = [  # mode commands, and the E-stops on their own key
+                session.declare_subscriber(
+                    key, lambda s: modes.append(decode(s.payload.to_bytes(), ModeCommand))
+                )
+                for key in (Topics("salto").cmd_mode, Topics("salto").cmd_estop)
+            ]
             try:
                 yield Station(url, err, modes)
             finally:
-                sub.undeclare()
+                for sub in subs:
+                    sub.undeclare()
     finally:
         for p in reversed(procs):
             stop_process_tree(p)
