@@ -98,12 +98,10 @@ class CommandInbox:
             "velocity": (VelocityCommand, on_velocity),
         }
         self._routes[ESTOP_LANE] = self._routes["mode"]
-        sizes = INBOX_SIZES
         self._routes[HOLDER_LANE] = self._routes["lease"]
         self._queues: dict[str, collections.deque[tuple[bytes, float, object]]] = {
             lane: collections.deque() for lane in _DRAIN_ORDER
         }
-        self._sizes = sizes
         keys = {
             "mode": topics.cmd_mode,
             "footholds": topics.cmd_footholds,
@@ -127,8 +125,13 @@ class CommandInbox:
         payload = sample.payload.to_bytes()
         if len(payload) > _KIND_BYTE and payload[_KIND_BYTE] == ModeRequest.ESTOP:
             self.put(ESTOP_LANE, payload)
-        else:
-            self.bad_messages += 1  # only E-stops travel there (the watchers' key)
+        else:  # only E-stops travel there (the key watchers may put on)
+            self.bad_messages += 1
+            print(
+                f"{self.name}: dropped a message on {self._keys[ESTOP_LANE]} that is no E-stop",
+                file=sys.stderr,
+                flush=True,
+            )
 
     def _on_lease_query(self, query: zenoh.Query) -> None:
         payload = query.payload.to_bytes() if query.payload is not None else b""
@@ -143,7 +146,7 @@ class CommandInbox:
         elif lane == "lease" and kind in (LeaseAction.HEARTBEAT, LeaseAction.RELEASE):
             lane = HOLDER_LANE
         queue = self._queues[lane]
-        if len(queue) >= self._sizes[lane]:
+        if len(queue) >= INBOX_SIZES[lane]:
             self.dropped[lane] += 1
             return False
         queue.append((payload, self._clock(), query))
