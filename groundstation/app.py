@@ -37,6 +37,7 @@ from groundstation._replay import ReplayControls
 from groundstation._scene import RobotPose, RobotScene
 from groundstation._timeline import HopTimeline
 from groundstation._trace import StationTrace
+from groundstation._viser_origin import install_origin_check
 from groundstation._viser_race import install_event_shim
 from robot_link import Mode, ModeCommand, ModeRequest, Phase
 
@@ -67,6 +68,7 @@ class GroundStation:
         # viser prints a boxed banner of its own addresses even when not verbose; the
         # station prints its one "Ground station: URL" line (which may be the TLS relay's).
         install_event_shim()  # viser 1.1's push() sets an asyncio.Event off its loop
+        install_origin_check()  # viser 1.1 checks no Origin: the page's own only
         with contextlib.redirect_stdout(io.StringIO()):
             self.server = viser.ViserServer(
                 host=host, port=port, label=f"Hopper: {robot}", verbose=False

@@ -12,6 +12,15 @@ connection is checked first (as Jupyter does: ``http://HOST:PORT/?token=...``):
   cookie (HttpOnly, SameSite=Lax), so viser's own asset and websocket requests carry it (a
   websocket upgrade with the token in its query passes as it is);
 - anything else: HTTP 403 with a page naming the fix, and the connection is closed.
+
+Before the token, that first request's ``Origin``, if any, must be the page's own (this
+relay's scheme, the ``Host`` the browser asked for), else a 403 too: another site's page in
+the operator's browser must not reach the station (``groundstation/_viser_origin.py``).
+When viser runs in this process (the station's), the relay locks it to itself
+(``_viser_origin.lock_to_relay``) and adds ``X-Hopper-Relay: SECRET`` to each request it
+passes, so viser's loopback port, which anything on the machine can reach, answers nothing
+without the relay's checks. In front of anything else, without a token, the bytes pass
+untouched.
 """
 
 from __future__ import annotations
@@ -28,6 +37,8 @@ import threading
 from http.cookies import CookieError, SimpleCookie
 from urllib.parse import parse_qsl, urlencode, urlsplit, urlunsplit
 
+from groundstation._viser_origin import RELAY_HEADER, lock_to_relay, refusal
+
 MAX_HEAD = 65536
 """Longest request head (request line + headers) the token check reads, bytes (asyncio's
 stream default)."""
@@ -43,21 +54,54 @@ def cookie_name(port: int) -> str:
     return f"hopper_token_{port}"
 
 
+def parse_head(head: bytes) -> tuple[str, str, dict[str, list[str]]]:
+    """``(method, target, headers)`` of a request HEAD, each header name lowercased with
+    its values in order; ValueError if the request line cannot be read."""
+    request_line, *header_lines = head.decode("latin-1").split("\r\n")
+    method, target, _version = request_line.split(" ", 2)
+    headers: dict[str, list[str]] = {}
+    for line in header_lines:
+        name, sep, value = line.partition(":")
+        if sep:
+            headers.setdefault(name.strip().lower(), []).append(value.strip())
+    return method, target, headers
+
+
+def origin_refusal(head: bytes, *, tls: bool) -> str | None:
+    """Why the relay refuses request HEAD for its ``Origin`` (None: it passes; the rules are
+    ``_viser_origin.refusal``'s, with the relay's scheme; the token, not the ``Host``'s name,
+    guards a page served beyond loopback)."""
+    try:
+        _method, _target, headers = parse_head(head)
+    except ValueError:
+        return "the request cannot be read"
+    return refusal(
+        headers.get("origin", []),
+        headers.get("host", []),
+        scheme="https" if tls else "http",
+        loopback=False,
+    )
+
+
+def with_relay_header(head: bytes, secret: str) -> bytes:
+    """Request HEAD with ``RELAY_HEADER: SECRET`` after its request line (and no other
+    header of that name)."""
+    request_line, *lines = head[: -len(b"\r\n\r\n")].split(b"\r\n")
+    name = RELAY_HEADER.lower().encode()
+    kept = [line for line in lines if line.split(b":", 1)[0].strip().lower() != name]
+    mark = f"{RELAY_HEADER}: {secret}".encode()
+    return b"\r\n".join([request_line, mark, *kept]) + b"\r\n\r\n"
+
+
 def check_request(head: bytes, token: str, port: int) -> tuple[str, str | None]:
     """Judge the first request HEAD of a connection: ``("pass", None)``,
     ``("redirect", location)`` (valid ``?token=``: drop it, set the cookie) or
     ``("deny", None)``."""
     try:
-        text = head.decode("latin-1")
-        request_line, *header_lines = text.split("\r\n")
-        method, target, _version = request_line.split(" ", 2)
+        method, target, all_headers = parse_head(head)
     except ValueError:
         return "deny", None
-    headers: dict[str, str] = {}
-    for line in header_lines:
-        name, sep, value = line.partition(":")
-        if sep:
-            headers.setdefault(name.strip().lower(), value.strip())
+    headers = {name: values[0] for name, values in all_headers.items()}
     cookies = SimpleCookie()
     with contextlib.suppress(CookieError):
         cookies.load(headers.get("cookie", ""))
@@ -89,6 +133,15 @@ def _forbidden_page(url_hint: str) -> bytes:
     ).encode()
     head = (
         "HTTP/1.1 403 Forbidden\r\nContent-Type: text/html; charset=utf-8\r\n"
+        f"Content-Length: {len(body)}\r\nConnection: close\r\nCache-Control: no-store\r\n\r\n"
+    ).encode()
+    return head + body
+
+
+def _origin_forbidden(reason: str) -> bytes:
+    body = f"403 Forbidden: {reason}.\n".encode()
+    head = (
+        "HTTP/1.1 403 Forbidden\r\nContent-Type: text/plain; charset=utf-8\r\n"
         f"Content-Length: {len(body)}\r\nConnection: close\r\nCache-Control: no-store\r\n\r\n"
     ).encode()
     return head + body
@@ -136,7 +189,9 @@ class TlsRelay:
 
     Without ``cert`` it relays plain TCP (``hopper bench station`` counts each browser's
     bytes this way: ``bytes_to_client``). With ``token`` each connection's first request
-    must carry it (see the module docstring); ``denied`` counts the 403s."""
+    must carry it (see the module docstring); ``denied`` counts the 403s. A viser server of
+    this process on ``target_port`` answers only this relay from the start (before the
+    certificate is even read): its open websockets are closed."""
 
     def __init__(
         self,
@@ -147,6 +202,7 @@ class TlsRelay:
         key: str | None,
         token: str | None = None,
     ) -> None:
+        self._secret = lock_to_relay(target_port)  # first: viser answers only the relay
         self._ctx = None
         if cert is not None:
             self._ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
@@ -183,24 +239,40 @@ class TlsRelay:
     async def _gate(
         self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter
     ) -> bytes | None:
-        """Read the first request head and judge it: the bytes to forward, or None (a 403 or
-        a redirect was answered, or the client went away)."""
+        """Read the first request head and judge it (its origin, then the token): the bytes to
+        forward (marked for viser), or None (a 403 or a redirect was answered, or the client
+        went away)."""
         try:
             head = await asyncio.wait_for(reader.readuntil(b"\r\n\r\n"), timeout=30.0)
         except (asyncio.IncompleteReadError, asyncio.LimitOverrunError, TimeoutError):
             head = None
         except (ConnectionError, ssl.SSLError, OSError):
             return None
-        verdict, location = check_request(head, self._token, self.port) if head else ("deny", None)
+        tls = self._ctx is not None
+        if head is None:  # no request head: the token page with a token, else a plain 403
+            why = None if self._token is not None else "no request head was read"
+        else:
+            why = origin_refusal(head, tls=tls)
+        verdict, location = "deny", None
+        if head is not None and why is None:
+            verdict, location = (
+                check_request(head, self._token, self.port)
+                if self._token is not None
+                else ("pass", None)
+            )
         if verdict == "pass":
-            return head
+            return with_relay_header(head, self._secret) if self._secret else head
         if verdict == "redirect":
             cookie = f"{cookie_name(self.port)}={self._token}"
-            answer = _redirect(location or "/", cookie, secure=self._ctx is not None)
+            answer = _redirect(location or "/", cookie, secure=tls)
         else:
             self.denied += 1
-            scheme = "https" if self._ctx is not None else "http"
-            answer = _forbidden_page(f"{scheme}://HOST:{self.port}/?token=...")
+            scheme = "https" if tls else "http"
+            answer = (
+                _origin_forbidden(why)
+                if why is not None
+                else _forbidden_page(f"{scheme}://HOST:{self.port}/?token=...")
+            )
         with contextlib.suppress(ConnectionError, ssl.SSLError, OSError):
             writer.write(answer)
             await writer.drain()
@@ -210,7 +282,7 @@ class TlsRelay:
 
     async def _handle(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         first = b""
-        if self._token is not None:
+        if self._token is not None or self._secret is not None:
             try:
                 passed = await self._gate(reader, writer)
             except asyncio.CancelledError:
