@@ -12,6 +12,7 @@ import subprocess
 import sys
 import threading
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 
 import msgspec
@@ -23,22 +24,59 @@ from websockets.sync.client import connect
 
 from tests.helpers import free_port, listening_ports, stop_process_tree
 from tests.test_browser import CHROMIUM, CHROMIUM_ARGS
-from tests.test_browser_gamepad import Rig, start_rig
 
 EVIL = "http://evil.example"
 SUBPROTOCOL = f"viser-v{viser.__version__}"
 """viser's client offers its version as the subprotocol; the server closes on any other."""
 
 
+OPEN_TIMEOUT = 30.0
+"""Seconds for a websocket handshake, answered or refused: the station's threads share two
+cores with the simulator, a second station and whatever else runs."""
+
+
+@dataclass
+class Rig:
+    """`hopper sim` and a loopback `hopper station` for it."""
+
+    url: str
+    sim_endpoint: str
+
+
+def _station(*args: str) -> tuple[subprocess.Popen, str]:
+    """A `hopper station` for salto (no flight log) and the URL it printed."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hopper", "station", "--port", str(free_port()), "--no-record"]
+        + ["--robot", "salto", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    line = next((x for x in proc.stdout if x.startswith("Ground station: ")), None)
+    if line is None:
+        stop_process_tree(proc)
+        raise AssertionError(f"station printed no URL: {proc.stderr.read()}")
+    return proc, line.split(": ", 1)[1].strip()
+
+
 @pytest.fixture(scope="module")
 def rig() -> Iterator[Rig]:
-    """`hopper sim` and a loopback `hopper station` for it."""
-    r, procs = start_rig("flat", ("--no-record",))
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    sim = subprocess.Popen(
+        [sys.executable, "-m", "hopper", "sim", "--rate", "50", "--listen", endpoint],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    station = None
     try:
-        yield r
+        assert sim.stdout.readline().startswith("Simulator:")
+        station, url = _station("--connect", endpoint)
+        yield Rig(url, endpoint)
     finally:
-        for p in reversed(procs):
-            stop_process_tree(p)
+        for p in (station, sim):
+            if p is not None:
+                stop_process_tree(p)
 
 
 def _port(url: str) -> int:
@@ -53,17 +91,36 @@ def _no_verify() -> ssl.SSLContext:
 
 def _http(port: int, target: str = "/", *headers: str, tls: bool = False) -> tuple[int, str]:
     """A raw GET (headers exactly as given, Host included): status code and body."""
-    sock = socket.create_connection(("127.0.0.1", port), timeout=10)
+    sock = socket.create_connection(("127.0.0.1", port), timeout=OPEN_TIMEOUT)
     if tls:
         sock = _no_verify().wrap_socket(sock, server_hostname="127.0.0.1")
     with sock:
-        lines = [f"GET {target} HTTP/1.1", *headers, "Connection: close"]
+        lines = [f"GET {target} HTTP/1.1", *headers]
+        if not any(h.lower().startswith("connection:") for h in headers):
+            lines.append("Connection: close")
         sock.sendall(("\r\n".join(lines) + "\r\n\r\n").encode())
         data = b""
         while chunk := sock.recv(65536):
             data += chunk
     head, _, body = data.partition(b"\r\n\r\n")
     return int(head.split(b" ", 2)[1]), body.decode(errors="replace")
+
+
+def _upgrade(port: int, target: str, *headers: str, tls: bool = False) -> tuple[int, str]:
+    """A raw websocket handshake request (as viser's page sends it, plus HEADERS): the
+    status code and body of its answer. (websockets' own client over TLS now and then sees a
+    refused handshake's connection end before its 403: a raw socket reads it whole.)"""
+    return _http(
+        port,
+        target,
+        *headers,
+        "Upgrade: websocket",
+        "Connection: Upgrade",
+        "Sec-WebSocket-Version: 13",
+        "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==",
+        f"Sec-WebSocket-Protocol: {SUBPROTOCOL}",
+        tls=tls,
+    )
 
 
 def _messages(frame: bytes) -> list[dict]:
@@ -80,10 +137,10 @@ def _robot_moves(url: str, origin: str | None, *, tls: bool = False) -> bool:
     ws_url = url.replace("http", "ws", 1)
     kwargs = {"ssl": _no_verify()} if tls else {}
     with connect(
-        ws_url, origin=origin, subprotocols=[SUBPROTOCOL], open_timeout=10, **kwargs
+        ws_url, origin=origin, subprotocols=[SUBPROTOCOL], open_timeout=OPEN_TIMEOUT, **kwargs
     ) as ws:
         for _ in range(500):
-            for msg in _messages(ws.recv(timeout=10)):
+            for msg in _messages(ws.recv(timeout=OPEN_TIMEOUT)):
                 if msg.get("type") == "SetPositionMessage" and msg.get("name") == "/robot":
                     return True
     raise AssertionError("no robot pose in 500 frames")
@@ -94,7 +151,9 @@ def _refused(url: str, origin: str | None, *, tls: bool = False) -> InvalidStatu
     ws_url = url.replace("http", "ws", 1)
     kwargs = {"ssl": _no_verify()} if tls else {}
     with pytest.raises(InvalidStatus) as refused:  # websockets' sync connect() opens it
-        ws = connect(ws_url, origin=origin, subprotocols=[SUBPROTOCOL], open_timeout=10, **kwargs)
+        ws = connect(
+            ws_url, origin=origin, subprotocols=[SUBPROTOCOL], open_timeout=OPEN_TIMEOUT, **kwargs
+        )
         with ws:
             ws.recv(timeout=5)  # the old behaviour: the scene arrives
     return refused.value
@@ -137,18 +196,8 @@ def test_a_name_pointed_at_loopback_gets_403_on_the_loopback_page(rig):
     status, body = _http(port, "/", f"Host: {rebound}")
     assert status == 403 and "loopback only" in body, (status, body[:200])
     assert _http(port, "/", f"Host: {rebound}", f"Origin: http://{rebound}")[0] == 403
-    ws = _http(
-        port,
-        "/",
-        f"Host: {rebound}",
-        f"Origin: http://{rebound}",
-        "Upgrade: websocket",
-        "Connection: Upgrade",
-        "Sec-WebSocket-Version: 13",
-        "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==",
-        f"Sec-WebSocket-Protocol: {SUBPROTOCOL}",
-    )
-    assert ws[0] == 403, ws
+    ws = _upgrade(port, "/", f"Host: {rebound}", f"Origin: http://{rebound}")
+    assert ws[0] == 403 and "loopback only" in ws[1], ws
     assert _http(port, "/", f"Host: localhost:{port}")[0] == 200  # an SSH tunnel's name
 
 
@@ -228,33 +277,34 @@ def cert(tmp_path_factory) -> tuple[str, str]:
 
 def _answers_http(port: int) -> bool:
     try:
-        with socket.create_connection(("127.0.0.1", port), timeout=3) as sock:
+        with socket.create_connection(("127.0.0.1", port), timeout=10) as sock:
             sock.sendall(f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n\r\n".encode())
             return sock.recv(16).startswith(b"HTTP/1.1 ")
     except OSError:
         return False
 
 
+def _http_port(ports: set[int]) -> int:
+    """The one of PORTS that answers HTTP (Zenoh's wait out the probe's timeout)."""
+    pool = ThreadPoolExecutor(len(ports) or 1)
+    probes = {pool.submit(_answers_http, port): port for port in ports}
+    try:
+        for done in as_completed(probes):
+            if done.result():
+                return probes[done]
+    finally:
+        pool.shutdown(wait=False)
+    raise AssertionError(f"none of {sorted(ports)} answers HTTP")
+
+
 @pytest.fixture(scope="module", params=["token", "tls"])
 def relayed(request, rig, cert) -> Iterator[Relayed]:
     tls = request.param == "tls"
     extra = ["--cert", cert[0], "--key", cert[1]] if tls else ["--token", "tok-en_123"]
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "hopper", "station", "--port", str(free_port()), "--no-record"]
-        + ["--robot", "salto", "--connect", rig.sim_endpoint, *extra],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    proc, url = _station("--connect", rig.sim_endpoint, *extra)
     try:
-        line = next((x for x in proc.stdout if x.startswith("Ground station: ")), None)
-        assert line is not None, proc.stderr.read()
-        url = line.split(": ", 1)[1].strip()
         # viser's port: the one besides the relay's that speaks HTTP (Zenoh's do not).
-        others = listening_ports(proc.pid) - {_port(url)}
-        backends = [p for p in others if _answers_http(p)]
-        assert len(backends) == 1, (others, backends)
-        yield Relayed(proc, url, backends[0], tls)
+        yield Relayed(proc, url, _http_port(listening_ports(proc.pid) - {_port(url)}), tls)
     finally:
         stop_process_tree(proc)
 
@@ -270,12 +320,13 @@ def test_viser_behind_the_relay_answers_only_the_relay(relayed):
     host = f"Host: 127.0.0.1:{port}"
     assert _http(port, "/", host, *cookie, tls=relayed.tls)[0] == 200
     # ... but not from another site's page, token or not.
-    assert _refused(ws_url, EVIL, tls=relayed.tls).response.status_code == 403
     other_scheme = "http" if relayed.tls else "https"
-    other = _refused(ws_url, f"{other_scheme}://127.0.0.1:{port}", tls=relayed.tls)
-    assert other.response.status_code == 403
-    status, _ = _http(port, "/", host, *cookie, f"Origin: {EVIL}", tls=relayed.tls)
-    assert status == 403
+    target = relayed.url.split(str(port), 1)[1]  # "/?token=..." in token mode
+    for origin in (EVIL, f"{other_scheme}://127.0.0.1:{port}"):
+        status, body = _upgrade(port, target, host, f"Origin: {origin}", tls=relayed.tls)
+        assert status == 403 and "not this page's own" in body, (origin, status, body[:200])
+    status, body = _http(port, "/", host, *cookie, f"Origin: {EVIL}", tls=relayed.tls)
+    assert status == 403 and "not this page's own" in body, (status, body[:200])
     # Straight to viser's loopback port: nothing, whatever the request looks like.
     backend = f"http://127.0.0.1:{relayed.backend}/"
     for origin in (None, f"http://127.0.0.1:{relayed.backend}", own):
