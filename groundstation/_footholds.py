@@ -26,6 +26,7 @@ import math
 from dataclasses import dataclass
 
 from onboard import FirmwareParams, plan_leap
+from onboard.limits import COMMAND_LIMITS
 from robot_link.terrain_path import platform_offset
 
 G = 9.81
@@ -287,9 +288,9 @@ def plan_hop(
     target: tuple[float, float],
     vz: float,
     *,
-    vx_max: float = 1.5,
-    vz_min: float = 1.9,
-    vz_max: float = 4.4,
+    vx_max: float = COMMAND_LIMITS.vx_max,
+    vz_min: float = COMMAND_LIMITS.vz_min,
+    vz_max: float = COMMAND_LIMITS.vz_max,
     mu: float = FRICTION_MU,
     landing_extent: tuple[float, float] = (-math.inf, math.inf),
     v_in: tuple[float, float] = (0.0, -3.0),

@@ -22,6 +22,8 @@ import json
 import math
 from dataclasses import dataclass, field
 
+from onboard.limits import COMMAND_LIMITS
+
 AXIS_VX, AXIS_VY, AXIS_YAW = 1, 0, 2
 BUTTON_B, BUTTON_LT, BUTTON_RT, BUTTON_DEADMAN, BUTTON_START = 1, 6, 7, 4, 9
 ESTOP_HOLD_S = 0.5
@@ -70,11 +72,11 @@ class PadSettings:
 class Limits:
     """The robot's command limits (from ``hopper/{robot}/info``)."""
 
-    vx_max: float = 1.5
+    vx_max: float = COMMAND_LIMITS.vx_max
     """m/s."""
-    vz_min: float = 1.9
+    vz_min: float = COMMAND_LIMITS.vz_min
     """m/s."""
-    vz_max: float = 4.4
+    vz_max: float = COMMAND_LIMITS.vz_max
     """m/s."""
     planar: bool = True
     """A planar robot gets vy = 0 and yaw rate = 0 whatever the sticks say."""

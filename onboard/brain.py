@@ -22,6 +22,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 from .dfphc import DfphcModel, flight_time, load_default_model
+from .limits import COMMAND_LIMITS
 from .shove import ShoveParams, pitch_correction
 
 __all__ = ["Brain", "BrainParams", "Target", "horizontal_speed_limit", "interpolate"]
@@ -83,13 +84,13 @@ class BrainParams:
     """"dfphc" or "raibert"."""
     gravity: float = 9.81
     """g, m/s^2."""
-    vx_max: float = 1.5
+    vx_max: float = COMMAND_LIMITS.vx_max
     """Largest commanded |vx| in velocity mode, m/s (docs/architecture.md, "Safety rules")."""
     vx_per_vz: float = 0.5
     """Section 3.3 joystick limit: |vx| <= vx_per_vz * vz, 1 (low hops, slow hops)."""
-    vz_min: float = 1.9
+    vz_min: float = COMMAND_LIMITS.vz_min
     """Smallest takeoff vz, m/s."""
-    vz_max: float = 4.4
+    vz_max: float = COMMAND_LIMITS.vz_max
     """Largest takeoff vz, m/s."""
     td_pitch_max: float = math.radians(25.0)
     """Clamp of the commanded touchdown pitch, rad (the fit's range; the lab clamped at 45)."""

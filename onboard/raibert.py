@@ -40,6 +40,7 @@ import math
 from dataclasses import dataclass, field
 
 from .leg_model import LegParams, motor_angle_at_rest
+from .limits import COMMAND_LIMITS
 
 PHASE_FLIGHT = "flight"
 PHASE_STANCE = "stance"
@@ -128,11 +129,11 @@ class RaibertParams:
     """g, m/s^2."""
 
     # --- command limits and safety ---------------------------------------------------------
-    vx_max: float = 1.5
+    vx_max: float = COMMAND_LIMITS.vx_max
     """Largest |commanded liftoff vx|, m/s."""
-    vz_min: float = 1.9
+    vz_min: float = COMMAND_LIMITS.vz_min
     """Smallest commanded liftoff vz, m/s."""
-    vz_max: float = 4.4
+    vz_max: float = COMMAND_LIMITS.vz_max
     """Largest commanded liftoff vz, m/s (thesis DFPHC grid: touchdown vz to -4.4 m/s)."""
     estop_pitch: float = math.radians(60.0)
     """|pitch| above which the firmware declares a fall and cuts the actuators, rad."""

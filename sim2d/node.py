@@ -34,7 +34,7 @@ from robot_link import (
     Truth,
 )
 from robot_link.robot_side.core import CommandHandlers, RobotSide
-from robot_link.robot_side.info import CommandLimits, LeaseTiming, RobotInfo
+from robot_link.robot_side.info import LeaseTiming, RobotInfo, limits_of
 from robot_link.robot_side.lease import PilotLease
 from robot_link.robot_side.supervisor import SafetyParams, Supervisor
 from sim2d import SENSOR_MODELS, SimParams, Simulation, terrain_geometry
@@ -146,7 +146,7 @@ class SimNode:
             planar=True,
             scenario=o.scenario,
             terrain=tuple(terrain_geometry(o.scenario)),
-            limits=CommandLimits.of(p),
+            limits=limits_of(p),
             vz_nominal=p.vz_nominal,
             rate_hz=o.rate_hz,
             has_truth=True,

@@ -52,7 +52,7 @@ from robot_link.radio._payloads import (
 )
 from robot_link.radio._serial import serial_error_reason, serial_open_problem
 from robot_link.robot_side.core import CommandHandlers, RobotSide
-from robot_link.robot_side.info import CommandLimits, LeaseTiming, RobotInfo
+from robot_link.robot_side.info import LeaseTiming, RobotInfo, limits_of
 from robot_link.robot_side.lease import PilotLease
 from robot_link.robot_side.supervisor import SafetyParams, Supervisor
 
@@ -284,7 +284,7 @@ class XBeeAdapter:
             protocol=self.protocol,
             planar=True,
             terrain=({"kind": "ground", "z": 0.0},),
-            limits=CommandLimits.of(p),
+            limits=limits_of(p),
             vz_nominal=p.vz_nominal,
             has_truth=False,
             lease=LeaseTiming.of(self.supervisor.lease.params),

@@ -15,26 +15,19 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any
 
+from onboard.limits import CommandLimits
 from robot_link.robot_side.lease import LeaseParams
 from robot_link.robot_side.supervisor import SafetyParams
 
-__all__ = ["KINDS", "CommandLimits", "RobotInfo", "info_schema"]
+__all__ = ["KINDS", "CommandLimits", "LeaseTiming", "RobotInfo", "info_schema", "limits_of"]
 
 KINDS = ("simulator", "xbee", "replay")
 """What answers: the simulator, the radio adapter of a real robot, or a flight log's replay."""
 
 
-@dataclass(frozen=True, kw_only=True)
-class CommandLimits:
-    """The robot's command limits: the station's sliders and the clamp use these."""
-
-    vx_max: float = field(metadata={"unit": "m/s", "doc": "largest commanded liftoff |vx|"})
-    vz_min: float = field(metadata={"unit": "m/s", "doc": "smallest takeoff vz"})
-    vz_max: float = field(metadata={"unit": "m/s", "doc": "largest takeoff vz"})
-
-    @classmethod
-    def of(cls, params: SafetyParams) -> CommandLimits:
-        return cls(vx_max=params.vx_max, vz_min=params.vz_min, vz_max=params.vz_max)
+def limits_of(params: SafetyParams) -> CommandLimits:
+    """The command limits a supervisor clamps to, as ``info`` says them."""
+    return CommandLimits(vx_max=params.vx_max, vz_min=params.vz_min, vz_max=params.vz_max)
 
 
 @dataclass(frozen=True, kw_only=True)

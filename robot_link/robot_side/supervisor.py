@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from onboard.limits import COMMAND_LIMITS
 from robot_link.messages import (
     FootholdPlan,
     LeaseRequest,
@@ -51,11 +52,11 @@ class SafetyParams:
     """Oldest acceptable velocity command on arrival, s (docs/architecture.md, "Safety rules")."""
     hold_timeout_s: float = 0.3
     """Without a fresh command for this long the robot hops in place, s."""
-    vx_max: float = 1.5
+    vx_max: float = COMMAND_LIMITS.vx_max
     """Largest commanded liftoff |vx|, m/s (thesis 3.3 joystick limits are tighter at low vz)."""
-    vz_min: float = 1.9
+    vz_min: float = COMMAND_LIMITS.vz_min
     """Smallest takeoff vertical velocity, m/s (thesis 4.3: leg push-off span 1.9-4.4 m/s)."""
-    vz_max: float = 4.4
+    vz_max: float = COMMAND_LIMITS.vz_max
     """Largest takeoff vertical velocity, m/s."""
     vz_nominal: float = 3.0
     """Hop-in-place takeoff vertical velocity, m/s (apex ~0.46 m)."""
