@@ -28,7 +28,6 @@ station can seek back; ``play`` then starts from the beginning).
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import queue
@@ -529,32 +528,56 @@ class Replayer:
         self._status_pub.undeclare()
 
 
-def run_replay(args: argparse.Namespace) -> int:
+@dataclass(frozen=True, kw_only=True)
+class ReplayOptions:
+    """How ``hopper replay`` runs (the command line builds it from its flags)."""
+
+    file: str
+    """The MCAP flight log."""
+    speed: float = 1.0
+    """Playback speed, x real time (0 < speed <= MAX_SPEED)."""
+    start: float = 0.0
+    """Where to start, s from the log's start."""
+    loop: bool = False
+    """Start again at the end instead of pausing."""
+    listen: str | None = None
+    """Zenoh listen endpoint(s) (default tcp/127.0.0.1:7447)."""
+    connect: str | None = None
+    """Zenoh endpoint(s) to connect to."""
+    zenoh_config: str | None = None
+    """A full Zenoh JSON5 config file."""
+
+
+def run_replay(options: ReplayOptions) -> int:
     """``hopper replay``: check the file and options, then play until Ctrl-C or SIGTERM."""
 
     def fail(message: str) -> int:
         print(f"hopper replay: error: {message}", file=sys.stderr, flush=True)
         return 2
 
-    if not (math.isfinite(args.speed) and 0 < args.speed <= MAX_SPEED):
-        return fail(f"--speed must be in (0, {MAX_SPEED:g}], got {args.speed:g}")
+    if not (math.isfinite(options.speed) and 0 < options.speed <= MAX_SPEED):
+        return fail(f"--speed must be in (0, {MAX_SPEED:g}], got {options.speed:g}")
     try:
-        log = FlightLog.open(args.file)
+        log = FlightLog.open(options.file)
     except LogError as exc:
         return fail(str(exc))
-    if not (math.isfinite(args.start) and 0 <= args.start <= log.duration_s):
-        return fail(f"--start {args.start:g} is outside the log (0 to {log.duration_s:.1f} s)")
-    cfg = robot_side_config(listen=args.listen, connect=args.connect, config_file=args.zenoh_config)
+    if not (math.isfinite(options.start) and 0 <= options.start <= log.duration_s):
+        return fail(f"--start {options.start:g} is outside the log (0 to {log.duration_s:.1f} s)")
+    cfg = robot_side_config(
+        listen=options.listen, connect=options.connect, config_file=options.zenoh_config
+    )
     with open_session(cfg) as session:
         try:
-            replayer = Replayer(session, log, speed=args.speed, start_s=args.start, loop=args.loop)
+            replayer = Replayer(
+                session, log, speed=options.speed, start_s=options.start, loop=options.loop
+            )
         except (LogError, RobotSideError) as exc:
             return fail(str(exc))
         print(
             f"Replay: {log.path.name}, robot {log.robot!r}, {log.duration_s:.1f} s "
             f"({', '.join(k.split('/', 2)[2] for k in log.keys if _replayed_type(k) in REPLAYED)})"
-            f", speed {args.speed:g}, "
-            f"listening on {args.listen or 'tcp/127.0.0.1:7447'}",
+            f", speed {options.speed:g}, "
+            f"listening on {options.listen or 'tcp/127.0.0.1:7447'}",
             flush=True,
         )
         try:

@@ -7,6 +7,7 @@ Every subcommand defaults to the embedded loopback setup (robot side listening o
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import signal
 import sys
 from collections.abc import Sequence
@@ -451,21 +452,21 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             return run_record(args)
         if args.command == "replay":
-            from flightlog.replay import run_replay
+            from flightlog.replay import ReplayOptions, run_replay
 
-            return run_replay(args)
+            return run_replay(_options(ReplayOptions, args))
         if args.command == "report":
             from flightlog.report import run_report
 
             return run_report(args)
         if args.command == "xbee":
-            from robot_link.radio.adapter import run_xbee
+            from robot_link.radio.adapter import XBeeOptions, run_xbee
 
-            return run_xbee(args)
+            return run_xbee(_options(XBeeOptions, args))
         if args.command == "emulate":
-            from sim2d.emulator import run_emulate
+            from sim2d.emulator import EmulateOptions, run_emulate
 
-            return run_emulate(args)
+            return run_emulate(_options(EmulateOptions, args))
         if args.command == "fit-dfphc":
             from sim2d.fit_dfphc import run_fit_dfphc
 
@@ -500,6 +501,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"hopper {args.command}: error: {exc}", file=sys.stderr)
         return 2
     raise AssertionError(args.command)
+
+
+def _options(cls: type, args: argparse.Namespace):
+    """The typed options dataclass ``cls`` of a command, from its parsed flags: library entry
+    points take these, never the ``argparse.Namespace``."""
+    return cls(**{f.name: getattr(args, f.name) for f in dataclasses.fields(cls)})
 
 
 if __name__ == "__main__":

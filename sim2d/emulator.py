@@ -11,7 +11,6 @@ publishes Truth on Zenoh so tests can judge the robot.
 
 from __future__ import annotations
 
-import argparse
 import collections
 import math
 import os
@@ -20,6 +19,7 @@ import sys
 import threading
 import time
 import tty
+from dataclasses import dataclass
 
 from onboard import FirmwareParams, OnboardController
 from onboard.remote import SetpointBrain
@@ -38,7 +38,7 @@ from robot_link.radio import (
     serial_error_reason,
 )
 
-__all__ = ["Emulator", "run_emulate"]
+__all__ = ["EmulateOptions", "Emulator", "run_emulate"]
 
 _PHASE = {"flight": 1, "stance": 2, "fallen": 3, "idle": 0}
 
@@ -359,7 +359,43 @@ def _fail(text: str) -> int:
     return 2
 
 
-def run_emulate(args: argparse.Namespace) -> int:
+@dataclass(frozen=True, kw_only=True)
+class EmulateOptions:
+    """How ``hopper emulate`` runs (the command line builds it from its flags)."""
+
+    pty: bool = False
+    """Create a pty and print its path (else ``serial``)."""
+    serial: str | None = None
+    """A real serial port to play the robot on."""
+    robot: str = "salto"
+    """The robot's name (its Truth key)."""
+    baud: int = 57600
+    """Paced line rate, baud."""
+    api_mode: str = "2"
+    """XBee API mode "1", "2" or "transparent"."""
+    frames: str = "16"
+    """As for ``hopper xbee``."""
+    scenario: str = "flat"
+    """Terrain scenario."""
+    seed: int = 0
+    """Random seed (same seed, same run)."""
+    loss: float = 0.0
+    """Probability that a frame is lost on the air."""
+    bitflip: float = 0.0
+    """Probability that a frame gets a flipped bit."""
+    latency: float = 0.0
+    """Air latency, ms."""
+    telemetry_hz: float = 125.0
+    """TELEMETRY rate, Hz."""
+    listen: str | None = None
+    """Zenoh listen endpoint(s) of the Truth publisher (default tcp/127.0.0.1:7448)."""
+    connect: str | None = None
+    """Zenoh endpoint(s) to connect to."""
+    zenoh_config: str | None = None
+    """A full Zenoh JSON5 config file."""
+
+
+def run_emulate(options: EmulateOptions) -> int:
     """Run the emulated robot until Ctrl-C or SIGTERM. Bad arguments (a serial port that
     does not open, an unknown scenario, a bad baud rate) give one ``hopper emulate: error:``
     line and exit status 2 before anything starts."""
@@ -369,56 +405,56 @@ def run_emulate(args: argparse.Namespace) -> int:
     from sim2d import SCENARIOS
 
     sys.setswitchinterval(0.0005)
-    if args.scenario not in SCENARIOS:
+    if options.scenario not in SCENARIOS:
         known = ", ".join(sorted(SCENARIOS))
-        return _fail(f"unknown scenario {args.scenario!r}; known: {known}")
+        return _fail(f"unknown scenario {options.scenario!r}; known: {known}")
     try:
-        serial.Serial().baudrate = args.baud
+        serial.Serial().baudrate = options.baud
     except ValueError as exc:
-        return _fail(f"--baud {args.baud}: {exc}")
+        return _fail(f"--baud {options.baud}: {exc}")
     for name in ("loss", "bitflip"):
-        if not 0.0 <= getattr(args, name) <= 1.0:
-            return _fail(f"--{name} {getattr(args, name)} is not a probability in 0..1")
-    if not args.latency >= 0.0:
-        return _fail(f"--latency {args.latency} ms must be >= 0")
-    if not args.telemetry_hz > 0.0:
-        return _fail(f"--telemetry-hz {args.telemetry_hz} must be > 0")
+        if not 0.0 <= getattr(options, name) <= 1.0:
+            return _fail(f"--{name} {getattr(options, name)} is not a probability in 0..1")
+    if not options.latency >= 0.0:
+        return _fail(f"--latency {options.latency} ms must be >= 0")
+    if not options.telemetry_hz > 0.0:
+        return _fail(f"--telemetry-hz {options.telemetry_hz} must be > 0")
     port = None
-    if args.pty:
+    if options.pty:
         master, slave = os.openpty()
         tty.setraw(slave)  # no line discipline: bytes pass as they are
         print(f"SERIAL {os.ttyname(slave)}", flush=True)
         fd = master
     else:
         try:
-            port = serial.Serial(args.serial, args.baud, timeout=0)
+            port = serial.Serial(options.serial, options.baud, timeout=0)
         except (OSError, serial.SerialException) as exc:
-            return _fail(f"serial port {args.serial}: {serial_error_reason(exc)}")
+            return _fail(f"serial port {options.serial}: {serial_error_reason(exc)}")
         fd = port.fileno()
-    air = _Air(args.loss, args.bitflip, args.latency / 1000.0, args.seed + 99)
+    air = _Air(options.loss, options.bitflip, options.latency / 1000.0, options.seed + 99)
     # the adapter (`hopper xbee`) is the robot's Zenoh face; the emulator only adds Truth,
     # on its own endpoint (peers do not forward for each other: connect to both)
     cfg = robot_side_config(
-        listen=args.listen or "tcp/127.0.0.1:7448",
-        connect=args.connect,
-        config_file=args.zenoh_config,
+        listen=options.listen or "tcp/127.0.0.1:7448",
+        connect=options.connect,
+        config_file=options.zenoh_config,
     )
     with open_session(cfg) as session:
-        truth_pub = session.declare_publisher(Topics(args.robot).truth)
+        truth_pub = session.declare_publisher(Topics(options.robot).truth)
         emu = Emulator(
             fd,
-            baud=args.baud,
-            api_mode=args.api_mode,
-            legacy=args.frames == "16",
-            seed=args.seed,
-            scenario=args.scenario,
+            baud=options.baud,
+            api_mode=options.api_mode,
+            legacy=options.frames == "16",
+            seed=options.seed,
+            scenario=options.scenario,
             air=air,
             truth_pub=truth_pub,
-            telemetry_hz=args.telemetry_hz,
+            telemetry_hz=options.telemetry_hz,
         )
         print(
-            f"Emulated robot {args.robot!r}: {args.baud} baud, api mode {args.api_mode}, "
-            f"loss {args.loss}, bit flips {args.bitflip}, latency {args.latency} ms",
+            f"Emulated robot {options.robot!r}: {options.baud} baud, api mode {options.api_mode}, "
+            f"loss {options.loss}, bit flips {options.bitflip}, latency {options.latency} ms",
             flush=True,
         )
         try:

@@ -14,13 +14,13 @@ streams no telemetry, and ``info`` says so.
 
 from __future__ import annotations
 
-import argparse
 import collections
 import contextlib
 import secrets
 import sys
 import threading
 import time
+from dataclasses import dataclass
 
 import serial
 
@@ -56,7 +56,7 @@ from robot_link.robot_side.info import LeaseTiming, RobotInfo, limits_of
 from robot_link.robot_side.lease import PilotLease
 from robot_link.robot_side.supervisor import SafetyParams, Supervisor
 
-__all__ = ["SALTO1P_STOP_PERIOD_S", "SerialLink", "XBeeAdapter", "run_xbee"]
+__all__ = ["XBeeOptions", "SALTO1P_STOP_PERIOD_S", "SerialLink", "XBeeAdapter", "run_xbee"]
 
 SALTO1P_STOP_PERIOD_S = 0.2
 """While latched, the salto1p stop (0xA0) goes out again this often, s (5 Hz)."""
@@ -660,7 +660,35 @@ class XBeeAdapter:
         self.side.close()
 
 
-def run_xbee(args: argparse.Namespace) -> int:
+@dataclass(frozen=True, kw_only=True)
+class XBeeOptions:
+    """How ``hopper xbee`` runs (the command line builds it from its flags)."""
+
+    serial: str
+    """The XBee's serial port, e.g. /dev/ttyUSB0."""
+    robot: str = "salto"
+    """The robot's name, the {robot} of its keys."""
+    baud: int = 57600
+    """Line rate, baud."""
+    api_mode: str = "2"
+    """XBee API mode "1", "2" (escaped) or "transparent" (COBS packets)."""
+    dest: str = "0xFFFE"
+    """16-bit address of the robot's radio (legacy 0x01 frames)."""
+    frames: str = "16"
+    """"16": legacy 802.15.4 0x01/0x81 frames, "64": 0x10/0x90."""
+    protocol: str = "hopper"
+    """"hopper" (docs/protocol.md) or "salto1p" (the original lab firmware)."""
+    controller: str = "dfphc"
+    """The ground brain's velocity controller: "dfphc" or "raibert"."""
+    listen: str | None = None
+    """Zenoh listen endpoint(s), comma-separated (default tcp/127.0.0.1:7447)."""
+    connect: str | None = None
+    """Zenoh endpoint(s) to connect to (a router)."""
+    zenoh_config: str | None = None
+    """A full Zenoh JSON5 config file."""
+
+
+def run_xbee(options: XBeeOptions) -> int:
     from robot_link import open_session, robot_side_config
 
     sys.setswitchinterval(0.0005)
@@ -669,30 +697,36 @@ def run_xbee(args: argparse.Namespace) -> int:
         print(f"hopper xbee: error: {text}", file=sys.stderr, flush=True)
         return 2
 
-    legacy = args.protocol == "salto1p" or args.frames == "16"
-    if args.protocol == "salto1p" and args.api_mode == "transparent":
+    legacy = options.protocol == "salto1p" or options.frames == "16"
+    if options.protocol == "salto1p" and options.api_mode == "transparent":
         return fail("--protocol salto1p needs API frames (--api-mode 1 or 2)")
     try:
-        dest16 = int(args.dest, 0)
+        dest16 = int(options.dest, 0)
     except ValueError:
         dest16 = -1
     if not 0 <= dest16 <= 0xFFFF:
-        return fail(f"--dest {args.dest!r} is not a 16-bit address (e.g. 0x0001, 0xFFFE)")
+        return fail(f"--dest {options.dest!r} is not a 16-bit address (e.g. 0x0001, 0xFFFE)")
     try:
-        serial.Serial().baudrate = args.baud
+        serial.Serial().baudrate = options.baud
     except ValueError as exc:
-        return fail(f"--baud {args.baud}: {exc}")
-    framing = Framing(args.api_mode, "ground", dest16=dest16, legacy=legacy)
-    link = SerialLink(args.serial, args.baud, framing)
-    cfg = robot_side_config(listen=args.listen, connect=args.connect, config_file=args.zenoh_config)
+        return fail(f"--baud {options.baud}: {exc}")
+    framing = Framing(options.api_mode, "ground", dest16=dest16, legacy=legacy)
+    link = SerialLink(options.serial, options.baud, framing)
+    cfg = robot_side_config(
+        listen=options.listen, connect=options.connect, config_file=options.zenoh_config
+    )
     with open_session(cfg) as session:
         adapter = XBeeAdapter(
-            session, link, robot=args.robot, protocol=args.protocol, controller=args.controller
+            session,
+            link,
+            robot=options.robot,
+            protocol=options.protocol,
+            controller=options.controller,
         )
         print(
-            f"XBee adapter: robot {args.robot!r} on {args.serial} at {args.baud} baud, "
-            f"api mode {args.api_mode}, protocol {args.protocol}, listening on "
-            f"{args.listen or 'tcp/127.0.0.1:7447'}",
+            f"XBee adapter: robot {options.robot!r} on {options.serial} at {options.baud} baud, "
+            f"api mode {options.api_mode}, protocol {options.protocol}, listening on "
+            f"{options.listen or 'tcp/127.0.0.1:7447'}",
             flush=True,
         )
         link.start()
