@@ -484,9 +484,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             return run_echo(args)
         if args.command == "router":
-            from robot_link.router import run_router
+            from robot_link.router import RouterOptions, run_router
 
-            return run_router(args)
+            listen, connect = tuple(args.listen or ()), tuple(args.connect or ())
+            return run_router(
+                RouterOptions(listen=listen, connect=connect, zenoh_config=args.zenoh_config)
+            )
         if args.command == "secure":
             from robot_link.secure import run_secure
 

@@ -10,11 +10,11 @@ restarts and reconnects by itself (a peer retries its ``connect`` endpoints; so 
 
 from __future__ import annotations
 
-import argparse
 import json
 import re
 import sys
 import threading
+from dataclasses import dataclass
 from pathlib import Path
 
 import zenoh
@@ -80,12 +80,24 @@ def _warning(endpoints: list[str], cfg: zenoh.Config) -> str | None:
     )
 
 
-def run_router(args: argparse.Namespace) -> int:
+@dataclass(frozen=True, kw_only=True)
+class RouterOptions:
+    """How ``hopper router`` runs (the command line builds it from its flags)."""
+
+    listen: tuple[str, ...] = ()
+    """Listen endpoints (each may hold several, comma-separated); default ROUTER_ENDPOINT."""
+    connect: tuple[str, ...] = ()
+    """Endpoints of other routers to connect to."""
+    zenoh_config: str | None = None
+    """A full Zenoh JSON5 config file (``hopper secure init``'s router.json5)."""
+
+
+def run_router(options: RouterOptions) -> int:
     """Run the router until Ctrl-C or SIGTERM (exit 0, no traceback)."""
-    listen = _endpoints(",".join(args.listen)) if args.listen else None
-    connect = _endpoints(",".join(args.connect)) if args.connect else None
+    listen = _endpoints(",".join(options.listen)) if options.listen else None
+    connect = _endpoints(",".join(options.connect)) if options.connect else None
     try:
-        cfg = router_config(listen=listen, connect=connect, config_file=args.zenoh_config)
+        cfg = router_config(listen=listen, connect=connect, config_file=options.zenoh_config)
     except (OSError, zenoh.ZError) as exc:
         reason = str(exc).split(" at /")[0]
         print(f"hopper router: error: bad --zenoh-config: {reason}", file=sys.stderr)
