@@ -38,11 +38,18 @@ ROBOT_SIDE = textwrap.dedent(
 
 
 def test_default_configs_stay_on_loopback():
+    """Multicast scouting is off everywhere; gossip only among this machine's sessions (a
+    peer whose endpoints are all on loopback: docs/safety.md, invariant 11), never for a peer
+    connected beyond it, whose 127.0.0.1 is another machine's."""
     for cfg in (robot_side_config(), operator_side_config(), zenoh_config()):
         assert json.loads(cfg.get_json("scouting/multicast/enabled")) is False
-        assert json.loads(cfg.get_json("scouting/gossip/enabled")) is False
         for endpoint in json.loads(cfg.get_json("listen/endpoints")):
             assert endpoint.startswith("tcp/127.0.0.1:")
+    key = "scouting/gossip/enabled"
+    assert json.loads(robot_side_config().get_json(key)) is False  # connects to nothing
+    assert json.loads(operator_side_config().get_json(key)) is True  # loopback only
+    beyond = zenoh_config(connect=["tcp/127.0.0.1:7446", "tcp/10.0.0.2:7446"])
+    assert json.loads(beyond.get_json(key)) is False
     assert json.loads(robot_side_config().get_json("listen/endpoints")) == ["tcp/127.0.0.1:7447"]
     assert json.loads(operator_side_config().get_json("connect/endpoints")) == [
         "tcp/127.0.0.1:7447"
