@@ -1,4 +1,5 @@
-"""Shared fixtures."""
+"""Shared fixtures: ``demo``, ``lab``, ``procs`` here; the browser, rig and SimNode ones in
+tests/fixtures.py, registered for every test below. The xdist groups of the test files."""
 
 from __future__ import annotations
 
@@ -10,13 +11,19 @@ from tests.helpers import Demo, start_demo, stop_process_tree
 from tests.lab import Procs
 from tests.netns import Lab, make_lab, netns_unavailable
 
+pytest_plugins = ["tests.fixtures"]
+
 LONG_FIRST = ("test_soak.py", "test_flightlog_record.py", "test_bad_starts.py")
 """Files of a minute or more that wait on real time more than they use the CPU (the soak's
 page is mostly idle): started first, outside the browser group, on either worker."""
 
 
+BROWSER_NAMES = ("playwright", "launch_chromium", "open_page", "CHROMIUM")
+"""A test file that names one of these drives a headless Chromium (tests/fixtures.py's)."""
+
+
 def _drives_a_browser(source: str) -> bool:
-    return "playwright" in source or "tests.test_browser" in source
+    return any(name in source for name in BROWSER_NAMES)
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
@@ -27,6 +34,7 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     files = {item.path for item in items}
     uses_browser = {path for path in files if _drives_a_browser(path.read_text(encoding="utf-8"))}
     uses_browser |= {item.path for item in items if item.get_closest_marker("browser")}
+    uses_browser |= {item.path for item in items if "browser" in item.fixturenames}
     for item in items:
         shared = item.path in uses_browser and item.path.name not in LONG_FIRST
         item.add_marker(pytest.mark.xdist_group("browser" if shared else item.path.name))

@@ -1,4 +1,6 @@
-"""Test helpers: free loopback ports, `hopper` subprocesses, process-tree checks."""
+"""Test helpers: free loopback ports, `hopper` subprocesses (``start_station``), process-tree
+checks, and the small stand-ins and terrain data unit tests share. Fixtures, and what starts
+simulators, stations and browsers for them: tests/fixtures.py."""
 
 from __future__ import annotations
 
@@ -10,6 +12,7 @@ import subprocess
 import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 
 def free_port() -> int:
@@ -107,6 +110,33 @@ def stop_process_tree(proc: subprocess.Popen) -> None:
             os.kill(k, signal.SIGKILL)
 
 
+def start_station(
+    *args: str, stderr: int | Path | None = None, printed: list[str] | None = None
+) -> tuple[subprocess.Popen, str]:
+    """`hopper station --port <a free port> *args` from this checkout, read up to the URL it
+    prints: the process and that URL. ``stderr`` as subprocess.Popen's (``subprocess.PIPE``:
+    read into the failure), or a file the station's stderr is written to; ``printed``, if
+    given, collects what the station printed up to its URL line (included). A station that
+    prints no URL is stopped, and an AssertionError says so (with its stderr if kept)."""
+    cmd = [sys.executable, "-m", "hopper", "station", "--port", str(free_port()), *args]
+    if isinstance(stderr, Path):
+        with open(stderr, "w") as err_file:
+            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=err_file, text=True)
+    else:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=stderr, text=True)
+    lines = [] if printed is None else printed
+    for line in proc.stdout:
+        lines.append(line)
+        if line.startswith("Ground station: "):
+            return proc, line.split(": ", 1)[1].strip()
+    stop_process_tree(proc)
+    if isinstance(stderr, Path):
+        err = stderr.read_text()
+    else:
+        err = proc.stderr.read() if proc.stderr is not None else "(not kept)"
+    raise AssertionError(f"station printed no URL; stderr:\n{err}")
+
+
 class RecordingLine:
     """Stands in for ``hopper xbee``'s serial link in unit tests of the adapter's logic: what
     the adapter writes is decoded and kept, what it reads is queued in ``inbox`` (the real
@@ -149,3 +179,59 @@ def listening_ports(pid: int) -> set[int]:
             if fields[3] == "0A" and fields[9] in inodes:  # 0A: LISTEN
                 ports.add(int(fields[1].rsplit(":", 1)[1], 16))
     return ports
+
+
+class LocalLease:
+    """The lease view the driver reads (groundstation._lease.LeaseView), granted at once as
+    the robot side would: the first asking browser holds it, ``take`` moves it, ``release``
+    frees it; each grant a new token."""
+
+    def __init__(self) -> None:
+        self.holder: int | None = None
+        self.token = 0
+        self._listeners = []
+
+    def is_pilot(self, client_id):
+        return client_id is not None and client_id == self.holder
+
+    def credentials(self, client_id):
+        token = self.token if self.is_pilot(client_id) else 0
+        return {"lease": token, "sender": f"browser {client_id}"}
+
+    def on_change(self, listener):
+        self._listeners.append(listener)
+
+    def _set(self, new):
+        old, self.holder = self.holder, new
+        self.token += 1
+        for listener in self._listeners:
+            listener(old, new)
+
+    def acquire_if_free(self, client_id):
+        if self.holder is None:
+            self._set(client_id)
+        return self.holder == client_id
+
+    def take(self, client_id):
+        old = self.holder
+        if old != client_id:
+            self._set(client_id)
+        return old
+
+    def release(self, client_id):
+        if self.holder == client_id:
+            self._set(None)
+            return True
+        return False
+
+
+# Terrain of the foothold tests: the step scenario, and rays from the station's first view.
+STEP = [
+    {"kind": "ground", "z": 0.0},
+    {"kind": "box", "x_min": 0.6, "x_max": 3.0, "z_top": 0.43, "z_top_at_x_max": 0.43},
+]
+CAMERA = (0.5, -3.5, 1.0)  # the station's initial side view
+
+
+def ray_to(point, origin=CAMERA):
+    return origin, tuple(p - o for p, o in zip(point, origin, strict=True))

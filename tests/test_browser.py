@@ -2,46 +2,16 @@
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
 import re
 import subprocess
 import sys
 from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
 
+from tests.fixtures import launch_chromium
 from tests.helpers import free_port, stop_process_tree
-
-CHROMIUM = os.environ.get("HOPPER_CHROMIUM", "/usr/bin/chromium")
-# Flags for a closed network, as root (/work/.library/env notes): no sandbox, no background
-# connections that the machine would refuse.
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
-
-
-@contextlib.contextmanager
-def launch_chromium() -> Iterator[object]:
-    """Debian's Chromium, headless, closed afterwards (the browser fixtures' one launcher)."""
-    from playwright.sync_api import sync_playwright
-
-    if not Path(CHROMIUM).exists():
-        pytest.fail(f"{CHROMIUM} not found: install Debian's chromium (apt-get install chromium)")
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
-        try:
-            yield browser
-        finally:
-            browser.close()
 
 
 @pytest.fixture

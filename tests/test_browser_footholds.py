@@ -6,41 +6,7 @@ import re
 
 import pytest
 
-from tests.test_browser_gamepad import browser, open_page, rig, watch  # noqa: F401 (fixtures)
-
-# World point -> page pixel, with the page's own three.js camera and viser's root transform
-# (the z-up world is rotated into three.js' y-up one).
-PROJECT = """([x, y, z]) => {
-    const m = window.__viserMutable;
-    const cam = m.camera;
-    cam.updateMatrixWorld();
-    const root = window.__viserSceneTree.getState()[""];
-    const w = root && root.wxyz ? root.wxyz : [1, 0, 0, 0];
-    const V = cam.position.constructor, Q = cam.quaternion.constructor;
-    const p = new V(x, y, z).applyQuaternion(new Q(w[1], w[2], w[3], w[0])).project(cam);
-    const r = m.canvas.getBoundingClientRect();
-    return [r.left + (p.x + 1) / 2 * r.width, r.top + (1 - p.y) / 2 * r.height];
-}"""
-
-
-CAMERA = "() => window.__viserMutable.camera.position.toArray()"
-
-
-def settled(page) -> None:
-    """Wait until the page's camera stays put for 0.4 s."""
-    for _ in range(50):
-        before = page.evaluate(CAMERA)
-        page.wait_for_timeout(400)
-        if page.evaluate(CAMERA) == pytest.approx(before, abs=1e-6):
-            return
-    pytest.fail("the camera never settled")
-
-
-def fit_scene(page) -> None:
-    """The whole terrain in view, and the camera free and still: the following camera would
-    move between aiming and clicking (it pans to keep each new foothold in view)."""
-    page.get_by_role("button", name="Fit scene").click()
-    settled(page)
+from tests.fixtures import click_world, fit_scene, open_page
 
 
 def open_pilot_page_with_terrain(chromium, url: str):
@@ -58,16 +24,11 @@ def open_pilot_page_with_terrain(chromium, url: str):
     return page
 
 
-def click_world(page, point) -> None:
-    x, y = page.evaluate(PROJECT, list(point))
-    page.mouse.click(x, y)
-
-
 @pytest.mark.parametrize("rig", ["step"], indirect=True)
 def test_a_click_on_the_box_top_adds_a_foothold_at_its_height_that_reaches_the_robot(
-    rig,  # noqa: F811
-    browser,  # noqa: F811
-    watch,  # noqa: F811
+    rig,
+    browser,
+    watch,
 ):
     page = open_pilot_page_with_terrain(browser, rig.url)
     click_world(page, (0.35, 0.0, 0.0))  # the floor before the step
@@ -98,8 +59,8 @@ BOARD = """() => {
 
 @pytest.mark.parametrize("rig", ["moving-platform"], indirect=True)
 def test_a_click_on_the_moving_board_where_it_is_drawn_lands_on_its_top(
-    rig,  # noqa: F811
-    browser,  # noqa: F811
+    rig,
+    browser,
 ):
     page = open_pilot_page_with_terrain(browser, rig.url)
     # The 0.40 m board (0.02 m thick, top 0.10 m at x 0.40..0.80 at t = 0) sways +-0.15 m
@@ -143,7 +104,7 @@ def test_a_click_on_the_moving_board_where_it_is_drawn_lands_on_its_top(
     assert bx - 0.2 <= x <= bx + 0.2, where
 
 
-def test_the_robot_follows_the_sent_queue_in_foothold_mode(rig, browser, watch):  # noqa: F811
+def test_the_robot_follows_the_sent_queue_in_foothold_mode(rig, browser, watch):
     page = open_page(browser, rig.url, pad=False, width=1280, height=700)
     page.wait_for_function(
         """() => window.__viserPointer && window.__viserPointer.hasSceneClickFilter()

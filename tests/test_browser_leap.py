@@ -8,11 +8,10 @@ import threading
 import zenoh
 
 from robot_link import ModeCommand, ModeRequest, Topics, decode, open_session, zenoh_config
-from tests.test_browser_footholds import click_world, fit_scene
-from tests.test_browser_gamepad import browser, open_page, rig, watch  # noqa: F401 (fixtures)
+from tests.fixtures import click_world, fit_scene, open_page
 
 
-def test_a_leap_beyond_the_envelope_is_marked_unreachable_and_not_sent(rig, browser, watch):  # noqa: F811
+def test_a_leap_beyond_the_envelope_is_marked_unreachable_and_not_sent(rig, browser, watch):
     modes: list[ModeRequest] = []
     lock = threading.Lock()
 

@@ -12,11 +12,11 @@ import pytest
 from playwright.sync_api import Error as PlaywrightError
 
 from groundstation.tls import exposure_warning
+from tests.fixtures import click_world, fit_scene, open_page
 from tests.helpers import free_port, stop_process_tree
-from tests.test_browser_gamepad import browser, open_page, rig  # noqa: F401 (fixtures)
 
 
-def test_plots_receive_data_and_pause(rig, browser):  # noqa: F811
+def test_plots_receive_data_and_pause(rig, browser):
     page = open_page(browser, rig.url, pad=False)
     page.get_by_text("Plots", exact=True).click()  # the folder starts collapsed
     plots = page.locator(".uplot")
@@ -64,7 +64,7 @@ def test_plots_receive_data_and_pause(rig, browser):  # noqa: F811
     assert t_under_cursor() == t1
 
 
-def test_mode_buttons_show_the_robots_ack(rig, browser):  # noqa: F811
+def test_mode_buttons_show_the_robots_ack(rig, browser):
     page = open_page(browser, rig.url, pad=False)
     page.get_by_role("button", name="Stand", exact=True).click()
     page.get_by_text("Last ack: accepted to stand").wait_for(timeout=15_000)
@@ -93,7 +93,7 @@ def cert(tmp_path):
     return crt, key
 
 
-def test_tls_serves_the_page_as_a_secure_context(browser, cert):  # noqa: F811
+def test_tls_serves_the_page_as_a_secure_context(browser, cert):
     crt, key = cert
     station = subprocess.Popen(
         [sys.executable, "-m", "hopper", "station", "--port", str(free_port())]
@@ -117,11 +117,9 @@ def test_tls_serves_the_page_as_a_secure_context(browser, cert):  # noqa: F811
 
 
 @pytest.mark.parametrize("rig", ["step"], indirect=True)
-def test_screenshot_for_the_readme(rig, browser, tmp_path):  # noqa: F811
+def test_screenshot_for_the_readme(rig, browser, tmp_path):
     """The README's picture: driven a little, two footholds queued (one unreachable, red).
     Saved to docs/station.png with HOPPER_UPDATE_DOCS=1, else under the test's tmp dir."""
-    from tests.test_browser_footholds import click_world, fit_scene
-
     page = open_page(browser, rig.url, width=1280, height=720)
     page.wait_for_function(
         """() => window.__viserPointer && window.__viserPointer.hasSceneClickFilter()

@@ -17,10 +17,8 @@ from groundstation._overlays import footfall_color
 from groundstation._plots import PLOTS
 from groundstation._timeline import HopCell, cell_html
 from robot_link import HopEvent, open_session, zenoh_config
+from tests.fixtures import PROJECT, Rig, Watch, launch_chromium, open_page, start_rig
 from tests.helpers import stop_process_tree
-from tests.test_browser import launch_chromium
-from tests.test_browser_footholds import PROJECT
-from tests.test_browser_gamepad import Rig, Watch, open_page, start_rig
 
 
 @pytest.fixture(scope="module")

@@ -11,15 +11,8 @@ from collections.abc import Iterator
 
 import pytest
 
+from tests.fixtures import DEADMAN, PROJECT, Rig, open_page, settled, start_rig
 from tests.helpers import stop_process_tree
-from tests.test_browser_footholds import PROJECT, settled
-from tests.test_browser_gamepad import (  # noqa: F401 (fixtures)
-    DEADMAN,
-    Rig,
-    browser,
-    open_page,
-    start_rig,
-)
 
 ROBOT = "() => window.__viserMutable.nodeRefFromName['/robot'].position.toArray()"
 NODE = (
@@ -38,7 +31,7 @@ def rig() -> Iterator[Rig]:
             stop_process_tree(p)
 
 
-def pilot_page(browser, rig: Rig, *, pad: bool = False):  # noqa: F811
+def pilot_page(browser, rig: Rig, *, pad: bool = False):
     page = open_page(browser, rig.url, pad=pad, width=1280, height=700)
     page.get_by_text("You are the pilot").wait_for(timeout=15_000)
     page.wait_for_function(
@@ -79,7 +72,7 @@ def free_camera(page) -> None:
 
 def test_the_page_is_titled_after_the_robot_and_the_console_has_no_viser_banner(
     rig,
-    browser,  # noqa: F811
+    browser,
 ):
     page = open_page(browser, rig.url, pad=False)
     assert page.title() == "Hopper: salto"
@@ -100,7 +93,7 @@ def foothold_pixels(page, index: int) -> tuple[float, float]:
     return pixel(page, page.evaluate(NODE, name))
 
 
-def test_a_foothold_lands_under_the_clicked_pixel(rig, browser):  # noqa: F811
+def test_a_foothold_lands_under_the_clicked_pixel(rig, browser):
     page = pilot_page(browser, rig)
     # The whole step in view (the default view keeps the robot left of the panel, and the
     # box behind it); the camera is then free and still.
@@ -124,7 +117,7 @@ def test_a_foothold_lands_under_the_clicked_pixel(rig, browser):  # noqa: F811
     page.get_by_text(" z 0.43 m").first.wait_for(timeout=5_000)
 
 
-def test_a_click_on_nothing_adds_nothing_and_says_so(rig, browser):  # noqa: F811
+def test_a_click_on_nothing_adds_nothing_and_says_so(rig, browser):
     page = pilot_page(browser, rig)
     free_camera(page)
     # Below the ground strip (an infinite ground plane would take this click) and the sky.
@@ -138,7 +131,7 @@ def test_a_click_on_nothing_adds_nothing_and_says_so(rig, browser):  # noqa: F81
 
 def test_the_camera_follows_the_robot_over_6_m_and_frees_and_fits_on_request(
     rig,
-    browser,  # noqa: F811
+    browser,
 ):
     page = pilot_page(browser, rig, pad=True)
     left, right, bottom = visible_area(page)
@@ -197,7 +190,7 @@ def gizmo_box(png: bytes) -> tuple[int, int, int, int] | None:
 
 def test_the_pad_overlay_leaves_the_axes_gizmo_clear(
     rig,
-    browser,  # noqa: F811
+    browser,
 ):
     page = open_page(browser, rig.url, pad=True, width=1280, height=700)
     overlay = page.locator("#hopper-pad-overlay")
@@ -249,7 +242,7 @@ def banner_shows(page, title: str, timeout: float = 30_000) -> None:
 
 def test_the_banner_shows_each_state_and_the_hud_tells_the_truth(
     rig,
-    browser,  # noqa: F811
+    browser,
 ):
     page = pilot_page(browser, rig)
     watcher = open_page(browser, rig.url, pad=False, width=1280, height=700)

@@ -12,8 +12,8 @@ import pytest
 
 from hopper._demo import robot_endpoints
 from robot_link import LeaseState, Topics, Truth, decode, open_session, zenoh_config
+from tests.fixtures import DEADMAN, open_page
 from tests.helpers import start_demo, stop_process_tree
-from tests.test_browser_gamepad import DEADMAN, browser, open_page  # noqa: F401 (fixture)
 
 
 def test_demo_robot_endpoints():
@@ -88,7 +88,7 @@ def _drive(page, watch: Watch, robot: str, other: str, seconds: float = 2.0) -> 
     assert abs(watch.x(other) - other0) < 0.15, f"{other} moved {watch.x(other) - other0:.2f} m"
 
 
-def test_demo_of_two_robots_has_a_picker_and_drives_each_on_its_own(demo2, browser):  # noqa: F811
+def test_demo_of_two_robots_has_a_picker_and_drives_each_on_its_own(demo2, browser):
     host, port = demo2.endpoint.rsplit(":", 1)
     cfg = zenoh_config(connect=[demo2.endpoint, f"{host}:{int(port) + 1}"])
     with open_session(cfg) as session:

@@ -34,8 +34,8 @@ from robot_link import (
     open_session,
     zenoh_config,
 )
+from tests.fixtures import open_page
 from tests.helpers import free_port, hopper, stop_process_tree
-from tests.test_browser_gamepad import browser, open_page  # noqa: F401 (fixture)
 
 HOPPER = [sys.executable, "-m", "hopper"]
 RECORD_S = 4.0
@@ -393,7 +393,7 @@ def test_the_station_shows_a_replay_commands_nothing_and_its_scrubber_moves_the_
     flight_log,
     replay_of,
     control_of,
-    browser,  # noqa: F811
+    browser,
 ):
     log = flight_log
     replay = replay_of(log.path, "--loop")

@@ -19,6 +19,7 @@ import pytest
 
 from flightlog._format import LogMessage, read_log
 from flightlog.report import GAP_S, read_messages, review, write_report
+from tests.fixtures import CHROMIUM, CHROMIUM_ARGS
 from tests.flightlog_report_logs import record_sim_flight
 from tests.helpers import free_port, hopper, stop_process_tree
 
@@ -219,8 +220,6 @@ def test_page_renders_offline_in_chromium(sim_report, sim_log, tmp_path):
     """file:// URL, the browser context offline and every non-file request refused (and
     recorded): the page draws its sections and the hop table has a row per hop."""
     from playwright.sync_api import sync_playwright
-
-    from tests.test_browser import CHROMIUM, CHROMIUM_ARGS
 
     out, _ = sim_report
     n_hops = len(_hop_messages(sim_log))

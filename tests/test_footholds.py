@@ -14,21 +14,13 @@ from groundstation._footholds import (
     plan_hop,
     sensitivity,
 )
+from tests.helpers import CAMERA, STEP, ray_to
 
-STEP = [
-    {"kind": "ground", "z": 0.0},
-    {"kind": "box", "x_min": 0.6, "x_max": 3.0, "z_top": 0.43, "z_top_at_x_max": 0.43},
-]
 CHAIR = [
     {"kind": "ground", "z": 0.0},
     {"kind": "box", "x_min": 0.4, "x_max": 0.77, "z_top": 0.44, "z_top_at_x_max": 0.4},
     {"kind": "box", "x_min": 0.8, "x_max": 1.5, "z_top": 0.71, "z_top_at_x_max": 0.71},
 ]
-CAMERA = (0.5, -3.5, 1.0)  # the station's initial side view
-
-
-def ray_to(point, origin=CAMERA):
-    return origin, tuple(p - o for p, o in zip(point, origin, strict=True))
 
 
 def test_a_click_on_the_box_top_lands_at_the_box_height_not_z0():

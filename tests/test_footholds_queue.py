@@ -9,8 +9,7 @@ import viser
 
 from groundstation._planner import FootholdPlanner
 from robot_link import Foothold, ModeRequest
-from tests.test_footholds import CAMERA, STEP, ray_to
-from tests.test_station_drive import LocalLease
+from tests.helpers import CAMERA, STEP, LocalLease, ray_to
 
 
 class FakeLink:

@@ -15,8 +15,8 @@ from onboard import _leap_envelope_table as table
 from onboard.leap_envelope import LeapLimits, choose_leap, landing_rate, refusal
 from robot_link import Foothold, FootholdPlan, ModeCommand, ModeRequest, Topics, encode
 from sim2d.experiments.leap_envelope import leap_once
+from tests.fixtures import mode_ack, wait_until_matched
 from tests.helpers import hopper
-from tests.test_sim_node import mode_ack, node_and_station, pilot, wait_until_matched  # noqa: F401
 
 MEASURED_SEEDS = range(table.TRIALS)
 """The seeds the committed table was measured on (``--seeds 0-N``): the test draws others."""
@@ -87,8 +87,8 @@ def test_the_envelope_refuses_with_a_reason_and_outside_the_grid():
 
 
 def test_the_robot_side_refuses_a_leap_beyond_the_envelope_whoever_sends_it(
-    node_and_station,  # noqa: F811
-    pilot,  # noqa: F811
+    node_and_station,
+    pilot,
 ):
     """A script (not a station) that holds the lease asks for a 0.95 m leap from standing:
     the Ack refuses it and says why, and the robot keeps standing."""

@@ -15,8 +15,8 @@ import pytest
 
 from robot_link import LeaseState, Topics, VelocityCommand, decode, encode, open_session
 from robot_link import zenoh_config as _zenoh_config
+from tests.fixtures import open_page
 from tests.helpers import free_port, stop_process_tree
-from tests.test_browser_gamepad import browser, open_page  # noqa: F401 (fixture)
 
 HOPPER = [sys.executable, "-m", "hopper"]
 
@@ -59,7 +59,7 @@ def rig() -> Iterator[Rig]:
             stop_process_tree(p)
 
 
-def test_two_stations_and_pub_share_the_robots_lease(rig, browser):  # noqa: F811
+def test_two_stations_and_pub_share_the_robots_lease(rig, browser):
     seen: list[LeaseState] = []
     with open_session(_zenoh_config(connect=[rig.sim_endpoint])) as session:
         sub = session.declare_subscriber(

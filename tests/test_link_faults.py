@@ -20,9 +20,9 @@ import pytest
 
 from groundstation._link import QUALITY_WINDOW_S
 from tests.faults import FaultProxy, Lines
+from tests.fixtures import open_page
 from tests.lab import ROUTER_PORT, Procs, start_router, start_sim, station_url
 from tests.netns import Lab
-from tests.test_browser_gamepad import browser, open_page  # noqa: F401 (fixture)
 
 pytestmark = pytest.mark.browser
 
@@ -122,7 +122,7 @@ def drive_switch_on(page) -> None:
     page.get_by_text("Commanding (screen)").wait_for(timeout=10_000)
 
 
-def test_an_estop_lost_on_a_cut_jittery_link_is_resent_until_the_robot_latches(rig, browser):  # noqa: F811
+def test_an_estop_lost_on_a_cut_jittery_link_is_resent_until_the_robot_latches(rig, browser):
     """Through 50 ms + U(0, 200) ms of jitter, with the link cut when the operator presses
     E-STOP: the first E-stop cannot arrive; the page says it waits for the robot (never
     "LATCHED" before the robot says so), and the station re-sends until, after the link is
@@ -158,7 +158,7 @@ def test_an_estop_lost_on_a_cut_jittery_link_is_resent_until_the_robot_latches(r
 
 def test_a_station_cut_from_the_router_loses_the_lease_and_the_robot_keeps_its_station(
     rig,
-    browser,  # noqa: F811
+    browser,
 ):
     """The pilot's station drives at 0.5 m/s (W held); its link to the router is cut. The robot side
     lets the silent pilot's lease lapse (no heartbeat for the 1 s lease) and, with no fresh
@@ -195,7 +195,7 @@ def test_a_station_cut_from_the_router_loses_the_lease_and_the_robot_keeps_its_s
     assert max(xs) - min(xs) < 0.25  # it keeps its station, no 0.5 m/s drift (1.5 m)
 
 
-def test_the_hud_shows_what_the_proxy_adds_to_the_round_trip_and_the_staleness(rig, browser):  # noqa: F811
+def test_the_hud_shows_what_the_proxy_adds_to_the_round_trip_and_the_staleness(rig, browser):
     """The pilot holds the Drive switch (commands at 20 Hz, each echoed in the robot's
     state). The HUD's command round trip grows by the 2 x 100 ms the proxy adds (one way
     each), and a stall shows as the state's age and then as the longest gap."""

@@ -18,6 +18,7 @@ import urllib.request
 import pytest
 
 from tests.faults import FaultProxy, Lines
+from tests.fixtures import CHROMIUM, CHROMIUM_ARGS, open_page
 from tests.helpers import free_port, hopper, stop_process_tree
 from tests.lab import ROUTER_PORT, echo_states, seq, start_router, start_sim, station_url
 
@@ -177,9 +178,6 @@ def test_station_in_the_other_namespace_serves_with_its_token(lab, procs):
 
 @pytest.mark.browser
 def test_station_across_the_router_shows_the_robot_in_a_browser(lab, procs):
-    from tests.test_browser import CHROMIUM, CHROMIUM_ARGS
-    from tests.test_browser_gamepad import open_page
-
     start_router(lab, procs)
     start_sim(lab, procs)
     station = procs.add(

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from tests.fixtures import CHROMIUM, CHROMIUM_ARGS, open_page
 from tests.helpers import free_port, hopper, stop_process_tree
 
 SECRETS = ["ca-key.pem", "router-key.pem", "users.txt", "router.json5"] + [
@@ -323,8 +324,6 @@ def station_cert(tmp_path) -> tuple[str, str]:
 @pytest.mark.browser
 @pytest.mark.parametrize("tls", [False, True], ids=["http", "https"])
 def test_the_page_opens_with_its_token_and_refuses_without(tls, station_cert):
-    from tests.test_browser import CHROMIUM, CHROMIUM_ARGS
-
     extra = ["--token", "tok-en_123"] + (
         ["--cert", station_cert[0], "--key", station_cert[1]] if tls else []
     )
@@ -379,9 +378,6 @@ def test_a_pilot_station_commands_and_a_watcher_station_only_watches(setup):
     mode buttons are answered, the watcher's page never gets the lease (its lease request
     is dropped at the router), so its command buttons stay disabled."""
     from playwright.sync_api import sync_playwright
-
-    from tests.test_browser import CHROMIUM, CHROMIUM_ARGS
-    from tests.test_browser_gamepad import open_page
 
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import struct
-import threading
 import time
 
 import pytest
@@ -11,7 +10,6 @@ import zenoh
 
 from robot_link import (
     Ack,
-    Answered,
     ModeCommand,
     ModeRequest,
     RobotState,
@@ -20,63 +18,15 @@ from robot_link import (
     decode,
     encode,
     open_session,
-    operator_side_config,
     robot_side_config,
 )
-from robot_link.lease_link import LeaseClient
 from sim2d.node import NodeOptions, SimNode
+from tests.fixtures import mode_ack, wait_until_matched
 from tests.helpers import free_port
-
-
-@pytest.fixture
-def node_and_station(request):
-    """A SimNode (NodeOptions(), or the test's ``indirect`` parameter) and a station session."""
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    with (
-        open_session(robot_side_config(listen=endpoint)) as robot,
-        open_session(operator_side_config(connect=endpoint)) as station,
-    ):
-        node = SimNode(robot, getattr(request, "param", NodeOptions()))
-        thread = threading.Thread(target=node.run, daemon=True)
-        thread.start()
-        try:
-            yield node, station
-        finally:
-            node.stop()
-            thread.join(timeout=5)
-            node.close()
-
-
-@pytest.fixture
-def pilot(node_and_station):
-    """The station session holding the robot's pilot lease (commands carry its token)."""
-    _, station = node_and_station
-    lease = LeaseClient(station, "salto", name="test station")
-    assert lease.acquire() is not None and lease.held
-    try:
-        yield lease
-    finally:
-        lease.close()
-
-
-def mode_ack(acks) -> Ack:
-    """The next Ack of a ModeCommand (lease requests are answered on the same key)."""
-    while True:
-        ack = decode(acks.recv().payload.to_bytes(), Ack)
-        if ack.answers is Answered.MODE:
-            return ack
 
 
 def _next_state(sub) -> RobotState:
     return decode(sub.recv().payload.to_bytes(), RobotState)
-
-
-def wait_until_matched(*publishers, timeout: float = 3.0) -> None:
-    """Wait until the node has subscribed to every one of ``publishers`` (else fail)."""
-    deadline = time.monotonic() + timeout
-    while not all(p.matching_status.matching for p in publishers):
-        assert time.monotonic() < deadline, "the node never subscribed"
-        time.sleep(0.01)
 
 
 def test_bad_command_bytes_are_dropped_counted_and_survived(node_and_station, capfd):

@@ -13,50 +13,7 @@ import pytest
 from groundstation._drive import STALE_S, Driver
 from groundstation._gamepad import InputError
 from robot_link import ModeCommand, ModeRequest, RobotState
-
-
-class LocalLease:
-    """The lease view the driver reads (groundstation._lease.LeaseView), granted at once as
-    the robot side would: the first asking browser holds it, ``take`` moves it, ``release``
-    frees it; each grant a new token."""
-
-    def __init__(self) -> None:
-        self.holder: int | None = None
-        self.token = 0
-        self._listeners = []
-
-    def is_pilot(self, client_id):
-        return client_id is not None and client_id == self.holder
-
-    def credentials(self, client_id):
-        token = self.token if self.is_pilot(client_id) else 0
-        return {"lease": token, "sender": f"browser {client_id}"}
-
-    def on_change(self, listener):
-        self._listeners.append(listener)
-
-    def _set(self, new):
-        old, self.holder = self.holder, new
-        self.token += 1
-        for listener in self._listeners:
-            listener(old, new)
-
-    def acquire_if_free(self, client_id):
-        if self.holder is None:
-            self._set(client_id)
-        return self.holder == client_id
-
-    def take(self, client_id):
-        old = self.holder
-        if old != client_id:
-            self._set(client_id)
-        return old
-
-    def release(self, client_id):
-        if self.holder == client_id:
-            self._set(None)
-            return True
-        return False
+from tests.helpers import LocalLease
 
 
 class RecordingLink:
