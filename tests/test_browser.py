@@ -11,7 +11,7 @@ from collections.abc import Iterator
 import pytest
 
 from tests.fixtures import launch_chromium
-from tests.helpers import free_port, stop_process_tree
+from tests.helpers import free_port, start_station, stop_process_tree
 
 
 @pytest.fixture
@@ -93,24 +93,11 @@ def test_hidden_tab_releases_the_drive_deadman(demo, page):
 def test_link_status_follows_the_robot_process(page):
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     sim_cmd = [sys.executable, "-m", "hopper", "sim", "--listen", endpoint]
-    station = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "hopper",
-            "station",
-            "--port",
-            str(free_port()),
-            "--connect",
-            endpoint,
-        ],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
     sim = subprocess.Popen(sim_cmd)
+    station = None
     try:
-        url = next(line for line in station.stdout if line.startswith("Ground station: "))
-        page.goto(url.split(": ", 1)[1].strip())
+        station, url = start_station("--connect", endpoint)
+        page.goto(url)
         page.get_by_text("Link: ALIVE").wait_for(timeout=30_000)
         sim.kill()  # a dead peer
         sim.wait()
@@ -121,4 +108,5 @@ def test_link_status_follows_the_robot_process(page):
         page.get_by_text(re.compile(r"State rate: (1[5-9]\d|2\d\d) Hz")).wait_for(timeout=10_000)
     finally:
         for proc in (sim, station):
-            stop_process_tree(proc)
+            if proc is not None:
+                stop_process_tree(proc)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 import re
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -13,7 +12,7 @@ from playwright.sync_api import Error as PlaywrightError
 
 from groundstation.tls import exposure_warning
 from tests.fixtures import click_world, fit_scene, open_page
-from tests.helpers import free_port, stop_process_tree
+from tests.helpers import free_port, start_station, stop_process_tree
 
 
 def test_plots_receive_data_and_pause(rig, browser):
@@ -95,15 +94,10 @@ def cert(tmp_path):
 
 def test_tls_serves_the_page_as_a_secure_context(browser, cert):
     crt, key = cert
-    station = subprocess.Popen(
-        [sys.executable, "-m", "hopper", "station", "--port", str(free_port())]
-        + ["--connect", f"tcp/127.0.0.1:{free_port()}", "--cert", str(crt), "--key", str(key)],
-        stdout=subprocess.PIPE,
-        text=True,
+    station, url = start_station(
+        "--connect", f"tcp/127.0.0.1:{free_port()}", "--cert", str(crt), "--key", str(key)
     )
     try:
-        line = next(x for x in station.stdout if x.startswith("Ground station: "))
-        url = line.split(": ", 1)[1].strip()
         assert url.startswith("https://127.0.0.1:")
         context = browser.new_context(ignore_https_errors=True)
         page = context.new_page()

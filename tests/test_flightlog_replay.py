@@ -35,7 +35,7 @@ from robot_link import (
     zenoh_config,
 )
 from tests.fixtures import open_page
-from tests.helpers import free_port, hopper, stop_process_tree
+from tests.helpers import free_port, hopper, start_station, stop_process_tree
 
 HOPPER = [sys.executable, "-m", "hopper"]
 RECORD_S = 4.0
@@ -398,16 +398,9 @@ def test_the_station_shows_a_replay_commands_nothing_and_its_scrubber_moves_the_
     log = flight_log
     replay = replay_of(log.path, "--loop")
     st_ep = f"tcp/127.0.0.1:{free_port()}"
-    station = subprocess.Popen(
-        [*HOPPER, "station", "--port", str(free_port()), "--connect", replay.endpoint]
-        + ["--listen", st_ep, "--no-record"],
-        stdout=subprocess.PIPE,
-        text=True,
-    )  # from this checkout (a cwd elsewhere would import the installed hopper)
+    station, url = start_station("--connect", replay.endpoint, "--listen", st_ep, "--no-record")
     commands: list[str] = []
     try:
-        line = next(x for x in station.stdout if x.startswith("Ground station: "))
-        url = line.split(": ", 1)[1].strip()
         with open_session(zenoh_config(connect=[st_ep])) as watch:
             # The robot's commands (the station's lease requests, cmd/lease, are not: a
             # replay answers none, so no browser becomes the pilot).

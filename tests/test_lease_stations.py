@@ -16,7 +16,7 @@ import pytest
 from robot_link import LeaseState, Topics, VelocityCommand, decode, encode, open_session
 from robot_link import zenoh_config as _zenoh_config
 from tests.fixtures import open_page
-from tests.helpers import free_port, stop_process_tree
+from tests.helpers import free_port, start_station, stop_process_tree
 
 HOPPER = [sys.executable, "-m", "hopper"]
 
@@ -28,21 +28,6 @@ class Rig:
     ports: list[int]
 
 
-def _station(sim_ep: str) -> tuple[subprocess.Popen, str]:
-    port = free_port()
-    proc = subprocess.Popen(
-        [*HOPPER, "station", "--robot", "salto", "--port", str(port), "--connect", sim_ep]
-        + ["--no-record"],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
-    for line in proc.stdout:
-        if line.startswith("Ground station: "):
-            return proc, line.split(": ", 1)[1].strip()
-    stop_process_tree(proc)
-    raise AssertionError("station printed no URL")
-
-
 @pytest.fixture
 def rig() -> Iterator[Rig]:
     sim_ep = f"tcp/127.0.0.1:{free_port()}"
@@ -50,7 +35,7 @@ def rig() -> Iterator[Rig]:
     try:
         urls = []
         for _ in range(2):
-            proc, url = _station(sim_ep)
+            proc, url = start_station("--robot", "salto", "--connect", sim_ep, "--no-record")
             procs.append(proc)
             urls.append(url)
         yield Rig(sim_ep, urls, [int(u.rsplit(":", 1)[1]) for u in urls])

@@ -17,7 +17,7 @@ import pytest
 import zenoh
 
 from tests.fixtures import CHROMIUM, CHROMIUM_ARGS, open_page
-from tests.helpers import free_port, hopper, stop_process_tree
+from tests.helpers import free_port, hopper, start_station, stop_process_tree
 
 SECRETS = ["ca-key.pem", "router-key.pem", "users.txt", "router.json5"] + [
     f"{u}.json5" for u in ("robot", "pilot", "watcher")
@@ -265,18 +265,15 @@ def test_check_request_passes_the_cookie_redirects_the_query_and_denies_the_rest
 
 
 def _start_station(*extra: str) -> tuple[subprocess.Popen, str]:
-    station = subprocess.Popen(
-        [sys.executable, "-m", "hopper", "station", "--port", str(free_port()), "--no-record"]
-        + ["--robot", "salto", "--connect", f"tcp/127.0.0.1:{free_port()}", *extra],
-        stdout=subprocess.PIPE,
+    return start_station(
+        "--no-record",
+        "--robot",
+        "salto",
+        "--connect",
+        f"tcp/127.0.0.1:{free_port()}",
+        *extra,
         stderr=subprocess.PIPE,
-        text=True,
     )
-    line = next((x for x in station.stdout if x.startswith("Ground station: ")), None)
-    if line is None:
-        stop_process_tree(station)
-        raise AssertionError(f"no URL: {station.stderr.read()}")
-    return station, line.split(": ", 1)[1].strip()
 
 
 def _get(url: str) -> tuple[int, str]:
@@ -403,15 +400,6 @@ def test_a_pilot_station_commands_and_a_watcher_station_only_watches(setup):
 
 
 def _start_station_with(config: str) -> tuple[subprocess.Popen, str]:
-    station = subprocess.Popen(
-        [sys.executable, "-m", "hopper", "station", "--port", str(free_port()), "--no-record"]
-        + ["--robot", "salto", "--zenoh-config", config],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+    return start_station(
+        "--no-record", "--robot", "salto", "--zenoh-config", config, stderr=subprocess.PIPE
     )
-    line = next((x for x in station.stdout if x.startswith("Ground station: ")), None)
-    if line is None:
-        stop_process_tree(station)
-        raise AssertionError(f"no URL: {station.stderr.read()}")
-    return station, line.split(": ", 1)[1].strip()

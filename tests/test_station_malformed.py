@@ -29,7 +29,7 @@ import zstandard
 from websockets.asyncio.client import ClientConnection, connect
 
 from robot_link import ModeCommand, ModeRequest, Topics, decode, open_session, zenoh_config
-from tests.helpers import free_port, stop_process_tree
+from tests.helpers import free_port, start_station, stop_process_tree
 
 CAMERA = {
     "type": "ViewerCameraMessage",
@@ -100,22 +100,10 @@ def station(tmp_path_factory) -> Iterator[Station]:
     err = tmp_path_factory.mktemp("station") / "stderr.txt"
     hopper = [sys.executable, "-m", "hopper"]
     procs = [subprocess.Popen([*hopper, "sim", "--listen", sim_ep])]
-    with open(err, "w") as err_file:
-        st = subprocess.Popen(
-            [*hopper, "station", "--port", str(free_port()), "--connect", sim_ep]
-            + ["--listen", st_ep],
-            stdout=subprocess.PIPE,
-            stderr=err_file,
-            text=True,
-        )
-    procs.append(st)
     try:
-        line = ""
-        for line in st.stdout:
-            if line.startswith("Ground station: "):
-                break
-        assert line.startswith("Ground station: "), f"no URL; stderr:\n{err.read_text()}"
-        url = line.split(": ", 1)[1].strip().replace("http://", "ws://", 1)
+        st, url = start_station("--connect", sim_ep, "--listen", st_ep, stderr=err)
+        procs.append(st)
+        url = url.replace("http://", "ws://", 1)
         modes: list[ModeCommand] = []
         with open_session(zenoh_config(connect=[st_ep])) as session:
             subs = [  # mode commands, and the E-stops on their own key
