@@ -1,5 +1,7 @@
 """The layout shows the architecture: dependencies point one way, no package reaches into
 another's private modules, and no two modules import each other (directly or round a loop).
+In tests/, no test file imports another: shared fixtures live in tests/fixtures.py (and
+tests/conftest.py), shared helpers in tests/helpers.py and its neighbours.
 
 Read from the source with ``ast``: every import, the lazy ones inside functions and those
 for type checking too (a loop of type annotations is still a loop in the design)."""
@@ -143,3 +145,31 @@ def test_the_repository_stands_alone():
         and private in p.read_text(errors="replace")
     ]
     assert not offenders
+
+
+def _test_modules_imported_by(path: Path) -> set[str]:
+    """The ``tests.test_*`` modules that the file at PATH imports, anywhere in it (absolute,
+    ``from tests import test_x``, or relative to the tests package)."""
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level == 1:  # tests/ is one package deep: `.x` is tests.x
+                base = ".".join(["tests", *([node.module] if node.module else [])])
+            found.add(base)
+            if base == "tests":  # `from tests import test_x` imports the module
+                found.update(f"tests.{alias.name}" for alias in node.names)
+    return {m for m in found if m.startswith("tests.test_")}
+
+
+def test_no_test_module_imports_another():
+    """Fixtures and helpers two test files share live in tests/fixtures.py, tests/helpers.py
+    (or tests/conftest.py), not in one of the test files; and those import no test file."""
+    wrong = [
+        f"{path.name} imports {module}"
+        for path in sorted((ROOT / "tests").glob("*.py"))
+        for module in sorted(_test_modules_imported_by(path))
+    ]
+    assert not wrong
