@@ -22,8 +22,8 @@ import zstandard
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
+from tests.fixtures import CHROMIUM, CHROMIUM_ARGS
 from tests.helpers import free_port, listening_ports, stop_process_tree
-from tests.test_browser import CHROMIUM, CHROMIUM_ARGS
 
 EVIL = "http://evil.example"
 SUBPROTOCOL = f"viser-v{viser.__version__}"
