@@ -13,9 +13,17 @@ from tests.netns import Lab, make_lab, netns_unavailable
 
 pytest_plugins = ["tests.fixtures"]
 
-LONG_FIRST = ("test_soak.py", "test_flightlog_record.py", "test_bad_starts.py")
-"""Files of a minute or more that wait on real time more than they use the CPU (the soak's
-page is mostly idle): started first, outside the browser group, on either worker."""
+LONG_FIRST = (
+    "test_experiments.py",
+    "test_experiments_estimation.py",
+    "test_soak.py",
+    "test_flightlog_record.py",
+    "test_bad_starts.py",
+)
+"""Files of a minute or more, started first, outside the browser group, on either worker:
+the two experiment files (CPU: one worker each, the random walks and the chapter 3
+estimation runs, a few minutes apiece) and those that wait on real time more than they use
+the CPU (the soak's page is mostly idle)."""
 
 
 BROWSER_NAMES = ("playwright", "launch_chromium", "open_page", "CHROMIUM")

@@ -5,6 +5,7 @@ simulators, stations and browsers for them: tests/fixtures.py."""
 from __future__ import annotations
 
 import collections
+import json
 import os
 import signal
 import socket
@@ -235,3 +236,21 @@ CAMERA = (0.5, -3.5, 1.0)  # the station's initial side view
 
 def ray_to(point, origin=CAMERA):
     return origin, tuple(p - o for p, o in zip(point, origin, strict=True))
+
+
+JOBS = "1"
+"""Seed sweeps run in this test's own process tree, one at a time: the suite already runs on
+two pytest-xdist workers, and a sweep over two more processes starved the browser tests'
+pages on the 2-core CI machine (a click waited 30 s)."""
+
+
+def experiment_json(*args: str) -> dict:
+    result = hopper("experiment", *args, "--json", timeout=900)
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout.splitlines()[-1])
+
+
+def per_seed(walks: dict, seed: int) -> dict:
+    """The result of one seed of a ``--seeds`` experiment's JSON."""
+    (walk,) = [w for w in walks["per_seed"] if w["seed"] == seed]
+    return walk

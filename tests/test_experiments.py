@@ -1,25 +1,14 @@
-"""The thesis' chapter 2-3 experiments, run from the command line as a user would, judged on
-the simulator's truth (numbers: README's thesis-vs-ours table)."""
+"""The thesis' foot placement and leaping experiments (chapters 2 and 4), run from the command
+line as a user would, judged on the simulator's truth (numbers: README's thesis-vs-ours
+table); chapter 3's estimation experiments: tests/test_experiments_estimation.py."""
 
 from __future__ import annotations
 
-import json
 import math
 
 import pytest
 
-from tests.helpers import hopper
-
-JOBS = "1"
-"""Seed sweeps run in this test's own process tree, one at a time: the suite already runs on
-two pytest-xdist workers, and a sweep over two more processes starved the browser tests'
-pages on the 2-core CI machine (a click waited 30 s)."""
-
-
-def _experiment(*args: str) -> dict:
-    result = hopper("experiment", *args, "--json", timeout=900)
-    assert result.returncode == 0, result.stderr
-    return json.loads(result.stdout.splitlines()[-1])
+from tests.helpers import JOBS, experiment_json, per_seed
 
 
 @pytest.fixture(scope="module")
@@ -27,23 +16,18 @@ def random_walks() -> dict[str, dict]:
     """``hopper experiment random-walk`` over seeds 0-9, DFPHC and Raibert: two sweeps of 10
     walks one at a time (~100 s on a quiet machine, 200 s beside the browser tests)."""
     return {
-        "dfphc": _experiment("random-walk", "--seeds", "0-9", "--jobs", JOBS),
-        "raibert": _experiment(
+        "dfphc": experiment_json("random-walk", "--seeds", "0-9", "--jobs", JOBS),
+        "raibert": experiment_json(
             "random-walk", "--controller", "raibert", "--seeds", "0-9", "--jobs", JOBS
         ),
     }
 
 
-def _seed(walks: dict, seed: int) -> dict:
-    (walk,) = [w for w in walks["per_seed"] if w["seed"] == seed]
-    return walk
-
-
 @pytest.mark.timeout(900)
 def test_random_walk_dfphc_beats_raibert(random_walks):
     # seed 0's walks, as `hopper experiment random-walk [--controller raibert]` runs them
-    dfphc = _seed(random_walks["dfphc"], 0)
-    raibert = _seed(random_walks["raibert"], 0)
+    dfphc = per_seed(random_walks["dfphc"], 0)
+    raibert = per_seed(random_walks["raibert"], 0)
     assert dfphc["sensors"] == raibert["sensors"] == "realistic"
     assert dfphc["estimation"] == "mocap"  # chapter 2's setup
     assert dfphc["footholds"] == 95 and dfphc["falls"] == 0
@@ -96,7 +80,7 @@ def test_the_sweeps_early_stop_never_drops_a_walk_that_could_still_win():
 
 
 @pytest.mark.timeout(900)
-def test_random_walk_own_share_on_every_seed(random_walks):
+def test_random_walk_own_share_on_everyper_seed(random_walks):
     # issue 17's criterion on each of seeds 0-9 (docs/experiments.md, "Random walk"): the
     # DFPHC's own share within 3 cm of the injected noise's cost (largest 0.027 m, seed 5),
     # and the Raibert baseline's median std at least 3 times the DFPHC's (4.4 times)
@@ -110,79 +94,10 @@ def test_random_walk_own_share_on_every_seed(random_walks):
     assert raibert["summary"]["std_m"]["median"] >= 3.0 * dfphc["summary"]["std_m"]["median"]
 
 
-@pytest.mark.parametrize("shove", [True, False])
-def test_pitch_disturbance_needs_shove(shove):
-    if shove:  # our estimator on realistic sensors; thesis: 10 jumps, < 2 m
-        # issue 17, over seeds 0-9: the median recovery within 6 jumps and under 1 m of
-        # excursion (3 jumps and 0.90 m measured; docs/experiments.md)
-        seeds = _experiment("pitch-disturbance", "--seeds", "0-9", "--jobs", JOBS)
-        assert seeds["sensors"] == "realistic" and seeds["estimation"] == "onboard"
-        assert seeds["estimator"] == "ours"
-        for res in seeds["per_seed"]:
-            assert res["recovered"] and res["jumps_to_recover"] <= 6, res["seed"]
-            assert res["max_excursion_m"] < 2.0 and not res["fell"], res["seed"]
-            assert abs(res["error_after_mean_deg"]) < 0.5, res["seed"]  # the 5 degrees are gone
-        summary = seeds["summary"]
-        assert summary["jumps_to_recover"]["median"] <= 6
-        assert summary["max_excursion_m"]["median"] < 1.0
-    else:  # gyro integration alone: the robot runs away (thesis: into a wall), and only the
-        # realistic gyro's own drift moves the error, a random walk (each landing shock leaves
-        # ~0.4 degree) that brings it back within 1 degree tens of jumps later on some seeds
-        # and has kept it there on one in ten (seed 1 before the initial attitude was aligned
-        # with the leg; seed 0 with the alignment and before the shock median; none now):
-        # judged over seeds 0-9
-        seeds = _experiment("pitch-disturbance", "--no-shove", "--seeds", "0-9", "--jobs", JOBS)
-        assert seeds["summary"]["recovered"]["true"] <= 1
-        for res in seeds["per_seed"]:
-            assert res["jumps_to_recover"] is None or res["jumps_to_recover"] > 10
-        assert seeds["summary"]["max_excursion_m"]["median"] > 2.0
-
-
-@pytest.mark.timeout(900)
-def test_dead_reckoning_200_s_onboard():
-    # issue 17 over seeds 0-9, realistic sensors, onboard estimation only: ours within its
-    # bars (0.57 degrees and 0.46 m measured), and the thesis' estimator where the sensor
-    # model was calibrated, on Fig. 3.7's 1.1 degrees +- 30 % and 0.5-2 m (0.88 and 1.13 m)
-    seeds = ("--seeds", "0-9", "--jobs", JOBS)
-    ours = _experiment("dead-reckoning", *seeds)
-    thesis = _experiment("dead-reckoning", "--estimator", "thesis", *seeds)
-    for run in (ours, thesis):
-        assert run["sensors"] == "realistic" and run["estimation"] == "onboard"
-        for res in run["per_seed"]:
-            assert res["duration_s"] >= 199.9 and not res["fell"], res["seed"]
-            assert res["hops"] > 250, res["seed"]
-    assert _seed(ours, 0)["drift_m"] < 1.0
-    assert ours["summary"]["pitch_err_std_deg"]["median"] <= 0.8
-    assert ours["summary"]["drift_m"]["median"] <= 1.0
-    assert thesis["estimator"] == "thesis"
-    assert 0.77 <= thesis["summary"]["pitch_err_std_deg"]["median"] <= 1.43
-    assert 0.5 <= thesis["summary"]["drift_m"]["median"] <= 2.0
-
-
-def test_chair_desk_succeeds_on_most_seeds():
-    seeds = _experiment("chair-desk", "--seeds", "0-9", "--jobs", JOBS)
-    assert seeds["sensors"] == "realistic" and seeds["estimation"] == "mocap"
-    assert seeds["summary"]["success"]["true"] >= 9  # of 10
-
-
-def test_chair_desk_onboard_estimation_only():
-    # the estimation logic: on ideal sensors the onboard estimate climbs (10 of 10 seeds; 0 of
-    # 10 while the planner measured the foothold's height against a drifting dead-reckoned one)
-    seeds = ("--seeds", "0-9", "--jobs", JOBS)
-    ideal = _experiment("chair-desk", "--sensors", "ideal", "--estimation", "onboard", *seeds)
-    assert ideal["estimation"] == "onboard" and ideal["summary"]["success"]["true"] >= 9
-    # realistic sensors: issue 17 asks >= 7 of 10 (9 of 10 measured: all but seed 2; 0 of 10
-    # before the foothold height, the leg-aligned initial attitude, the shock median and the
-    # scheduled SHOVE gains, docs/experiments.md "Why the onboard climb failed")
-    onboard = _experiment("chair-desk", "--estimation", "onboard", *seeds)
-    assert onboard["sensors"] == "realistic"
-    assert onboard["summary"]["success"]["true"] >= 7
-
-
 def test_moving_platform_foam_and_step_teleop():
-    board = _experiment("moving-platform")
+    board = experiment_json("moving-platform")
     assert board["captures"] >= 5 and not board["fell"]
-    foam = _experiment("foam")
+    foam = experiment_json("foam")
     assert foam["stable"]
     # the sinking foot makes the estimate read low on foam compared with rigid ground
     assert foam["vlo_bias_mps_foam"] < foam["vlo_bias_mps_rigid"] - 0.05
@@ -191,22 +106,22 @@ def test_moving_platform_foam_and_step_teleop():
     # issue's estimator changes; 7 with them on the cubic DFPHC fit; 5 with them on the
     # degree-5 fit (seeds 1-4, 7), which the random walk's criterion needs. The thesis' operator
     # watched the robot; a script that aims its run-up by position is not built (docs).
-    steps = _experiment("step-teleop", "--seeds", "0-9", "--jobs", JOBS)
+    steps = experiment_json("step-teleop", "--seeds", "0-9", "--jobs", JOBS)
     assert steps["summary"]["success"]["true"] >= 5
     assert all(r["touchdowns_on_top"] >= 3 for r in steps["per_seed"] if r["success"])
 
 
 def test_leaps_land_balanced_and_on_target():
-    grid = _experiment("leap-grid")
+    grid = experiment_json("leap-grid")
     assert grid["trials"] == 60 and grid["landed"] >= 57  # thesis: 57 of 60
     assert grid["launch_angle_err_std_rad"] <= 0.023
-    precision = _experiment("leap-precision")
+    precision = experiment_json("leap-precision")
     assert precision["landed"] == precision["jumps"] == 10
     assert precision["distance_std_m"] <= 0.016
     assert 0.3 < precision["distance_mean_m"] < 0.6
     # the planner's aim (eqs. 4.6-4.8) on ideal sensors: on realistic ones the foot position
     # it plans from carries the encoders' zero offsets (first leap 2.6 cm long on seed 0)
-    targets = _experiment("leap-targets", "--sensors", "ideal")
+    targets = experiment_json("leap-targets", "--sensors", "ideal")
     assert targets["landed"] == 3
     assert all(abs(e) <= 0.015 for e in targets["errors_m"])  # the aim; bar 0.02
 
@@ -217,23 +132,18 @@ def test_a_drifted_vertical_is_learned_before_the_leap():
     Ideal sensors: each leap is a seed of its own, and the realistic model's per-seed IMU
     misalignment and encoder offsets spread the leaps by ~1 cm, more than the mm asked here."""
     args = ("leap-precision", "--sensors", "ideal", "--jumps", "3", "--pitch-error-deg", "3")
-    ok = _experiment(*args)
+    ok = experiment_json(*args)
     assert ok["landed"] == 3 and ok["distance_std_m"] < 0.005
-    assert (
-        abs(
-            ok["distance_mean_m"]
-            - _experiment("leap-precision", "--sensors", "ideal", "--jumps", "3")["distance_mean_m"]
-        )
-        < 0.01
-    )
-    assert _experiment(*args, "--no-offset-observer")["landed"] == 0
+    plain = experiment_json("leap-precision", "--sensors", "ideal", "--jumps", "3")
+    assert abs(ok["distance_mean_m"] - plain["distance_mean_m"]) < 0.01
+    assert experiment_json(*args, "--no-offset-observer")["landed"] == 0
 
 
 def test_landing_limits_match_eqs_4_13_and_4_14_within_30_percent():
     # the equations' limits, on ideal sensors: on realistic ones the landing shock rings the
     # gyro just as balancing starts, and that error uses up ~40 % of the window (0.023 rad
     # and 0.11 m/s on seed 0), as it would on the robot
-    res = _experiment("landing-limits", "--sensors", "ideal")
+    res = experiment_json("landing-limits", "--sensors", "ideal")
     assert res["angle_limit_rad"] >= 0.7 * res["predicted_angle_limit_rad"]
     assert res["angle_limit_rad"] <= 1.3 * res["predicted_angle_limit_rad"]
     assert res["velocity_limit_mps"] >= 0.7 * res["predicted_velocity_limit_mps"]
