@@ -1,9 +1,10 @@
 """``hopper bench safety``: how long an E-stop takes, press to the robot side's Ack that it
 latched, on each path, against the same run's idle loopback figure (docs/safety.md).
 
-Each figure is ``N`` E-stops from a client session: put one on ``cmd/estop``, wait for the
-robot side's Ack of it (it is published once the E-stop latched: the press-to-latched time
-plus the Ack's way back), then clear it with the pilot's signed clear and wait for that Ack.
+Each figure is ``N`` E-stops from a client session: put one on ``cmd/estop`` (again every
+0.2 s until acknowledged, as the station does), wait for the robot side's Ack of one of them
+(it is published once the E-stop latched: the press-to-latched time plus the Ack's way back),
+then clear it with the pilot's signed clear and wait for that Ack.
 Paths: loopback (``hopper sim``), through ``hopper router`` over TLS with ``hopper secure
 init``'s files (the watcher's E-stop key), over the radio at 57600 baud (``hopper emulate``
 on a pty + ``hopper xbee``: the Ack waits for the robot's MODE_ACK) with 0, 5 and 20 % of
@@ -46,8 +47,10 @@ from robot_link.zenoh_link import MODE_QOS, zenoh_config
 
 __all__ = ["bench_safety"]
 
-PRESSES = 30
+PRESSES = 60
 """E-stops per path (each followed by a clear)."""
+RESEND_S = 0.2
+"""An E-stop not yet acknowledged goes out again this often, as the station re-sends it."""
 
 
 def _port() -> int:
@@ -119,21 +122,38 @@ def _presses(session: zenoh.Session, presses: int) -> list[float]:
                 time.sleep(0.0005)
             return None
 
-        for i in range(presses):
-            seq = 2 * i + 1
+        seq = 0
+        for _ in range(presses):
             acks.clear()
             t0 = time.monotonic()
-            stop.put(encode(ModeCommand(seq=seq, t_sent=time.time(), mode=ModeRequest.ESTOP,
-                                        sender=sender)))  # fmt: skip
-            ack = answered(seq)
-            if ack is None or not ack.accepted:
+            sent: set[int] = set()
+            latched_at = None
+            # as the station does (groundstation/_estop.py): again every RESEND_S until the
+            # robot side acknowledges one of them, for up to 5 s
+            while latched_at is None and time.monotonic() - t0 < 5.0:
+                seq += 1
+                sent.add(seq)
+                cmd = ModeCommand(
+                    seq=seq, t_sent=time.time(), mode=ModeRequest.ESTOP, sender=sender
+                )
+                stop.put(encode(cmd))
+                resend = time.monotonic() + RESEND_S
+                while latched_at is None and time.monotonic() < resend:
+                    latched_at = next(
+                        (at for at, a in list(acks)
+                         if a.command_seq in sent and a.accepted and a.client == sender),
+                        None,
+                    )  # fmt: skip
+                    time.sleep(0.0005)
+            if latched_at is None:
                 continue  # counted as missing: len(out) < presses
-            out.append((next(at for at, a in acks if a.command_seq == seq) - t0) * 1e3)
+            out.append((latched_at - t0) * 1e3)
             time.sleep(0.05)  # a RobotState with the new epoch
-            clear = ModeCommand(seq=seq + 1, t_sent=time.time(), mode=ModeRequest.CLEAR_ESTOP,
+            seq += 1
+            clear = ModeCommand(seq=seq, t_sent=time.time(), mode=ModeRequest.CLEAR_ESTOP,
                                 sender=sender, estop_epoch=epoch["n"])  # fmt: skip
             mode.put(encode(lease.sign(clear)))
-            answered(seq + 1)
+            answered(seq)
             time.sleep(0.05)
     finally:
         lease.close()
