@@ -80,7 +80,7 @@ def test_the_sweeps_early_stop_never_drops_a_walk_that_could_still_win():
 
 
 @pytest.mark.timeout(900)
-def test_random_walk_own_share_on_everyper_seed(random_walks):
+def test_random_walk_own_share_on_every_seed(random_walks):
     # issue 17's criterion on each of seeds 0-9 (docs/experiments.md, "Random walk"): the
     # DFPHC's own share within 3 cm of the injected noise's cost (largest 0.027 m, seed 5),
     # and the Raibert baseline's median std at least 3 times the DFPHC's (4.4 times)
