@@ -126,7 +126,31 @@ def _query_info(session, timeout: float = 5.0) -> dict:
         time.sleep(0.1)
 
 
-def test_salto1p_profile_sends_velocity_at_50_hz_and_stop_three_times(tmp_path):
+@pytest.fixture
+def salto1p_adapter():
+    """``hopper xbee --protocol salto1p`` on a raw pty (the lab firmware's side is this test's
+    end of it, non-blocking) and its Zenoh endpoint; stopped however the test ends."""
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    os.set_blocking(master, False)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    adapter = subprocess.Popen(
+        [sys.executable, "-m", "hopper", "xbee", "--serial", os.ttyname(slave)]
+        + ["--protocol", "salto1p", "--api-mode", "1", "--dest", "0x0042", "--listen", endpoint],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        yield master, endpoint
+    finally:
+        adapter.terminate()
+        adapter.wait(timeout=5)
+        os.close(master)
+        os.close(slave)
+
+
+def test_salto1p_profile_sends_velocity_at_50_hz_and_stop_three_times(salto1p_adapter):
     from robot_link import (
         ModeCommand,
         ModeRequest,
@@ -138,97 +162,65 @@ def test_salto1p_profile_sends_velocity_at_50_hz_and_stop_three_times(tmp_path):
     from robot_link.lease_link import LeaseClient
     from robot_link.radio._salto1p import decode_salto1p_payload
 
-    master, slave = os.openpty()
-    tty.setraw(slave)
-    os.set_blocking(master, False)
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    adapter = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "hopper",
-            "xbee",
-            "--serial",
-            os.ttyname(slave),
-            "--protocol",
-            "salto1p",
-            "--api-mode",
-            "1",
-            "--dest",
-            "0x0042",
-            "--listen",
-            endpoint,
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    master, endpoint = salto1p_adapter
     framing = Framing("1", "module", legacy=True)
     got: list[str] = []
-    try:
-        with open_session(operator_side_config(connect=endpoint)) as s:
-            info = _query_info(s)  # the adapter is up
-            time.sleep(0.3)
-            while True:  # drain what queued up before we listened
-                try:
-                    framing.unwrap(os.read(master, 4096))
-                except BlockingIOError:
-                    break
-            t0 = time.monotonic()
-            while time.monotonic() - t0 < 2.0:
-                try:
-                    data = os.read(master, 4096)
-                except BlockingIOError:
-                    time.sleep(0.005)
-                    continue
-                got += [decode_salto1p_payload(p)[0] for p, _ in framing.unwrap(data)]
-            rate = got.count("velocity") / (time.monotonic() - t0)
-            assert info["telemetry"] is False and "no telemetry" in info["notes"]
-            # and the station says so in its HUD
-            from groundstation._hud import link_lines
-            from groundstation._link import RobotLink
+    with open_session(operator_side_config(connect=endpoint)) as s:
+        info = _query_info(s)  # the adapter is up
+        time.sleep(0.3)
+        while True:  # drain what queued up before we listened
+            try:
+                framing.unwrap(os.read(master, 4096))
+            except BlockingIOError:
+                break
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 2.0:
+            try:
+                data = os.read(master, 4096)
+            except BlockingIOError:
+                time.sleep(0.005)
+                continue
+            got += [decode_salto1p_payload(p)[0] for p, _ in framing.unwrap(data)]
+        rate = got.count("velocity") / (time.monotonic() - t0)
+        assert info["telemetry"] is False and "no telemetry" in info["notes"]
+        # and the station says so in its HUD
+        from groundstation._hud import link_lines
+        from groundstation._link import RobotLink
 
-            station_link = RobotLink(s, "salto")
-            assert station_link.fetch_info() is not None
-            hud = " ".join(link_lines(station_link.status(), None, None))
-            assert "Telemetry: **none**" in hud
-            station_link.close()
-            pub = s.declare_publisher(Topics("salto").cmd_mode)
-            time.sleep(0.3)
-            lease = LeaseClient(s, "salto", name="test")  # stand needs the pilot lease
-            assert lease.acquire() is not None and lease.held
-            pub.put(
-                encode(
-                    lease.sign(
-                        ModeCommand(
-                            seq=1, t_sent=time.time(), mode=ModeRequest.STAND, **lease.credentials()
-                        )
+        station_link = RobotLink(s, "salto")
+        assert station_link.fetch_info() is not None
+        hud = " ".join(link_lines(station_link.status(), None, None))
+        assert "Telemetry: **none**" in hud
+        station_link.close()
+        pub = s.declare_publisher(Topics("salto").cmd_mode)
+        time.sleep(0.3)
+        lease = LeaseClient(s, "salto", name="test")  # stand needs the pilot lease
+        assert lease.acquire() is not None and lease.held
+        pub.put(
+            encode(
+                lease.sign(
+                    ModeCommand(
+                        seq=1, t_sent=time.time(), mode=ModeRequest.STAND, **lease.credentials()
                     )
                 )
             )
-            deadline = time.monotonic() + 3
-            stops = 0
-            while time.monotonic() < deadline and stops < 3:
-                try:
-                    data = os.read(master, 4096)
-                except BlockingIOError:
-                    time.sleep(0.005)
-                    continue
-                stops += sum(
-                    decode_salto1p_payload(p)[0] == "stop" for p, _ in framing.unwrap(data)
-                )
-            assert stops == 3
-    finally:
-        adapter.terminate()
-        adapter.wait(timeout=5)
-        os.close(master)
-        os.close(slave)
+        )
+        deadline = time.monotonic() + 3
+        stops = 0
+        while time.monotonic() < deadline and stops < 3:
+            try:
+                data = os.read(master, 4096)
+            except BlockingIOError:
+                time.sleep(0.005)
+                continue
+            stops += sum(decode_salto1p_payload(p)[0] == "stop" for p, _ in framing.unwrap(data))
+        assert stops == 3
     # 50 Hz paced: not the 10 Hz of a stalled loop nor an unpaced flood (wide: a loaded
     # 2-core machine starves the adapter for tens of ms at a time)
     assert 30 <= rate <= 55, f"velocity commands at {rate:.1f} Hz"
 
 
-def test_salto1p_estop_is_resent_and_no_velocity_goes_out():
+def test_salto1p_estop_is_resent_and_no_velocity_goes_out(salto1p_adapter):
     """Invariant 7: that firmware cannot confirm a stop, so while latched no 0xA6 velocity
     goes out and the 0xA0 stop is re-sent at 5 Hz until the pilot clears; the Ack and the
     station's HUD say it cannot be confirmed, never LATCHED."""
@@ -247,17 +239,7 @@ def test_salto1p_estop_is_resent_and_no_velocity_goes_out():
     from robot_link.lease_link import LeaseClient
     from robot_link.radio._salto1p import decode_salto1p_payload
 
-    master, slave = os.openpty()
-    tty.setraw(slave)
-    os.set_blocking(master, False)
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    adapter = subprocess.Popen(
-        [sys.executable, "-m", "hopper", "xbee", "--serial", os.ttyname(slave)]
-        + ["--protocol", "salto1p", "--api-mode", "1", "--dest", "0x0042", "--listen", endpoint],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    master, endpoint = salto1p_adapter
     framing = Framing("1", "module", legacy=True)
 
     def read_for(seconds: float) -> list[tuple[float, str]]:
@@ -273,42 +255,36 @@ def test_salto1p_estop_is_resent_and_no_velocity_goes_out():
         return got
 
     t = Topics("salto")
-    try:
-        with open_session(operator_side_config(connect=endpoint)) as s:
-            info = _query_info(s)
-            assert info["estop_confirmed"] is False
-            acks = s.declare_subscriber(t.ack, zenoh.handlers.FifoChannel(64))
-            stop = s.declare_publisher(t.cmd_estop)
-            time.sleep(0.3)
-            assert any(kind == "velocity" for _, kind in read_for(0.5))  # driving before
-            stop.put(encode(ModeCommand(seq=1, t_sent=time.time(), mode=ModeRequest.ESTOP)))
-            ack = decode(acks.recv().payload.to_bytes(), Ack)
-            assert ack.accepted and "cannot confirm" in ack.reason
-            after = read_for(2.0)
-            kinds = [k for _, k in after]
-            first = kinds.index("stop")  # what was on the line before it was sent earlier
-            assert "velocity" not in kinds[first:], kinds[:20]
-            stops = [at for at, k in after if k == "stop"]
-            # three at once, then 5 Hz: about 10 more in 2 s (the line is paced)
-            assert 8 <= len(stops) <= 16, len(stops)
-            station = RobotLink(s, "salto")
-            assert station.fetch_info() is not None
-            hud = " ".join(link_lines(station.status(), None, None, estop_unconfirmed=True))
-            assert "cannot confirm" in hud and "LATCHED" not in hud
-            station.close()
-            # the pilot clears: velocity again, no more stops
-            lease = LeaseClient(s, "salto", name="test")
-            assert lease.acquire() is not None
-            mode = s.declare_publisher(t.cmd_mode)
-            time.sleep(0.2)
-            clear = ModeCommand(seq=2, t_sent=time.time(), mode=ModeRequest.CLEAR_ESTOP)
-            mode.put(encode(lease.sign(dataclasses.replace(clear, estop_epoch=1))))
-            read_for(0.3)
-            later = [k for _, k in read_for(1.0)]
-            assert "stop" not in later and "velocity" in later
-            lease.close()
-    finally:
-        adapter.terminate()
-        adapter.wait(timeout=5)
-        os.close(master)
-        os.close(slave)
+    with open_session(operator_side_config(connect=endpoint)) as s:
+        info = _query_info(s)
+        assert info["estop_confirmed"] is False
+        acks = s.declare_subscriber(t.ack, zenoh.handlers.FifoChannel(64))
+        stop = s.declare_publisher(t.cmd_estop)
+        time.sleep(0.3)
+        assert any(kind == "velocity" for _, kind in read_for(0.5))  # driving before
+        stop.put(encode(ModeCommand(seq=1, t_sent=time.time(), mode=ModeRequest.ESTOP)))
+        ack = decode(acks.recv().payload.to_bytes(), Ack)
+        assert ack.accepted and "cannot confirm" in ack.reason
+        after = read_for(2.0)
+        kinds = [k for _, k in after]
+        first = kinds.index("stop")  # what was on the line before it was sent earlier
+        assert "velocity" not in kinds[first:], kinds[:20]
+        stops = [at for at, k in after if k == "stop"]
+        # three at once, then 5 Hz: about 10 more in 2 s (the line is paced)
+        assert 8 <= len(stops) <= 16, len(stops)
+        station = RobotLink(s, "salto")
+        assert station.fetch_info() is not None
+        hud = " ".join(link_lines(station.status(), None, None, estop_unconfirmed=True))
+        assert "cannot confirm" in hud and "LATCHED" not in hud
+        station.close()
+        # the pilot clears: velocity again, no more stops
+        lease = LeaseClient(s, "salto", name="test")
+        assert lease.acquire() is not None
+        mode = s.declare_publisher(t.cmd_mode)
+        time.sleep(0.2)
+        clear = ModeCommand(seq=2, t_sent=time.time(), mode=ModeRequest.CLEAR_ESTOP)
+        mode.put(encode(lease.sign(dataclasses.replace(clear, estop_epoch=1))))
+        read_for(0.3)
+        later = [k for _, k in read_for(1.0)]
+        assert "stop" not in later and "velocity" in later
+        lease.close()
