@@ -11,7 +11,6 @@ tests/helpers.py. No test module imports another: tests/test_layout.py checks.""
 from __future__ import annotations
 
 import contextlib
-import os
 import subprocess
 import sys
 import threading
@@ -23,6 +22,12 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from benches.soak import CHROMIUM, CHROMIUM_ARGS
+
+# ---- headless Chromium
+# Chromium's path ($HOPPER_CHROMIUM, else Debian's) and its flags for a closed network as root
+# (no sandbox, no background connections the machine would refuse): CHROMIUM and
+# CHROMIUM_ARGS, imported above from the soak bench, which drives the same browser.
 from robot_link import (
     Ack,
     Answered,
@@ -40,23 +45,6 @@ from robot_link import (
 from robot_link.lease_link import LeaseClient
 from tests.helpers import free_port, start_station, stop_process_tree
 from web_assets import read_asset
-
-# ---- headless Chromium
-
-CHROMIUM = os.environ.get("HOPPER_CHROMIUM", "/usr/bin/chromium")
-
-
-# Flags for a closed network, as root (/work/.library/env notes): no sandbox, no background
-# connections that the machine would refuse.
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 
 
 @contextlib.contextmanager

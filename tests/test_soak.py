@@ -24,9 +24,8 @@ from pathlib import Path
 
 import pytest
 
-from benches.soak import SIM_RATE_HZ, bench_soak, growth
+from benches.soak import CHROMIUM, SIM_RATE_HZ, bench_soak, growth
 
-CHROMIUM = "/usr/bin/chromium"
 WARMUP_S = 60.0
 SAMPLE_EVERY_S = 10.0
 SIM_MAX_MB_PER_MIN = 0.75
