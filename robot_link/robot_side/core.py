@@ -129,9 +129,6 @@ class RobotSide:
         """Publish an encoded message on one of this robot's keys."""
         self._pubs[key].put(encode(msg))
 
-    def put_raw(self, key: str, payload: bytes) -> None:
-        self._pubs[key].put(payload)
-
     def ack(self, **fields) -> None:
         """Publish an Ack (a ModeCommand's or, through the lease desk, a LeaseRequest's);
         ``mode`` defaults to the supervisor's."""

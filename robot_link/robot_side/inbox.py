@@ -158,10 +158,6 @@ class CommandInbox:
             return len(self._queues["lease"]) + len(self._queues[HOLDER_LANE])
         return len(self._queues[lane])
 
-    @property
-    def dropped_total(self) -> int:
-        return sum(self.dropped.values())
-
     def drain(self) -> None:
         """Decode and dispatch everything queued so far: E-stops first, then lease requests,
         foothold plans, mode and velocity commands (each key in its arrival order)."""
