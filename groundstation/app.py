@@ -23,7 +23,7 @@ import zenoh
 
 from flightlog import RecordStatus
 from groundstation import _hud
-from groundstation._assets import run_page_script, run_script
+from groundstation._assets import run_page_script, run_page_script_first, run_script
 from groundstation._banner import Banner, banner_items
 from groundstation._bridge import InputBridge, MessageGuard
 from groundstation._camera import CameraMan
@@ -124,8 +124,6 @@ class GroundStation:
         self.trace = StationTrace.from_env(self.server)
         if self.trace is not None:
             self.driver.trace = self.trace.frame
-        run_page_script(self.server, "safety.js")
-        run_page_script(self.server, "gamepad.js")
         run_page_script(self.server, "render.js")
         run_page_script(self.server, "banner.js")
         run_script(self.server, f"document.title = {json.dumps(f'Hopper: {robot}')};")
@@ -142,6 +140,10 @@ class GroundStation:
             return list(self._panels.values())
 
     def _on_connect(self, client: viser.ClientHandle) -> None:
+        # The input paths (Esc = E-stop, the pad's B = E-stop) are live before the first
+        # control is drawn, not whenever the server's backlog reaches this page.
+        run_page_script_first(client, "safety.js")
+        run_page_script_first(client, "gamepad.js")
         panel = ClientPanel(client, self)
         self.camera.add(client)
         with self._panels_lock:

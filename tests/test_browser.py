@@ -68,8 +68,32 @@ def test_escape_key_latches_the_estop(demo, page):
     page.goto(demo.url)
     page.get_by_text("Link: ALIVE").wait_for(timeout=30_000)
     page.keyboard.press("Escape")
-    page.get_by_text("E-stop: LATCHED").wait_for(timeout=10_000)
+    try:
+        page.get_by_text("E-stop: LATCHED").wait_for(timeout=10_000)
+    except Exception as exc:  # say which half failed: the press (E-stop: off) or the robot
+        status = page.locator("text=/E-stop: /").all_inner_texts()
+        raise AssertionError(f"Esc did not latch in 10 s; the page says {status}") from exc
     assert _state(demo)["estop"] is True
+
+
+ESTOP_DRAWN_PROBE = """
+window.__escLiveWhenEstopDrawn = null;
+new MutationObserver(() => {
+  if (window.__escLiveWhenEstopDrawn !== null) return;
+  const b = [...document.querySelectorAll("button")].find((b) => b.textContent.trim() === "E-STOP");
+  if (b) window.__escLiveWhenEstopDrawn = Boolean(window.__hopperSafety);
+}).observe(document, {subtree: true, childList: true});
+"""
+"""Records, at the moment the E-STOP button first enters the page, whether Esc is live yet."""
+
+
+def test_esc_is_live_as_soon_as_the_estop_button_is_drawn(demo, page):
+    # viser sends the server's backlog and a page's own messages in parallel: Esc must not
+    # wait for the backlog (CI saw Esc do nothing on a page that already said Link: ALIVE).
+    page.add_init_script(ESTOP_DRAWN_PROBE)
+    page.goto(demo.url)
+    page.get_by_role("button", name="E-STOP", exact=True).wait_for(timeout=30_000)
+    assert page.evaluate("window.__escLiveWhenEstopDrawn") is True
 
 
 def test_hidden_tab_releases_the_drive_deadman(demo, page):
