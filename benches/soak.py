@@ -13,6 +13,7 @@ the samples after the warm-up) and a verdict against the 30-minute targets (``TA
 
 from __future__ import annotations
 
+import json
 import os
 import random
 import shutil
@@ -30,6 +31,7 @@ from pathlib import Path
 
 import zenoh
 
+from groundstation import MEMTRACE_ENV
 from robot_link import (
     HopEvent,
     Phase,
@@ -363,11 +365,15 @@ class _Demo:
     stderr: dict[str, Path]
 
 
-def _start_demo(workdir: Path, robot: str, seed: int) -> _Demo:
+def _start_demo(workdir: Path, robot: str, seed: int, *, memtrace: bool = False) -> _Demo:
     """``hopper sim`` and ``hopper station`` on free loopback ports, stderr to files in
-    ``workdir``; returns once both are started (the URL is read by ``_wait_for_url``)."""
+    ``workdir``; returns once both are started (the URL is read by ``_wait_for_url``).
+    ``memtrace``: the station writes tracemalloc lines to ``workdir/memtrace.jsonl``
+    (groundstation/_memtrace.py)."""
     hopper = [sys.executable, "-m", "hopper"]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    if memtrace:
+        env[MEMTRACE_ENV] = str(workdir / "memtrace.jsonl")
     sim_ep, st_ep = f"tcp/127.0.0.1:{_free_port()}", f"tcp/127.0.0.1:{_free_port()}"
     paths = {name: workdir / f"{name}.err" for name in ("sim", "station")}
     with open(paths["sim"], "wb") as err:
@@ -556,9 +562,9 @@ class _Soak:
     """One run's live parts: the children, the bench's subscriber, the browser page, the
     meters and the rows so far. ``run()`` drives and samples; ``close()`` tears down."""
 
-    def __init__(self, robot: str, seed: int, workdir: Path) -> None:
+    def __init__(self, robot: str, seed: int, workdir: Path, *, memtrace: bool = False) -> None:
         self.robot, self.seed, self.workdir = robot, seed, workdir
-        self.demo = _start_demo(workdir, robot, seed)
+        self.demo = _start_demo(workdir, robot, seed, memtrace=memtrace)
         self.watch = StreamWatch()
         self.errors = ErrorScan(self.demo.stderr)
         self.pad = PadPattern(seed)
@@ -664,6 +670,7 @@ def bench_soak(
     plots: bool = True,
     robot: str = "salto",
     chromium: str = CHROMIUM,
+    memtrace: bool = False,
 ) -> dict:
     """Run the demo for ``minutes`` with one headless browser driving it by faked pad.
 
@@ -678,7 +685,8 @@ def bench_soak(
     the second half, ``totals``, ``error_texts``, ``shutdown_error_lines`` (not judged), the
     machine load at the start and the end, and the ``verdict``. Ctrl-C (or SIGTERM via
     the CLI) ends the run early: everything is torn down and the report so far comes back
-    with ``ended: "interrupted"``."""
+    with ``ended: "interrupted"``. ``memtrace``: the station traces its Python heap
+    (tracemalloc: slower) and the report's ``memtrace`` holds its lines: what grew, where."""
     if not Path(chromium).exists():
         raise RuntimeError(f"{chromium} not found: hopper bench soak needs Chromium")
     report: dict = {
@@ -692,7 +700,7 @@ def bench_soak(
         "ended": "starting",
     }
     workdir = Path(tempfile.mkdtemp(prefix="hopper-soak-"))
-    soak = _Soak(robot, seed, workdir)
+    soak = _Soak(robot, seed, workdir, memtrace=memtrace)
     try:
         url = _wait_for_url(soak.demo, workdir)
         cfg = zenoh_config(connect=[soak.demo.sim_endpoint, soak.demo.station_endpoint])
@@ -721,6 +729,9 @@ def bench_soak(
     }
     report["pad_changes"] = soak.pad.changes
     report["error_texts"] = soak.errors.lines
+    trace = workdir / "memtrace.jsonl"
+    if trace.exists():
+        report["memtrace"] = [json.loads(line) for line in trace.read_text().splitlines()]
     if soak.errors.count:  # keep the children's stderr for a look
         report["stderr_dir"] = str(workdir)
     else:

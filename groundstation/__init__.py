@@ -1,11 +1,13 @@
 """groundstation: the operator's web page (viser) for one hopping robot."""
 
 from groundstation._link import LinkStatus, RobotLink
+from groundstation._memtrace import ENV as MEMTRACE_ENV
 from groundstation._scene import RobotPose, RobotScene
 from groundstation._trace import ENV as TRACE_ENV
 from groundstation.app import GroundStation
 
 __all__ = [
+    "MEMTRACE_ENV",
     "TRACE_ENV",
     "GroundStation",
     "LinkStatus",

@@ -30,6 +30,7 @@ from groundstation._camera import CameraMan
 from groundstation._drive import Driver
 from groundstation._lease import RobotLease
 from groundstation._link import RobotLink
+from groundstation._memtrace import StationMemTrace
 from groundstation._overlays import Overlays
 from groundstation._panel import ClientPanel
 from groundstation._planner import FootholdPlanner
@@ -122,6 +123,7 @@ class GroundStation:
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
         self.trace = StationTrace.from_env(self.server)
+        self.memtrace = StationMemTrace.from_env(self.server)
         if self.trace is not None:
             self.driver.trace = self.trace.frame
         run_page_script(self.server, "render.js")
@@ -402,3 +404,5 @@ class GroundStation:
         self.server.stop()
         if self.trace is not None:
             self.trace.close()
+        if self.memtrace is not None:
+            self.memtrace.close()

@@ -260,7 +260,7 @@ def run_bench(args: argparse.Namespace) -> int:
     if args.what == "soak":  # minute-by-minute rows, not one number per key
         from benches.soak import bench_soak, format_soak
 
-        report = bench_soak(minutes=args.minutes)
+        report = bench_soak(minutes=args.minutes, memtrace=args.memtrace)
         print(json.dumps(report) if args.json else format_soak(report))
         return 0
     from benches import run_benches

@@ -260,6 +260,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="which benchmark (default all: sim, codec, zenoh; station and soak need Chromium)",
     )
     p.add_argument("--minutes", type=float, default=30.0, help="soak: minutes to run (default 30)")
+    p.add_argument(
+        "--memtrace",
+        action="store_true",
+        help="soak: the station traces its heap (tracemalloc, slower); the report says what grew",
+    )
     p.add_argument("--seconds", type=float, default=10.0, help="simulated seconds to time")
     p.add_argument(
         "--port", type=_port, default=7499, help="loopback port for the Zenoh bench (default 7499)"
@@ -468,9 +473,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             return run_emulate(_options(EmulateOptions, args))
         if args.command == "fit-dfphc":
-            from sim2d.fit_dfphc import run_fit_dfphc
+            from sim2d.fit_dfphc import FitDfphcOptions, run_fit_dfphc
 
-            return run_fit_dfphc(args)
+            return run_fit_dfphc(_options(FitDfphcOptions, args))
         if args.command == "fit-raibert":
             from hopper._run import run_fit_raibert
 
@@ -491,9 +496,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 RouterOptions(listen=listen, connect=connect, zenoh_config=args.zenoh_config)
             )
         if args.command == "secure":
-            from robot_link.secure import run_secure
+            from robot_link.secure import SecureInitOptions, run_secure
 
-            return run_secure(args)
+            options = _options(SecureInitOptions, args)
+            return run_secure(dataclasses.replace(options, host=tuple(options.host or ()) or None))
         if args.command == "pub":
             from hopper._tools import run_pub
 

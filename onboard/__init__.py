@@ -11,11 +11,8 @@
 from .brain import Brain, BrainParams, Target, horizontal_speed_limit
 from .dfphc import DfphcModel, flight_time, load_default_model, planned_takeoff_velocity
 from .firmware import FirmwareParams, HopInfo, OnboardController, plan_leap
+from .phase import Phase
 from .raibert import (
-    PHASE_FALLEN,
-    PHASE_FLIGHT,
-    PHASE_IDLE,
-    PHASE_STANCE,
     ControllerInput,
     ControllerOutput,
     RaibertController,
@@ -25,10 +22,6 @@ from .raibert import (
 from .shove import ShoveParams, pitch_correction
 
 __all__ = [
-    "PHASE_FALLEN",
-    "PHASE_FLIGHT",
-    "PHASE_IDLE",
-    "PHASE_STANCE",
     "Brain",
     "BrainParams",
     "ControllerInput",
@@ -37,6 +30,7 @@ __all__ = [
     "FirmwareParams",
     "HopInfo",
     "OnboardController",
+    "Phase",
     "RaibertController",
     "RaibertParams",
     "ShoveParams",

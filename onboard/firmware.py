@@ -55,6 +55,7 @@ from .leaning import (
 )
 from .leg_model import leg_length_from_crank, motor_angle_at_rest
 from .observer import StanceObserver, cg_velocity_from_leg
+from .phase import Phase
 from .raibert import ControllerOutput
 
 __all__ = ["FirmwareParams", "HopInfo", "OnboardController", "landing_leg_angle", "plan_leap"]
@@ -97,12 +98,6 @@ def _gains(pole: float) -> LeaningGains:
     return LeaningGains(
         *pole_placement_gains(pole, pole, pole), *feedforward_gains(pole, pole, pole)
     )
-
-
-PHASE_FLIGHT = "flight"
-PHASE_STANCE = "stance"
-PHASE_FALLEN = "fallen"
-PHASE_IDLE = "idle"
 
 
 @dataclass(frozen=True)
@@ -218,7 +213,7 @@ class OnboardController:
         T s) under the leaning controller with its feedforward, start the leg motor ``push`` rad
         above the standing angle ``leap_push_lead`` before liftoff at 317 T / 36, then land
         balanced. Returns False (nothing done) unless standing."""
-        if not (self.phase == PHASE_STANCE and self._standing) or self.estop:
+        if not (self.phase == Phase.STANCE and self._standing) or self.estop:
             return False
         self._fold_balance_offset()  # the observer stops just before the launch (section 4.2)
         if self.fw.leap_coupling_correction and a > 0.0:  # forward leaps, as the thesis
@@ -242,7 +237,7 @@ class OnboardController:
         then crouches to stand before the real impact, too late to turn to eq. 4.12's
         angle."""
         self.landing_pending = False
-        if on and not self.landing and self.phase == PHASE_FLIGHT and self.vz < 0.0:
+        if on and not self.landing and self.phase == Phase.FLIGHT and self.vz < 0.0:
             self.landing_pending = True
             return
         self.landing = bool(on)
@@ -258,11 +253,11 @@ class OnboardController:
     @property
     def standing(self) -> bool:
         """Standing balanced on the foot (after stop, land or a leap's landing)."""
-        return self.phase == PHASE_STANCE and self._standing and self._leap is None
+        return self.phase == Phase.STANCE and self._standing and self._leap is None
 
     def reset(self) -> None:
         """Forget phase and estimates (the robot was put back): flight, at rest, x = 0."""
-        self.phase = PHASE_FLIGHT
+        self.phase = Phase.FLIGHT
         self.hops = 0
         self.t = 0.0
         self.t_lo = -math.inf
@@ -314,7 +309,7 @@ class OnboardController:
     def assume_flight(self, x: float, z: float, vx: float, vz: float, pitch: float) -> None:
         """Start from a known flight state (m, m/s, rad) with the touchdown lockout over:
         for experiments that drop the robot onto the ground in a given state."""
-        self.phase = PHASE_FLIGHT
+        self.phase = Phase.FLIGHT
         self.x, self.z, self.vx, self.vz, self.pitch = x, z, vx, vz, pitch
         self.t_lo = -math.inf
         self._flights_unanchored = 0
@@ -333,7 +328,7 @@ class OnboardController:
     def on_mocap(self, x: float, z: float, vx: float, vz: float, pitch: float) -> None:
         """Motion capture (chapter 2): CG position (m), velocity (m/s), pitch (rad). Used in
         flight only (the lab's Kalman filter was off in stance)."""
-        if not self.fw.mocap or self.phase != PHASE_FLIGHT:
+        if not self.fw.mocap or self.phase != Phase.FLIGHT:
             return
         self.x, self.z, self.vx, self.vz = x, z, vx, vz
         self.pitch = pitch + self.attitude_offset
@@ -370,23 +365,23 @@ class OnboardController:
             self._shock_step(r)
         self.pitch_rate = r.gyro_y - self.gyro_bias
         pitch = self.pitch
-        if self.phase == PHASE_FALLEN or abs(pitch) > fw.estop_angle:
-            self.phase = PHASE_FALLEN
+        if self.phase == Phase.FALLEN or abs(pitch) > fw.estop_angle:
+            self.phase = Phase.FALLEN
             return self._limp(r)
         if self.estop:
-            self.phase = PHASE_IDLE
+            self.phase = Phase.IDLE
             self._motor_cmd = self._q_td
             return self._limp(r)
         out.leg_limp = False
-        if self.phase == PHASE_IDLE:  # leaving e-stop: wait in flight for a load
-            self.phase = PHASE_FLIGHT
+        if self.phase == Phase.IDLE:  # leaving e-stop: wait in flight for a load
+            self.phase = Phase.FLIGHT
             self.t_lo = r.t - fw.lockout
         twist = r.spring_twist
         l_enc = self.observer.leg_length_from_encoder(r.crank_angle)
         self.leg_length = l_enc
         s, c = math.sin(pitch), math.cos(pitch)
 
-        if self.phase == PHASE_FLIGHT:
+        if self.phase == Phase.FLIGHT:
             self.vz -= fw.gravity * dt
             self.x += self.vx * dt
             self.z += self.vz * dt
@@ -596,7 +591,7 @@ class OnboardController:
 
     def _touchdown(self, r, l_enc: float, s: float, c: float) -> None:
         fw = self.fw
-        self.phase = PHASE_STANCE
+        self.phase = Phase.STANCE
         self.t_td = r.t
         self.hops += 1
         self.pitch_td = self.pitch
@@ -669,7 +664,7 @@ class OnboardController:
         if self.landing_pending:  # set_landing past the last flight's apex: this flight
             self.landing_pending = False
             self.landing, self.hopping = True, False
-        self.phase = PHASE_FLIGHT
+        self.phase = Phase.FLIGHT
         self.t_lo = r.t
         self.events.append(("liftoff", r.t))
         out.liftoff = True

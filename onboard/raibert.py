@@ -41,11 +41,7 @@ from dataclasses import dataclass, field
 
 from .leg_model import LegParams, motor_angle_at_rest
 from .limits import COMMAND_LIMITS
-
-PHASE_FLIGHT = "flight"
-PHASE_STANCE = "stance"
-PHASE_FALLEN = "fallen"
-PHASE_IDLE = "idle"
+from .phase import Phase
 
 
 @dataclass(frozen=True)
@@ -245,7 +241,7 @@ class RaibertController:
     def reset(self) -> None:
         """Forget the phase state (after the robot was put back upright). Keeps commands."""
         p = self.params
-        self.phase = PHASE_FLIGHT
+        self.phase = Phase.FLIGHT
         self.hops = 0
         self.t_td = -math.inf
         self.t_lo = -math.inf
@@ -298,14 +294,14 @@ class RaibertController:
         t = inp.t
         pitch = inp.pitch
 
-        if self.phase == PHASE_FALLEN or abs(pitch) > p.estop_pitch:
-            self.phase = PHASE_FALLEN
+        if self.phase == Phase.FALLEN or abs(pitch) > p.estop_pitch:
+            self.phase = Phase.FALLEN
             out.tail_torque = 0.0
             out.leg_limp = True
             out.leg_motor_cmd = inp.motor_angle
             return out
         if self.estop:
-            self.phase = PHASE_IDLE
+            self.phase = Phase.IDLE
             self._lo_pending = False
             out.tail_torque = 0.0
             out.leg_limp = True
@@ -313,12 +309,12 @@ class RaibertController:
             self._motor_cmd = self._q_td
             return out
         out.leg_limp = False
-        if self.phase == PHASE_IDLE:
+        if self.phase == Phase.IDLE:
             # leaving e-stop: wait in "flight" until the spring shows a load
-            self.phase = PHASE_FLIGHT
+            self.phase = Phase.FLIGHT
             self.t_lo = t - p.min_flight_time
 
-        if self.phase == PHASE_FLIGHT:
+        if self.phase == Phase.FLIGHT:
             if self._lo_pending and t - self.t_lo >= p.lo_sample_delay:
                 self._lo_pending = False
                 dt = t - self.t_lo
@@ -329,7 +325,7 @@ class RaibertController:
                     ti = self.thrust_int + p.thrust_gain * (self.vz_cmd - self.last_vz_lo)
                     self.thrust_int = min(max(ti, -p.thrust_int_max), p.thrust_int_max)
             if t - self.t_lo >= p.min_flight_time and inp.spring_twist > p.td_twist:
-                self.phase = PHASE_STANCE
+                self.phase = Phase.STANCE
                 self.t_td = t
                 self.hops += 1
                 self.td_angle = pitch
@@ -362,7 +358,7 @@ class RaibertController:
                 or (inp.spring_twist < p.lo_twist and inp.leg_rate > 0.0)
             )
         ):
-            self.phase = PHASE_FLIGHT
+            self.phase = Phase.FLIGHT
             self.t_lo = t
             self._lo_pending = True
             self.last_stance_time = ts

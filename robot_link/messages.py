@@ -16,6 +16,7 @@ import enum
 from dataclasses import dataclass
 from typing import Any
 
+from onboard.phase import Phase
 from robot_link._schema import item, message, wire
 
 
@@ -78,15 +79,6 @@ class Answered(enum.IntEnum):
     """A ModeCommand."""
     LEASE = 2
     """A LeaseRequest."""
-
-
-class Phase(enum.IntEnum):
-    """Gait phase as the robot's estimator sees it."""
-
-    IDLE = 0
-    FLIGHT = 1
-    STANCE = 2
-    FALLEN = 3
 
 
 @message(type_id=1, topic="state")

@@ -25,7 +25,6 @@ Layout of DIR (files with secrets are mode 600):
 
 from __future__ import annotations
 
-import argparse
 import base64
 import datetime
 import ipaddress
@@ -379,11 +378,26 @@ def init_secure_dir(
     return SecureFiles(out, out / "router.json5", configs, passwords, connect)
 
 
-def run_secure(args: argparse.Namespace) -> int:
+@dataclass(frozen=True, kw_only=True)
+class SecureInitOptions:
+    """``hopper secure init``'s options."""
+
+    dir: str
+    """Folder for the files (created if missing)."""
+    host: tuple[str, ...] | None = None
+    """Names or addresses of the robot host for the router's certificate (None: the
+    defaults, localhost and 127.0.0.1)."""
+    port: int = 7446
+    """The router's TLS port."""
+    force: bool = False
+    """Replace an existing setup in ``dir``."""
+
+
+def run_secure(options: SecureInitOptions) -> int:
     """``hopper secure init DIR [--host NAME/IP ...] [--port N] [--force]``."""
-    hosts = args.host or list(DEFAULT_HOSTS)
+    hosts = list(options.host or DEFAULT_HOSTS)
     try:
-        files = init_secure_dir(args.dir, hosts, args.port, force=args.force)
+        files = init_secure_dir(options.dir, hosts, options.port, force=options.force)
     except (FileExistsError, OSError, ValueError) as exc:
         print(f"hopper secure init: error: {exc}", file=sys.stderr)
         return 2

@@ -6,6 +6,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from onboard.phase import Phase
+
 __all__ = ["EstimateSample", "HopRecord", "Log", "TruthSample"]
 
 
@@ -46,15 +48,15 @@ class TruthSample:
 class EstimateSample:
     """What the robot believes at ``t`` (s).
 
-    ``phase``: "flight", "stance", "fallen" or "idle" (e-stop). ``x``, ``z`` (m), ``vx``,
-    ``vz`` (m/s): CG estimate (until the onboard estimator exists: the true CG).
+    ``phase``: the controller's :class:`onboard.phase.Phase` (IDLE: e-stop). ``x``, ``z``
+    (m), ``vx``, ``vz`` (m/s): CG estimate (until the onboard estimator exists: the true CG).
     ``pitch`` (rad, convention of :class:`TruthSample`): the attitude the controller uses,
     truth plus noise plus any injected error. ``leg_length`` (m): from the leg encoder.
     ``hops``: touchdowns counted by the controller.
     """
 
     t: float
-    phase: str
+    phase: Phase
     x: float
     z: float
     pitch: float
@@ -138,7 +140,7 @@ class Log:
         """Add one sample (called by the simulation)."""
         self._truth.append(tuple(truth.__dict__.values()))  # field order; astuple deep-copies
         e = tuple(est.__dict__.values())
-        self._phase.append(e[1])
+        self._phase.append(e[1].label)
         self._est.append(e[:1] + e[2:])
 
     def __len__(self) -> int:
@@ -153,7 +155,8 @@ class Log:
         return out
 
     def estimate(self) -> dict[str, np.ndarray]:
-        """Estimate columns by :class:`EstimateSample` field name; ``phase`` as str array."""
+        """Estimate columns by :class:`EstimateSample` field name; ``phase`` as str array of
+        :attr:`Phase.label` ("flight", "stance", "fallen", "idle")."""
         a = np.array(self._est, dtype=float).reshape(-1, len(_EST_FIELDS))
         out = {name: a[:, i] for i, name in enumerate(_EST_FIELDS)}
         out["hops"] = out["hops"].astype(int)

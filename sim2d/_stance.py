@@ -43,13 +43,14 @@ class _StanceProbe:
     """A controller stand-in with fixed outputs: push-off motor angle, tail brake."""
 
     def __init__(self, motor_cmd: float, brake: float) -> None:
+        from onboard.phase import Phase
         from onboard.raibert import ControllerOutput
 
         self.out = ControllerOutput(leg_motor_cmd=motor_cmd)
         self.brake = brake
         self.hops = 0
         self.td_angle_cmd = 0.0
-        self.phase = "stance"
+        self.phase = Phase.STANCE
 
     def step(self, inp):
         self.out.tail_torque = self.brake * inp.tail_rate

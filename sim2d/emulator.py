@@ -40,8 +40,6 @@ from robot_link.radio import (
 
 __all__ = ["EmulateOptions", "Emulator", "run_emulate"]
 
-_PHASE = {"flight": 1, "stance": 2, "fallen": 3, "idle": 0}
-
 
 class _Air:
     """Loss, bit flips and latency on what crosses the air, seeded."""
@@ -264,7 +262,7 @@ class Emulator:
             "seq": self._seq["tel"] % 65536,
             "t": t,
             "mode": int(self.mode),
-            "phase": _PHASE.get(c.phase, 0),
+            "phase": int(c.phase),
             "flags": flags,
             "x": c.x,
             "z": c.z,

@@ -19,10 +19,10 @@ touchdown (angular momentum about the CG at takeoff over the wheel inertia) its 
 
 from __future__ import annotations
 
-import argparse
 import multiprocessing
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -52,6 +52,7 @@ class _FirmwareProbe:
     control tick, then goes to the push-off angle; the tail is braked."""
 
     def __init__(self, brake: float, td_twist: float) -> None:
+        from onboard.phase import Phase
         from onboard.raibert import ControllerOutput
 
         self.out = ControllerOutput()
@@ -59,7 +60,7 @@ class _FirmwareProbe:
         self.td_twist = td_twist
         self.hops = 0
         self.td_angle_cmd = 0.0
-        self.phase = "stance"
+        self.phase = Phase.STANCE
         self.q_td = 0.0
         self.push = 0.0
         self.pushing = False
@@ -250,17 +251,32 @@ def fit(rows: np.ndarray, degree: int = 3):
     return model, out
 
 
-def run_fit_dfphc(args: argparse.Namespace) -> int:
-    rows_file = Path(args.rows) if getattr(args, "rows", None) else None
+@dataclass(frozen=True, kw_only=True)
+class FitDfphcOptions:
+    """``hopper fit-dfphc``'s options."""
+
+    out: str | None = None
+    """Coefficient file (None: the committed one, ``DEFAULT_OUT``)."""
+    processes: int | None = None
+    """Worker processes for the sweep (None: one per core)."""
+    rows: str | None = None
+    """The simulated stances (.npy): read if the file exists, else simulated and saved."""
+    degree: int = 5
+    """Polynomial degree of the fit."""
+
+
+def run_fit_dfphc(options: FitDfphcOptions) -> int:
+    """``hopper fit-dfphc``: sweep (or read) stances, fit, write the coefficients."""
+    rows_file = Path(options.rows) if options.rows else None
     if rows_file is not None and rows_file.exists():
         rows = np.load(rows_file)
         print(f"read {len(rows)} stances from {rows_file}")
     else:
-        rows = sweep(args.processes)
+        rows = sweep(options.processes)
         if rows_file is not None:
             np.save(rows_file, rows)
-    model, report = fit(rows, getattr(args, "degree", 5))
-    out = Path(args.out) if args.out else DEFAULT_OUT
+    model, report = fit(rows, options.degree)
+    out = Path(options.out) if options.out else DEFAULT_OUT
     out.write_text(model.to_json() + "\n")
     print(f"wrote {out}")
     print(f"stances simulated {report['stances']}, used {report['used']}")

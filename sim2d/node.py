@@ -28,7 +28,6 @@ from robot_link import (
     Mode,
     ModeCommand,
     ModeRequest,
-    Phase,
     RobotState,
     Topics,
     Truth,
@@ -49,9 +48,6 @@ chapter 3's SHOVE from the robot's own sensors."""
 
 def _or_zero(value: float) -> float:
     return value if math.isfinite(value) else 0.0
-
-
-_PHASES = {"flight": Phase.FLIGHT, "stance": Phase.STANCE, "fallen": Phase.FALLEN}
 
 
 @dataclass(frozen=True)
@@ -302,7 +298,7 @@ class SimNode:
             seq=self._next("state"),
             t=est.t,
             mode=sup.mode,
-            phase=_PHASES.get(est.phase, Phase.IDLE),
+            phase=est.phase,
             x=est.x,
             z=est.z,
             pitch=est.pitch,

@@ -173,3 +173,17 @@ def test_no_test_module_imports_another():
         for module in sorted(_test_modules_imported_by(path))
     ]
     assert not wrong
+
+
+def test_each_enum_is_defined_once():
+    """One definition of each enum (the gait Phase was a string on board and an IntEnum on the
+    wire): no two classes of ours derived from an ``enum`` base share a name."""
+    seen: dict[str, list[str]] = {}
+    for name, path in MODULES.items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ClassDef) and any(
+                "Enum" in ast.unparse(b) or "Flag" in ast.unparse(b) for b in node.bases
+            ):
+                seen.setdefault(node.name, []).append(name)
+    assert "Phase" in seen
+    assert {k: v for k, v in seen.items() if len(v) > 1} == {}

@@ -12,6 +12,7 @@ from onboard import (
     BrainParams,
     FirmwareParams,
     OnboardController,
+    Phase,
     ShoveParams,
     Target,
     flight_time,
@@ -291,11 +292,11 @@ def test_firmware_integrates_the_gyro_and_cuts_power_beyond_60_degrees():
         t += 0.001
         out = ctl.step(_Reading(t, 2.0))
     assert ctl.pitch == pytest.approx(0.05 + 0.2, abs=0.003)
-    assert not out.leg_limp and ctl.phase == "flight"
+    assert not out.leg_limp and ctl.phase is Phase.FLIGHT
     for _ in range(400):
         t += 0.001
         out = ctl.step(_Reading(t, 2.0))
-    assert ctl.phase == "fallen" and out.leg_limp and out.tail_torque == 0.0
+    assert ctl.phase is Phase.FALLEN and out.leg_limp and out.tail_torque == 0.0
 
 
 def test_onboard_stack_stands_balanced_then_hops_again():

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from onboard import RaibertController, RaibertParams
+from onboard import Phase, RaibertController, RaibertParams
 from sim2d import SimParams, Simulation, terrain_geometry
 
 G = 9.81
@@ -112,7 +112,7 @@ def test_estop_stops_hopping():
     samples = _run(sim, 2.0)
     assert sim.hop_count == hops
     assert max(s.z for s in samples) < 0.3  # no flight phases any more
-    assert sim.estimate().phase in ("idle", "fallen")
+    assert sim.estimate().phase in (Phase.IDLE, Phase.FALLEN)
     # limp leg, no attitude control: the robot collapses and tips over
     assert samples[-1].fallen
     # clear the e-stop and put it back up: it hops again
@@ -152,7 +152,7 @@ def test_truth_and_estimate_fields():
     sim.step(0.1)
     assert sim.t == pytest.approx(0.1)
     est = sim.estimate()
-    assert est.phase == "flight" and est.hops == 0
+    assert est.phase is Phase.FLIGHT and est.hops == 0
     # pitch sign: a positive pitch puts the foot behind the CG
     sim.robot.chassis.angle = -0.1  # pymunk angle is about -y
     tr = sim.truth()

@@ -28,6 +28,8 @@ import math
 import random
 import sys
 
+from onboard.phase import Phase
+
 __all__ = ["add_arguments", "run", "run_one"]
 
 ESTIMATION = "onboard"
@@ -128,7 +130,7 @@ def run_one(seed: int, *, vz: float = 3.0) -> dict:
         fw_phase = ctl.phase
         step()
         tr = sim.truth()
-        if fw_phase != "stance" and ctl.phase == "stance" and not tr.in_stance:
+        if fw_phase is not Phase.STANCE and ctl.phase is Phase.STANCE and not tr.in_stance:
             in_air += 1
         if tr.in_stance:
             stance_since = sim.t if stance_since is None else stance_since
