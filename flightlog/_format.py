@@ -32,6 +32,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
+from mcap.data_stream import RecordBuilder
 from mcap.reader import make_reader
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
@@ -130,6 +131,43 @@ class LogMessage:
         return from_json_dict(message_type_for_key(self.key), self.data)
 
 
+class PackedChunkIndexes:
+    """The chunk indexes an open log keeps for its summary, as their encoded records in one
+    buffer (~150 bytes a chunk) instead of mcap's ChunkIndex objects (~520 bytes a chunk with
+    their dicts, measured by ``hopper bench soak --memtrace``). A log closes a chunk every
+    second (``CHUNK_SECONDS``), so a station recording all day held 1.7 MB more per hour.
+
+    Replaces the list of mcap 1.6's Writer (a private attribute, ``_Writer__chunk_indices``:
+    mcap is pinned; the recorder's tests read every log back through its chunk indexes).
+    The Writer appends to it and, when it finishes, calls ``write(builder)`` on each item.
+    """
+
+    def __init__(self) -> None:
+        self._records = bytearray()
+        self._count = 0
+
+    def append(self, index: Any) -> None:
+        builder = RecordBuilder()
+        index.write(builder)
+        self._records += builder.end()
+        self._count += 1
+
+    def __len__(self) -> int:
+        return self._count
+
+    def __iter__(self) -> Iterator[PackedChunkIndexes]:
+        if self._count:
+            yield self  # all the records at once: write() below
+
+    def write(self, builder: RecordBuilder) -> None:
+        builder.write(bytes(self._records))
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held."""
+        return len(self._records)
+
+
 class LogWriter:
     """Writes the format above to a binary stream (a file opened ``"wb"``).
 
@@ -156,6 +194,10 @@ class LogWriter:
         self.robot = robot
         self.chunk_seconds = chunk_seconds
         self._writer = Writer(stream, chunk_size=chunk_max_bytes, compression=compression)
+        self.chunk_indexes = PackedChunkIndexes()
+        """What the open log keeps in memory for its summary, one record a chunk."""
+        if hasattr(self._writer, "_Writer__chunk_indices"):  # else mcap's own list (tested)
+            self._writer._Writer__chunk_indices = self.chunk_indexes  # type: ignore[attr-defined]
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._chunk_first_ns: int | None = None

@@ -5,7 +5,9 @@ Every ``HOPPER_STATION_MEMTRACE_S`` seconds (default 60) writes one JSON line: t
 heap traced by ``tracemalloc`` (bytes), the number of persistent messages viser keeps to
 replay to each new page, and the allocation sites that grew most since the first snapshot
 (taken one period after start, so start-up allocations do not count), as
-``{"site": "file:line", "kib": growth, "blocks": growth}``.
+``{"site": "file:line", "kib": growth, "blocks": growth}``. ``HOPPER_STATION_MEMTRACE_FRAMES``
+frames are kept per allocation (default 1; at 8 the station ran so slowly that the soak's
+page did not get the lease within 60 s).
 """
 
 from __future__ import annotations
@@ -20,8 +22,8 @@ import viser
 
 ENV = "HOPPER_STATION_MEMTRACE"
 PERIOD_ENV = "HOPPER_STATION_MEMTRACE_S"
+FRAMES_ENV = "HOPPER_STATION_MEMTRACE_FRAMES"
 TOP_SITES = 12
-FRAMES = 8
 
 
 def _site(stat: tracemalloc.StatisticDiff) -> str:
@@ -37,12 +39,14 @@ def _site(stat: tracemalloc.StatisticDiff) -> str:
 class StationMemTrace:
     """Appends a memory line to ``path`` every ``period_s``; stops with ``close()``."""
 
-    def __init__(self, path: str, server: viser.ViserServer, *, period_s: float) -> None:
+    def __init__(
+        self, path: str, server: viser.ViserServer, *, period_s: float, frames: int = 1
+    ) -> None:
         self._path = path
         self._server = server
         self._period_s = period_s
         self._stop = threading.Event()
-        tracemalloc.start(FRAMES)
+        tracemalloc.start(frames)
         self._t0 = time.monotonic()
         self._first: tracemalloc.Snapshot | None = None
         self._thread = threading.Thread(target=self._run, name="memtrace", daemon=True)
@@ -53,7 +57,12 @@ class StationMemTrace:
         path = os.environ.get(ENV)
         if not path:
             return None
-        return cls(path, server, period_s=float(os.environ.get(PERIOD_ENV, "60")))
+        return cls(
+            path,
+            server,
+            period_s=float(os.environ.get(PERIOD_ENV, "60")),
+            frames=int(os.environ.get(FRAMES_ENV, "1")),
+        )
 
     def _persistent_messages(self) -> int:
         buffer = self._server._websock_server._broadcast_buffer

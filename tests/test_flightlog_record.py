@@ -451,6 +451,37 @@ def test_format_reads_back_and_a_cut_file_up_to_its_damage(tmp_path):
     assert seen[0] == 602 and 0 < seen[1] < 602 and seen[2] == 0
 
 
+def test_an_open_log_keeps_its_chunk_indexes_packed_and_writes_them_whole(tmp_path):
+    """A station recording all day closes a chunk every second: its summary's chunk indexes
+    stay in memory until the end. They are kept as encoded records (about 150 bytes a chunk,
+    mcap's objects took ~520) and the finished file indexes every chunk."""
+    path = tmp_path / "log.mcap"
+    t0 = time.time_ns()
+    chunks = 300
+    with open(path, "wb") as f:
+        w = LogWriter(f, robot="salto", recorder="test", start_ns=t0)
+        assert w._writer._Writer__chunk_indices is w.chunk_indexes  # mcap 1.6's list, replaced
+        for i in range(chunks):
+            t = t0 + i * 1_000_000_000
+            w.write_message("hopper/salto/state", RobotState(seq=i, t=float(i)), t)
+            w.write_message("hopper/salto/cmd/velocity", VelocityCommand(seq=i + 1), t + 1)
+            w.flush()
+        assert len(w.chunk_indexes) == chunks
+        assert w.chunk_indexes.nbytes / chunks < 200
+        w.finish(end_ns=t0 + chunks * 1_000_000_000)
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and len(summary.chunk_indexes) == chunks
+    offsets = [ci.chunk_start_offset for ci in summary.chunk_indexes]
+    assert offsets == sorted(offsets) and len(set(offsets)) == chunks
+    assert all(len(ci.message_index_offsets) == 2 for ci in summary.chunk_indexes)
+    with open(path, "rb") as f:  # read through the index: every message, in order
+        seqs = [
+            m.sequence for _, _, m in make_reader(f).iter_messages(topics=["hopper/salto/state"])
+        ]
+    assert len(seqs) == chunks
+
+
 def test_a_folder_that_cannot_be_made_is_a_status_and_one_line(tmp_path):
     (tmp_path / "file").write_text("x")
     lines: list[str] = []
