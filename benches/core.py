@@ -124,7 +124,7 @@ def _latencies(pub_session: zenoh.Session, sub_session: zenoh.Session, n: int) -
     deadline = time.monotonic() + 3.0
     while not pub.matching_status.matching and time.monotonic() < deadline:
         time.sleep(0.01)
-    # a VelocityCommand's size with a 20-byte sender name (version 5, type 10)
+    # a VelocityCommand's size with a 20-byte sender name (version 6, type 10)
     payload = b"\x03\x0a" + bytes(33 + 20)
     out = []
     for _ in range(n):

@@ -205,12 +205,12 @@ def _needs_lease(msg: Any) -> bool:
     return isinstance(msg, VelocityCommand | FootholdPlan)
 
 
-def _get_lease(lease: LeaseClient, take: bool) -> int | None:
+def _get_lease(lease: LeaseClient, take: bool, *, command: str = "pub") -> int | None:
     """Acquire (or with ``take``, take over) the lease; an exit code if that failed."""
     ack = lease.take(LEASE_WAIT_S) if take else lease.acquire(LEASE_WAIT_S)
     if ack is None:
         return _fail(
-            "pub",
+            command,
             f"no answer to the lease request on {lease.topics.cmd_lease} in {LEASE_WAIT_S:g} s "
             "(is the robot side running?)",
             code=1,
@@ -221,10 +221,10 @@ def _get_lease(lease: LeaseClient, take: bool) -> int | None:
             time.sleep(0.02)
         who = lease.holder_text() if lease.state and lease.state.holder else ack.reason
         return _fail(
-            "pub", f"{lease.robot} is {who}: use --take to take control", code=EXIT_PILOTED
+            command, f"{lease.robot} is {who}: use --take to take control", code=EXIT_PILOTED
         )
     if ack.reason.startswith("control taken from"):
-        print(f"hopper pub: {ack.reason}", file=sys.stderr, flush=True)
+        print(f"hopper {command}: {ack.reason}", file=sys.stderr, flush=True)
     return None
 
 

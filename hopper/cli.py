@@ -216,6 +216,34 @@ def build_parser() -> argparse.ArgumentParser:
         help="take the pilot lease over from whoever holds it (without: exit 3 if held)",
     )
     _add_zenoh_options(p, robot_side=False)
+    p = sub.add_parser(
+        "param",
+        help="list, get, set, save, load or diff the robot's live parameters",
+        description="The robot's tunable parameters (docs/parameters.md). Sets need the pilot "
+        "lease (taken when free; --take: whoever holds it; exit 3 when another client holds "
+        "it); each is answered by the value in force, clamped to its range or refused.",
+    )
+    psub = p.add_subparsers(dest="action", required=True, metavar="ACTION", parser_class=_Parser)
+    a = psub.add_parser("list", help="every parameter with its value, unit and range")
+    a.add_argument("--group", help="only this group (shove, brain)")
+    a.add_argument("--changed", action="store_true", help="only those changed from default")
+    a = psub.add_parser("get", help="one parameter")
+    a.add_argument("name", help="e.g. shove.k_x")
+    a = psub.add_parser("set", help="set one parameter; prints the value the robot applied")
+    a.add_argument("name", help="e.g. shove.k_x")
+    a.add_argument("value", help="a number in the parameter's unit (a switch: 0/1, true/false)")
+    a = psub.add_parser("save", help="write every value to FILE (flat YAML: name: value)")
+    a.add_argument("file", metavar="FILE")
+    a = psub.add_parser("load", help="print the diff against FILE, then set what differs")
+    a.add_argument("file", metavar="FILE")
+    a.add_argument("--dry-run", action="store_true", help="print the diff only")
+    a = psub.add_parser("diff", help="what differs between FILE and the robot")
+    a.add_argument("file", metavar="FILE")
+    for a in psub.choices.values():
+        _add_robot_option(a)
+        a.add_argument("--take", action="store_true", help="take the pilot lease over (set, load)")
+        _add_zenoh_options(a, robot_side=False)
+
     p = sub.add_parser("record", help="record a robot's keys to an MCAP flight log")
     _add_robot_option(p)
     p.add_argument(
@@ -500,6 +528,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             options = _options(SecureInitOptions, args)
             return run_secure(dataclasses.replace(options, host=tuple(options.host or ()) or None))
+        if args.command == "param":
+            from hopper._params import run_param
+
+            return run_param(args)
         if args.command == "pub":
             from hopper._tools import run_pub
 

@@ -22,14 +22,15 @@ import struct
 from collections.abc import Callable, Mapping
 from typing import Any, TypeVar
 
-PROTOCOL_VERSION = 5
+PROTOCOL_VERSION = 6
 """Version byte at the start of every encoded message; bump on any layout change (2: LinkStats
 gained the ignored-frame counts and the serial error; 3: the commands carry a pilot lease token
 and their sender, Ack says what and whom it answers and gives the token, LeaseRequest and
 LeaseState added; 4: HopEvent gained the commanded takeoff velocity, the stance time
 and the slip of the stance before its flight; 5: ModeCommand names the E-stop epoch it clears,
 RobotState reports the epoch in force; commands and LeaseRequest are signed (lease, auth_seq,
-auth); LeaseGrant, the reply to a lease query, carries the grant's key)."""
+auth); LeaseGrant, the reply to a lease query, carries the grant's key; 6: HopEvent carries
+the parameter version in force; ParamSet, ParamAnswer and ParamChanged added)."""
 
 _HEADER = struct.Struct("<BB")
 

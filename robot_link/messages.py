@@ -153,6 +153,12 @@ class HopEvent:
         doc="toe travel along the ground in that stance (simulator truth; 0: not measured)",
         default=0.0,
     )
+    params_version: int = wire(
+        "u32",
+        doc="the robot side's parameter version (ParamChanged.version) in force at this "
+        "touchdown: which gains the hop ran with (0: as started)",
+        default=0,
+    )
 
 
 @message(type_id=3, topic="truth")
@@ -450,4 +456,78 @@ class LeaseState:
     )
     last_rejected: str = wire(
         "str", doc="the sender of the last dropped command ('' if none)", default=""
+    )
+
+
+class ParamStatus(enum.IntEnum):
+    """What became of a ParamSet (ParamAnswer.status)."""
+
+    PENDING = 1
+    """Accepted; ``value`` takes effect at the parameter's safe point (a ParamChanged says
+    when)."""
+    APPLIED = 2
+    """Accepted and in force now (the robot was not hopping)."""
+    UNCHANGED = 3
+    """The value asked is the one in force: nothing changes."""
+    REFUSED = 4
+    """Not carried out: ``reason`` says why (not the lease holder, unknown name, not a
+    number of its kind, not settable while running)."""
+
+
+@message(type_id=17, topic="params/set")
+@dataclass(frozen=True, kw_only=True, slots=True)
+class ParamSet:
+    """Set one parameter, station -> robot: the payload of a query on ``params/set``,
+    answered by a ParamAnswer in the reply. Only the lease holder's (signed) sets are
+    carried out (docs/safety.md, invariant 2)."""
+
+    seq: int = wire("u32", doc="sender's counter, echoed in the ParamAnswer", default=0)
+    t_sent: float = wire("f64", unit="s", doc="sender's Unix time", default=0.0)
+    name: str = wire("str", doc="the parameter, e.g. 'shove.k_x' (hopper param list)", default="")
+    value: float = wire(
+        "f64", doc="the value asked, in the parameter's unit (a switch: 0 or 1)", default=0.0
+    )
+    lease: int = _lease_token()
+    sender: str = _sender_name()
+    auth_seq: int = _auth_seq()
+    auth: str = _auth()
+
+
+@message(type_id=18, topic="params/set/reply")
+@dataclass(frozen=True, kw_only=True, slots=True)
+class ParamAnswer:
+    """The robot side's answer to one ParamSet, in the reply to its query."""
+
+    seq: int = wire("u32", doc="message counter", default=0)
+    t: float = wire("f64", unit="s", doc="robot clock", default=0.0)
+    command_seq: int = wire("u32", doc="seq of the ParamSet answered", default=0)
+    name: str = wire("str", doc="the parameter", default="")
+    status: ParamStatus = wire(
+        "enum", enum_type=ParamStatus, doc="what became of the set", default=ParamStatus.REFUSED
+    )
+    requested: float = wire("f64", doc="the value asked", default=0.0)
+    value: float = wire(
+        "f64",
+        doc="the value in force once the answer's status holds: the one asked, clamped to "
+        "the range, or (refused, unchanged) the one in force now",
+        default=0.0,
+    )
+    clamped: bool = wire("bool", doc="the value asked was outside the range", default=False)
+    reason: str = wire("str", doc="why, when refused, clamped or pending", default="")
+
+
+@message(type_id=19, topic="params/event")
+@dataclass(frozen=True, kw_only=True, slots=True)
+class ParamChanged:
+    """A parameter took a new value, robot side -> everyone (and the flight log): published
+    when the change takes effect, at its safe point."""
+
+    seq: int = wire("u32", doc="message counter, +1 per message; gaps are losses", default=0)
+    t: float = wire("f64", unit="s", doc="robot clock when it took effect", default=0.0)
+    name: str = wire("str", doc="the parameter", default="")
+    old: float = wire("f64", doc="the value before", default=0.0)
+    new: float = wire("f64", doc="the value now in force", default=0.0)
+    by: str = wire("str", doc="who set it (the ParamSet's sender)", default="")
+    version: int = wire(
+        "u32", doc="the robot side's parameter version: +1 per change since start", default=0
     )

@@ -47,9 +47,9 @@ USERS = ("robot", "pilot", "watcher")
 DEFAULT_HOSTS = ("localhost", "127.0.0.1")
 
 _READ = ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"]
-_READ_QUERIES = ["hopper/*/info"]
-"""What a watcher may query: the robot's description (not the lease: asking for it is a
-pilot's act)."""
+_READ_QUERIES = ["hopper/*/info", "hopper/*/params/list"]
+"""What a watcher may query: the robot's description and its parameters' values (not the
+lease, not a parameter set: those are a pilot's acts)."""
 _ALL = [
     "put",
     "delete",
@@ -70,9 +70,11 @@ def access_control() -> dict:
       liveliness, and to the robot the commands that passed ingress);
     - ``robot`` may do everything under ``hopper/**`` (publish telemetry, answer ``info``,
       declare its liveliness token, subscribe to its commands);
-    - ``pilot`` may subscribe, query ``info`` and the lease (``hopper/*/cmd/lease``), declare
+    - ``pilot`` may subscribe, query ``info``, the parameters, the lease
+      (``hopper/*/cmd/lease``) and parameter sets (``hopper/*/params/set``), declare
       liveliness tokens, and publish under ``hopper/*/cmd/**`` only;
-    - ``watcher`` may subscribe (data and liveliness), query ``info``, and publish E-stops on
+    - ``watcher`` may subscribe (data and liveliness), query ``info`` and the parameters'
+      values (``params/list``), and publish E-stops on
       ``hopper/*/cmd/estop`` (docs/safety.md, invariant 10): nothing else.
 
     A denied publication is dropped at the router: it never reaches the robot, and the
@@ -115,7 +117,7 @@ def access_control() -> dict:
                 "id": "pilot-lease",
                 "messages": ["query"],
                 "flows": ["ingress"],
-                "key_exprs": ["hopper/*/cmd/lease"],
+                "key_exprs": ["hopper/*/cmd/lease", "hopper/*/params/set"],
                 "permission": "allow",
             },
             {

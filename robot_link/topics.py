@@ -75,6 +75,21 @@ class Topics:
         return self.key("link")
 
     @property
+    def params_list(self) -> str:
+        """Queryable: every tunable parameter as JSON, with its value in force."""
+        return self.key("params/list")
+
+    @property
+    def params_set(self) -> str:
+        """Parameter sets: queries (ParamSet), each answered by a ParamAnswer in its reply."""
+        return self.key("params/set")
+
+    @property
+    def params_event(self) -> str:
+        """ParamChanged: a parameter took a new value."""
+        return self.key("params/event")
+
+    @property
     def info(self) -> str:
         """Queryable: robot description as JSON (planar, limits, terrain geometry)."""
         return self.key("info")

@@ -18,9 +18,10 @@ from dataclasses import dataclass
 
 import zenoh
 
-from onboard import BrainParams, FirmwareParams, OnboardController, Target
+from onboard import BrainParams, FirmwareParams, OnboardController, Phase, Target
 from onboard.estimator import ESTIMATORS, estimator_params
 from onboard.leap_envelope import choose_leap, refusal
+from onboard.parameters import PARAMETERS, values_of, with_values
 from robot_link import (
     FootholdPlan,
     HopEvent,
@@ -35,6 +36,7 @@ from robot_link import (
 from robot_link.robot_side.core import CommandHandlers, RobotSide
 from robot_link.robot_side.info import LeaseTiming, RobotInfo, limits_of
 from robot_link.robot_side.lease import PilotLease
+from robot_link.robot_side.params import ParamBinding
 from robot_link.robot_side.supervisor import SafetyParams, Supervisor
 from sim2d import SENSOR_MODELS, SimParams, Simulation, terrain_geometry
 
@@ -120,6 +122,24 @@ class SimNode:
                 on_footholds=self._on_footholds,
                 on_holder_change=self._drop_plan,
             ),
+            params=self._param_binding(controller),
+        )
+
+    def _param_binding(self, controller: OnboardController | None) -> ParamBinding | None:
+        """The onboard brain's tunable parameters (the reference controller has none)."""
+        if controller is None:
+            return None
+        brain = controller.brain
+
+        def apply(changes: dict[str, float]) -> None:
+            brain.params = with_values(brain.params, changes)
+
+        def safe_now() -> bool:  # in flight, or not hopping: never mid-stance
+            hopping = self.supervisor.mode in (Mode.HOP, Mode.FOOTHOLDS, Mode.LEAP)
+            return controller.phase is Phase.FLIGHT or not hopping
+
+        return ParamBinding(
+            specs=PARAMETERS, read=lambda: values_of(brain.params), apply=apply, safe_now=safe_now
         )
 
     @property
@@ -357,6 +377,7 @@ class SimNode:
                 vz_cmd=_or_zero(rec.vz_cmd),
                 stance_time=_or_zero(rec.stance_duration),
                 slip=_or_zero(rec.slip),
+                params_version=self.side.params.version if self.side.params else 0,
             )
             self.side.put("hop", event)
 

@@ -151,7 +151,7 @@ def test_peek_seq_reads_type_and_seq_from_the_header_alone():
 
 def test_velocity_command_frame_built_byte_by_byte():
     frame = (
-        bytes([5, 10])  # protocol version 5, VelocityCommand
+        bytes([6, 10])  # protocol version 6, VelocityCommand
         + struct.pack("<I", 7)  # seq
         + struct.pack("<d", 1700000000.25)  # t_sent, Unix s
         + struct.pack("<ffff", 0.5, 0.0, 3.0, 0.0)  # vx, vy, vz, yaw_rate
@@ -172,7 +172,7 @@ def test_velocity_command_frame_built_byte_by_byte():
 
 def test_foothold_plan_frame_built_byte_by_byte():
     frame = (
-        bytes([5, 11])  # protocol version 5, FootholdPlan
+        bytes([6, 11])  # protocol version 6, FootholdPlan
         + struct.pack("<Id", 3, 2.0)
         + bytes([2])  # two footholds
         + struct.pack("<fffff", 0.5, 0.0, 0.0, 0.0, 3.0)
@@ -196,7 +196,7 @@ def test_foothold_plan_frame_built_byte_by_byte():
 
 def test_mode_command_ack_and_lease_frames_built_byte_by_byte():
     mode = (
-        bytes([5, 12])  # protocol version 5, ModeCommand
+        bytes([6, 12])  # protocol version 6, ModeCommand
         + struct.pack("<Id", 5, 2.5)  # seq, t_sent
         + bytes([ModeRequest.ESTOP])  # byte 14: the inbox's E-stop lane reads it there
         + struct.pack("<I", 0)  # no lease: E-stop needs none
@@ -220,7 +220,7 @@ def test_mode_command_ack_and_lease_frames_built_byte_by_byte():
         lease=0,
     )
     assert encode(ack) == (
-        bytes([5, 13])
+        bytes([6, 13])
         + struct.pack("<IdI?B", 1, 0.5, 4, True, Mode.HOP)
         + bytes([0])  # reason
         + bytes([Answered.MODE, 1])
@@ -229,17 +229,17 @@ def test_mode_command_ack_and_lease_frames_built_byte_by_byte():
     )
     req = LeaseRequest(seq=2, t_sent=1.0, action=LeaseAction.TAKE, client="id", name="me")
     assert encode(req) == (
-        bytes([5, 14]) + struct.pack("<Id", 2, 1.0) + bytes([LeaseAction.TAKE, 2]) + b"id"
+        bytes([6, 14]) + struct.pack("<Id", 2, 1.0) + bytes([LeaseAction.TAKE, 2]) + b"id"
         + bytes([2]) + b"me" + struct.pack("<II", 0, 0) + bytes([0])  # lease, auth_seq, auth
     )  # fmt: skip
     grant = LeaseGrant(seq=3, t=1.5, command_seq=2, accepted=True, client="id", lease=8, key="0f")
     assert encode(grant) == (
-        bytes([5, 16]) + struct.pack("<IdI?", 3, 1.5, 2, True) + bytes([0]) + bytes([2]) + b"id"
+        bytes([6, 16]) + struct.pack("<IdI?", 3, 1.5, 2, True) + bytes([0]) + bytes([2]) + b"id"
         + struct.pack("<I", 8) + bytes([2]) + b"0f"
     )  # fmt: skip
     state = LeaseState(seq=1, holder="id", holder_name="me", rejected=3, last_rejected="x")
     raw = encode(state)
-    assert raw[:2] == bytes([5, 15]) and decode(raw) == state
+    assert raw[:2] == bytes([6, 15]) and decode(raw) == state
 
 
 def test_nan_and_bad_enum_in_bytes_are_decode_errors():

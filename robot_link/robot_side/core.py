@@ -25,6 +25,7 @@ from robot_link.messages import Ack, FootholdPlan, ModeCommand, VelocityCommand
 from robot_link.robot_side.inbox import CommandInbox
 from robot_link.robot_side.info import RobotInfo
 from robot_link.robot_side.lease_desk import LeaseDesk, RobotClock
+from robot_link.robot_side.params import ParamBinding, ParamDesk
 from robot_link.robot_side.supervisor import Supervisor
 from robot_link.topics import Topics
 from robot_link.zenoh_link import MODE_QOS
@@ -57,7 +58,8 @@ class RobotSide:
     ``supervisor`` and ``commands`` together make a commanded robot; without them (a replay)
     nothing is subscribed and no Ack is sent. ``clock()`` is the robot clock of Ack.t and
     LeaseState.t. ``exclusive``: refuse to start while another robot side of this name is
-    alive (a replay must not pose as a live robot, docs/safety.md).
+    alive (a replay must not pose as a live robot, docs/safety.md). ``params``: a commanded
+    robot's tunable parameters (``params/list``, ``params/set``, ``params/event``).
     """
 
     def __init__(
@@ -72,6 +74,7 @@ class RobotSide:
         supervisor: Supervisor | None = None,
         commands: CommandHandlers | None = None,
         exclusive: bool = False,
+        params: ParamBinding | None = None,
     ) -> None:
         self.topics = t = Topics(robot)
         self.robot = robot
@@ -89,9 +92,14 @@ class RobotSide:
         self._pubs = {key: session.declare_publisher(getattr(t, key)) for key in publishes}
         self.lease: LeaseDesk | None = None
         self.inbox: CommandInbox | None = None
+        self.params: ParamDesk | None = None
         if supervisor is not None and commands is not None:
             self._pubs["ack"] = session.declare_publisher(t.ack, **MODE_QOS)
             self.lease = LeaseDesk(session, t, supervisor, clock=clock, times=self.times)
+            if params is not None:
+                self.params = ParamDesk(
+                    session, t, params, supervisor, clock=clock, unix=self.times.unix
+                )
             self.inbox = CommandInbox(
                 session,
                 t,
@@ -99,6 +107,7 @@ class RobotSide:
                 on_mode=commands.on_mode,
                 on_footholds=commands.on_footholds,
                 on_lease=self.lease.on_request,
+                on_param=self.params.on_request if self.params is not None else None,
                 name=name,
                 clock=self.times.monotonic,
             )
@@ -149,10 +158,13 @@ class RobotSide:
             self._holder_news()
 
     def tick(self) -> None:
-        """From the process's loop: lapse a silent pilot's lease, publish LeaseState."""
+        """From the process's loop: lapse a silent pilot's lease, publish LeaseState, put
+        parameter changes in force at their safe point."""
         if self.lease is not None:
             self.lease.tick()
             self._holder_news()
+        if self.params is not None:
+            self.params.apply_due()
 
     def _holder_news(self) -> None:
         sup, handlers = self.supervisor, self._commands
@@ -182,6 +194,9 @@ class RobotSide:
         if self.lease is not None:
             self.lease.close()
             self.lease = None
+        if self.params is not None:
+            self.params.close()
+            self.params = None
         for d in declared:
             if d is not None:
                 with contextlib.suppress(zenoh.ZError):

@@ -30,6 +30,7 @@ from robot_link.messages import (
     LeaseRequest,
     ModeCommand,
     ModeRequest,
+    ParamSet,
     VelocityCommand,
 )
 from robot_link.topics import Topics
@@ -45,17 +46,18 @@ INBOX_SIZES = {
     ESTOP_LANE: 16,
     HOLDER_LANE: 16,
     "lease": 64,
+    "params": 16,
     "footholds": 8,
     "mode": 64,
     "velocity": 32,
 }
 """Messages each inbox holds before it drops what arrives (a drain runs every control tick,
 5 ms in the simulator, 10 ms in the adapter: these are floods, not bursts)."""
-PER_DRAIN = {HOLDER_LANE: 8, "lease": 4}
+PER_DRAIN = {HOLDER_LANE: 8, "lease": 4, "params": 4}
 """At most this many of these are handled per drain (each is answered with a reply): a
 flood waits in its inbox, then is dropped and counted, and the control tick stays on time.
 The other inboxes are drained whole."""
-_DRAIN_ORDER = (ESTOP_LANE, HOLDER_LANE, "lease", "footholds", "mode", "velocity")
+_DRAIN_ORDER = (ESTOP_LANE, HOLDER_LANE, "lease", "params", "footholds", "mode", "velocity")
 """A plan before the mode that follows it, a grant before the commands it allows."""
 _KIND_BYTE = 2 + 4 + 8
 """Offset of a ModeCommand's ``mode`` byte and of a LeaseRequest's ``action`` byte: header
@@ -67,10 +69,12 @@ class CommandInbox:
     answers queries on cmd/lease.
 
     ``on_velocity(cmd, arrived)``, ``on_mode(cmd, arrived)``, ``on_footholds(plan)``,
-    ``on_lease(request, arrived, query)`` run on the thread that calls :meth:`drain`;
-    ``arrived`` is the receive time on ``clock`` (monotonic by default); ``on_lease`` must
-    reply to ``query``. ``name`` prefixes the stderr lines. A message on cmd/estop that is not
-    an E-stop request is dropped as a bad message.
+    ``on_lease(request, arrived, query)`` and (if given: a robot with tunable parameters)
+    ``on_param(set, arrived, query)``, answering queries on params/set, run on the thread
+    that calls :meth:`drain`; ``arrived`` is the receive time on ``clock`` (monotonic by
+    default); ``on_lease`` and ``on_param`` must reply to ``query``. ``name`` prefixes the
+    stderr lines. A message on cmd/estop that is not an E-stop request is dropped as a bad
+    message.
     """
 
     def __init__(
@@ -82,6 +86,7 @@ class CommandInbox:
         on_mode: Callable[[ModeCommand, float], object],
         on_footholds: Callable[[FootholdPlan], object],
         on_lease: Callable[[LeaseRequest, float, zenoh.Query], object],
+        on_param: Callable[[ParamSet, float, zenoh.Query], object] | None = None,
         name: str,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
@@ -96,6 +101,7 @@ class CommandInbox:
             "lease": (LeaseRequest, on_lease),
             "footholds": (FootholdPlan, lambda m, at: on_footholds(m)),
             "velocity": (VelocityCommand, on_velocity),
+            "params": (ParamSet, on_param),
         }
         self._routes[ESTOP_LANE] = self._routes["mode"]
         self._routes[HOLDER_LANE] = self._routes["lease"]
@@ -109,11 +115,16 @@ class CommandInbox:
         }
         self._keys = {**keys, ESTOP_LANE: topics.cmd_estop, "lease": topics.cmd_lease}
         self._keys[HOLDER_LANE] = topics.cmd_lease
+        self._keys["params"] = topics.params_set
         self._subs = [
             session.declare_subscriber(key, self._enqueuer(lane)) for lane, key in keys.items()
         ]
         self._subs.append(session.declare_subscriber(topics.cmd_estop, self._on_estop_key))
-        self._subs.append(session.declare_queryable(topics.cmd_lease, self._on_lease_query))
+        self._subs.append(session.declare_queryable(topics.cmd_lease, self._query_to("lease")))
+        if on_param is not None:
+            self._subs.append(
+                session.declare_queryable(topics.params_set, self._query_to("params"))
+            )
 
     def _enqueuer(self, lane: str) -> Callable[[zenoh.Sample], None]:
         def enqueue(sample: zenoh.Sample) -> None:
@@ -133,10 +144,13 @@ class CommandInbox:
                 flush=True,
             )
 
-    def _on_lease_query(self, query: zenoh.Query) -> None:
-        payload = query.payload.to_bytes() if query.payload is not None else b""
-        if not self.put("lease", payload, query):
-            query.drop()
+    def _query_to(self, lane: str) -> Callable[[zenoh.Query], None]:
+        def enqueue(query: zenoh.Query) -> None:
+            payload = query.payload.to_bytes() if query.payload is not None else b""
+            if not self.put(lane, payload, query):
+                query.drop()
+
+        return enqueue
 
     def put(self, lane: str, payload: bytes, query: object = None) -> bool:
         """Queue one message as its subscriber does; False if its inbox was full (counted)."""
@@ -179,7 +193,7 @@ class CommandInbox:
                     )
                     if query is not None:
                         with contextlib.suppress(zenoh.ZError):
-                            query.reply_err(f"not a LeaseRequest: {exc}".encode())
+                            query.reply_err(f"not a {cls.__name__}: {exc}".encode())
                         query.drop()
                     continue
                 if query is None:
