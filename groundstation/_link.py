@@ -24,6 +24,9 @@ from robot_link import (
     LinkStats,
     ModeCommand,
     ModeRequest,
+    ParamAnswer,
+    ParamChanged,
+    ParamSet,
     RobotState,
     Topics,
     Truth,
@@ -31,6 +34,7 @@ from robot_link import (
     decode,
     encode,
 )
+from robot_link.params_link import list_params
 from robot_link.zenoh_link import MODE_QOS
 
 T = TypeVar("T")
@@ -153,6 +157,7 @@ class RobotLink:
             "state": [],
             "truth": [],
             "hop": [],
+            "param": [],
         }
         """Called on the Zenoh callback thread with each decoded message: keep them tiny."""
         self._pub_velocity = session.declare_publisher(t.cmd_velocity)
@@ -165,6 +170,7 @@ class RobotLink:
             session.declare_subscriber(t.hop, self._on_hop),
             session.declare_subscriber(t.ack, self._on_ack),
             session.declare_subscriber(t.link, self._on_radio),
+            session.declare_subscriber(t.params_event, self._on_param),
         ]
         self._alive_sub = session.liveliness().declare_subscriber(
             t.alive, self._on_alive, history=True
@@ -220,6 +226,11 @@ class RobotLink:
         if msg is not None:
             self.last_hop = msg
             self._notify("hop", msg)
+
+    def _on_param(self, sample: zenoh.Sample) -> None:
+        msg = self._decode(sample, ParamChanged)
+        if msg is not None:
+            self._notify("param", msg)
 
     def _on_ack(self, sample: zenoh.Sample) -> None:
         msg = self._decode(sample, Ack)
@@ -381,6 +392,41 @@ class RobotLink:
                 self._pub_estop.put(encode(cmd))
                 return cmd
             return self._put(self._pub_mode, cmd, signer)
+
+    def list_params(self, timeout_s: float = 1.0) -> dict | None:
+        """The robot's ``params/list`` JSON, or None (no answer: no robot, or none to tune)."""
+        return list_params(self._session, self.topics.robot, timeout=timeout_s)
+
+    def set_param(
+        self,
+        name: str,
+        value: float,
+        *,
+        lease: int = 0,
+        sender: str = "",
+        signer: Signer | None = None,
+        timeout_s: float = 2.0,
+    ) -> ParamAnswer | None:
+        """Ask the robot to set one parameter (signed by ``signer``, the pilot's
+        ``LeaseClient.sign``); its ParamAnswer, or None without an answer in ``timeout_s``.
+        Blocks: call it off viser's threads."""
+        with self._send_lock:
+            msg = ParamSet(
+                seq=self._next_seq(), t_sent=time.time(), name=name, value=value, lease=lease,
+                sender=sender,
+            )  # fmt: skip
+            msg = signer(msg) if signer is not None else msg
+        replies = self._session.get(self.topics.params_set, payload=encode(msg), timeout=timeout_s)
+        for reply in replies:
+            if reply.ok is None:
+                continue
+            try:
+                answer = decode(reply.ok.payload.to_bytes(), ParamAnswer)
+            except DecodeError:
+                continue
+            if answer.command_seq == msg.seq:
+                return answer
+        return None
 
     def send_footholds(
         self,

@@ -16,6 +16,7 @@ from robot_link import ModeRequest
 if TYPE_CHECKING:
     from groundstation._drive import Driver
     from groundstation._lease import RobotLease
+    from groundstation._params_panel import ParamsPanel
     from groundstation._planner import FootholdPlanner
     from groundstation._plots import TelemetryPlots
     from groundstation._timeline import HopTimeline
@@ -30,6 +31,7 @@ class PanelHost(Protocol):
     plots: TelemetryPlots | None
     timeline: HopTimeline | None
     footholds: FootholdPlanner | None
+    params: ParamsPanel | None
 
     def take_control(self, client_id: int) -> None: ...
 
@@ -117,6 +119,8 @@ class ClientPanel:
         self.footholds = (
             station.footholds.build_panel(gui, self.id) if station.footholds is not None else None
         )
+        if station.params is not None:
+            station.params.build(gui, self.id)
 
     # -- callbacks ------------------------------------------------------------------------
 

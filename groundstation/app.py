@@ -33,6 +33,7 @@ from groundstation._link import RobotLink
 from groundstation._memtrace import StationMemTrace
 from groundstation._overlays import Overlays
 from groundstation._panel import ClientPanel
+from groundstation._params_panel import ParamsPanel
 from groundstation._planner import FootholdPlanner
 from groundstation._replay import ReplayControls
 from groundstation._scene import RobotPose, RobotScene
@@ -108,6 +109,9 @@ class GroundStation:
             notify=self._notify,
             terrain_time=lambda: self.scene.terrain_t,
         )
+        self.params = ParamsPanel(
+            self.link, credentials=self.lease.credentials, is_pilot=self.lease.is_pilot
+        )
         if plots:
             from groundstation._plots import TelemetryPlots
 
@@ -161,6 +165,7 @@ class GroundStation:
         # The drive loop runs here, not in the browser: a pilot gone stops commanding now.
         self.driver.forget(client.client_id)
         self.footholds.forget(client.client_id)
+        self.params.forget(client.client_id)
         self.camera.forget(client.client_id)
         self.banner.forget(client.client_id)
         self.timeline.forget(client.client_id)
@@ -395,6 +400,7 @@ class GroundStation:
                 ),
             )
         self.replay.update(self.panels())
+        self.params.update()
 
     def close(self) -> None:
         self._stop.set()
