@@ -51,6 +51,9 @@ FORMAT_VERSION = "1"
 """Bumped when the layout above changes in a way a reader must know about."""
 METADATA_NAME = "hopper"
 END_METADATA_NAME = "hopper.end"
+PARAMS_METADATA_NAME = "hopper.params"
+"""Metadata record of the robot's live parameters when the recording began (its
+``params/list``): ``{name: repr(value)}`` and ``version``; changes are ParamChanged messages."""
 INFO_SCHEMA_NAME = "RobotInfo"
 INFO_SCHEMA: dict[str, Any] = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -281,6 +284,14 @@ class LogWriter:
         cid = self._channel_id(info_key(self.robot), INFO_SCHEMA_NAME, lambda: INFO_SCHEMA)
         self._add(cid, log_ns, dumps(info), log_ns, 0)
         self.info_written = True
+
+    def write_params(self, listing: dict[str, Any]) -> None:
+        """Write the parameter set in force at the start (a ``params/list`` object) as the
+        ``hopper.params`` metadata record."""
+        values = {str(p["name"]): repr(float(p["value"])) for p in listing.get("params", [])}
+        self._writer.add_metadata(
+            PARAMS_METADATA_NAME, values | {"version": str(listing.get("version", 0))}
+        )
 
     def flush_due(self, now_ns: int) -> bool:
         """True when the open chunk's first message is ``chunk_seconds`` old or more."""

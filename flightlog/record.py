@@ -47,6 +47,7 @@ from robot_link import (
     open_session,
     operator_side_config,
 )
+from robot_link.params_link import list_params
 
 QUEUE_MAX = 20_000
 """Messages waiting for the writer thread (about 40 s of the live demo) before drops."""
@@ -59,6 +60,7 @@ once, so asking costs nothing)."""
 DROP_QUIET_S = 10.0
 """Drops after this long without any are a new problem (a new stderr line), s."""
 _INFO = "\0info"
+_PARAMS = "\0params"
 """Queue marker of the info reply (no Zenoh key starts with NUL)."""
 
 
@@ -282,10 +284,18 @@ class Recorder:
                 for reply in self.session.get(key, timeout=1.0):
                     if reply.ok is not None:
                         self._queue.append((_INFO, reply.ok.payload.to_bytes(), time.time_ns()))
+                        self._ask_params()
                         return
             except Exception:  # session closing under us
                 return
             self._stop.wait(INFO_RETRY_S)
+
+    def _ask_params(self) -> None:
+        """The live parameters in force at the start, if the robot has any (a replay or the
+        reference controller has none: nothing is written)."""
+        listing = list_params(self.session, self.robot, timeout=1.0)
+        if listing is not None:
+            self._queue.append((_PARAMS, json.dumps(listing).encode(), time.time_ns()))
 
     # -- writer thread --------------------------------------------------------------------
 
@@ -354,6 +364,9 @@ class Recorder:
         return True
 
     def _write_one(self, writer: LogWriter, key: str, payload: bytes, ns: int) -> None:
+        if key == _PARAMS:
+            writer.write_params(json.loads(payload))
+            return
         if key == _INFO:
             try:
                 info = json.loads(payload)

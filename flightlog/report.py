@@ -54,6 +54,7 @@ SUMMARY_DEFINITIONS: dict[str, str] = {
     "duration_s": "last minus first log (receive) time over all messages, s",
     "messages": "messages in the log, all keys",
     "hops": "HopEvent messages (one per touchdown)",
+    "param_changes": "ParamChanged messages: a live parameter took a new value",
     "hops_with_target": "hops whose HopEvent has a foothold target (has_target)",
     "foot_error_mean_abs_m": "mean |error_x| over the hops with a target, m",
     "foot_error_max_abs_m": "largest |error_x| over the hops with a target, m",
@@ -397,6 +398,13 @@ def review(messages: Iterable[LogRecord]) -> Review:
             events.append((b.s, "mode", f"mode {a.data.get('mode')} -> {b.data.get('mode')}"))
     losses = _link_loss_periods(flight)
     events += [(a, "link", f"link lost for {b - a:.2f} s") for a, b in losses]
+    changes = flight.get("params/event")
+    for smp in changes:
+        d = smp.data
+        events.append(
+            (smp.s, "param", f"{d.get('name')} {d.get('old'):.6g} -> {d.get('new'):.6g} "
+             f"(by {d.get('by') or 'unnamed'})")
+        )  # fmt: skip
     for smp in flight.get("ack"):
         if smp.data.get("accepted") is False:
             events.append((smp.s, "ack", f"request refused: {smp.data.get('reason', '')}"))
@@ -416,6 +424,7 @@ def review(messages: Iterable[LogRecord]) -> Review:
         + (1 if flight.info is not None else 0)
         + sum(flight.other_keys.values()),
         "hops": len(hops),
+        "param_changes": len(changes),
         "hops_with_target": len(errors),
         "foot_error_mean_abs_m": sum(map(abs, errors)) / len(errors) if errors else None,
         "foot_error_max_abs_m": max(map(abs, errors)) if errors else None,
@@ -818,7 +827,10 @@ def _numbers_section(rv: Review) -> str:
 
 def _events_section(rv: Review) -> str:
     if not rv.events:
-        body = '<p class="note">No falls, E-stops, mode changes, refusals or link losses.</p>'
+        body = (
+            '<p class="note">No falls, E-stops, mode changes, parameter changes, refusals or '
+            "link losses.</p>"
+        )
     else:
         trs = "\n".join(
             f'<tr class="event {html.escape(kind)}"><td>{t:.2f}</td>'

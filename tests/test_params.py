@@ -214,3 +214,34 @@ def test_hopper_param_set_while_another_client_pilots_is_exit_3(sim_endpoint):
             assert "use --take to take control" in busy.stderr
         finally:
             pilot.close()
+
+
+def test_the_flight_log_keeps_the_start_values_and_every_change(holder, tmp_path):
+    from flightlog import PARAMS_METADATA_NAME, Recorder, read_log, read_metadata
+    from flightlog.report import review
+
+    node, station, lease, watch = holder
+    path = tmp_path / "tuning.mcap"
+    recorder = Recorder(station, path, robot="salto", report=lambda line: None)
+    try:
+        deadline = time.monotonic() + 5
+        while not recorder.status().info and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.5)  # the list is asked after the info
+        assert set_param(station, lease, "shove.k_e", 0.25, seq=1) is not None
+        assert watch.wait_changed("shove.k_e", 2.0) is not None
+        time.sleep(0.3)
+    finally:
+        recorder.close()
+    start = read_metadata(path)[PARAMS_METADATA_NAME]
+    assert float(start["shove.k_e"]) == node.side.params.start_values["shove.k_e"]
+    assert start["version"] == "0" and len(start) == len(PARAMETERS) + 1
+    changes = [m for m in read_log(path) if m.topic == "params/event"]
+    assert [(m.data["name"], m.data["new"], m.data["by"]) for m in changes] == [
+        ("shove.k_e", 0.25, "tuner")
+    ]
+    rv = review(read_log(path))
+    assert rv.summary["param_changes"] == 1
+    assert [text for _, kind, text in rv.events if kind == "param"] == [
+        "shove.k_e 0.5 -> 0.25 (by tuner)"
+    ]
