@@ -12,6 +12,8 @@
 * ``record`` (only when asked): the flight recorder's sustained rate against the live rate;
 * ``safety`` (only when asked): E-stop press to the robot's Ack on loopback, through a TLS
   router, over the radio with frame loss and under a lease flood, against the idle figure;
+* ``params`` (only when asked): a live parameter's set answered and applied, hopping and
+  standing, against the lease heartbeat's round trip;
 * ``soak`` (only when asked; ``hopper bench soak``): the demo driven for minutes.
 """
 
@@ -41,6 +43,10 @@ def run_benches(what: str, *, seconds: float, port: int) -> dict[str, float]:
         from benches.safety import bench_safety
 
         results |= bench_safety()
+    if what == "params":  # not in "all": one robot side, ~30 s
+        from benches.params import bench_params
+
+        results |= bench_params()
     if what == "record":  # not in "all": a demo for the live rate, then the sustained rate
         from benches.record import bench_record
 

@@ -284,7 +284,18 @@ def build_parser() -> argparse.ArgumentParser:
         "what",
         nargs="?",
         default="all",
-        choices=["all", "sim", "codec", "zenoh", "station", "link", "soak", "record", "safety"],
+        choices=[
+            "all",
+            "sim",
+            "codec",
+            "zenoh",
+            "station",
+            "link",
+            "soak",
+            "record",
+            "safety",
+            "params",
+        ],  # fmt: skip
         help="which benchmark (default all: sim, codec, zenoh; station and soak need Chromium)",
     )
     p.add_argument("--minutes", type=float, default=30.0, help="soak: minutes to run (default 30)")
