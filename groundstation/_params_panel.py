@@ -24,6 +24,10 @@ from robot_link import ParamAnswer, ParamChanged, ParamStatus
 __all__ = ["ParamsPanel"]
 
 REPLAY_TEXT = "Parameters: none live (a replay)"
+NONE_TEXT = (
+    "Parameters: the robot side serves none (no answer on params/list: a radio robot or the "
+    "reference controller); asked again every 2 s"
+)
 
 RETRY_S = 2.0
 """How often the station asks for the list while the robot has not answered, s."""
@@ -71,6 +75,8 @@ class ParamsPanel:
         )
         self._next_ask = 0.0
         self._asking = False
+        self._unanswered = 0
+        """Asks for the list that got no answer so far."""
         link.listeners["param"].append(self._events.append)  # the Zenoh thread: queue only
 
     # -- pages ----------------------------------------------------------------------------
@@ -168,6 +174,10 @@ class ParamsPanel:
             threading.Thread(target=self._ask, name="param-list", daemon=True).start()
         with self._lock:
             pages = dict(self._pages)
+        if self.listing is None and self._unanswered:
+            for page in pages.values():
+                if page.status.content != NONE_TEXT:
+                    page.status.content = NONE_TEXT
         if self.listing is not None:
             for client_id, page in pages.items():
                 if not page.built:
@@ -190,6 +200,8 @@ class ParamsPanel:
             if listing is not None:
                 self._specs = {p["name"]: p for p in listing["params"]}
                 self.listing = listing
+            else:
+                self._unanswered += 1
         finally:
             self._asking = False
 
