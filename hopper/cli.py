@@ -12,7 +12,7 @@ import signal
 import sys
 from collections.abc import Sequence
 
-from robot_link import DEFAULT_ENDPOINT, DEFAULT_ROBOT, SessionError
+from robot_link import DEFAULT_ENDPOINT, DEFAULT_ROBOT, SessionError, Topics
 
 
 class _HelpFormatter(argparse.HelpFormatter):
@@ -47,6 +47,15 @@ def _port(text: str) -> int:
     if not 0 <= port <= 65535:
         raise argparse.ArgumentTypeError(f"{port} is not a port (0-65535; 0: any free port)")
     return port
+
+
+def _robot_id(text: str) -> str:
+    """An argparse type: a robot id that is one Zenoh key chunk (the rule is Topics')."""
+    try:
+        Topics(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 def _robot_count(text: str) -> int:
@@ -111,7 +120,12 @@ def _add_sim_control_options(p: argparse.ArgumentParser) -> None:
 
 
 def _add_robot_option(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--robot", default=DEFAULT_ROBOT, help="robot id in the keys (default salto)")
+    p.add_argument(
+        "--robot",
+        type=_robot_id,
+        default=DEFAULT_ROBOT,
+        help="robot id in the keys (default salto)",
+    )
 
 
 def _add_record_options(p: argparse.ArgumentParser) -> None:
@@ -171,6 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("station", help="run the ground station web page (operator side)")
     p.add_argument(
         "--robot",
+        type=_robot_id,
         help="robot id in the keys (default: every robot the station sees, a page each with a "
         "robot picker, served on loopback)",
     )

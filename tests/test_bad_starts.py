@@ -13,6 +13,8 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from hopper.cli import build_parser
 from tests.helpers import free_port, hopper
 
@@ -200,3 +202,22 @@ def test_experiment_help_lines_are_whole_sentences():
     assert "``" not in text
     assert "(thesis section 3.3, Fig. 3.7)" in text  # not cut at "Fig."
     assert "Run every experiment with its defaults and print the thesis-vs-ours table" in text
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ("sim", "--robot", "my robot/1"),
+        ("demo", "--robot", "a/b"),
+        ("station", "--robot", "a*"),
+        ("record", "--robot", "x/y"),
+        ("param", "list", "--robot", "x$"),
+    ],
+)
+def test_a_bad_robot_id_is_one_line_and_exit_2(command):
+    # issue 23: these ended in a traceback, or (record) recorded nothing and said nothing
+    result = hopper(*command, timeout=30)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert lines[-1].startswith(f"hopper {command[0]}") and "must be one key chunk" in lines[-1]
+    assert "Traceback" not in result.stderr
