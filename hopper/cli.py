@@ -291,8 +291,23 @@ def build_parser() -> argparse.ArgumentParser:
     _add_zenoh_options(p, robot_side=True)
 
     p = sub.add_parser("report", help="write a flight log's review as one offline HTML page")
-    p.add_argument("file", metavar="FILE", help="an MCAP flight log")
-    p.add_argument("--out", metavar="HTML", help="output page (default FILE with .html)")
+    p.add_argument(
+        "file",
+        metavar="FILE",
+        nargs="+",
+        help="an MCAP flight log; two or more: one page comparing the runs",
+    )
+    p.add_argument(
+        "--out",
+        metavar="HTML",
+        help="output page (default FILE with .html; comparing: FIRST-compare.html)",
+    )
+    p.add_argument(
+        "--align",
+        choices=("hop", "time"),
+        default="hop",
+        help="comparing: per-hop series on touchdown number or log time (default hop)",
+    )
 
     p = sub.add_parser("bench", help="print speed numbers beside same-run baselines")
     p.add_argument(

@@ -30,8 +30,9 @@ from robot_link.lease_link import LeaseClient
 from tests.helpers import free_port
 
 
-def record_sim_flight(path: Path, *, scenario: str = "flat") -> None:
-    """Fly the simulator for about 9 s, recording to ``path``."""
+def record_sim_flight(path: Path, *, scenario: str = "flat", estimator: str = "ours") -> None:
+    """Fly the simulator for about 9 s, recording to ``path``; ``estimator``: the onboard
+    estimator's preset (its SHOVE gains are the run's parameters)."""
     from sim2d.node import NodeOptions, SimNode
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
@@ -40,7 +41,7 @@ def record_sim_flight(path: Path, *, scenario: str = "flat") -> None:
         open_session(robot_side_config(listen=endpoint)) as robot,
         open_session(operator_side_config(connect=endpoint)) as station,
     ):
-        node = SimNode(robot, NodeOptions(scenario=scenario))
+        node = SimNode(robot, NodeOptions(scenario=scenario, estimator=estimator))
         recorder = Recorder(station, path, robot="salto", name="tests")
         vel = station.declare_publisher(topics.cmd_velocity)
         mode = station.declare_publisher(topics.cmd_mode)

@@ -356,3 +356,48 @@ def test_a_log_cut_short_is_reviewed_up_to_the_damage(tmp_path, sim_log):
     full = [h["hop"] for h in _hop_messages(sim_log)]
     assert 0 < rv.summary["hops"] < len(full)
     assert [r["hop"] for r in rv.hops] == full[: rv.summary["hops"]]
+
+
+@pytest.fixture(scope="module")
+def thesis_log(tmp_path_factory) -> Path:
+    """The same flight as ``sim_log`` with the thesis' SHOVE preset (other start gains)."""
+    path = tmp_path_factory.mktemp("report") / "thesis.mcap"
+    record_sim_flight(path, estimator="thesis")
+    return path
+
+
+def test_comparing_two_runs_shows_the_parameter_diff_and_each_runs_numbers(
+    sim_log, thesis_log, tmp_path
+):
+    """``hopper report A B``: the parameters whose start values differ, read back from each
+    log, and per run the error std and p95 computed here from the logs' own hop messages."""
+    import statistics
+
+    from flightlog import PARAMS_METADATA_NAME, read_metadata
+
+    out = tmp_path / "compare.html"
+    r = hopper("report", str(sim_log), str(thesis_log), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith(f"{out}: flight: ") and "thesis: " in r.stdout
+    page = out.read_text()
+    a = read_metadata(sim_log)[PARAMS_METADATA_NAME]
+    b = read_metadata(thesis_log)[PARAMS_METADATA_NAME]
+    differ = sorted(k for k in a if k != "version" and a[k] != b[k])
+    assert "shove.k_x" in differ
+    rows = re.findall(r'<tr class="param-diff"><td class="l">([^<]+)</td>', page)
+    assert rows == differ
+    for name in differ:
+        cells = f"<td>{float(a[name]):.6g}</td><td>{float(b[name]):.6g}</td>"
+        assert f'<td class="l">{name}</td>{cells}' in page
+    stds = []
+    for log in (sim_log, thesis_log):
+        errors = [h["error_x"] for h in _hop_messages(log) if h["has_target"]]
+        assert len(errors) >= 5
+        stds.append(f"<td>{statistics.pstdev(errors) * 100:.2f}</td>")
+    assert f'<td class="l">error x std (cm)</td>{stds[0]}{stds[1]}</tr>' in page
+    intervals = re.search(r"error x std 95 % interval \(cm\)</td><td>([\d.]+) \.\. ([\d.]+)", page)
+    assert intervals and float(intervals[1]) <= float(stds[0][4:-5]) <= float(intervals[2])
+    assert page.count("<svg") == 2  # the distributions overlaid, the per-hop series
+
+    one = hopper("report", str(sim_log), str(tmp_path / "none.mcap"), "--out", str(out))
+    assert one.returncode == 2 and one.stderr.startswith("hopper report: error: ")
