@@ -70,6 +70,9 @@ class HopCell:
 
     event: HopEvent
     fell: bool = False
+    params_changed: bool = False
+    """A live parameter changed before this hop (its ``params_version`` differs from the
+    hop before's: docs/parameters.md)."""
 
     @property
     def shove_marked(self) -> bool:
@@ -81,10 +84,12 @@ class HopCell:
 
 
 def cell_html(cell: HopCell, *, selected: bool) -> str:
-    """One cell: background by foot error, marks S (SHOVE), ~ (slip), X (fall)."""
+    """One cell: background by foot error, marks P (a parameter changed), S (SHOVE), ~ (slip),
+    X (fall)."""
     e = cell.event
     r, g, b = footfall_color(e.has_target, e.error_x)
-    marks = ("S" if cell.shove_marked else "") + ("~" if cell.slipped else "")
+    marks = "P" if cell.params_changed else ""
+    marks += ("S" if cell.shove_marked else "") + ("~" if cell.slipped else "")
     marks += "X" if cell.fell else ""
     error = f"{e.error_x * 100:+.1f} cm" if e.has_target else "no target"
     title = f"hop {e.hop}: {error}" + (f" [{marks}]" if marks else "")
@@ -113,7 +118,8 @@ def strip_html(cells: list[HopCell], *, selected: int | None) -> str:
         '<div class="hopper-timeline" style="display:flex;gap:1px;justify-content:flex-end">'
         f"{row}</div>"
         '<div style="display:flex;justify-content:space-between;font-size:0.75em;color:#666">'
-        f"<span>hop {first}</span><span>S SHOVE, ~ slip, X fall; click a hop</span>"
+        f"<span>hop {first}</span><span>P parameter change, S SHOVE, ~ slip, X fall; click a hop"
+        "</span>"
         f"<span>hop {last}</span></div>"
     )
 
@@ -134,6 +140,8 @@ def hop_details(cell: HopCell, *, slip_measured: bool) -> str:
         f"Takeoff vx: {e.vx_cmd:+.2f} commanded, {e.vx_lo:+.2f} achieved m/s",
         f"Takeoff vz: {e.vz_cmd:.2f} commanded, {e.vz_lo:.2f} achieved m/s",
         f"Stance: {stance}; SHOVE: {math.degrees(e.shove_correction):+.2f} deg; slip: {slip}",
+        f"Parameters: version {e.params_version}"
+        + (" (changed before this hop)" if cell.params_changed else ""),
     ]
     return "  \n".join(lines)
 
@@ -232,7 +240,9 @@ class HopTimeline:
         with self._lock:
             if self._cells and e.hop < self._cells[-1].event.hop:
                 self._cells.clear()  # the robot side restarted: its hop count began again
-            self._cells.append(HopCell(e))
+            before = self._cells[-1].event.params_version if self._cells else None
+            changed = before is not None and e.params_version != before
+            self._cells.append(HopCell(e, params_changed=changed))
             self._version += 1
 
     def _on_state(self, s: RobotState) -> None:

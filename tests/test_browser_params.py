@@ -48,6 +48,9 @@ def test_the_pilot_sets_a_gain_from_the_page_and_sees_the_robot_apply_it(rig, br
             break
         time.sleep(0.1)
     assert versions[-1] == 1, versions[-5:]
+    # the hop timeline marks the first hop with the new gains (P), on every page
+    for p in (page, watcher):
+        p.locator(".hopper-hop", has_text="P").first.wait_for(timeout=10_000)
     assert time.time() - t_set < 10
     diff = hopper("param", "diff", str(saved), *connect).stdout.splitlines()
     assert diff[0].endswith(": 1 differ") and diff[1].startswith("  shove.k_x: 0.03 -> ")

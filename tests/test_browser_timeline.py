@@ -214,6 +214,8 @@ def test_cells_are_coloured_by_foot_error_and_marked_for_shove_and_slip():
     assert re.search(r">~</div>$", cell(slip=0.005))
     assert re.search(r"></div>$", cell(shove_correction=math.radians(0.05), slip=0.001))
     assert re.search(r">X</div>$", cell_html(HopCell(HopEvent(hop=7), fell=True), selected=False))
+    changed = HopCell(HopEvent(hop=7, params_version=2), params_changed=True)
+    assert re.search(r">P</div>$", cell_html(changed, selected=False))
 
 
 def test_the_plots_view_gives_each_plot_room_and_one_unit(station, chromium):
