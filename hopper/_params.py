@@ -173,7 +173,11 @@ def _set_all(ctx: _Ctx, changes: dict[str, float]) -> int:
     lease = LeaseClient(ctx.session, ctx.robot, name=pub_name("param"))
     watch = ParamWatch(ctx.session, ctx.robot)
     try:
-        if (code := _get_lease(lease, ctx.args.take, command="param")) is not None:
+        if (
+            code := _get_lease(
+                lease, ctx.args.take, command="param", config_file=ctx.args.zenoh_config
+            )
+        ) is not None:
             return code
         seqs = itertools.count(1)
         worst = 0

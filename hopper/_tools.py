@@ -37,6 +37,7 @@ from robot_link import (
 )
 from robot_link.lease_link import LeaseClient, pub_name
 from robot_link.robot_side.supervisor import SafetyParams
+from robot_link.secure import acl_refusal
 from robot_link.topics import robot_of_key
 from robot_link.zenoh_link import MODE_QOS
 
@@ -205,14 +206,18 @@ def _needs_lease(msg: Any) -> bool:
     return isinstance(msg, VelocityCommand | FootholdPlan)
 
 
-def _get_lease(lease: LeaseClient, take: bool, *, command: str = "pub") -> int | None:
-    """Acquire (or with ``take``, take over) the lease; an exit code if that failed."""
+def _get_lease(
+    lease: LeaseClient, take: bool, *, command: str = "pub", config_file: str | None = None
+) -> int | None:
+    """Acquire (or with ``take``, take over) the lease; an exit code if that failed.
+    ``config_file``: the Zenoh config of the session (its user names the access rights)."""
     ack = lease.take(LEASE_WAIT_S) if take else lease.acquire(LEASE_WAIT_S)
     if ack is None:
+        key = lease.topics.cmd_lease
+        why = acl_refusal(config_file, key, "query") or "is the robot side running?"
         return _fail(
             command,
-            f"no answer to the lease request on {lease.topics.cmd_lease} in {LEASE_WAIT_S:g} s "
-            "(is the robot side running?)",
+            f"no answer to the lease request on {key} in {LEASE_WAIT_S:g} s ({why})",
             code=1,
         )
     if not ack.accepted:
@@ -250,8 +255,9 @@ def run_pub(args: argparse.Namespace) -> int:
         if _needs_lease(msg) and "lease" not in given:  # a token given in the JSON goes as is
             lease = LeaseClient(session, robot, name=name)
         try:
-            if lease is not None and (code := _get_lease(lease, args.take)) is not None:
-                return code
+            got = _get_lease(lease, args.take, config_file=args.zenoh_config) if lease else None
+            if got is not None:
+                return got
             return _publish(session, args, lease, name)
         finally:
             if lease is not None:
@@ -299,7 +305,7 @@ def _publish(
         print(f"hopper pub: warning: no subscriber for {key} (yet)", file=sys.stderr)
     if args.rate is None:
         if isinstance(msg, ModeCommand):
-            return _put_and_print_ack(session, pub, args.key, msg)
+            return _put_and_print_ack(session, pub, args.key, msg, config_file=args.zenoh_config)
         pub.put(encode(msg))
         if isinstance(msg, VelocityCommand):
             print(
@@ -377,7 +383,12 @@ def _query_and_print_grant(session: zenoh.Session, key: str, msg: LeaseRequest) 
 
 
 def _put_and_print_ack(
-    session: zenoh.Session, pub: zenoh.Publisher, key: str, msg: ModeCommand
+    session: zenoh.Session,
+    pub: zenoh.Publisher,
+    key: str,
+    msg: ModeCommand,
+    *,
+    config_file: str | None = None,
 ) -> int:
     """Send a mode command and print the robot's answer: exit 0 if accepted, 1 if refused or
     unanswered (the command may still have arrived: the robot side may be down)."""
@@ -426,7 +437,8 @@ def _put_and_print_ack(
     finally:
         sub.undeclare()
     tries = f" ({len(sent)} sent)" if estop else ""
-    return _fail("pub", f"no Ack from the robot in {wait_s:g} s{tries} (is it running?)", code=1)
+    why = acl_refusal(config_file, str(pub.key_expr), "put") or "is it running?"
+    return _fail("pub", f"no Ack from the robot in {wait_s:g} s{tries} ({why})", code=1)
 
 
 def _robot_limits(session: zenoh.Session, key: str) -> dict[str, float]:

@@ -493,3 +493,50 @@ def explain_refusal(cfg: object) -> str | None:
             )
         return None
     return None
+
+
+def _key_matches(pattern: str, key: str) -> bool:
+    """Zenoh key-expression match for the ACL's own patterns (``*`` one chunk, ``**`` any)."""
+    p, k = pattern.split("/"), key.split("/")
+
+    def match(i: int, j: int) -> bool:
+        if i == len(p):
+            return j == len(k)
+        if p[i] == "**":
+            return any(match(i + 1, jj) for jj in range(j, len(k) + 1))
+        return j < len(k) and (p[i] == "*" or p[i] == k[j]) and match(i + 1, j + 1)
+
+    return match(0, 0)
+
+
+def acl_refusal(config_file: str | None, key: str, message: str) -> str | None:
+    """Why the secure router would drop ``message`` (``put``, ``query``) on ``key`` from the
+    user of the Zenoh config ``config_file``, in words; None when it is allowed, or when the
+    config names no user of ``hopper secure init`` (no access control known here). Zenoh's
+    access control is silent: the publisher is never told."""
+    if not config_file:
+        return None
+    try:
+        import zenoh
+
+        user = _get(zenoh.Config.from_file(config_file), "transport/auth/usrpwd/user")
+    except Exception:
+        return None
+    acl = access_control()
+    subject = next((s["id"] for s in acl["subjects"] if user in s["usernames"]), None)
+    if subject is None:
+        return None
+    rules = {r["id"]: r for r in acl["rules"]}
+    names = next(p["rules"] for p in acl["policies"] if subject in p["subjects"])
+    for name in names:
+        r = rules[name]
+        if (
+            "ingress" in r["flows"]
+            and message in r["messages"]
+            and any(_key_matches(pat, key) for pat in r["key_exprs"])
+        ):
+            return None
+    return (
+        f"the router's access control drops it: user {user!r} ({config_file}) may not "
+        f"{message} on {key} (hopper secure init gives that right to 'pilot')"
+    )

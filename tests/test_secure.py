@@ -146,6 +146,10 @@ def test_a_watcher_cannot_command_and_a_pilot_can(setup):
             setup.cfg("watcher"),
         )
         print("watcher pub:", result.returncode, result.stdout.strip(), result.stderr.strip())
+        # ... and it says why: the router dropped it, and which user lacks which right
+        assert result.returncode == 1
+        assert "the router's access control drops it: user 'watcher'" in result.stderr
+        assert "may not query on hopper/salto/cmd/lease" in result.stderr
     after = setup.state()
     assert after["mode"] == "hop" and after["cmd_vx"] == 0, after
     # The pilot's mode change is accepted (and answered: the Ack crosses back).
