@@ -34,7 +34,7 @@ from robot_link import (
     decode,
     encode,
 )
-from robot_link.params_link import list_params
+from robot_link.params_link import list_params, send_param_set
 from robot_link.zenoh_link import MODE_QOS
 
 T = TypeVar("T")
@@ -416,17 +416,7 @@ class RobotLink:
                 sender=sender,
             )  # fmt: skip
             msg = signer(msg) if signer is not None else msg
-        replies = self._session.get(self.topics.params_set, payload=encode(msg), timeout=timeout_s)
-        for reply in replies:
-            if reply.ok is None:
-                continue
-            try:
-                answer = decode(reply.ok.payload.to_bytes(), ParamAnswer)
-            except DecodeError:
-                continue
-            if answer.command_seq == msg.seq:
-                return answer
-        return None
+        return send_param_set(self._session, self.topics.robot, msg, timeout=timeout_s)
 
     def send_footholds(
         self,

@@ -19,7 +19,7 @@ from robot_link.lease_link import LeaseClient
 from robot_link.messages import ParamAnswer, ParamChanged, ParamSet
 from robot_link.topics import Topics
 
-__all__ = ["ParamWatch", "list_params", "set_param"]
+__all__ = ["ParamWatch", "list_params", "send_param_set", "set_param"]
 
 
 def list_params(session: zenoh.Session, robot: str, timeout: float = 2.0) -> dict | None:
@@ -49,16 +49,16 @@ def set_param(
 ) -> ParamAnswer | None:
     """Send one ParamSet signed with ``lease``'s grant; its ParamAnswer, or None when no
     answer came within ``timeout`` s."""
-    req = lease.sign(
-        ParamSet(
-            seq=seq,
-            t_sent=time.time(),
-            name=name,
-            value=float(value),
-            sender=lease.name,
-        )
-    )
-    replies = session.get(Topics(lease.robot).params_set, payload=encode(req), timeout=timeout)
+    req = ParamSet(seq=seq, t_sent=time.time(), name=name, value=float(value), sender=lease.name)
+    return send_param_set(session, lease.robot, lease.sign(req), timeout=timeout)
+
+
+def send_param_set(
+    session: zenoh.Session, robot: str, req: ParamSet, *, timeout: float = 2.0
+) -> ParamAnswer | None:
+    """Send one ParamSet as it is (signed already) as a query on ``params/set``; the
+    ParamAnswer to it, or None when none came within ``timeout`` s."""
+    replies = session.get(Topics(robot).params_set, payload=encode(req), timeout=timeout)
     for reply in replies:
         if reply.ok is None:
             continue
@@ -66,7 +66,7 @@ def set_param(
             answer = decode(reply.ok.payload.to_bytes(), ParamAnswer)
         except DecodeError:
             continue
-        if answer.command_seq == seq and answer.name == name:
+        if answer.command_seq == req.seq and answer.name == req.name:
             return answer
     return None
 
