@@ -154,16 +154,29 @@ def _cmd_save(ctx: _Ctx) -> int:
     return 0
 
 
-def _cmd_diff(ctx: _Ctx) -> int:
+def _file_against_robot(
+    ctx: _Ctx, verb: str
+) -> tuple[dict[str, float], dict[str, dict], list[str]] | int:
+    """Read FILE and the robot's values and print what differs (``verb``: "differ", "to
+    change"); ``(wanted, current, unknown names)``, or an exit code."""
     wanted = _read_file(ctx.args.file)
     if isinstance(wanted, int):
         return wanted
     if (listing := _listing(ctx)) is None:
         return 1
-    lines, unknown = _diff(_by_name(listing), wanted)
-    print(f"{ctx.args.file} against {ctx.robot}: {len(lines)} differ")
-    print("\n".join(lines)) if lines else None
-    for name in unknown:
+    current = _by_name(listing)
+    lines, unknown = _diff(current, wanted)
+    print(f"{ctx.args.file} against {ctx.robot}: {len(lines)} {verb}")
+    if lines:
+        print("\n".join(lines))
+    return wanted, current, unknown
+
+
+def _cmd_diff(ctx: _Ctx) -> int:
+    got = _file_against_robot(ctx, "differ")
+    if isinstance(got, int):
+        return got
+    for name in got[2]:
         print(f"  {name}: not a parameter of {ctx.robot}")
     return 0
 
@@ -221,20 +234,15 @@ def _cmd_set(ctx: _Ctx) -> int:
 
 
 def _cmd_load(ctx: _Ctx) -> int:
-    wanted = _read_file(ctx.args.file)
-    if isinstance(wanted, int):
-        return wanted
-    if (listing := _listing(ctx)) is None:
-        return 1
-    current = _by_name(listing)
-    lines, unknown = _diff(current, wanted)
-    print(f"{ctx.args.file} against {ctx.robot}: {len(lines)} to change")
-    print("\n".join(lines)) if lines else None
+    got = _file_against_robot(ctx, "to change")
+    if isinstance(got, int):
+        return got
+    wanted, current, unknown = got
     if unknown:
         return _fail("param", f"not parameters of {ctx.robot}: {', '.join(unknown)}")
-    if ctx.args.dry_run or not lines:
-        return 0
     changes = {n: v for n, v in wanted.items() if v != current[n]["value"]}
+    if ctx.args.dry_run or not changes:
+        return 0
     return _set_all(ctx, changes)
 
 
