@@ -32,6 +32,7 @@ from onboard.leg_model import (
 )
 from onboard.raibert import ControllerInput, RaibertController, RaibertParams
 
+from ._leg_physics import leg_physics
 from ._params import SimParams
 from ._physics_loop import STOP_LOG, STOP_TICK, new_loop, resolve_loop
 from ._records import EstimateSample, HopRecord, Log, TruthSample
@@ -68,6 +69,7 @@ class Simulation:
         self._rng = random.Random(seed)
         self.sensors = Sensors(p.sensors, self._rng, p.leg.gear_ratio)
         self._leg_lookup = LegLookup(p.leg)
+        self._leg_physics = leg_physics(p)
         if controller is None:
             controller = RaibertController(
                 controller_params if controller_params is not None else p.controller_params()
@@ -465,11 +467,7 @@ class Simulation:
         cp_step = _cp.cpHastySpaceStep if space.threaded else _cp.cpSpaceStep
         cp_space = space._space
         terrain = self._terrain if self._terrain.has_moving else None
-        lmin, span, ma0, dma, ma_e, ma_e1 = L.lmin, L.span, L.ma0, L.dma, L.ma_e, L.ma_e1
-        k1, k2, kf, inv_gear, c_leg, v_fric = L.k1, L.k2, L.kf, L.inv_gear, L.c_leg, L.v_fric
-        i3, m_stall, m_free, kp, kd = L.i3, L.m_stall, L.m_free, L.kp, L.kd
-        q_lo, q_hi, unsat_den, sat_den = L.q_lo, L.q_hi, L.unsat_den, L.sat_den
-        stall, inv_free = L.stall, L.inv_free
+        crank, leg_force, leg_motor, tail_torque = self._leg_physics
         sin, cos = math.sin, math.cos
         log = self._log
         log_every = L.log_every
@@ -493,11 +491,8 @@ class Simulation:
                 leg_rate = (fv.x - cv.x) * s - (fv.y - cv.y) * co
                 w_c = get_w(cb)
                 w_rel = w_c - get_w(wb)  # wheel rate relative to chassis about +y
-                # --- series-elastic leg (leg_model.py, inlined: this loop runs 2000 times/s)
-                u = (leg - lmin) / span
-                u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
-                ma = ma0 + dma * u**ma_e
-                th_c = span * (ma0 * u + dma * u**ma_e1 / ma_e1)  # leg_model.crank_angle
+                # --- series-elastic leg (sim2d._leg_physics, as _physics_loop.c)
+                ma, th_c = crank(leg)
                 if nstep % every == 0:
                     L.nstep, L.q = nstep, q
                     self._t = nstep * dt
@@ -507,51 +502,14 @@ class Simulation:
                         fp.x, fp.y, fv.x, fv.y, th_c, tail,
                     )  # fmt: skip
                     q_cmd, limp, ut_cmd = L.q_cmd, L.limp, L.ut_cmd
-                twist = q * inv_gear - th_c
-                tau_s = k1 * twist + k2 * twist * abs(twist)
-                f_spring = ma * tau_s
-                # dry friction ~ K_f |F| against the leg speed, viscous damping
-                force = f_spring - kf * abs(f_spring) * leg_rate / (abs(leg_rate) + v_fric)
-                force -= c_leg * leg_rate
+                force, tau_s = leg_force(q, th_c, ma, leg_rate)
                 fx = force * s
                 fy = -force * co
                 set_force(fb, (fx, fy))
-                # --- leg motor: I3 q'' = u_m - tau_s / G, u_m = PD, torque-speed line; implicit
-                load = tau_s * inv_gear
-                if limp:
-                    qd_new = (i3 * qd - dt * load) / i3
-                else:
-                    qd_new = (i3 * qd + dt * (kp * (q_cmd - q) - load)) / unsat_den
-                    u_m = kp * (q_cmd - q - qd_new * dt) - kd * qd_new
-                    u_hi = m_stall * (1.0 - qd_new / m_free) if qd_new > 0.0 else m_stall
-                    u_lo = -m_stall * (1.0 + qd_new / m_free) if qd_new < 0.0 else -m_stall
-                    if u_m > u_hi:  # saturated forward: I3 (v1 - v0)/dt = stall (1 - v1/free) - L
-                        qd_new = (i3 * qd + dt * (m_stall - load)) / sat_den
-                    elif u_m < u_lo:
-                        qd_new = (i3 * qd + dt * (-m_stall - load)) / sat_den
-                q += qd_new * dt
-                if q > q_hi:
-                    q, qd_new = q_hi, 0.0
-                elif q < q_lo:
-                    q, qd_new = q_lo, 0.0
-                # rotor reaction on the chassis (rotor spins about +y; pymunk torque is about -y)
-                m_react = -i3 * (qd_new - qd) / dt
-                qd = qd_new
-                # --- tail motor: u = torque on the chassis about +y; the wheel gets -u
-                ut = ut_cmd
-                if ut != 0.0:
-                    # the motor drives the wheel with -u; back-EMF limits it when -u and w_rel
-                    # agree
-                    if -ut * w_rel > 0.0:
-                        lim = stall * (1.0 - abs(w_rel) * inv_free)
-                        if lim < 0.0:
-                            lim = 0.0
-                    else:
-                        lim = stall
-                    if ut > lim:
-                        ut = lim
-                    elif ut < -lim:
-                        ut = -lim
+                # --- leg motor, its rotor's reaction on the chassis about +y (pymunk's torque
+                # is about -y); tail motor: ut = torque on the chassis about +y, the wheel -ut
+                q, qd, m_react = leg_motor(q, qd, q_cmd, limp, tau_s)
+                ut = tail_torque(ut_cmd, w_rel)
                 set_force(cb, (-fx, -fy))
                 set_torque(cb, -(ut + m_react))
                 set_torque(wb, ut)
