@@ -1,0 +1,38 @@
+"""3D (roll, pitch, yaw) MuJoCo simulator of the Salto-1P, beside the planar ``sim2d``.
+
+Needs MuJoCo (``pip install -e '.[sim3d]'``); importing this package does not, building a
+model or a simulation does (:class:`MujocoMissing` says what to install).
+"""
+
+from ._control import (
+    Controller3d,
+    Input3d,
+    Output3d,
+    SagittalController3d,
+    ThrusterPd,
+    ThrusterPdParams,
+    euler_zxy,
+)
+from ._model import build_model, model_xml
+from ._mujoco import MISSING_MUJOCO, MujocoMissing, require_mujoco
+from ._params import GRAM_FORCE, Sim3dParams
+from ._simulation import Simulation3d, Truth3d
+
+__all__ = [
+    "GRAM_FORCE",
+    "MISSING_MUJOCO",
+    "Controller3d",
+    "Input3d",
+    "MujocoMissing",
+    "Output3d",
+    "SagittalController3d",
+    "Sim3dParams",
+    "Simulation3d",
+    "ThrusterPd",
+    "ThrusterPdParams",
+    "Truth3d",
+    "build_model",
+    "euler_zxy",
+    "model_xml",
+    "require_mujoco",
+]
