@@ -13,6 +13,13 @@ flight attitude control):
   ``apex_max_m`` the CG rise of the highest hops;
 * ``pitch_settle_ms``: after a 10 degree tilt applied just after liftoff, the time until the
   pitch error to the commanded touchdown angle stays within 1 degree.
+
+``--model salto3d`` (issue 25's sagittal agreement): the planar robot and the 3D MuJoCo one
+(``sim3d``) hop in place at the same command under the same controller, the onboard stack
+(firmware and brain, onboard estimation, ``--estimator``; the 3D one adds its roll and yaw
+PD on the thrusters), on the same sensor model and seed. It prints both models' stance time,
+peak acceleration, duty factor, apex and takeoff vz, their relative differences against the
+5 % goal, the 3D robot's largest roll and yaw, and the thesis' values and ranges.
 """
 
 from __future__ import annotations
@@ -22,7 +29,19 @@ import math
 import statistics
 import sys
 
-__all__ = ["add_arguments", "measure_hopping", "measure_pitch_settle", "run"]
+from ._common import DEFAULT_ESTIMATOR
+
+__all__ = [
+    "AGREEMENT_GOAL",
+    "MODELS",
+    "THESIS",
+    "THESIS_RANGES",
+    "add_arguments",
+    "measure_agreement",
+    "measure_hopping",
+    "measure_pitch_settle",
+    "run",
+]
 
 ESTIMATION = None
 """No onboard stack: the truth-fed reference controller (``--estimation`` does not apply)."""
@@ -31,9 +50,60 @@ _STEADY_AFTER = 8
 """Hops skipped while the thrust integral converges."""
 
 
+MODELS = ("planar", "salto3d")
+"""``--model``: the planar pymunk robot (the default) or the 3D MuJoCo one beside it."""
+
+THESIS = {"stance_ms": 70.0, "peak_accel_g": 14.0, "duty_factor": 0.077}
+"""The thesis' figures (section 1.4: ~70 ms stances at nearly 14 g, duty factor 7.7 %)."""
+THESIS_RANGES = {
+    "stance_ms": (60.0, 80.0),
+    "peak_accel_g": (10.0, 16.0),
+    "duty_factor": (0.0, 0.10),
+}
+"""The ranges the planar robot's figures are held to (tests/test_scenarios.py)."""
+AGREEMENT_GOAL = 0.05
+"""Issue 25: stance time, peak acceleration and apex within 5 % between the two models."""
+_AGREED = ("stance_ms", "peak_accel_g", "apex_m")
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--vz", type=float, default=3.0, help="commanded takeoff vz, m/s (default 3)")
     p.add_argument("--hops", type=int, default=12, help="steady hops to average (default 12)")
+    p.add_argument(
+        "--model",
+        choices=MODELS,
+        default="planar",
+        help="planar (default) or salto3d: the 3D MuJoCo robot beside the planar one, both on "
+        "the onboard stack, and their sagittal agreement",
+    )
+
+
+def _figures(sim, hops: int, gravity: float, *, sample=None) -> dict:
+    """Run SIM (its command set) for ``hops`` steady hops after the settling ones; the
+    figures of its hop records (m, s, g). ``sample(sim)`` after every 10 ms, if given."""
+    target = sim.hop_count + _STEADY_AFTER + hops + 1
+    t_end = sim.t + 60.0
+    if sample is None:
+        sim.run(hops=_STEADY_AFTER + hops + 1, timeout_s=60.0)
+    else:
+        while sim.hop_count < target and sim.t < t_end and not sim.fallen:
+            sim.step(0.01)
+            sample(sim)
+    recs = [r for r in sim.pop_hop_records() if not math.isnan(r.stance_duration)]
+    steady = recs[_STEADY_AFTER:]
+    if sim.fallen or len(steady) < 2:
+        return {"fallen": sim.fallen, "hops": len(recs)}
+    periods = [b.t - a.t for a, b in zip(steady, steady[1:], strict=False)]
+    stance = statistics.fmean(r.stance_duration for r in steady[1:])
+    return {
+        "fallen": False,
+        "hops": len(recs),
+        "stance_ms": stance * 1e3,
+        "peak_accel_g": statistics.fmean(r.peak_accel for r in steady) / gravity,
+        "duty_factor": stance / statistics.fmean(periods),
+        "apex_m": statistics.fmean(r.apex_z - r.liftoff_z for r in steady),
+        "takeoff_vz": statistics.fmean(r.vz_liftoff for r in steady),
+    }
 
 
 def measure_hopping(vz: float, hops: int, *, seed: int = 0, wide_limits: bool = False) -> dict:
@@ -44,22 +114,67 @@ def measure_hopping(vz: float, hops: int, *, seed: int = 0, wide_limits: bool = 
     overrides = {"vz_min": 0.5, "vz_max": 8.0} if wide_limits else {}
     sim = Simulation(params, seed=seed, controller_params=params.controller_params(**overrides))
     sim.set_command(0.0, vz)
-    sim.run(hops=_STEADY_AFTER + hops + 1, timeout_s=60.0)
-    recs = [r for r in sim.pop_hop_records() if not math.isnan(r.stance_duration)]
-    steady = recs[_STEADY_AFTER:]
-    if sim.fallen or len(steady) < 2:
-        return {"fallen": sim.fallen, "hops": len(recs)}
-    periods = [b.t - a.t for a, b in zip(steady, steady[1:], strict=False)]
-    stance = statistics.fmean(r.stance_duration for r in steady[1:])
-    g = params.gravity
+    return _figures(sim, hops, params.gravity)
+
+
+def measure_agreement(
+    vz: float, hops: int, *, seed: int = 0, estimator: str = DEFAULT_ESTIMATOR
+) -> dict:
+    """The planar and the 3D robot hopping in place at commanded ``vz`` (m/s) on the onboard
+    stack (onboard estimation, ESTIMATOR), the same seed and the current sensor model: both
+    models' figures, their relative differences (3D / planar - 1) and the thesis' ranges.
+    Raises OptionError (one line: what to install) without MuJoCo."""
+    from sim2d import Simulation
+
+    from ._common import OptionError, make_controller
+
+    try:
+        from sim3d import SagittalController3d, Sim3dParams, Simulation3d, require_mujoco
+
+        require_mujoco()
+    except ImportError as e:
+        raise OptionError(str(e)) from e
+
+    def stack():
+        return make_controller(estimation="onboard", estimator=estimator, seed=seed)
+
+    planar = Simulation(seed=seed, controller=stack())
+    planar.set_command(0.0, vz)
+    flat = _figures(planar, hops, planar.params.gravity)
+    print(f"planar: {flat}", file=sys.stderr, flush=True)
+    p3 = Sim3dParams()
+    sim3 = Simulation3d(p3, seed=seed, controller=SagittalController3d(stack()))
+    sim3.set_command(0.0, vz)
+    worst = {"roll": 0.0, "yaw": 0.0}
+
+    def sample(sim) -> None:
+        tr = sim.truth()
+        worst["roll"] = max(worst["roll"], abs(tr.roll))
+        worst["yaw"] = max(worst["yaw"], abs(tr.yaw))
+
+    solid = _figures(sim3, hops, p3.planar.gravity, sample=sample)
+    solid["roll_max_deg"] = math.degrees(worst["roll"])
+    solid["yaw_max_deg"] = math.degrees(worst["yaw"])
+    print(f"salto3d: {solid}", file=sys.stderr, flush=True)
+    keys = ("stance_ms", "peak_accel_g", "duty_factor", "apex_m", "takeoff_vz")
+    ok = not flat["fallen"] and not solid["fallen"] and "stance_ms" in flat and "stance_ms" in solid
+    rel = {k: solid[k] / flat[k] - 1.0 for k in keys} if ok else {}
+
+    def ranges(fig: dict) -> dict:
+        return {k: lo <= fig.get(k, math.nan) <= hi for k, (lo, hi) in THESIS_RANGES.items()}
+
     return {
-        "fallen": False,
-        "hops": len(recs),
-        "stance_ms": stance * 1e3,
-        "peak_accel_g": statistics.fmean(r.peak_accel for r in steady) / g,
-        "duty_factor": stance / statistics.fmean(periods),
-        "apex_m": statistics.fmean(r.apex_z - r.liftoff_z for r in steady),
-        "takeoff_vz": statistics.fmean(r.vz_liftoff for r in steady),
+        "controller": "onboard",
+        "stack_estimation": "onboard",
+        "stack_estimator": estimator,
+        "planar": flat,
+        "salto3d": solid,
+        "relative_difference": rel,
+        "agreement_goal": AGREEMENT_GOAL,
+        "agreement": ok and all(abs(rel[k]) <= AGREEMENT_GOAL for k in _AGREED),
+        "thesis": dict(THESIS),
+        "thesis_ranges": {k: list(v) for k, v in THESIS_RANGES.items()},
+        "in_thesis_ranges": {"planar": ranges(flat), "salto3d": ranges(solid)},
     }
 
 
@@ -90,6 +205,10 @@ def measure_pitch_settle(*, seed: int = 0, tilt_deg: float = 10.0, band_deg: flo
 
 def run(args: argparse.Namespace) -> dict:
     seed = args.seed
+    if getattr(args, "model", "planar") == "salto3d":
+        out = {"experiment": "hop-in-place", "model": "salto3d", "seed": seed, "vz_cmd": args.vz}
+        estimator = getattr(args, "estimator", None) or DEFAULT_ESTIMATOR
+        return out | measure_agreement(args.vz, args.hops, seed=seed, estimator=estimator)
     main = measure_hopping(args.vz, args.hops, seed=seed)
     print(f"hop-in-place vz={args.vz}: {main}", file=sys.stderr, flush=True)
     low = measure_hopping(1.0, 6, seed=seed, wide_limits=True)
