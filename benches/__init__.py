@@ -2,7 +2,8 @@
 
 * ``sim``: the headless closed loop (physics 2 kHz, firmware 1 kHz with sensors and the
   controller) vs pymunk stepping the same world alone (the floor), as multiples of real time
-  on one core, and their ratio;
+  on one core, and their ratio; ``--model salto3d``: the 3D robot (``sim3d.py``) vs MuJoCo
+  stepping the same model alone;
 * ``codec``: encode + decode of one RobotState;
 * ``zenoh``: command latency between two sessions over loopback TCP (the station -> robot
   path) vs the same put delivered within one session (the Zenoh floor);
@@ -22,10 +23,15 @@ from __future__ import annotations
 from benches.core import bench_codec, bench_sim, bench_zenoh
 
 
-def run_benches(what: str, *, seconds: float, port: int) -> dict[str, float]:
-    """The numbers of bench WHAT ("all", "sim", "codec", "zenoh", "station" or "link")."""
+def run_benches(what: str, *, seconds: float, port: int, model: str = "planar") -> dict[str, float]:
+    """The numbers of bench WHAT ("all", "sim", "codec", "zenoh", "station" or "link"); the
+    sim bench of MODEL ("planar" or "salto3d": ``sim3d.MujocoMissing`` without MuJoCo)."""
     results: dict[str, float] = {}
-    if what in ("all", "sim"):
+    if what in ("all", "sim") and model == "salto3d":
+        from benches.sim3d import bench_sim3d
+
+        results |= bench_sim3d(seconds)
+    elif what in ("all", "sim"):
         results |= bench_sim(seconds)
     if what in ("all", "codec"):
         results |= bench_codec()

@@ -264,8 +264,13 @@ def run_bench(args: argparse.Namespace) -> int:
         print(json.dumps(report) if args.json else format_soak(report))
         return 0
     from benches import run_benches
+    from sim3d import MujocoMissing
 
-    results = run_benches(args.what, seconds=args.seconds, port=args.port)
+    try:
+        results = run_benches(args.what, seconds=args.seconds, port=args.port, model=args.model)
+    except MujocoMissing as exc:
+        print(f"hopper bench: error: {exc}", file=sys.stderr)
+        return 2
     if args.json:
         print(json.dumps({k: round(v, 2) for k, v in results.items()}))
     else:

@@ -336,6 +336,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--seconds", type=float, default=10.0, help="simulated seconds to time")
     p.add_argument(
+        "--model",
+        choices=["planar", "salto3d"],
+        default="planar",
+        help="sim: the planar pymunk robot (default) or the 3D MuJoCo one (needs the sim3d extra)",
+    )
+    p.add_argument(
         "--port", type=_port, default=7499, help="loopback port for the Zenoh bench (default 7499)"
     )
     p.add_argument("--json", action="store_true", help="one JSON object")

@@ -122,6 +122,9 @@ class Simulation3d:
         self.controller = controller
         self.model = build_model(p)
         self.data = self._mj.MjData(self.model)
+        # MjData's arrays are views of its memory: taken once (each property read makes one)
+        self._qpos, self._qvel = self.data.qpos, self.data.qvel
+        self._qfrc, self._ctrl = self.data.qfrc_applied, self.data.ctrl
         m = self.model
         self._ileg = m.jnt_qposadr[m.joint("leg").id]
         self._dleg = m.jnt_dofadr[m.joint("leg").id]
@@ -248,27 +251,26 @@ class Simulation3d:
 
     def _frame(self):
         """(R, chassis position, chassis velocity, body rates, leg, leg rate) now."""
-        qp, qv = self.data.qpos, self.data.qvel
-        R = _rotation(qp.item(3), qp.item(4), qp.item(5), qp.item(6))
-        c = (qp.item(0), qp.item(1), qp.item(2))
-        v = (qv.item(0), qv.item(1), qv.item(2))
-        w = (qv.item(3), qv.item(4), qv.item(5))
-        return R, c, v, w, qp.item(self._ileg), qv.item(self._dleg)
+        qp = self._qpos.tolist()  # one call for every coordinate (an item costs ~0.2 us)
+        qv = self._qvel.tolist()
+        R = _rotation(qp[3], qp[4], qp[5], qp[6])
+        return R, qp[0:3], qv[0:3], qv[3:6], qp[self._ileg], qv[self._dleg]
 
     @staticmethod
     def _foot(R, c, v, w, leg, leg_rate):
         """The foot centre's position and velocity (world, m and m/s)."""
-        ax = (R[0][2], R[1][2], R[2][2])  # body z in the world
-        fp = (c[0] - leg * ax[0], c[1] - leg * ax[1], c[2] - leg * ax[2])
-        # world angular velocity x (foot - chassis), plus the slide's own speed
-        ww = tuple(R[i][0] * w[0] + R[i][1] * w[1] + R[i][2] * w[2] for i in range(3))
-        r = (-leg * ax[0], -leg * ax[1], -leg * ax[2])
-        cross = (
-            ww[1] * r[2] - ww[2] * r[1],
-            ww[2] * r[0] - ww[0] * r[2],
-            ww[0] * r[1] - ww[1] * r[0],
+        ax, ay, az = R[0][2], R[1][2], R[2][2]  # body z in the world
+        rx, ry, rz = -leg * ax, -leg * ay, -leg * az  # chassis CG to foot
+        # world angular velocity (R w) x r, plus the slide's own speed along -z_body
+        wx = R[0][0] * w[0] + R[0][1] * w[1] + R[0][2] * w[2]
+        wy = R[1][0] * w[0] + R[1][1] * w[1] + R[1][2] * w[2]
+        wz = R[2][0] * w[0] + R[2][1] * w[1] + R[2][2] * w[2]
+        fp = (c[0] + rx, c[1] + ry, c[2] + rz)
+        fv = (
+            v[0] + wy * rz - wz * ry - leg_rate * ax,
+            v[1] + wz * rx - wx * rz - leg_rate * ay,
+            v[2] + wx * ry - wy * rx - leg_rate * az,
         )
-        fv = tuple(v[i] + cross[i] - leg_rate * ax[i] for i in range(3))
         return fp, fv
 
     def _cg(self) -> tuple[float, float, float, float, float, float]:
@@ -284,9 +286,7 @@ class Simulation3d:
         """(toe on the floor, chassis on the floor) in the current contact list."""
         d = self.data
         toe = body = False
-        for i in range(d.ncon):
-            g = d.contact.geom[i]
-            a, b = int(g[0]), int(g[1])
+        for a, b in d.contact.geom.tolist():
             if self._toe in (a, b):
                 toe = True
             elif self._chassis_geom in (a, b):
@@ -358,7 +358,7 @@ class Simulation3d:
         n = int(round(duration_s / dt))
         m, d = self.model, self.data
         mj_step = self._mj.mj_step
-        qpos, qvel, qfrc = d.qpos, d.qvel, d.qfrc_applied
+        qpos, qvel, qfrc = self._qpos, self._qvel, self._qfrc
         ileg, dleg, dtail = self._ileg, self._dleg, self._dtail
         crank, leg_force, leg_motor, tail_torque = self._leg_physics
         every = self._every
@@ -368,9 +368,9 @@ class Simulation3d:
         qm, qd = self._q, self._qd
         try:
             for _ in range(n):
-                leg = qpos.item(ileg)
-                leg_rate = qvel.item(dleg)
-                w_rel = qvel.item(dtail)  # the wheel's rate relative to the chassis about +y
+                leg = float(qpos[ileg])
+                leg_rate = float(qvel[dleg])
+                w_rel = float(qvel[dtail])  # the wheel's rate relative to the chassis about +y
                 ma, th_c = crank(leg)
                 if nstep % every == 0:
                     self._nstep, self._q = nstep, qm
@@ -385,12 +385,12 @@ class Simulation3d:
                 nstep += 1
                 # contacts of the step just taken (found at its start)
                 toe = False
-                for i in range(d.ncon):
-                    g = contact.geom[i]
-                    if g[0] == toe_id or g[1] == toe_id:
-                        toe = True
-                    elif g[0] == chassis_id or g[1] == chassis_id:
-                        self._fallen = True
+                if d.ncon:
+                    for a, b in contact.geom.tolist():
+                        if a == toe_id or b == toe_id:
+                            toe = True
+                        elif a == chassis_id or b == chassis_id:
+                            self._fallen = True
                 if toe:
                     if not self._in_contact:
                         self._in_contact = True
@@ -430,7 +430,7 @@ class Simulation3d:
         # the specific force in the body frame (R^T f): along body x and z
         bx = R[0][0] * fx + R[1][0] * fy + R[2][0] * fz
         bz = R[0][2] * fx + R[1][2] * fy + R[2][2] * fz
-        tail = self.data.qpos.item(self._itail)
+        tail = self._qpos.item(self._itail)
         inp = self._inp
         inp.reading = self.sensors.read(t, w[1], bx, bz, th_c, self._q, tail)
         yaw, roll, pitch = euler_zxy(R)
@@ -456,9 +456,9 @@ class Simulation3d:
         self._ut_cmd = out.tail_torque
         self._q_cmd = out.leg_motor_cmd
         self._limp = out.leg_limp
-        d = self.data
-        d.ctrl[0] = out.thrust_front
-        d.ctrl[1] = out.thrust_back
+        ctrl = self._ctrl
+        ctrl[0] = out.thrust_front
+        ctrl[1] = out.thrust_back
         if out.touchdown:
             self._record_hop(t, pitch, fp)
 
