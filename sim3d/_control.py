@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from onboard.phase import Phase
 from sim2d import SensorReading
 
 from ._params import Sim3dParams
@@ -40,7 +41,8 @@ class Input3d:
     gyro, body x and z accelerometer, encoders; the planar sensor model). ``roll``, ``yaw``
     (rad, ZXY Euler angles, section 1.4) and ``roll_rate``, ``yaw_rate`` (rad/s, their
     derivatives): the TRUE attitude in this slice (the 3D sensors and the gyro attitude are
-    the next one); ``t`` (s).
+    the next one); ``t`` (s); ``vy`` (m/s): the TRUE lateral velocity of the CG along the
+    heading's left axis (for the lateral foot placement, until a 3D estimator exists).
     """
 
     reading: SensorReading
@@ -49,6 +51,7 @@ class Input3d:
     yaw: float = 0.0
     roll_rate: float = 0.0
     yaw_rate: float = 0.0
+    vy: float = 0.0
 
 
 @dataclass(slots=True)
@@ -98,6 +101,15 @@ class ThrusterPdParams:
     """Yaw torque per yaw angle, N m/rad (~14 rad/s on ~7.2e-5 kg m^2)."""
     kd_yaw: float = 0.002
     """Yaw torque per yaw rate, N m s/rad."""
+    lateral_stance_time: float = 0.065
+    """Expected stance time T_s for the lateral neutral point, s (the robot's ~65-70 ms)."""
+    lateral_gain: float = 0.03
+    """Raibert's lateral foot placement in flight: the foot lands (T_s / 2 + this) v_y to the
+    side, s, by rolling the leg (section 2.3's Raibert baseline, in y; 0: roll held at 0)."""
+    lateral_leg: float = 0.2275
+    """Leg length the lateral placement turns into a roll angle, m (the touchdown length)."""
+    roll_max: float = 0.2
+    """Largest roll target of the lateral placement, rad."""
 
 
 class ThrusterPd:
@@ -114,12 +126,22 @@ class ThrusterPd:
         self._h, self._d = r.thruster_height, r.thruster_offset
         self._lo, self._hi = r.thruster_force_min, r.thruster_force_max
 
-    def forces(
-        self, roll: float, roll_rate: float, yaw: float, yaw_rate: float
-    ) -> tuple[float, float]:
-        """(front, back) thruster forces (N) toward roll = yaw = 0 (rad, rad/s)."""
+    def roll_target(self, vy: float) -> float:
+        """The touchdown roll (rad) that puts the foot ``(T_s / 2 + lateral_gain) vy`` to the
+        side (a positive roll moves the foot toward +y), within ``roll_max``."""
         g = self.gains
-        tau_x = -g.kp_roll * roll - g.kd_roll * roll_rate
+        if not g.lateral_gain and not g.lateral_stance_time:
+            return 0.0
+        offset = (0.5 * g.lateral_stance_time + g.lateral_gain) * vy
+        target = math.asin(max(-1.0, min(1.0, offset / g.lateral_leg)))
+        return max(-g.roll_max, min(g.roll_max, target))
+
+    def forces(
+        self, roll: float, roll_rate: float, yaw: float, yaw_rate: float, roll_cmd: float = 0.0
+    ) -> tuple[float, float]:
+        """(front, back) thruster forces (N) toward roll = ``roll_cmd``, yaw = 0 (rad, rad/s)."""
+        g = self.gains
+        tau_x = -g.kp_roll * (roll - roll_cmd) - g.kd_roll * roll_rate
         tau_z = -g.kp_yaw * yaw - g.kd_yaw * yaw_rate
         total = -tau_x / self._h
         diff = tau_z / self._d
@@ -146,6 +168,7 @@ class SagittalController3d:
 
             self.sagittal = OnboardController()
         self._estop = False
+        self._roll_cmd = 0.0
 
     # --- the interface ---------------------------------------------------------------------
     def step(self, inp: Input3d) -> Output3d:
@@ -158,10 +181,12 @@ class SagittalController3d:
         out.liftoff = s.liftoff
         if self._estop or s.leg_limp:  # e-stop or the firmware's fall: every actuator off
             out.thrust_front = out.thrust_back = 0.0
-        else:
-            out.thrust_front, out.thrust_back = self.thrusters.forces(
-                inp.roll, inp.roll_rate, inp.yaw, inp.yaw_rate
-            )
+            return out
+        if self.sagittal.phase == Phase.FLIGHT:  # in stance: the last flight's target
+            self._roll_cmd = self.thrusters.roll_target(inp.vy)
+        out.thrust_front, out.thrust_back = self.thrusters.forces(
+            inp.roll, inp.roll_rate, inp.yaw, inp.yaw_rate, self._roll_cmd
+        )
         return out
 
     def set_command(self, vx: float, vz: float) -> tuple[float, float, bool]:
@@ -176,6 +201,7 @@ class SagittalController3d:
 
     def reset(self) -> None:
         self.sagittal.reset()
+        self._roll_cmd = 0.0
 
     def initialize_at_rest(self, reading: SensorReading, x: float, z: float) -> None:
         """Held at rest before release: initial pitch from the accelerometer (section 3.2),

@@ -443,6 +443,10 @@ class Simulation3d:
         fp, fv = self._foot(R, c, v, w, leg, leg_rate)
         mc, mf, m = self._m_c, q.foot_mass, self._m
         z = (mc * c[2] + mf * fp[2]) / m
+        # the CG's velocity along the heading's left axis (Rz(yaw) y = (-sin, cos, 0))
+        inp.vy = (
+            -math.sin(yaw) * (mc * v[0] + mf * fv[0]) + math.cos(yaw) * (mc * v[1] + mf * fv[1])
+        ) / m
         if z > self._apex and not self._in_contact:
             self._apex = z
         ctl = self.controller
