@@ -12,7 +12,8 @@ The firmware tick (every ``control_every`` steps) samples the planar sensor mode
 (``sim2d.Sensors``) from the 3D chassis' body-frame quantities (rate about body y, specific
 force along body x and z, crank, motor and tail encoders), hands the controller that and the
 true roll and yaw (:class:`Input3d`), and applies its commands. The hop records are the planar
-simulator's (``sim2d.HopRecord``), measured the same way: stance = toe contact, peak
+simulator's (``sim2d.HopRecord``), measured the same way: stance = toe contact (a gap of
+up to 2 ms, a bounce of the toe at impact, does not end it), peak
 acceleration = the peak leg force over chassis + wheel mass, apex = the CG's highest point
 sampled at the ticks.
 """
@@ -33,6 +34,12 @@ from ._mujoco import require_mujoco
 from ._params import Sim3dParams
 
 __all__ = ["Simulation3d", "Truth3d"]
+
+_DEBOUNCE = 4
+"""Physics steps (2 ms) the toe may leave the floor and come back within the same stance:
+MuJoCo's soft contact can throw the 5 g toe off the floor for a step at a 3 m/s impact,
+which is no flight (a real one lasts hundreds of ms)."""
+_NEVER = -(10**12)
 
 
 @dataclass(frozen=True)
@@ -226,6 +233,8 @@ class Simulation3d:
         self._contact_foot = (math.nan, math.nan)
         self._stance_slip = math.nan
         self._lo = (math.nan, math.nan, math.nan)  # liftoff CG z, vx, vz
+        self._off_step = _NEVER  # the step the toe last left the floor (a pending liftoff)
+        self._off = (math.nan,) * 6  # its time, toe x, y, CG z, vx, vz
         self._apex = -math.inf
         self._first_td = True
         self._prev_cv = (vx, vy, vz)
@@ -394,19 +403,28 @@ class Simulation3d:
                 if toe:
                     if not self._in_contact:
                         self._in_contact = True
-                        self._t_contact = nstep * dt
-                        self._peak_force = force
-                        self._contact_foot = self._toe_xy()
+                        if nstep - self._off_step <= _DEBOUNCE:  # a one-step bounce
+                            self._off_step = _NEVER
+                        else:
+                            self._t_contact = nstep * dt
+                            self._peak_force = force
+                            self._contact_foot = self._toe_xy()
                     elif force > self._peak_force:
                         self._peak_force = force
                 elif self._in_contact:
+                    # off the floor: a liftoff unless the toe is back within _DEBOUNCE steps
                     self._in_contact = False
-                    self._stance_dur = nstep * dt - self._t_contact
+                    self._off_step = nstep
                     fx, fy = self._toe_xy()
+                    _, _, z, vx, _, vz = self._cg()
+                    self._off = (nstep * dt, fx, fy, z, vx, vz)
+                elif self._off_step != _NEVER and nstep - self._off_step > _DEBOUNCE:
+                    self._off_step = _NEVER
+                    t_off, fx, fy, z, vx, vz = self._off
+                    self._stance_dur = t_off - self._t_contact
                     c0 = self._contact_foot
                     self._stance_slip = math.hypot(fx - c0[0], fy - c0[1])
                     self._last_peak_acc = self._peak_force / self._m_c
-                    _, _, z, vx, _, vz = self._cg()
                     self._lo = (z, vx, vz)
                     self._apex = -math.inf
         finally:
