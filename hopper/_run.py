@@ -228,6 +228,7 @@ def json_safe(value: object) -> object:
 def run_experiment(args: argparse.Namespace) -> int:
     """Run one experiment: progress on stderr; on stdout only the result (one JSON line with
     --json, the Markdown table with ``all --markdown``, else one line per key)."""
+    import sim3d.experiments  # noqa: F401 - registers hop-in-place --model salto3d
     from sim2d.experiments import EXPERIMENTS, OptionError
 
     try:

@@ -1,6 +1,7 @@
 """Planar (x-z) pymunk simulator of a Salto-1P-style monopedal hopping robot."""
 
 from ._bench import bench_realtime_factor
+from ._leg_physics import LegPhysics, leg_physics
 from ._params import SimParams
 from ._records import EstimateSample, HopRecord, Log, TruthSample
 from ._robot import CT_CHASSIS, CT_FOOT, CT_GROUND, add_chassis, add_leg, add_tail, build_robot
@@ -34,6 +35,7 @@ __all__ = [
     "Foam",
     "Ground",
     "HopRecord",
+    "LegPhysics",
     "Log",
     "MovingPlatform",
     "Scenario",
@@ -51,6 +53,7 @@ __all__ = [
     "bench_realtime_factor",
     "build_robot",
     "build_terrain",
+    "leg_physics",
     "platform_offset",
     "scenario_start_x",
     "terrain_geometry",

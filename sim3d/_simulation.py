@@ -25,8 +25,7 @@ import random
 from dataclasses import dataclass
 
 from onboard.leg_model import crank_angle, motor_angle_at_rest
-from sim2d import HopRecord, Sensors
-from sim2d._leg_physics import leg_physics
+from sim2d import HopRecord, Sensors, leg_physics
 
 from ._control import Controller3d, Input3d, SagittalController3d, ThrusterPd, euler_zxy
 from ._model import build_model

@@ -20,21 +20,32 @@ PACKAGES = (
     "onboard",
     "robot_link",
     "sim2d",
+    "sim3d",
     "web_assets",
 )
 ALLOWED = {
     "onboard": set(),
     "robot_link": {"onboard"},
     "sim2d": {"robot_link", "onboard"},
+    "sim3d": {"sim2d", "onboard"},
     "flightlog": {"robot_link"},
     "groundstation": {"onboard", "robot_link", "web_assets", "flightlog"},
     "web_assets": set(),
-    "benches": {"onboard", "robot_link", "sim2d", "groundstation", "web_assets", "flightlog"},
-    "hopper": {"onboard", "robot_link", "sim2d", "groundstation", "benches", "flightlog"},
+    "benches": {
+        "onboard",
+        "robot_link",
+        "sim2d",
+        "sim3d",
+        "groundstation",
+        "web_assets",
+        "flightlog",
+    },
+    "hopper": {"onboard", "robot_link", "sim2d", "sim3d", "groundstation", "benches", "flightlog"},
 }
 """Which of our packages each may import: onboard (the robot's algorithms, pure) at the
 bottom, robot_link (the contract, the transport and the robot side's core) above it,
-groundstation -> robot_link <- sim2d, the flight log beside the link (the station records),
+groundstation -> robot_link <- sim2d <- sim3d (the 3D robot reuses the planar one's
+numbers, sensors and leg model), the flight log beside the link (the station records),
 the command line and the benches on top."""
 
 

@@ -15,7 +15,7 @@ import re
 from onboard.estimator import ESTIMATORS
 
 from . import summary
-from ._common import ESTIMATIONS, OptionError
+from ._common import ESTIMATIONS, OptionError, make_controller
 from ._registry import DEFAULT_ESTIMATOR, DEFAULT_SENSORS, ENTRIES, run_with_sensors
 from ._seeds import parse_seed_range, run_seeds
 
@@ -108,10 +108,12 @@ def parse_experiment_args(name: str, argv: list[str]) -> argparse.Namespace:
 EXPERIMENTS["all"] = summary.table_experiment(dict(EXPERIMENTS), parse_experiment_args)
 
 __all__ = [
+    "DEFAULT_ESTIMATOR",
     "DEFAULT_SENSORS",
     "EXPERIMENTS",
     "OptionError",
     "add_experiment_arguments",
     "help_line",
+    "make_controller",
     "parse_experiment_args",
 ]

@@ -15,11 +15,10 @@ flight attitude control):
   pitch error to the commanded touchdown angle stays within 1 degree.
 
 ``--model salto3d`` (issue 25's sagittal agreement): the planar robot and the 3D MuJoCo one
-(``sim3d``) hop in place at the same command under the same controller, the onboard stack
-(firmware and brain, onboard estimation, ``--estimator``; the 3D one adds its roll and yaw
-PD on the thrusters), on the same sensor model and seed. It prints both models' stance time,
-peak acceleration, duty factor, apex and takeoff vz, their relative differences against the
-5 % goal, the 3D robot's largest roll and yaw, and the thesis' values and ranges.
+hop in place at the same command under the same controller, the onboard stack, on the same
+sensor model and seed; their figures, relative differences against the 5 % goal and the
+thesis' ranges. The run is ``sim3d.experiments``' (sim3d imports sim2d, not the other way),
+registered in :data:`MODEL_RUNS` when the command line imports it.
 """
 
 from __future__ import annotations
@@ -28,16 +27,17 @@ import argparse
 import math
 import statistics
 import sys
-
-from ._common import DEFAULT_ESTIMATOR
+from collections.abc import Callable
 
 __all__ = [
+    "AGREED",
     "AGREEMENT_GOAL",
     "MODELS",
+    "MODEL_RUNS",
     "THESIS",
     "THESIS_RANGES",
     "add_arguments",
-    "measure_agreement",
+    "hop_figures",
     "measure_hopping",
     "measure_pitch_settle",
     "run",
@@ -63,7 +63,11 @@ THESIS_RANGES = {
 """The ranges the planar robot's figures are held to (tests/test_scenarios.py)."""
 AGREEMENT_GOAL = 0.05
 """Issue 25: stance time, peak acceleration and apex within 5 % between the two models."""
-_AGREED = ("stance_ms", "peak_accel_g", "apex_m")
+AGREED = ("stance_ms", "peak_accel_g", "apex_m")
+"""The figures the agreement goal holds."""
+MODEL_RUNS: dict[str, Callable[[argparse.Namespace], dict]] = {}
+"""``--model NAME`` (other than planar) -> its run. A simulator above sim2d registers its own
+(``sim3d.experiments``, which the command line imports): sim2d never imports it."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -78,7 +82,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _figures(sim, hops: int, gravity: float, *, sample=None) -> dict:
+def hop_figures(sim, hops: int, gravity: float, *, sample=None) -> dict:
     """Run SIM (its command set) for ``hops`` steady hops after the settling ones; the
     figures of its hop records (m, s, g). ``sample(sim)`` after every 10 ms, if given."""
     target = sim.hop_count + _STEADY_AFTER + hops + 1
@@ -114,68 +118,7 @@ def measure_hopping(vz: float, hops: int, *, seed: int = 0, wide_limits: bool = 
     overrides = {"vz_min": 0.5, "vz_max": 8.0} if wide_limits else {}
     sim = Simulation(params, seed=seed, controller_params=params.controller_params(**overrides))
     sim.set_command(0.0, vz)
-    return _figures(sim, hops, params.gravity)
-
-
-def measure_agreement(
-    vz: float, hops: int, *, seed: int = 0, estimator: str = DEFAULT_ESTIMATOR
-) -> dict:
-    """The planar and the 3D robot hopping in place at commanded ``vz`` (m/s) on the onboard
-    stack (onboard estimation, ESTIMATOR), the same seed and the current sensor model: both
-    models' figures, their relative differences (3D / planar - 1) and the thesis' ranges.
-    Raises OptionError (one line: what to install) without MuJoCo."""
-    from sim2d import Simulation
-
-    from ._common import OptionError, make_controller
-
-    try:
-        from sim3d import SagittalController3d, Sim3dParams, Simulation3d, require_mujoco
-
-        require_mujoco()
-    except ImportError as e:
-        raise OptionError(str(e)) from e
-
-    def stack():
-        return make_controller(estimation="onboard", estimator=estimator, seed=seed)
-
-    planar = Simulation(seed=seed, controller=stack())
-    planar.set_command(0.0, vz)
-    flat = _figures(planar, hops, planar.params.gravity)
-    print(f"planar: {flat}", file=sys.stderr, flush=True)
-    p3 = Sim3dParams()
-    sim3 = Simulation3d(p3, seed=seed, controller=SagittalController3d(stack()))
-    sim3.set_command(0.0, vz)
-    worst = {"roll": 0.0, "yaw": 0.0}
-
-    def sample(sim) -> None:
-        tr = sim.truth()
-        worst["roll"] = max(worst["roll"], abs(tr.roll))
-        worst["yaw"] = max(worst["yaw"], abs(tr.yaw))
-
-    solid = _figures(sim3, hops, p3.planar.gravity, sample=sample)
-    solid["roll_max_deg"] = math.degrees(worst["roll"])
-    solid["yaw_max_deg"] = math.degrees(worst["yaw"])
-    print(f"salto3d: {solid}", file=sys.stderr, flush=True)
-    keys = ("stance_ms", "peak_accel_g", "duty_factor", "apex_m", "takeoff_vz")
-    ok = not flat["fallen"] and not solid["fallen"] and "stance_ms" in flat and "stance_ms" in solid
-    rel = {k: solid[k] / flat[k] - 1.0 for k in keys} if ok else {}
-
-    def ranges(fig: dict) -> dict:
-        return {k: lo <= fig.get(k, math.nan) <= hi for k, (lo, hi) in THESIS_RANGES.items()}
-
-    return {
-        "controller": "onboard",
-        "stack_estimation": "onboard",
-        "stack_estimator": estimator,
-        "planar": flat,
-        "salto3d": solid,
-        "relative_difference": rel,
-        "agreement_goal": AGREEMENT_GOAL,
-        "agreement": ok and all(abs(rel[k]) <= AGREEMENT_GOAL for k in _AGREED),
-        "thesis": dict(THESIS),
-        "thesis_ranges": {k: list(v) for k, v in THESIS_RANGES.items()},
-        "in_thesis_ranges": {"planar": ranges(flat), "salto3d": ranges(solid)},
-    }
+    return hop_figures(sim, hops, params.gravity)
 
 
 def measure_pitch_settle(*, seed: int = 0, tilt_deg: float = 10.0, band_deg: float = 1.0) -> float:
@@ -205,10 +148,17 @@ def measure_pitch_settle(*, seed: int = 0, tilt_deg: float = 10.0, band_deg: flo
 
 def run(args: argparse.Namespace) -> dict:
     seed = args.seed
-    if getattr(args, "model", "planar") == "salto3d":
-        out = {"experiment": "hop-in-place", "model": "salto3d", "seed": seed, "vz_cmd": args.vz}
-        estimator = getattr(args, "estimator", None) or DEFAULT_ESTIMATOR
-        return out | measure_agreement(args.vz, args.hops, seed=seed, estimator=estimator)
+    model = getattr(args, "model", "planar")
+    if model != "planar":
+        runner = MODEL_RUNS.get(model)
+        if runner is None:
+            from ._common import OptionError
+
+            raise OptionError(
+                f"--model {model}: its simulator's experiments are not loaded (the hopper command "
+                "loads them; --seeds does not yet)"
+            )
+        return runner(args)
     main = measure_hopping(args.vz, args.hops, seed=seed)
     print(f"hop-in-place vz={args.vz}: {main}", file=sys.stderr, flush=True)
     low = measure_hopping(1.0, 6, seed=seed, wide_limits=True)

@@ -1,0 +1,195 @@
+"""The 3D Salto-1P on MuJoCo (``sim3d``): the model as built, hopping in place with roll and
+yaw held, and its sagittal agreement with the planar model (issue 25's first "done when")."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import pytest
+
+pytest.importorskip("mujoco")
+
+from sim2d import SimParams, Simulation  # noqa: E402
+from sim2d._sensors import use_sensor_model  # noqa: E402
+from sim2d.experiments import hop_in_place  # noqa: E402
+from sim2d.experiments._common import make_controller  # noqa: E402
+from sim3d import (  # noqa: E402
+    GRAM_FORCE,
+    SagittalController3d,
+    Sim3dParams,
+    Simulation3d,
+    ThrusterPd,
+    ThrusterPdParams,
+    build_model,
+    euler_zxy,
+)
+from sim3d._simulation import _quaternion_zxy, _rotation  # noqa: E402
+from sim3d.experiments import measure_agreement  # noqa: E402
+
+
+def test_the_model_as_built_has_the_robots_mass_inertia_and_thrusters():
+    import mujoco
+
+    m = build_model()
+    planar = SimParams()
+    mass = {m.body(i).name: m.body_mass[i] for i in range(m.nbody)}
+    assert mass["chassis"] == pytest.approx(0.100)
+    assert mass["chassis"] + mass["wheel"] + mass["foot"] == pytest.approx(planar.total_mass)
+    assert list(m.body("chassis").inertia) == pytest.approx([9.3e-5, 1.2e-4, 5.5e-5])
+    assert m.body("wheel").inertia[1] == pytest.approx(3.3e-5)  # I_2, about body y
+    assert list(m.body_pos[m.body("wheel").id]) == [0.0, 0.0, 0.0]  # the tail at the CG
+    assert m.opt.timestep == 0.0005  # 2 kHz
+    assert list(m.opt.gravity) == [0.0, 0.0, -9.81]
+    assert list(m.jnt_range[m.joint("leg").id]) == pytest.approx([0.090, 0.234])  # r_min, r_max
+    assert list(m.jnt_axis[m.joint("tail").id]) == [0.0, 1.0, 0.0]
+    # two thrusters along body +y, 8 cm above the CG, 4 cm ahead and behind, -5..+7 gf
+    for name, x in (("thruster_front", 0.04), ("thruster_back", -0.04)):
+        a = m.actuator(name)
+        assert list(a.ctrlrange) == pytest.approx([-5 * GRAM_FORCE, 7 * GRAM_FORCE])
+        assert list(a.gear) == [0.0, 1.0, 0.0, 0.0, 0.0, 0.0]
+        assert list(m.site(name).pos) == pytest.approx([x, 0.0, 0.08])
+    # the front thruster at full force: +y force, roll torque -h F, yaw torque +d F
+    d = mujoco.MjData(m)
+    d.qpos[2] = 1.0
+    d.ctrl[:] = (7 * GRAM_FORCE, 0.0)
+    mujoco.mj_forward(m, d)
+    f = 7 * GRAM_FORCE
+    assert list(d.qfrc_actuator[:6]) == pytest.approx([0, f, 0, -0.08 * f, 0, 0.04 * f])
+    # asked for more than the limit, MuJoCo gives the limit
+    d.ctrl[:] = (1.0, -1.0)
+    mujoco.mj_forward(m, d)
+    assert d.actuator_force[0] == pytest.approx(7 * GRAM_FORCE)
+    assert d.actuator_force[1] == pytest.approx(-5 * GRAM_FORCE)
+
+
+def test_zxy_euler_angles_round_trip():
+    for yaw, roll, pitch in ((0.3, -0.2, 0.5), (-2.0, 0.4, -0.1), (0.0, 0.0, 0.0)):
+        got = euler_zxy(_rotation(*_quaternion_zxy(yaw, roll, pitch)))
+        assert got == pytest.approx((yaw, roll, pitch), abs=1e-12)
+
+
+def test_the_thruster_pd_rolls_on_the_sum_and_yaws_on_the_difference():
+    pd = ThrusterPd()
+    front, back = pd.forces(math.radians(2.0), 0.0, 0.0, 0.0)
+    assert front == pytest.approx(back) and front > 0.0  # rolled +x: push +y above the CG
+    front, back = pd.forces(0.0, 0.0, math.radians(2.0), 0.0)
+    assert front == pytest.approx(-back) and front < 0.0  # yawed +z: the front pushes -y
+    front, back = pd.forces(math.radians(90.0), 0.0, 0.0, 0.0)  # saturated
+    assert front == back == pytest.approx(7 * GRAM_FORCE)
+
+
+def test_the_robot_hops_in_place_for_ten_seconds_with_roll_and_yaw_held():
+    sim = Simulation3d(seed=0)
+    worst_roll = worst_yaw = 0.0
+    while sim.t < 10.0:
+        sim.step(0.01)
+        tr = sim.truth()
+        worst_roll, worst_yaw = max(worst_roll, abs(tr.roll)), max(worst_yaw, abs(tr.yaw))
+    assert not sim.fallen
+    assert sim.hop_count >= 14  # ~0.66 s a hop at vz 3 m/s
+    assert math.degrees(worst_roll) < 0.01 and math.degrees(worst_yaw) < 0.01
+    assert math.hypot(tr.x, tr.y) < 0.3  # in place
+    assert tr.thrust_front == pytest.approx(0.0, abs=1e-6)
+
+
+def test_a_roll_and_yaw_disturbance_is_recovered_and_without_the_thrusters_it_falls():
+    sim = Simulation3d(seed=0)
+    sim.reset(roll=math.radians(5.0), yaw=math.radians(10.0))
+    sim.step(2.0)
+    sim.push(dvy=0.2)  # and a lateral shove mid-run
+    late_roll = late_yaw = 0.0
+    while sim.t < 10.0 and not sim.fallen:
+        sim.step(0.01)
+        if sim.t > 5.0:
+            tr = sim.truth()
+            late_roll, late_yaw = max(late_roll, abs(tr.roll)), max(late_yaw, abs(tr.yaw))
+    assert not sim.fallen
+    assert math.degrees(late_roll) < 1.0 and math.degrees(late_yaw) < 0.5
+    off = SagittalController3d(thrusters=ThrusterPd(ThrusterPdParams(0.0, 0.0, 0.0, 0.0)))
+    limp = Simulation3d(seed=0, controller=off)
+    limp.reset(roll=math.radians(5.0), yaw=math.radians(10.0))
+    limp.run(seconds=3.0)
+    assert limp.fallen
+
+
+@pytest.fixture(scope="module")
+def agreement():
+    """``hopper experiment hop-in-place --model salto3d`` at its defaults (seed 0, the
+    realistic sensors, our estimator), as its run computes it."""
+    use_sensor_model("realistic")
+    try:
+        return measure_agreement(3.0, 12, seed=0)
+    finally:
+        use_sensor_model("ideal")
+
+
+def test_both_models_hop_in_the_thesis_ranges(agreement):
+    for model in ("planar", "salto3d"):
+        fig = agreement[model]
+        assert not fig["fallen"]
+        assert 60.0 <= fig["stance_ms"] <= 80.0  # thesis ~70 ms (section 1.4)
+        assert 10.0 <= fig["peak_accel_g"] <= 16.0  # thesis ~14 g
+        assert abs(fig["takeoff_vz"] - 3.0) < 0.15
+    assert agreement["salto3d"]["duty_factor"] <= 0.10  # thesis 0.077
+    assert agreement["in_thesis_ranges"]["salto3d"] == {
+        "stance_ms": True,
+        "peak_accel_g": True,
+        "duty_factor": True,
+    }
+    assert agreement["salto3d"]["roll_max_deg"] < 0.01
+
+
+def test_stance_time_and_peak_acceleration_agree_within_five_percent(agreement):
+    rel = agreement["relative_difference"]
+    assert abs(rel["stance_ms"]) <= 0.05, rel
+    assert abs(rel["peak_accel_g"]) <= 0.05, rel
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="FINDING (docs/experiments.md, 'The 3D model'): the apex differs by 5.0 % at seed 0 "
+    "(3.3-5.6 % over seeds 0-9): the planar model's 2 kHz step gains energy in stance (pymunk "
+    "moves the bodies before it applies the leg force read before the step: forward Euler); "
+    "at 8 kHz the planar model agrees with the 3D one within 1 % "
+    "(test_the_planar_model_at_8_khz_agrees_with_the_3d_one)",
+)
+def test_the_apex_agrees_within_five_percent(agreement):
+    rel = agreement["relative_difference"]
+    assert abs(rel["apex_m"]) <= hop_in_place.AGREEMENT_GOAL, rel
+
+
+def _figures(sim) -> dict:
+    sim.set_command(0.0, 3.0)
+    return hop_in_place.hop_figures(sim, 12, 9.81)
+
+
+def test_the_planar_model_at_8_khz_agrees_with_the_3d_one():
+    """The cause of the 2 kHz gap: with a step 4x finer (the firmware still at 1 kHz) the
+    planar model's figures move onto the 3D model's, which itself barely moves with the step."""
+    fine = SimParams(dt=0.000125, control_every=8)
+    planar = _figures(Simulation(fine, seed=0, controller=make_controller(seed=0)))
+    solid = _figures(Simulation3d(seed=0, controller=SagittalController3d(make_controller(seed=0))))
+    for key in ("stance_ms", "peak_accel_g", "apex_m", "takeoff_vz"):
+        assert solid[key] == pytest.approx(planar[key], rel=0.015), key
+
+
+def test_without_mujoco_salto3d_says_what_to_install_in_one_line():
+    code = (
+        "import sys; sys.modules['mujoco'] = None\n"
+        "from hopper.cli import main\n"
+        "sys.exit(main(['experiment', 'hop-in-place', '--model', 'salto3d', '--json']))"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "pip install" in lines[0] and "sim3d" in lines[0], res.stderr
+    assert res.stdout == ""
+
+
+def test_sim3d_params_reuse_the_planar_robot():
+    p = Sim3dParams()
+    assert p.planar == SimParams()
+    assert p.total_mass == SimParams().total_mass
+    assert p.thruster_force_max == pytest.approx(0.0686, abs=1e-4)  # 7 gram-force
