@@ -3,7 +3,25 @@ the same model alone, in the same run (each number beside its same-run floor).""
 
 from __future__ import annotations
 
+import time
+
 from benches.core import _best_factors
+
+
+class _TimedSteps:
+    """The ``mujoco`` module with its ``mj_step`` timed (the seconds spent inside it)."""
+
+    def __init__(self, mujoco) -> None:
+        self._mujoco = mujoco
+        self.seconds = 0.0
+
+    def __getattr__(self, name: str):
+        return getattr(self._mujoco, name)
+
+    def mj_step(self, m, d) -> None:
+        t0 = time.perf_counter()
+        self._mujoco.mj_step(m, d)
+        self.seconds += time.perf_counter() - t0
 
 
 def bench_sim3d(seconds: float, *, repeat: int = 3) -> dict[str, float]:
@@ -12,7 +30,10 @@ def bench_sim3d(seconds: float, *, repeat: int = 3) -> dict[str, float]:
     sensors, its brain, the roll/yaw thruster PD), by the wall clock and in this process's CPU
     time; the same physics with the controller's commands frozen (no 1 kHz tick); MuJoCo's
     ``mj_step`` alone on the same model from a Python loop (one call a step: the floor), and
-    ``mj_step(m, d, nstep)`` (one call for the whole run: MuJoCo's own speed). Raises
+    ``mj_step(m, d, nstep)`` (one call for the whole run: MuJoCo's own speed). The floor's
+    robot has no leg force, motor or thrust: it folds up and lies on the floor (its chassis
+    box in contact), so ``mujoco_share`` also says what share of the closed loop's own wall
+    time its ``mj_step`` calls take (timed one by one in one more run). Raises
     ``sim3d.MujocoMissing`` without MuJoCo."""
     from dataclasses import replace
 
@@ -52,6 +73,13 @@ def bench_sim3d(seconds: float, *, repeat: int = 3) -> dict[str, float]:
         seconds,
         repeat,
     )
+    timed = Simulation3d(p, seed=0)
+    timed.step(0.5)
+    clock = _TimedSteps(mujoco)
+    timed._mj = clock
+    w0 = time.perf_counter()
+    timed.step(seconds)
+    share = clock.seconds / (time.perf_counter() - w0)
     return {
         "realtime_factor": f["closed_loop"][0],
         "cpu_realtime_factor": f["closed_loop"][1],
@@ -60,4 +88,5 @@ def bench_sim3d(seconds: float, *, repeat: int = 3) -> dict[str, float]:
         "cpu_floor_realtime_factor": f["mujoco"][1],
         "ratio": f["closed_loop"][0] / f["mujoco"][0],
         "mujoco_nstep_realtime_factor": f["mujoco_nstep"][1],
+        "mujoco_share": share,
     }
