@@ -15,6 +15,7 @@ interface.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -214,7 +215,7 @@ class SagittalController3d:
         return self.sagittal.hops
 
     @property
-    def phase(self):
+    def phase(self) -> Phase:
         return self.sagittal.phase
 
     @property
@@ -226,7 +227,7 @@ class SagittalController3d:
         return self.sagittal.vx_cmd, self.sagittal.vz_cmd
 
 
-def euler_zxy(R) -> tuple[float, float, float]:
+def euler_zxy(R: Sequence[Sequence[float]]) -> tuple[float, float, float]:
     """(yaw, roll, pitch), rad, of the rotation matrix ``R`` (rows of 3) = Rz(yaw) Rx(roll)
     Ry(pitch) (section 1.4's ZXY Euler angles)."""
     r21 = R[2][1]

@@ -18,6 +18,8 @@ control limited to the asymmetric -5..+7 gram-force of section 1.4.
 
 from __future__ import annotations
 
+from typing import Any
+
 from ._mujoco import require_mujoco
 from ._params import Sim3dParams
 
@@ -73,7 +75,7 @@ def model_xml(p: Sim3dParams | None = None) -> str:
 """
 
 
-def build_model(p: Sim3dParams | None = None):
+def build_model(p: Sim3dParams | None = None) -> Any:
     """The compiled ``mujoco.MjModel`` of :func:`model_xml` (MujocoMissing without MuJoCo)."""
     mujoco = require_mujoco()
     return mujoco.MjModel.from_xml_string(model_xml(p))

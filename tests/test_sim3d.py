@@ -193,3 +193,13 @@ def test_sim3d_params_reuse_the_planar_robot():
     assert p.planar == SimParams()
     assert p.total_mass == SimParams().total_mass
     assert p.thruster_force_max == pytest.approx(0.0686, abs=1e-4)  # 7 gram-force
+
+
+def test_the_same_seed_gives_the_same_trajectory():
+    runs = []
+    for _ in range(2):
+        sim = Simulation3d(seed=3)
+        sim.reset(roll=math.radians(2.0))
+        sim.step(1.5)
+        runs.append((sim.truth(), sim.pop_hop_records()))
+    assert runs[0] == runs[1]

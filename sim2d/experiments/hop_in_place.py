@@ -28,6 +28,7 @@ import math
 import statistics
 import sys
 from collections.abc import Callable
+from typing import Any
 
 __all__ = [
     "AGREED",
@@ -82,7 +83,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def hop_figures(sim, hops: int, gravity: float, *, sample=None) -> dict:
+def hop_figures(
+    sim: Any, hops: int, gravity: float, *, sample: Callable[[Any], None] | None = None
+) -> dict:
     """Run SIM (its command set) for ``hops`` steady hops after the settling ones; the
     figures of its hop records (m, s, g). ``sample(sim)`` after every 10 ms, if given."""
     target = sim.hop_count + _STEADY_AFTER + hops + 1
