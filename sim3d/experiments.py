@@ -78,8 +78,8 @@ def measure_agreement(
 
     return {
         "controller": "onboard",
-        "stack_estimation": "onboard",
-        "stack_estimator": estimator,
+        "estimation": "onboard",
+        "estimator": estimator,
         "planar": flat,
         "salto3d": solid,
         "relative_difference": rel,

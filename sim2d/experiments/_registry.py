@@ -69,8 +69,8 @@ def run_with_sensors(entry, args: argparse.Namespace) -> dict:
     finally:
         use_sensor_model("ideal")
     result["sensors"] = model
-    result["estimation"] = asked or own
+    result.setdefault("estimation", asked or own)  # unless the run says (hop-in-place 3D)
     fixed = getattr(entry, "ESTIMATOR", None)  # an entry whose robot has its own (the emulator's)
     asked_est = getattr(args, "estimator", None) or DEFAULT_ESTIMATOR
-    result["estimator"] = fixed or (asked_est if own else None)
+    result.setdefault("estimator", fixed or (asked_est if own else None))
     return result
