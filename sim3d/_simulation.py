@@ -148,6 +148,7 @@ class Simulation3d:
         self._inp = Input3d(self.sensors.reading)
         self.estop = False
         self._nstep = 0
+        self._records: list[HopRecord] = []
         self.reset()
 
     # --- commands ---------------------------------------------------------------------------
@@ -237,7 +238,6 @@ class Simulation3d:
         self._apex = -math.inf
         self._first_td = True
         self._prev_cv = (vx, vy, vz)
-        self._records: list[HopRecord] = getattr(self, "_records", [])
 
     # --- state ------------------------------------------------------------------------------
     @property

@@ -200,3 +200,15 @@ def test_the_same_seed_gives_the_same_trajectory():
         sim.step(1.5)
         runs.append((sim.truth(), sim.pop_hop_records()))
     assert runs[0] == runs[1]
+
+
+def test_e_stop_turns_the_thrusters_off_and_the_leg_limp():
+    sim = Simulation3d(seed=0)
+    sim.reset(roll=math.radians(3.0))  # the thrusters work against it
+    sim.step(0.3)
+    assert abs(sim.truth().thrust_front) > 0.0
+    sim.set_estop(True)
+    sim.step(0.01)
+    tr = sim.truth()
+    assert tr.thrust_front == tr.thrust_back == 0.0
+    assert sim._limp and sim._ut_cmd == 0.0
