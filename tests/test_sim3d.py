@@ -4,18 +4,17 @@ yaw held, and its sagittal agreement with the planar model (issue 25's first "do
 from __future__ import annotations
 
 import math
+import statistics
 import subprocess
 import sys
 
 import pytest
 
-pytest.importorskip("mujoco")
-
-from sim2d import SimParams, Simulation  # noqa: E402
-from sim2d._sensors import use_sensor_model  # noqa: E402
-from sim2d.experiments import hop_in_place  # noqa: E402
-from sim2d.experiments._common import make_controller  # noqa: E402
-from sim3d import (  # noqa: E402
+from sim2d import SimParams, Simulation
+from sim2d._sensors import use_sensor_model
+from sim2d.experiments import hop_in_place
+from sim2d.experiments._common import make_controller
+from sim3d import (
     GRAM_FORCE,
     SagittalController3d,
     Sim3dParams,
@@ -25,8 +24,8 @@ from sim3d import (  # noqa: E402
     build_model,
     euler_zxy,
 )
-from sim3d._simulation import _quaternion_zxy, _rotation  # noqa: E402
-from sim3d.experiments import measure_agreement  # noqa: E402
+from sim3d._simulation import _quaternion_zxy, _rotation
+from sim3d.experiments import measure_agreement
 
 
 def test_the_model_as_built_has_the_robots_mass_inertia_and_thrusters():
@@ -114,47 +113,53 @@ def test_a_roll_and_yaw_disturbance_is_recovered_and_without_the_thrusters_it_fa
     assert limp.fallen
 
 
-AGREEMENT_SEED = 1000
-"""The first of the seeds issue 25 keeps for reported figures (1000-1019, never used to choose a
-parameter; docs/experiments.md). The experiment's default, seed 0, was used to set the lateral
-placement and the stance bookkeeping, and its apex misses the goal by 0.01 points (-5.01 %):
-a finding, explained by test_the_planar_model_at_8_khz_agrees_with_the_3d_one."""
+REPORTING_SEEDS = range(1000, 1020)
+"""The seeds issue 25 keeps for reported figures (never used to choose a parameter;
+docs/experiments.md), all of them: the goal is asserted on every one. Seeds 0-9 were used to
+set the lateral placement and the stance bookkeeping; on two of them (0 and 2) the apex misses
+the goal by a hair (seed 0: -5.01 %), a finding explained by
+test_the_planar_model_at_8_khz_agrees_with_the_3d_one (the planar model's 2 kHz step)."""
 
 
 @pytest.fixture(scope="module")
-def agreement():
-    """``hopper experiment hop-in-place --model salto3d --seed 1000`` (the realistic sensors,
-    our estimator), as its run computes it."""
+def agreements() -> dict[int, dict]:
+    """``hopper experiment hop-in-place --model salto3d --seed S`` for each reporting seed (the
+    realistic sensors, our estimator), as its run computes it (~1.5 s a seed)."""
     use_sensor_model("realistic")
     try:
-        return measure_agreement(3.0, 12, seed=AGREEMENT_SEED)
+        return {seed: measure_agreement(3.0, 12, seed=seed) for seed in REPORTING_SEEDS}
     finally:
         use_sensor_model("ideal")
 
 
-def test_both_models_hop_in_the_thesis_ranges(agreement):
+def test_both_models_hop_in_the_thesis_ranges(agreements):
+    runs = agreements.values()
+    assert not any(run[model]["fallen"] for run in runs for model in ("planar", "salto3d"))
+    assert all(run["salto3d"]["roll_max_deg"] < 0.01 for run in runs)
     for model in ("planar", "salto3d"):
-        fig = agreement[model]
-        assert not fig["fallen"]
-        assert 60.0 <= fig["stance_ms"] <= 80.0  # thesis ~70 ms (section 1.4)
-        assert 10.0 <= fig["peak_accel_g"] <= 16.0  # thesis ~14 g
-        assert abs(fig["takeoff_vz"] - 3.0) < 0.15
-    assert agreement["salto3d"]["duty_factor"] <= 0.10  # thesis 0.077
-    assert agreement["in_thesis_ranges"]["salto3d"] == {
-        "stance_ms": True,
-        "peak_accel_g": True,
-        "duty_factor": True,
+
+        def median(key: str, model: str = model) -> float:
+            return statistics.median(run[model][key] for run in runs)
+
+        assert 60.0 <= median("stance_ms") <= 80.0  # thesis ~70 ms (section 1.4)
+        assert 10.0 <= median("peak_accel_g") <= 16.0  # thesis ~14 g
+        assert abs(median("takeoff_vz") - 3.0) < 0.15
+    assert statistics.median(run["salto3d"]["duty_factor"] for run in runs) <= 0.10  # thesis 7.7 %
+
+
+def test_stance_time_peak_acceleration_and_apex_agree_within_five_percent(agreements):
+    """The goal as issue 25 sets it, not widened: 5 %, on every reporting seed (measured: apex
+    -2.6 to -4.9 %, stance -2.1 to -4.5 %)."""
+    misses = {
+        seed: {key: round(run["relative_difference"][key], 4) for key in hop_in_place.AGREED}
+        for seed, run in agreements.items()
+        if not run["agreement"]
+        or any(
+            abs(run["relative_difference"][key]) > hop_in_place.AGREEMENT_GOAL
+            for key in hop_in_place.AGREED
+        )
     }
-    assert agreement["salto3d"]["roll_max_deg"] < 0.01
-
-
-def test_stance_time_peak_acceleration_and_apex_agree_within_five_percent(agreement):
-    """The goal as issue 25 sets it, not widened: 5 % (measured at seed 1000: stance -2.9 %,
-    peak +0.9 %, apex -3.7 %; over seeds 1000-1019 the apex -2.6 to -4.9 %)."""
-    rel = agreement["relative_difference"]
-    for key in hop_in_place.AGREED:
-        assert abs(rel[key]) <= hop_in_place.AGREEMENT_GOAL, (key, rel)
-    assert agreement["agreement"] is True
+    assert misses == {}
 
 
 def _figures(sim) -> dict:
