@@ -28,6 +28,7 @@ import dataclasses
 import datetime as _dt
 import json
 import math
+import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -135,25 +136,32 @@ class LogMessage:
 
 
 class PackedChunkIndexes:
-    """The chunk indexes an open log keeps for its summary, as their encoded records in one
-    buffer (~150 bytes a chunk) instead of mcap's ChunkIndex objects (~520 bytes a chunk with
-    their dicts, measured by ``hopper bench soak --memtrace``). A log closes a chunk every
-    second (``CHUNK_SECONDS``), so a station recording all day held 1.7 MB more per hour.
+    """The chunk indexes an open log keeps for its summary, as their encoded records (~150
+    bytes a chunk) in an unnamed temporary file, read back once when the summary is written.
+    A log closes a chunk every second (``CHUNK_SECONDS``): mcap's ChunkIndex objects (~520
+    bytes a chunk with their dicts, measured by ``hopper bench soak --memtrace``) made a
+    station recording all day hold 1.7 MB more per hour, and the records in memory still
+    ~0.5 MB an hour; on disk the station's memory no longer grows with the log's length.
 
     Replaces the list of mcap 1.6's Writer (a private attribute, ``_Writer__chunk_indices``:
     mcap is pinned; the recorder's tests read every log back through its chunk indexes).
     The Writer appends to it and, when it finishes, calls ``write(builder)`` on each item.
+    The file is closed (and so removed) by :meth:`close`, or when this is collected.
     """
 
     def __init__(self) -> None:
-        self._records = bytearray()
+        # closed by close() (LogWriter.finish) or when collected
+        self._spill: IO[bytes] = tempfile.TemporaryFile(prefix="hopper-chunk-indexes-")  # noqa: SIM115
         self._count = 0
+        self._nbytes = 0
 
     def append(self, index: Any) -> None:
         builder = RecordBuilder()
         index.write(builder)
-        self._records += builder.end()
+        record = builder.end()
+        self._spill.write(record)
         self._count += 1
+        self._nbytes += len(record)
 
     def __len__(self) -> int:
         return self._count
@@ -163,12 +171,17 @@ class PackedChunkIndexes:
             yield self  # all the records at once: write() below
 
     def write(self, builder: RecordBuilder) -> None:
-        builder.write(bytes(self._records))
+        self._spill.seek(0)
+        builder.write(self._spill.read(self._nbytes))
+        self._spill.seek(0, 2)
+
+    def close(self) -> None:
+        self._spill.close()
 
     @property
     def nbytes(self) -> int:
-        """Bytes held."""
-        return len(self._records)
+        """Bytes of records kept (in the temporary file, not in memory)."""
+        return self._nbytes
 
 
 class LogWriter:
@@ -331,6 +344,7 @@ class LogWriter:
             },
         )
         self._writer.finish()
+        self.chunk_indexes.close()
         self.stream.flush()
         self.flushed_messages = self.messages
         self.finished = True

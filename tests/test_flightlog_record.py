@@ -18,6 +18,7 @@ import subprocess
 import sys
 import threading
 import time
+import tracemalloc
 import urllib.request
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -453,21 +454,29 @@ def test_format_reads_back_and_a_cut_file_up_to_its_damage(tmp_path):
 
 def test_an_open_log_keeps_its_chunk_indexes_packed_and_writes_them_whole(tmp_path):
     """A station recording all day closes a chunk every second: its summary's chunk indexes
-    stay in memory until the end. They are kept as encoded records (about 150 bytes a chunk,
-    mcap's objects took ~520) and the finished file indexes every chunk."""
+    are kept until the end, as encoded records (about 150 bytes a chunk) in a temporary file,
+    so the station's heap does not grow with the log (mcap's objects took ~520 bytes a chunk in
+    memory); the finished file indexes every chunk."""
     path = tmp_path / "log.mcap"
     t0 = time.time_ns()
-    chunks = 300
+    chunks = 2300
     with open(path, "wb") as f:
         w = LogWriter(f, robot="salto", recorder="test", start_ns=t0)
         assert w._writer._Writer__chunk_indices is w.chunk_indexes  # mcap 1.6's list, replaced
         for i in range(chunks):
+            if i == 300:  # past the first chunks' one-off allocations
+                tracemalloc.start()
+                heap_before = tracemalloc.get_traced_memory()[0]
             t = t0 + i * 1_000_000_000
             w.write_message("hopper/salto/state", RobotState(seq=i, t=float(i)), t)
             w.write_message("hopper/salto/cmd/velocity", VelocityCommand(seq=i + 1), t + 1)
             w.flush()
+        heap_growth = tracemalloc.get_traced_memory()[0] - heap_before
+        tracemalloc.stop()
         assert len(w.chunk_indexes) == chunks
         assert w.chunk_indexes.nbytes / chunks < 200
+        # 2000 chunks' records are ~200 KB; the heap grew by a few KB at most (measured 1.3 KB)
+        assert heap_growth < 20_000, heap_growth
         w.finish(end_ns=t0 + chunks * 1_000_000_000)
     with open(path, "rb") as f:
         summary = make_reader(f).get_summary()
