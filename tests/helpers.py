@@ -22,10 +22,12 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def hopper(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
-    """Run the `hopper` command to completion (as the console script would)."""
+def hopper(*args: str, timeout: float = 60.0, nice: int = 0) -> subprocess.CompletedProcess:
+    """Run the `hopper` command to completion (as the console script would); ``nice``: at
+    that scheduling niceness (coreutils' ``nice``), for batch computations."""
+    prefix = ["nice", "-n", str(nice)] if nice else []
     return subprocess.run(
-        [sys.executable, "-m", "hopper", *args],
+        [*prefix, sys.executable, "-m", "hopper", *args],
         capture_output=True,
         text=True,
         timeout=timeout,
@@ -244,8 +246,15 @@ two pytest-xdist workers, and a sweep over two more processes starved the browse
 pages on the 2-core CI machine (a click waited 30 s)."""
 
 
+EXPERIMENT_NICENESS = 10
+"""Seed sweeps are batch computations, judged on the simulator's truth and not on the clock:
+they run at a lower priority, so that the tests that are judged on the clock beside them (a
+page's pad, a robot side's 200 Hz, a link's timeouts) get the cores first and the sweeps take
+the rest."""
+
+
 def experiment_json(*args: str) -> dict:
-    result = hopper("experiment", *args, "--json", timeout=900)
+    result = hopper("experiment", *args, "--json", timeout=900, nice=EXPERIMENT_NICENESS)
     assert result.returncode == 0, result.stderr
     return json.loads(result.stdout.splitlines()[-1])
 
