@@ -1,6 +1,7 @@
 """groundstation: the operator's web page (viser) for one hopping robot."""
 
 from groundstation._link import LinkStatus, RobotLink
+from groundstation._malloc import return_freed_memory
 from groundstation._memtrace import ENV as MEMTRACE_ENV
 from groundstation._scene import RobotPose, RobotScene
 from groundstation._trace import ENV as TRACE_ENV
@@ -14,4 +15,5 @@ __all__ = [
     "RobotLink",
     "RobotPose",
     "RobotScene",
+    "return_freed_memory",
 ]

@@ -101,8 +101,10 @@ def run_station(args: argparse.Namespace) -> int:
     ``--cert/--key`` serve it over TLS. Both go through a relay in front of viser
     (groundstation/tls.py: viser has no TLS and no HTTP route API).
     """
-    from groundstation import GroundStation
+    from groundstation import GroundStation, return_freed_memory
     from groundstation.tls import TlsRelay, exposure_warning, is_loopback, new_token, page_url
+
+    return_freed_memory()  # a station runs for hours: see groundstation/_malloc.py
 
     if bool(args.cert) != bool(args.key):
         print("hopper station: error: --cert and --key go together", file=sys.stderr)
