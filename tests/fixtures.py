@@ -46,26 +46,75 @@ from robot_link.lease_link import LeaseClient
 from tests.helpers import free_port, start_station, stop_process_tree
 from web_assets import read_asset
 
+_playwright: object | None = None
+"""This process's one Playwright (its sync API cannot run twice at once in one thread), from
+the first launch to the end of that test module (``_playwright_ends_with_its_module``)."""
 
-@contextlib.contextmanager
-def launch_chromium() -> Iterator[object]:
-    """Debian's Chromium, headless, closed afterwards (the browser fixtures' one launcher)."""
-    from playwright.sync_api import sync_playwright
+_shared_chromium: object | None = None
+"""The Chromium the ``browser`` fixture hands each test of a module (each test opens its own
+contexts, closed after it)."""
 
+
+def _the_playwright():
+    global _playwright
+    if _playwright is None:
+        from playwright.sync_api import sync_playwright
+
+        _playwright = sync_playwright().start()
+    return _playwright
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _playwright_ends_with_its_module() -> Iterator[None]:
+    """Chromium and Playwright live for one test module at most: the next module may drive a
+    Playwright of its own (the soak bench does)."""
+    yield
+    global _playwright, _shared_chromium
+    if _shared_chromium is not None:
+        with contextlib.suppress(Exception):
+            _shared_chromium.close()
+        _shared_chromium = None
+    if _playwright is not None:
+        with contextlib.suppress(Exception):
+            _playwright.stop()
+        _playwright = None
+
+
+def _launch(args: list[str]):
     if not Path(CHROMIUM).exists():
         pytest.fail(f"{CHROMIUM} not found: install Debian's chromium (apt-get install chromium)")
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
-        try:
-            yield browser
-        finally:
+    return _the_playwright().chromium.launch(executable_path=CHROMIUM, headless=True, args=args)
+
+
+@contextlib.contextmanager
+def launch_chromium(*, args: list[str] | None = None) -> Iterator[object]:
+    """A headless Chromium of its own (Debian's, with ``args``, by default CHROMIUM_ARGS),
+    closed afterwards: the browser tests' one launcher besides the ``browser`` fixture."""
+    browser = _launch(list(CHROMIUM_ARGS) if args is None else args)
+    try:
+        yield browser
+    finally:
+        with contextlib.suppress(Exception):
             browser.close()
 
 
 @pytest.fixture
 def browser() -> Iterator[object]:
-    with launch_chromium() as b:
+    """The module's headless Chromium (started once per test module: ~1.3 s a test saved);
+    the contexts and pages this test opened are closed after it, so that no test sees
+    another's page, cookies or storage."""
+    global _shared_chromium
+    if _shared_chromium is None or not _shared_chromium.is_connected():
+        _shared_chromium = _launch(list(CHROMIUM_ARGS))
+    b = _shared_chromium
+    before = set(b.contexts)
+    try:
         yield b
+    finally:
+        for context in b.contexts:
+            if context not in before:
+                with contextlib.suppress(Exception):
+                    context.close()
 
 
 FAKE_PAD = read_asset("fake_gamepad.js")

@@ -6,18 +6,16 @@ import json
 import re
 import subprocess
 import sys
-from collections.abc import Iterator
 
 import pytest
 
-from tests.fixtures import launch_chromium
 from tests.helpers import free_port, start_station, stop_process_tree
 
 
 @pytest.fixture
-def page() -> Iterator[object]:
-    with launch_chromium() as browser:
-        yield browser.new_page(viewport={"width": 1280, "height": 800})
+def page(browser) -> object:
+    """A page of its own (its own context, closed after the test by ``browser``)."""
+    return browser.new_page(viewport={"width": 1280, "height": 800})
 
 
 def _state(demo) -> dict:

@@ -19,7 +19,7 @@ import pytest
 
 from flightlog._format import LogMessage, read_log
 from flightlog.report import GAP_S, read_messages, review, write_report
-from tests.fixtures import CHROMIUM, CHROMIUM_ARGS
+from tests.fixtures import launch_chromium
 from tests.flightlog_report_logs import record_sim_flight
 from tests.helpers import free_port, hopper, stop_process_tree
 
@@ -219,50 +219,45 @@ def test_page_is_self_contained_with_an_svg_per_plot(sim_report, sim_log):
 def test_page_renders_offline_in_chromium(sim_report, sim_log, tmp_path):
     """file:// URL, the browser context offline and every non-file request refused (and
     recorded): the page draws its sections and the hop table has a row per hop."""
-    from playwright.sync_api import sync_playwright
 
     out, _ = sim_report
     n_hops = len(_hop_messages(sim_log))
     requested: list[str] = []
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
-        try:
-            context = browser.new_context(offline=True, viewport={"width": 1280, "height": 1400})
+    with launch_chromium() as browser:
+        context = browser.new_context(offline=True, viewport={"width": 1280, "height": 1400})
 
-            def guard(route) -> None:
-                url = route.request.url
-                if url.startswith("file:"):
-                    route.continue_()
-                else:
-                    requested.append(url)
-                    route.abort()
+        def guard(route) -> None:
+            url = route.request.url
+            if url.startswith("file:"):
+                route.continue_()
+            else:
+                requested.append(url)
+                route.abort()
 
-            context.route("**/*", guard)
-            page = context.new_page()
-            page.goto(out.as_uri())
-            assert page.locator("#hop-table tbody tr").count() == n_hops
-            assert page.locator('.card[data-key="hops"] b').inner_text() == str(n_hops)
-            assert page.locator("#summary-table tbody tr").count() >= 10
-            svgs = page.locator("figure svg")
-            assert svgs.count() == 6
-            for i in range(6):
-                box = svgs.nth(i).bounding_box()
-                assert box and box["width"] > 600 and box["height"] > 150, (i, box)
-            for section in ("#summary", "#events", "#trajectory", "#hops", "#link"):
-                assert page.locator(section).is_visible()
-            # matplotlib's glyphs are <use href="#..."> of paths defined in each SVG: drawn
-            assert page.evaluate(
-                """() => [...document.querySelectorAll('figure svg use')].every(
-                       (u) => document.getElementById(u.getAttribute('xlink:href')?.slice(1)
-                                                      || u.getAttribute('href').slice(1)))"""
-            )
-            shot = tmp_path / "report.png"
-            if os.environ.get("HOPPER_UPDATE_DOCS") == "1":
-                shot = ROOT / "docs" / "report.png"
-            page.screenshot(path=str(shot))
-            assert 10_000 < shot.stat().st_size < 400_000
-        finally:
-            browser.close()
+        context.route("**/*", guard)
+        page = context.new_page()
+        page.goto(out.as_uri())
+        assert page.locator("#hop-table tbody tr").count() == n_hops
+        assert page.locator('.card[data-key="hops"] b').inner_text() == str(n_hops)
+        assert page.locator("#summary-table tbody tr").count() >= 10
+        svgs = page.locator("figure svg")
+        assert svgs.count() == 6
+        for i in range(6):
+            box = svgs.nth(i).bounding_box()
+            assert box and box["width"] > 600 and box["height"] > 150, (i, box)
+        for section in ("#summary", "#events", "#trajectory", "#hops", "#link"):
+            assert page.locator(section).is_visible()
+        # matplotlib's glyphs are <use href="#..."> of paths defined in each SVG: drawn
+        assert page.evaluate(
+            """() => [...document.querySelectorAll('figure svg use')].every(
+                   (u) => document.getElementById(u.getAttribute('xlink:href')?.slice(1)
+                                                  || u.getAttribute('href').slice(1)))"""
+        )
+        shot = tmp_path / "report.png"
+        if os.environ.get("HOPPER_UPDATE_DOCS") == "1":
+            shot = ROOT / "docs" / "report.png"
+        page.screenshot(path=str(shot))
+        assert 10_000 < shot.stat().st_size < 400_000
     assert requested == []
 
 

@@ -186,6 +186,21 @@ def test_no_test_module_imports_another():
     assert not wrong
 
 
+def test_the_tests_start_playwright_in_one_place():
+    """Playwright's sync API cannot run twice at once in one thread: a test file that started
+    its own beside tests/fixtures.py's (one per test module, shared by its browser tests) fails
+    after any browser test of that module. The tests launch Chromium through
+    tests/fixtures.py (``browser``, ``launch_chromium``); the benches, each its own process or
+    test module, start their own."""
+    wrong = [
+        path.name
+        for path in sorted((ROOT / "tests").glob("*.py"))
+        if path.name not in ("fixtures.py", "test_layout.py")
+        and "sync_playwright" in path.read_text(encoding="utf-8")
+    ]
+    assert not wrong
+
+
 def test_each_enum_is_defined_once():
     """One definition of each enum (the gait Phase was a string on board and an IntEnum on the
     wire): no two classes of ours derived from an ``enum`` base share a name."""

@@ -22,7 +22,7 @@ import zstandard
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-from tests.fixtures import CHROMIUM, CHROMIUM_ARGS
+from tests.fixtures import CHROMIUM_ARGS, launch_chromium
 from tests.helpers import free_port, listening_ports, stop_process_tree
 
 EVIL = "http://evil.example"
@@ -206,7 +206,6 @@ def test_another_sites_page_in_the_browser_cannot_reach_the_station(rig):
     """Headless Chromium: the station's page works; a page of another site (evil.example,
     mapped to 127.0.0.1 by the browser, on another port) cannot open the station's
     websocket, nor load the station's port under its own name."""
-    from playwright.sync_api import sync_playwright
 
     port = _port(rig.url)
     page_html = f"""<!doctype html><script>
@@ -231,20 +230,16 @@ def test_another_sites_page_in_the_browser_cannot_reach_the_station(rig):
     threading.Thread(target=evil.serve_forever, daemon=True).start()
     args = [*CHROMIUM_ARGS, "--host-resolver-rules=MAP evil.example 127.0.0.1"]
     try:
-        with sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=args)
-            try:
-                page = browser.new_context(viewport={"width": 900, "height": 640}).new_page()
-                page.goto(rig.url)
-                page.get_by_text("Link: ALIVE").wait_for(timeout=30_000)
-                other = browser.new_page()
-                other.goto(f"http://evil.example:{evil.server_address[1]}/")
-                other.wait_for_function("window.result !== null", timeout=15_000)
-                assert other.evaluate("window.result") != "open"
-                response = other.goto(f"http://evil.example:{port}/")
-                assert response.status == 403
-            finally:
-                browser.close()
+        with launch_chromium(args=args) as browser:
+            page = browser.new_context(viewport={"width": 900, "height": 640}).new_page()
+            page.goto(rig.url)
+            page.get_by_text("Link: ALIVE").wait_for(timeout=30_000)
+            other = browser.new_page()
+            other.goto(f"http://evil.example:{evil.server_address[1]}/")
+            other.wait_for_function("window.result !== null", timeout=15_000)
+            assert other.evaluate("window.result") != "open"
+            response = other.goto(f"http://evil.example:{port}/")
+            assert response.status == 403
     finally:
         evil.shutdown()
         evil.server_close()

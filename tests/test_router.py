@@ -18,7 +18,7 @@ import urllib.request
 import pytest
 
 from tests.faults import FaultProxy, Lines
-from tests.fixtures import CHROMIUM, CHROMIUM_ARGS, open_page
+from tests.fixtures import launch_chromium, open_page
 from tests.helpers import free_port, hopper, stop_process_tree
 from tests.lab import ROUTER_PORT, echo_states, seq, start_router, start_sim, station_url
 
@@ -193,17 +193,12 @@ def test_station_across_the_router_shows_the_robot_in_a_browser(lab, procs):
         )
     )
     url = station_url(station)
-    from playwright.sync_api import sync_playwright
 
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
-        try:
-            # open_page waits for "Link: ALIVE": the robot's states reach this page from
-            # another namespace, through the router, the station and the token's relay.
-            page = open_page(browser, url, pad=False)
-            page.get_by_text(re.compile(r"Mode: hop")).first.wait_for(timeout=30_000)
-        finally:
-            browser.close()
+    with launch_chromium() as browser:
+        # open_page waits for "Link: ALIVE": the robot's states reach this page from
+        # another namespace, through the router, the station and the token's relay.
+        page = open_page(browser, url, pad=False)
+        page.get_by_text(re.compile(r"Mode: hop")).first.wait_for(timeout=30_000)
 
 
 def test_the_robot_side_reconnects_through_a_router_restart(lab, procs):

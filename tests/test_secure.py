@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from tests.fixtures import CHROMIUM, CHROMIUM_ARGS, open_page
+from tests.fixtures import launch_chromium, open_page
 from tests.helpers import free_port, hopper, start_station, stop_process_tree
 
 SECRETS = ["ca-key.pem", "router-key.pem", "users.txt", "router.json5"] + [
@@ -339,27 +339,20 @@ def test_the_page_opens_with_its_token_and_refuses_without(tls, station_cert):
         assert status == 403 and "?token=" in body, (status, body[:200])
         assert _get(f"{bare}?token=wrong")[0] == 403
         assert _raw_websocket_upgrade("127.0.0.1", port, tls).startswith("HTTP/1.1 403")
-        from playwright.sync_api import sync_playwright
 
-        with sync_playwright() as pw:
-            browser = pw.chromium.launch(
-                executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS
-            )
-            try:
-                page = browser.new_context(ignore_https_errors=True).new_page()
-                page.goto(url)
-                # The panel comes over viser's websocket: it passed the door with the cookie.
-                page.get_by_role("button", name="E-STOP", exact=True).wait_for(timeout=30_000)
-                assert page.url == bare  # the token left the address bar
-                if tls:
-                    assert page.evaluate("window.isSecureContext") is True
-                # A page without the token in another context is refused.
-                other = browser.new_context(ignore_https_errors=True).new_page()
-                response = other.goto(bare)
-                assert response.status == 403
-                assert "needs its access token" in other.content()
-            finally:
-                browser.close()
+        with launch_chromium() as browser:
+            page = browser.new_context(ignore_https_errors=True).new_page()
+            page.goto(url)
+            # The panel comes over viser's websocket: it passed the door with the cookie.
+            page.get_by_role("button", name="E-STOP", exact=True).wait_for(timeout=30_000)
+            assert page.url == bare  # the token left the address bar
+            if tls:
+                assert page.evaluate("window.isSecureContext") is True
+            # A page without the token in another context is refused.
+            other = browser.new_context(ignore_https_errors=True).new_page()
+            response = other.goto(bare)
+            assert response.status == 403
+            assert "needs its access token" in other.content()
     finally:
         stop_process_tree(station)
 
@@ -378,29 +371,24 @@ def test_a_pilot_station_commands_and_a_watcher_station_only_watches(setup):
     """Stations on the secure files, in headless Chromium: both see the robot; the pilot's
     mode buttons are answered, the watcher's page never gets the lease (its lease request
     is dropped at the router), so its command buttons stay disabled."""
-    from playwright.sync_api import sync_playwright
 
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
-        try:
-            for who in ("pilot", "watcher"):
-                station, url = _start_station_with(setup.cfg(who))
-                try:
-                    page = open_page(browser, url, pad=False)  # waits for "Link: ALIVE"
-                    stand = page.get_by_role("button", name="Stand", exact=True)
-                    if who == "pilot":
-                        stand.click()
-                        page.get_by_text("Last ack: accepted to stand").wait_for(timeout=20_000)
-                        page.get_by_role("button", name="Hop", exact=True).click()
-                        page.get_by_text("Last ack: accepted to hop").wait_for(timeout=20_000)
-                    else:
-                        page.wait_for_timeout(3000)
-                        assert stand.is_disabled()
-                        assert setup.state()["mode"] == "hop"
-                finally:
-                    stop_process_tree(station)
-        finally:
-            browser.close()
+    with launch_chromium() as browser:
+        for who in ("pilot", "watcher"):
+            station, url = _start_station_with(setup.cfg(who))
+            try:
+                page = open_page(browser, url, pad=False)  # waits for "Link: ALIVE"
+                stand = page.get_by_role("button", name="Stand", exact=True)
+                if who == "pilot":
+                    stand.click()
+                    page.get_by_text("Last ack: accepted to stand").wait_for(timeout=20_000)
+                    page.get_by_role("button", name="Hop", exact=True).click()
+                    page.get_by_text("Last ack: accepted to hop").wait_for(timeout=20_000)
+                else:
+                    page.wait_for_timeout(3000)
+                    assert stand.is_disabled()
+                    assert setup.state()["mode"] == "hop"
+            finally:
+                stop_process_tree(station)
 
 
 def _start_station_with(config: str) -> tuple[subprocess.Popen, str]:
