@@ -233,15 +233,17 @@ def run_experiment(args: argparse.Namespace) -> int:
     import sim3d.experiments  # noqa: F401 - registers hop-in-place --model salto3d
     from sim2d.experiments import EXPERIMENTS, OptionError
 
+    entry = EXPERIMENTS[args.experiment]
+    options = entry.options(args)
     try:
-        result = EXPERIMENTS[args.experiment].run(args)
+        result = entry.run(options)
     except OptionError as exc:
         print(f"hopper experiment {args.experiment}: error: {exc}", file=sys.stderr)
         return 2
     table = result.pop("markdown", None)
     if getattr(args, "markdown", False) and table is not None:
         print(table, flush=True)
-    elif args.json:
+    elif options.json or options.seeds is not None:  # over seeds: always the one object
         print(json.dumps(json_safe(result)), flush=True)
     else:
         for key, value in result.items():

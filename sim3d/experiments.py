@@ -13,7 +13,6 @@ there.
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 
@@ -27,6 +26,7 @@ from sim2d.experiments.hop_in_place import (
     THESIS_RANGES,
     hop_figures,
 )
+from sim2d.experiments.hop_in_place import Options as HopInPlaceOptions
 
 from ._control import SagittalController3d
 from ._mujoco import MujocoMissing, require_mujoco
@@ -91,11 +91,16 @@ def measure_agreement(
     }
 
 
-def run_hop_in_place(args: argparse.Namespace) -> dict:
-    """``hop-in-place --model salto3d``: :func:`measure_agreement` at ARGS' command."""
-    out = {"experiment": "hop-in-place", "model": "salto3d", "seed": args.seed, "vz_cmd": args.vz}
-    estimator = getattr(args, "estimator", None) or DEFAULT_ESTIMATOR
-    return out | measure_agreement(args.vz, args.hops, seed=args.seed, estimator=estimator)
+def run_hop_in_place(options: HopInPlaceOptions) -> dict:
+    """``hop-in-place --model salto3d``: :func:`measure_agreement` at OPTIONS' command."""
+    out = {
+        "experiment": "hop-in-place",
+        "model": "salto3d",
+        "seed": options.seed,
+        "vz_cmd": options.vz,
+    }
+    estimator = options.estimator or DEFAULT_ESTIMATOR
+    return out | measure_agreement(options.vz, options.hops, seed=options.seed, estimator=estimator)
 
 
 MODEL_RUNS["salto3d"] = run_hop_in_place

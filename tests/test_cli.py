@@ -102,3 +102,23 @@ def test_sim_on_a_busy_endpoint_says_so():
     assert result.returncode == 2
     assert "Address already in use" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_every_experiment_flag_reaches_a_field_of_its_typed_options():
+    """`hopper experiment NAME` builds NAME's frozen Options from its flags at the command's
+    edge (no argparse.Namespace reaches an experiment): a flag without a field would be
+    silently dropped, and a field's default is its flag's."""
+    import argparse
+    import dataclasses
+
+    from sim2d.experiments import EXPERIMENTS, add_experiment_arguments, flags_without_a_field
+
+    for name, entry in EXPERIMENTS.items():
+        parser = argparse.ArgumentParser()
+        add_experiment_arguments(parser, name)
+        assert flags_without_a_field(parser, entry.Options) == [], name
+        defaults = entry.options(parser.parse_args([]))
+        assert dataclasses.is_dataclass(defaults) and isinstance(defaults, entry.Options)
+        assert defaults == entry.Options(), name  # the flags' defaults are the fields'
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            defaults.seed = 1  # type: ignore[misc]

@@ -1,7 +1,9 @@
 """Headless experiments that reproduce the thesis' figures from the simulator's truth.
 
-Each experiment is a module with ``add_arguments(parser)`` and ``run(args) -> dict``; the
-``hopper experiment NAME`` command prints progress lines and, last, one JSON object. Add an
+Each experiment is a module with ``add_arguments(parser)``, its typed ``Options`` (a frozen
+dataclass, :class:`ExperimentOptions` and its own fields) and ``run(options) -> dict``; the
+``hopper experiment NAME`` command builds the options from its flags (:meth:`options`) and
+prints progress lines and, last, one JSON object. Add an
 experiment by adding a module and an entry to ``EXPERIMENTS``. Every entry also takes
 ``--seeds A-B [--jobs N]`` (statistics over seeds, :mod:`._seeds`).
 """
@@ -16,7 +18,14 @@ from onboard.estimator import ESTIMATORS
 
 from . import summary
 from ._common import ESTIMATIONS, OptionError, make_controller
-from ._registry import DEFAULT_ESTIMATOR, DEFAULT_SENSORS, ENTRIES, run_with_sensors
+from ._options import (
+    DEFAULT_ESTIMATOR,
+    DEFAULT_SENSORS,
+    ExperimentOptions,
+    flags_without_a_field,
+    options_from,
+)
+from ._registry import ENTRIES, run_with_sensors
 from ._seeds import parse_seed_range, run_seeds
 
 
@@ -28,12 +37,18 @@ class _Seeded:
         self.entry = entry
         self.__doc__ = entry.__doc__
         self.add_arguments = entry.add_arguments
+        self.Options: type[ExperimentOptions] = entry.Options
 
-    def run(self, args: argparse.Namespace) -> dict:
-        if getattr(args, "seeds", None) is None:
-            return run_with_sensors(self.entry, args)
-        args.json = True  # over seeds the last line is always the one JSON object
-        return run_seeds(self.name, args)
+    def options(self, flags: argparse.Namespace) -> ExperimentOptions:
+        """The typed options of the parsed FLAGS."""
+        return options_from(self.Options, flags)
+
+    def run(self, options: ExperimentOptions) -> dict:
+        """Once (``options.seeds`` None), or over seeds: then the result is always one JSON
+        object (``per_seed`` and ``summary``)."""
+        if options.seeds is None:
+            return run_with_sensors(self.entry, options)
+        return run_seeds(self.name, options)
 
 
 EXPERIMENTS = {name: _Seeded(name, entry) for name, entry in ENTRIES.items()}
@@ -95,13 +110,11 @@ def add_experiment_arguments(parser: argparse.ArgumentParser, name: str) -> None
     EXPERIMENTS[name].add_arguments(parser)
 
 
-def parse_experiment_args(name: str, argv: list[str]) -> argparse.Namespace:
-    """ARGV parsed as ``hopper experiment NAME`` would parse it."""
+def parse_experiment_args(name: str, argv: list[str]) -> ExperimentOptions:
+    """ARGV parsed as ``hopper experiment NAME`` would parse it: its typed options."""
     parser = argparse.ArgumentParser(prog=f"hopper experiment {name}")
     add_experiment_arguments(parser, name)
-    args = parser.parse_args(argv)
-    args.experiment = name
-    return args
+    return EXPERIMENTS[name].options(parser.parse_args(argv))
 
 
 # ``all --seeds`` runs each row's experiment over the seeds itself (summary.run)
@@ -111,8 +124,10 @@ __all__ = [
     "DEFAULT_ESTIMATOR",
     "DEFAULT_SENSORS",
     "EXPERIMENTS",
+    "ExperimentOptions",
     "OptionError",
     "add_experiment_arguments",
+    "flags_without_a_field",
     "help_line",
     "make_controller",
     "parse_experiment_args",

@@ -9,24 +9,34 @@ import random
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from ._options import DEFAULT_ESTIMATOR, ExperimentOptions, options_from
+
 
 class Experiment:
-    """An experiment entry: a help line, its arguments, its run (as a module provides them)."""
+    """An experiment entry: a help line, its arguments, its typed options, its run (as a
+    module provides them: ``add_arguments``, ``Options``, ``run``)."""
 
     def __init__(
         self,
         doc: str,
         add_arguments: Callable[[argparse.ArgumentParser], None],
-        run: Callable[[argparse.Namespace], dict],
+        run: Callable[[ExperimentOptions], dict],
         *,
+        options: type[ExperimentOptions] = ExperimentOptions,
         estimation: str | None = None,
     ) -> None:
         self.__doc__ = doc
         self.add_arguments = add_arguments
         self.run = run
+        self.Options = options
+        """The options its run takes (built from the flags by ``options_from``)."""
         self.ESTIMATION = estimation
         """Where the state comes from unless ``--estimation`` says, as an experiment module's
         ``ESTIMATION`` (None: no onboard stack, the option does not apply)."""
+
+    def options(self, flags: argparse.Namespace) -> ExperimentOptions:
+        """The typed options of the parsed FLAGS."""
+        return options_from(self.Options, flags)
 
 
 class OptionError(ValueError):
@@ -36,17 +46,15 @@ class OptionError(ValueError):
 
 ESTIMATIONS = ("onboard", "mocap")
 """``--estimation``: the robot's own sensors (chapter 3) or motion capture (chapter 2)."""
-DEFAULT_ESTIMATOR = "ours"
-"""``--estimator`` default (``onboard.estimator.ESTIMATORS``)."""
 
 
-def stack_options(args: argparse.Namespace, estimation: str) -> dict:
-    """``estimation`` and ``estimator`` for :func:`make_sim` from ARGS' ``--estimation``
-    (None: ESTIMATION, the experiment's own, as the thesis ran it) and ``--estimator``."""
-    chosen = getattr(args, "estimation", None) or estimation
+def stack_options(options: ExperimentOptions, estimation: str) -> dict:
+    """``estimation`` and ``estimator`` for :func:`make_sim` from OPTIONS' ``estimation``
+    (None: ESTIMATION, the experiment's own, as the thesis ran it) and ``estimator``."""
+    chosen = options.estimation or estimation
     if chosen not in ESTIMATIONS:
         raise OptionError(f"unknown estimation {chosen!r}: one of {', '.join(ESTIMATIONS)}")
-    estimator = getattr(args, "estimator", None) or DEFAULT_ESTIMATOR
+    estimator = options.estimator or DEFAULT_ESTIMATOR
     return {"estimation": chosen, "estimator": estimator}
 
 

@@ -4,8 +4,6 @@ package and the workers do not import each other)."""
 
 from __future__ import annotations
 
-import argparse
-
 from . import (
     _common,
     chair_desk,
@@ -21,12 +19,7 @@ from . import (
     step_teleop,
     watchdog_landing,
 )
-
-DEFAULT_SENSORS = "realistic"
-"""``--sensors`` default: the realistic model, calibrated on Fig. 3.7 with the thesis'
-estimator (docs/experiments.md, "Sensor models"); "ideal" keeps the clean sensors."""
-DEFAULT_ESTIMATOR = _common.DEFAULT_ESTIMATOR
-"""``--estimator`` default: ours (``onboard.estimator``)."""
+from ._options import DEFAULT_ESTIMATOR, DEFAULT_SENSORS, ExperimentOptions
 
 ENTRIES = {
     "hop-in-place": hop_in_place,
@@ -44,20 +37,20 @@ ENTRIES = {
     "leap-envelope": leap_envelope.envelope,
     "watchdog-landing": watchdog_landing,
 }
-"""Experiment name -> module (or Experiment) with ``add_arguments`` and ``run``."""
+"""Experiment name -> module (or Experiment) with ``add_arguments``, ``Options`` and ``run``."""
 
 
-def run_with_sensors(entry, args: argparse.Namespace) -> dict:
-    """ENTRY's run on ARGS with the sensor model ``args.sensors`` (the default when absent),
-    the estimation ``args.estimation`` (None: the entry's own ``ESTIMATION``) and the
-    estimator ``args.estimator``; the result says which of each ran ("estimation" and
+def run_with_sensors(entry, options: ExperimentOptions) -> dict:
+    """ENTRY's run on OPTIONS (its ``Options``) with the sensor model ``options.sensors``, the
+    estimation ``options.estimation`` (None: the entry's own ``ESTIMATION``) and the
+    estimator ``options.estimator``; the result says which of each ran ("estimation" and
     "estimator" are None for an entry without the onboard stack). ValueError when
     ``--estimation`` is asked of such an entry."""
     from sim2d._sensors import use_sensor_model
 
-    model = getattr(args, "sensors", None) or DEFAULT_SENSORS
+    model = options.sensors or DEFAULT_SENSORS
     own = getattr(entry, "ESTIMATION", None)
-    asked = getattr(args, "estimation", None)
+    asked = options.estimation
     if own is None and asked is not None:
         raise _common.OptionError(
             f"--estimation {asked} does not apply: this experiment runs the truth-fed "
@@ -65,12 +58,12 @@ def run_with_sensors(entry, args: argparse.Namespace) -> dict:
         )
     use_sensor_model(model)
     try:
-        result = entry.run(args)
+        result = entry.run(options)
     finally:
         use_sensor_model("ideal")
     result["sensors"] = model
     result.setdefault("estimation", asked or own)  # unless the run says (hop-in-place 3D)
     fixed = getattr(entry, "ESTIMATOR", None)  # an entry whose robot has its own (the emulator's)
-    asked_est = getattr(args, "estimator", None) or DEFAULT_ESTIMATOR
+    asked_est = options.estimator or DEFAULT_ESTIMATOR
     result.setdefault("estimator", fixed or (asked_est if own else None))
     return result

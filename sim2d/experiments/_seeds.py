@@ -10,6 +10,7 @@ per boolean key the count of true values; numeric lists of one length element by
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import multiprocessing
 import os
@@ -18,6 +19,8 @@ import time
 from collections.abc import Iterable
 
 import numpy as np
+
+from ._options import ExperimentOptions
 
 __all__ = ["parse_seed_range", "run_one", "run_seeds", "summarise"]
 
@@ -44,11 +47,13 @@ def parse_seed_range(text: str) -> list[int]:
 
 
 def run_one(name: str, options: dict, seed: int) -> dict:
-    """One seed of experiment NAME with OPTIONS (a Namespace's vars), in a worker process."""
+    """One seed of experiment NAME with OPTIONS (its ``Options`` as a dict, which pickles
+    without importing the experiment first), in a worker process."""
     from ._registry import ENTRIES, run_with_sensors
 
-    args = argparse.Namespace(**{**options, "seed": seed, "seeds": None})
-    result = run_with_sensors(ENTRIES[name], args)
+    entry = ENTRIES[name]
+    typed = entry.Options(**{**options, "seed": seed, "seeds": None})
+    result = run_with_sensors(entry, typed)
     result.pop("markdown", None)
     result["seed"] = seed
     return result
@@ -96,18 +101,22 @@ def summarise(per_seed: Iterable[dict]) -> dict:
     return out
 
 
-def run_seeds(name: str, args: argparse.Namespace) -> dict:
-    """Experiment NAME over ``args.seeds`` on ``args.jobs`` worker processes (default: one
-    per core, at most one per seed)."""
-    seeds: list[int] = list(args.seeds)
-    options = {k: v for k, v in vars(args).items() if k not in ("seed", "seeds")}
-    jobs = max(1, min(args.jobs or os.cpu_count() or 1, len(seeds)))
+def run_seeds(name: str, options: ExperimentOptions) -> dict:
+    """Experiment NAME over ``options.seeds`` on ``options.jobs`` worker processes (default:
+    one per core, at most one per seed)."""
+    seeds: list[int] = list(options.seeds or ())
+    fields = {
+        f.name: getattr(options, f.name)
+        for f in dataclasses.fields(options)
+        if f.name not in ("seed", "seeds")
+    }
+    jobs = max(1, min(options.jobs or os.cpu_count() or 1, len(seeds)))
     t0 = time.monotonic()
     results: dict[int, dict] = {}
     print(f"{name}: seeds {seeds[0]}-{seeds[-1]} on {jobs} processes", file=sys.stderr, flush=True)
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(jobs) as pool:
-        pending = [(s, pool.apply_async(run_one, (name, options, s))) for s in seeds]
+        pending = [(s, pool.apply_async(run_one, (name, fields, s))) for s in seeds]
         while pending:
             for item in list(pending):
                 seed, res = item

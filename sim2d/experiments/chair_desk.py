@@ -17,8 +17,10 @@ its horizontal position (docs/experiments.md, "Why the onboard climb failed").
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 
 from ._common import follow_footholds, foot_errors_x, make_sim, stack_options
+from ._options import ExperimentOptions
 
 __all__ = ["add_arguments", "chair_desk_targets", "run"]
 
@@ -34,14 +36,27 @@ leg (``FirmwareParams.align_stance``). Low hops keep what those first flights dr
 hopped at 2.5 m/s (section 3.3)."""
 
 
+@dataclass(frozen=True, kw_only=True)
+class Options(ExperimentOptions):
+    """``hopper experiment chair-desk``'s options."""
+
+    angle_noise_deg: float = 0.58
+    """Touchdown angle error std, degrees."""
+    warmup_vz: float = WARMUP_VZ
+    """Takeoff vz of the three hops in place before the course, m/s."""
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
-        "--angle-noise-deg", type=float, default=0.58, help="touchdown angle error std, degrees"
+        "--angle-noise-deg",
+        type=float,
+        default=Options.angle_noise_deg,
+        help="touchdown angle error std, degrees",
     )
     p.add_argument(
         "--warmup-vz",
         type=float,
-        default=WARMUP_VZ,
+        default=Options.warmup_vz,
         help="takeoff vz of the three hops in place before the course, m/s",
     )
 
@@ -66,15 +81,15 @@ def chair_desk_targets():
     ]
 
 
-def run(args: argparse.Namespace) -> dict:
+def run(options: Options) -> dict:
     sim = make_sim(
         controller="dfphc",
-        seed=args.seed,
-        **stack_options(args, ESTIMATION),
+        seed=options.seed,
+        **stack_options(options, ESTIMATION),
         scenario="chair-desk",
-        attitude_noise_deg=args.angle_noise_deg,
+        attitude_noise_deg=options.angle_noise_deg,
     )
-    sim.set_command(0.0, args.warmup_vz)
+    sim.set_command(0.0, options.warmup_vz)
     sim.run(hops=3)
     targets = chair_desk_targets()
     result = follow_footholds(sim, targets)
@@ -83,7 +98,7 @@ def run(args: argparse.Namespace) -> dict:
     success = result.falls == 0 and len(result.touchdowns) == len(targets) and all(on_surface)
     return {
         "experiment": "chair-desk",
-        "seed": args.seed,
+        "seed": options.seed,
         "success": success,
         "footholds": len(result.touchdowns),
         "falls": result.falls,

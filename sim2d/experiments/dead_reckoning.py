@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from ._common import make_sim, run_policy, stack_options
+from ._options import ExperimentOptions
 
 __all__ = ["add_arguments", "path_point", "run"]
 
@@ -25,9 +27,19 @@ ESTIMATION = "onboard"
 """Where the state comes from unless ``--estimation`` says (as the thesis ran it)."""
 
 
+@dataclass(frozen=True, kw_only=True)
+class Options(ExperimentOptions):
+    """``hopper experiment dead-reckoning``'s options."""
+
+    duration: float = 200.0
+    """Simulated seconds."""
+    vz: float = 2.5
+    """Commanded takeoff vz, m/s."""
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--duration", type=float, default=200.0, help="simulated seconds")
-    p.add_argument("--vz", type=float, default=2.5, help="commanded takeoff vz, m/s")
+    p.add_argument("--duration", type=float, default=Options.duration, help="simulated seconds")
+    p.add_argument("--vz", type=float, default=Options.vz, help="commanded takeoff vz, m/s")
 
 
 def path_point(t: float) -> tuple[float, float]:
@@ -40,13 +52,13 @@ def path_point(t: float) -> tuple[float, float]:
     return 2.0 - 0.5 * (phase - 8.0), -0.5
 
 
-def run(args: argparse.Namespace) -> dict:
-    sim = make_sim(controller="dfphc", seed=args.seed, **stack_options(args, ESTIMATION))
+def run(options: Options) -> dict:
+    sim = make_sim(controller="dfphc", seed=options.seed, **stack_options(options, ESTIMATION))
     ctl = sim.controller
 
     def policy(s):
         xc, vr = path_point(s.t)
-        return min(max(xc - ctl.x + vr, -1.0), 1.0), args.vz
+        return min(max(xc - ctl.x + vr, -1.0), 1.0), options.vz
 
     pitch_err: list[float] = []
     drift = [0.0]
@@ -58,11 +70,11 @@ def run(args: argparse.Namespace) -> dict:
             pitch_err.append(ctl.pitch - s.truth().pitch)
         drift[0] = max(drift[0], abs(ctl.x - s.truth().x))
 
-    while sim.t < args.duration and not sim.fallen:
+    while sim.t < options.duration and not sim.fallen:
         run_policy(sim, policy, 1.0, on_step=watch)
     return {
         "experiment": "dead-reckoning",
-        "seed": args.seed,
+        "seed": options.seed,
         "duration_s": sim.t,
         "hops": ctl.hops,
         "fell": sim.fallen,

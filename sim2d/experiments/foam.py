@@ -14,10 +14,12 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 
 from ._common import make_sim, run_policy, stack_options
+from ._options import ExperimentOptions
 
 __all__ = ["add_arguments", "run", "run_on"]
 
@@ -25,8 +27,18 @@ ESTIMATION = "onboard"
 """Where the state comes from unless ``--estimation`` says (as the thesis ran it)."""
 
 
+@dataclass(frozen=True, kw_only=True)
+class Options(ExperimentOptions):
+    """``hopper experiment foam``'s options."""
+
+    duration: float = 60.0
+    """Simulated seconds per run."""
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--duration", type=float, default=60.0, help="simulated seconds per run")
+    p.add_argument(
+        "--duration", type=float, default=Options.duration, help="simulated seconds per run"
+    )
 
 
 def run_on(scenario: str, seed: int, duration: float, **stack) -> dict:
@@ -58,15 +70,15 @@ def run_on(scenario: str, seed: int, duration: float, **stack) -> dict:
     }
 
 
-def run(args: argparse.Namespace) -> dict:
-    stack = stack_options(args, ESTIMATION)
-    foam = run_on("foam", args.seed, args.duration, **stack)
+def run(options: Options) -> dict:
+    stack = stack_options(options, ESTIMATION)
+    foam = run_on("foam", options.seed, options.duration, **stack)
     print(f"foam: {foam}", file=sys.stderr, flush=True)
-    rigid = run_on("flat", args.seed, args.duration, **stack)
+    rigid = run_on("flat", options.seed, options.duration, **stack)
     print(f"rigid: {rigid}", file=sys.stderr, flush=True)
     return {
         "experiment": "foam",
-        "seed": args.seed,
+        "seed": options.seed,
         "stable": not foam["fell"] and foam["excursion_m"] < 0.5,
         "vlo_bias_mps_foam": foam["vz_bias"],
         "vlo_bias_mps_rigid": rigid["vz_bias"],

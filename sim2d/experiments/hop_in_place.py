@@ -28,7 +28,10 @@ import math
 import statistics
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
+
+from ._options import ExperimentOptions
 
 __all__ = [
     "AGREED",
@@ -66,18 +69,34 @@ AGREEMENT_GOAL = 0.05
 """Issue 25: stance time, peak acceleration and apex within 5 % between the two models."""
 AGREED = ("stance_ms", "peak_accel_g", "apex_m")
 """The figures the agreement goal holds."""
-MODEL_RUNS: dict[str, Callable[[argparse.Namespace], dict]] = {}
+MODEL_RUNS: dict[str, Callable[[Options], dict]] = {}
 """``--model NAME`` (other than planar) -> its run. A simulator above sim2d registers its own
 (``sim3d.experiments``, which the command line imports): sim2d never imports it."""
 
 
+@dataclass(frozen=True, kw_only=True)
+class Options(ExperimentOptions):
+    """``hopper experiment hop-in-place``'s options."""
+
+    vz: float = 3.0
+    """Commanded takeoff vz, m/s."""
+    hops: int = 12
+    """Steady hops to average."""
+    model: str = "planar"
+    """The robot: planar, or salto3d (the 3D MuJoCo one beside the planar one)."""
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--vz", type=float, default=3.0, help="commanded takeoff vz, m/s (default 3)")
-    p.add_argument("--hops", type=int, default=12, help="steady hops to average (default 12)")
+    p.add_argument(
+        "--vz", type=float, default=Options.vz, help="commanded takeoff vz, m/s (default 3)"
+    )
+    p.add_argument(
+        "--hops", type=int, default=Options.hops, help="steady hops to average (default 12)"
+    )
     p.add_argument(
         "--model",
         choices=MODELS,
-        default="planar",
+        default=Options.model,
         help="planar (default) or salto3d: the 3D MuJoCo robot beside the planar one, both on "
         "the onboard stack, and their sagittal agreement",
     )
@@ -149,9 +168,9 @@ def measure_pitch_settle(*, seed: int = 0, tilt_deg: float = 10.0, band_deg: flo
     return (last_out - t0) * 1e3
 
 
-def run(args: argparse.Namespace) -> dict:
-    seed = args.seed
-    model = getattr(args, "model", "planar")
+def run(options: Options) -> dict:
+    seed = options.seed
+    model = getattr(options, "model", "planar")
     if model != "planar":
         runner = MODEL_RUNS.get(model)
         if runner is None:
@@ -161,15 +180,15 @@ def run(args: argparse.Namespace) -> dict:
                 f"--model {model}: its simulator's experiments are not loaded (the hopper command "
                 "loads them; --seeds does not yet)"
             )
-        return runner(args)
-    main = measure_hopping(args.vz, args.hops, seed=seed)
-    print(f"hop-in-place vz={args.vz}: {main}", file=sys.stderr, flush=True)
+        return runner(options)
+    main = measure_hopping(options.vz, options.hops, seed=seed)
+    print(f"hop-in-place vz={options.vz}: {main}", file=sys.stderr, flush=True)
     low = measure_hopping(1.0, 6, seed=seed, wide_limits=True)
     print(f"lowest takeoff: {low}", file=sys.stderr, flush=True)
     high = measure_hopping(8.0, 6, seed=seed, wide_limits=True)
     print(f"highest takeoff: {high}", file=sys.stderr, flush=True)
     settle = measure_pitch_settle(seed=seed)
-    out = {"experiment": "hop-in-place", "seed": seed, "vz_cmd": args.vz}
+    out = {"experiment": "hop-in-place", "seed": seed, "vz_cmd": options.vz}
     out |= {k: v for k, v in main.items() if k != "hops"}
     out["takeoff_vz_min"] = low.get("takeoff_vz", math.nan)
     out["takeoff_vz_max"] = high.get("takeoff_vz", math.nan)

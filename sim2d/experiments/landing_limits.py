@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import dataclass
 
 from ._common import make_controller, stack_options
+from ._options import ExperimentOptions
 
 __all__ = ["add_arguments", "balances", "run"]
 
@@ -22,8 +24,16 @@ ESTIMATION = "mocap"
 """Where the state comes from unless ``--estimation`` says (as the thesis ran it)."""
 
 
+@dataclass(frozen=True, kw_only=True)
+class Options(ExperimentOptions):
+    """``hopper experiment landing-limits``'s options."""
+
+    vz: float = -4.0
+    """Touchdown vertical velocity, m/s."""
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--vz", type=float, default=-4.0, help="touchdown vertical velocity, m/s")
+    p.add_argument("--vz", type=float, default=Options.vz, help="touchdown vertical velocity, m/s")
 
 
 def balances(
@@ -63,11 +73,11 @@ def _limit(ok, hi: float, steps: int = 12) -> float:
     return lo
 
 
-def run(args: argparse.Namespace) -> dict:
+def run(options: Options) -> dict:
     from onboard.launch_landing import balance_angle_limit, balance_velocity_limit
 
-    vz, seed = args.vz, args.seed
-    stack = stack_options(args, ESTIMATION)
+    vz, seed = options.vz, options.seed
+    stack = stack_options(options, ESTIMATION)
     angle = min(
         _limit(lambda e: balances(vz, angle_error=e, seed=seed, **stack), 0.2),
         _limit(lambda e: balances(vz, angle_error=-e, seed=seed, **stack), 0.2),

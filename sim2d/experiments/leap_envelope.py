@@ -24,8 +24,10 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from dataclasses import dataclass
 
 from ._common import Experiment
+from ._options import ExperimentOptions
 
 __all__ = ["envelope", "leap_once"]
 
@@ -122,13 +124,32 @@ def _floats(text: str) -> list[float]:
         ) from None
 
 
+@dataclass(frozen=True, kw_only=True)
+class Options(ExperimentOptions):
+    """``hopper experiment leap-envelope``'s options."""
+
+    distances: tuple[float, ...] = tuple(_floats(DISTANCES))
+    """Foot to target, m: the grid's columns."""
+    heights: tuple[float, ...] = tuple(_floats(HEIGHTS))
+    """Height change, m: the grid's rows."""
+    hops_after: int = 3
+    """Hops the robot must make after landing for the leap to count."""
+    tolerance: float = 0.10
+    """Largest foot error, m."""
+    lean_max: float | None = None
+    """Launch lean limit, rad (None: the robot's)."""
+    vz: float | None = None
+    """Take off at this vz whatever the lean (the robot side before the envelope), m/s."""
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    o = Options
+    p.add_argument("--distances", type=_floats, default=o.distances, help="foot to target, m")
+    p.add_argument("--heights", type=_floats, default=o.heights, help="height change, m")
     p.add_argument(
-        "--distances", type=_floats, default=_floats(DISTANCES), help="foot to target, m"
+        "--hops-after", type=int, default=o.hops_after, help="hops the robot must make after"
     )
-    p.add_argument("--heights", type=_floats, default=_floats(HEIGHTS), help="height change, m")
-    p.add_argument("--hops-after", type=int, default=3, help="hops the robot must make after")
-    p.add_argument("--tolerance", type=float, default=0.10, help="largest foot error, m")
+    p.add_argument("--tolerance", type=float, default=o.tolerance, help="largest foot error, m")
     p.add_argument(
         "--lean-max", type=float, default=None, help="launch lean limit, rad (default the robot's)"
     )
@@ -140,29 +161,29 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def run(args: argparse.Namespace) -> dict:
-    cells = [(dx, dz) for dz in args.heights for dx in args.distances]
+def run(options: Options) -> dict:
+    cells = [(dx, dz) for dz in options.heights for dx in options.distances]
     rows = []
     for dx, dz in cells:
         r = leap_once(
             dx,
             dz,
-            args.seed,
-            hops_after=args.hops_after,
-            tolerance=args.tolerance,
-            lean_max=args.lean_max,
-            vz=args.vz,
+            options.seed,
+            hops_after=options.hops_after,
+            tolerance=options.tolerance,
+            lean_max=options.lean_max,
+            vz=options.vz,
         )
         rows.append(r)
-    if not getattr(args, "json", False):
-        _print_grid(args.distances, args.heights, [r["landed"] for r in rows])
+    if not options.json:
+        _print_grid(options.distances, options.heights, [r["landed"] for r in rows])
     return {
         "experiment": "leap-envelope",
-        "seed": args.seed,
-        "vz": args.vz,
-        "lean_max_rad": args.lean_max,
-        "distances_m": list(args.distances),
-        "heights_m": list(args.heights),
+        "seed": options.seed,
+        "vz": options.vz,
+        "lean_max_rad": options.lean_max,
+        "distances_m": list(options.distances),
+        "heights_m": list(options.heights),
         "landed": [r["landed"] for r in rows],
         "planned": [r["planned"] for r in rows],
         "vz_mps": [r["vz_mps"] for r in rows],
@@ -184,4 +205,5 @@ envelope = Experiment(
     "leap-envelope: landing rate of leaps over distance and height change (chapter 4)",
     add_arguments,
     run,
+    options=Options,
 )

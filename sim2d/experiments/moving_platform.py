@@ -13,8 +13,10 @@ controller's quick replanning follows it. A capture is a touchdown on the board.
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 
 from ._common import make_sim, stack_options
+from ._options import ExperimentOptions
 
 __all__ = ["add_arguments", "run"]
 
@@ -22,14 +24,27 @@ ESTIMATION = "mocap"
 """Where the state comes from unless ``--estimation`` says (as the thesis ran it)."""
 
 
+@dataclass(frozen=True, kw_only=True)
+class Options(ExperimentOptions):
+    """``hopper experiment moving-platform``'s options."""
+
+    attempts: int = 6
+    """Jumps onto the board."""
+    angle_noise_deg: float = 0.58
+    """Touchdown angle error std, degrees."""
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--attempts", type=int, default=6, help="jumps onto the board")
+    p.add_argument("--attempts", type=int, default=Options.attempts, help="jumps onto the board")
     p.add_argument(
-        "--angle-noise-deg", type=float, default=0.58, help="touchdown angle error std, degrees"
+        "--angle-noise-deg",
+        type=float,
+        default=Options.angle_noise_deg,
+        help="touchdown angle error std, degrees",
     )
 
 
-def run(args: argparse.Namespace) -> dict:
+def run(options: Options) -> dict:
     from onboard import Target
     from sim2d import SCENARIOS, platform_offset
 
@@ -38,10 +53,10 @@ def run(args: argparse.Namespace) -> dict:
     half = 0.5 * (board.x_max - board.x_min)
     sim = make_sim(
         controller="dfphc",
-        seed=args.seed,
-        **stack_options(args, ESTIMATION),
+        seed=options.seed,
+        **stack_options(options, ESTIMATION),
         scenario="moving-platform",
-        attitude_noise_deg=args.angle_noise_deg,
+        attitude_noise_deg=options.angle_noise_deg,
     )
     ctl = sim.controller
     sim.run(hops=3)
@@ -54,12 +69,12 @@ def run(args: argparse.Namespace) -> dict:
         return Target(cx0 + dx, board.z_top + dz, vz)
 
     plan = []
-    for _ in range(args.attempts):
+    for _ in range(options.attempts):
         plan += [board_target(0.0), Target(0.0, 0.0, vz)]
     ctl.set_footholds(plan)
     sim.pop_hop_records()
     captures = attempts = hops = 0
-    while attempts < args.attempts and not sim.fallen and sim.t < 120.0:
+    while attempts < options.attempts and not sim.fallen and sim.t < 120.0:
         q = ctl.brain.queue
         if q and q[0].z > 0.0:
             # the board target is flown to after the coming stance: it lands ~stance + flight
@@ -80,8 +95,8 @@ def run(args: argparse.Namespace) -> dict:
                 captures += int(on_board)
     return {
         "experiment": "moving-platform",
-        "seed": args.seed,
-        "success": not sim.fallen and captures == attempts == args.attempts,
+        "seed": options.seed,
+        "success": not sim.fallen and captures == attempts == options.attempts,
         "hops": hops,
         "attempts": attempts,
         "captures": captures,

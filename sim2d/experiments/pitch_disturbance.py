@@ -18,10 +18,12 @@ from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from ._common import make_sim, run_policy, stack_options
+from ._options import ExperimentOptions
 
 __all__ = ["add_arguments", "recovery", "run"]
 
@@ -29,15 +31,25 @@ ESTIMATION = "onboard"
 """Where the state comes from unless ``--estimation`` says (as the thesis ran it)."""
 
 
+@dataclass(frozen=True, kw_only=True)
+class Options(ExperimentOptions):
+    """``hopper experiment pitch-disturbance``'s options."""
+
+    no_shove: bool = False
+    """Gyro integration alone (no SHOVE)."""
+    duration: float = 40.0
+    """Simulated seconds."""
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-shove", action="store_true", help="gyro integration alone")
-    p.add_argument("--duration", type=float, default=40.0, help="simulated seconds")
+    p.add_argument("--duration", type=float, default=Options.duration, help="simulated seconds")
 
 
-def run(args: argparse.Namespace) -> dict:
-    shove = not args.no_shove
+def run(options: Options) -> dict:
+    shove = not options.no_shove
     sim = make_sim(
-        controller="dfphc", seed=args.seed, shove=shove, **stack_options(args, ESTIMATION)
+        controller="dfphc", seed=options.seed, shove=shove, **stack_options(options, ESTIMATION)
     )
     ctl = sim.controller
     t_inject = 15.3
@@ -60,13 +72,13 @@ def run(args: argparse.Namespace) -> dict:
     run_policy(sim, policy, t_inject, on_step=watch)
     sim.inject_attitude_error(math.radians(-5.0))
     hop0 = ctl.hops
-    while sim.t < args.duration and not sim.fallen:
+    while sim.t < options.duration and not sim.fallen:
         run_policy(sim, policy, 0.5, on_step=watch)
     jumps, after = recovery(errors, hop0, band=math.radians(1.0))
     offset = float(np.mean(after)) if after else math.nan
     return {
         "experiment": "pitch-disturbance",
-        "seed": args.seed,
+        "seed": options.seed,
         "shove": shove,
         "recovered": jumps is not None and abs(offset) < math.radians(0.5),
         "jumps_to_recover": jumps,

@@ -28,10 +28,12 @@ import argparse
 import math
 import random
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 
 from ._common import follow_footholds, foot_errors_x, make_sim, stack_options
+from ._options import ExperimentOptions
 
 __all__ = [
     "add_arguments",
@@ -62,16 +64,35 @@ SWEEP_FOOTHOLDS = 30
 """Footholds of the sweep's walk (seed + 7919)."""
 
 
+@dataclass(frozen=True, kw_only=True)
+class Options(ExperimentOptions):
+    """``hopper experiment random-walk``'s options."""
+
+    controller: str = "dfphc"
+    """Velocity controller: dfphc (thesis ch. 2) or raibert (the baseline)."""
+    footholds: int = 95
+    """Footholds."""
+    angle_noise_deg: float = 0.58
+    """Touchdown angle error std, degrees."""
+    check_floor: bool = False
+    """Run the walk again with the same draws zeroed and check noise_floor_m (key floor_check)."""
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--controller",
         choices=["dfphc", "raibert"],
-        default="dfphc",
+        default=Options.controller,
         help="velocity controller: deadbeat (thesis ch. 2) or the Raibert baseline",
     )
-    p.add_argument("--footholds", type=int, default=95, help="footholds (default 95)")
     p.add_argument(
-        "--angle-noise-deg", type=float, default=0.58, help="touchdown angle error std, degrees"
+        "--footholds", type=int, default=Options.footholds, help="footholds (default 95)"
+    )
+    p.add_argument(
+        "--angle-noise-deg",
+        type=float,
+        default=Options.angle_noise_deg,
+        help="touchdown angle error std, degrees",
     )
     p.add_argument(
         "--check-floor",
@@ -314,15 +335,15 @@ def raibert_sweep(seed: int, noise_deg: float, **stack) -> float:
     return RAIBERT_SWEEP[best_i]
 
 
-def run(args: argparse.Namespace) -> dict:
-    out = {"experiment": "random-walk", "controller": args.controller, "seed": args.seed}
+def run(options: Options) -> dict:
+    out = {"experiment": "random-walk", "controller": options.controller, "seed": options.seed}
     k = None
-    stack = stack_options(args, ESTIMATION)
-    if args.controller == "raibert":
-        k = raibert_sweep(args.seed, args.angle_noise_deg, **stack)
+    stack = stack_options(options, ESTIMATION)
+    if options.controller == "raibert":
+        k = raibert_sweep(options.seed, options.angle_noise_deg, **stack)
         out["raibert_k"] = k
     errors, falls, hops, vz_err, walk = walk_errors_vz(
-        args.controller, args.footholds, args.seed, args.angle_noise_deg, k, **stack
+        options.controller, options.footholds, options.seed, options.angle_noise_deg, k, **stack
     )
     records = walk.records
     floor = noise_floor(records)
@@ -336,17 +357,17 @@ def run(args: argparse.Namespace) -> dict:
         "mean_m": float(np.mean(errors)),
         "vz_err_std_mps": float(np.nanstd(vz_err)),
         "noise_floor_m": floor,
-        "noise_floor_sigma_m": noise_floor_sigma(records, args.angle_noise_deg),
+        "noise_floor_sigma_m": noise_floor_sigma(records, options.angle_noise_deg),
         "own_share_m": math.sqrt(max(0.0, std**2 - floor**2)),
         # issue 17's criterion: the controller's own share within 3 cm
         "own_share_met": bool(std <= math.sqrt(floor**2 + OWN_SHARE_MAX_M**2)),
     }
-    if getattr(args, "check_floor", False):
+    if getattr(options, "check_floor", False):
         zeroed = walk_run(
-            args.controller,
-            args.footholds,
-            args.seed,
-            args.angle_noise_deg,
+            options.controller,
+            options.footholds,
+            options.seed,
+            options.angle_noise_deg,
             k,
             zeroed=True,
             **stack,

@@ -10,8 +10,10 @@ ends on the ground. Keys: ``success, hops`` (and the touchdowns on top).
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 
 from ._common import make_sim, run_policy, stack_options
+from ._options import ExperimentOptions
 
 __all__ = ["SCRIPT", "add_arguments", "run"]
 
@@ -30,13 +32,18 @@ SCRIPT = (
 )
 
 
+@dataclass(frozen=True, kw_only=True)
+class Options(ExperimentOptions):
+    """``hopper experiment step-teleop`` has only the shared options."""
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     pass
 
 
-def run(args: argparse.Namespace) -> dict:
+def run(options: Options) -> dict:
     sim = make_sim(
-        controller="dfphc", seed=args.seed, scenario="step", **stack_options(args, ESTIMATION)
+        controller="dfphc", seed=options.seed, scenario="step", **stack_options(options, ESTIMATION)
     )
     sim.run(hops=2)
     sim.pop_hop_records()
@@ -49,7 +56,7 @@ def run(args: argparse.Namespace) -> dict:
     last_on_ground = bool(recs) and abs(recs[-1].foot_z) < 0.01
     return {
         "experiment": "step-teleop",
-        "seed": args.seed,
+        "seed": options.seed,
         "success": not sim.fallen and on_top >= 3 and last_on_ground,
         "hops": len(recs),
         "touchdowns_on_top": on_top,

@@ -6,10 +6,13 @@ how many seeds were true)."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 
 from ._common import Experiment
+from ._options import ExperimentOptions
 
 __all__ = ["ROWS", "table_experiment"]
 
@@ -177,43 +180,52 @@ ROWS = (
 )
 
 
+@dataclass(frozen=True, kw_only=True)
+class Options(ExperimentOptions):
+    """``hopper experiment all``'s options."""
+
+    markdown: bool = False
+    """Print the table as Markdown (the whole of stdout)."""
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
 
 
 def table_experiment(
     experiments: Mapping[str, Experiment],
-    parse_args: Callable[[str, list[str]], argparse.Namespace],
+    parse_args: Callable[[str, list[str]], ExperimentOptions],
 ) -> Experiment:
-    """The ``all`` entry: runs EXPERIMENTS (each with the arguments PARSE_ARGS gives it)."""
+    """The ``all`` entry: runs EXPERIMENTS (each with the options PARSE_ARGS gives it)."""
     return Experiment(
         " ".join((__doc__ or "").split()),
         add_arguments,
-        lambda args: run(args, experiments, parse_args),
+        lambda options: run(options, experiments, parse_args),
+        options=Options,
     )
 
 
 def run(
-    args: argparse.Namespace,
+    options: Options,
     experiments: Mapping[str, Experiment],
-    parse_args: Callable[[str, list[str]], argparse.Namespace],
+    parse_args: Callable[[str, list[str]], ExperimentOptions],
 ) -> dict:
     from ._seeds import run_seeds
 
-    seeds = getattr(args, "seeds", None)
+    seeds = options.seeds
     lines = ["| figure | thesis | ours | command |", "|---|---|---|---|"]
     results = {}
     for i, (name, extra, rows) in enumerate(ROWS, 1):
-        shared = ["--sensors", args.sensors] if getattr(args, "sensors", None) else []
-        if name != "hop-in-place" and getattr(args, "estimator", None):
-            shared += ["--estimator", args.estimator]
+        shared = ["--sensors", options.sensors] if options.sensors else []
+        if name != "hop-in-place" and options.estimator:
+            shared += ["--estimator", options.estimator]
         if seeds is None:
-            sub = parse_args(name, ["--seed", str(args.seed), *shared, *extra])
+            sub = parse_args(name, ["--seed", str(options.seed), *shared, *extra])
         else:
             span = f"{seeds[0]}-{seeds[-1]}"
             sub = parse_args(name, ["--seeds", span, *shared, *extra])
-            if getattr(args, "jobs", None):
-                sub.jobs = args.jobs
+            if options.jobs:
+                sub = dataclasses.replace(sub, jobs=options.jobs)
         print(f"[{i}/{len(ROWS)}] {name} {' '.join(extra)}", file=sys.stderr, flush=True)
         res = experiments[name].run(sub) if seeds is None else run_seeds(name, sub)
         results[" ".join([name, *extra])] = res
@@ -236,18 +248,17 @@ def run(
     # The table is the whole of stdout with --markdown (the command prints it).
     table = "\n".join(lines)
     if seeds is not None:
-        args.json = True
         return {
             "experiment": "all",
             "seeds": seeds,
-            "sensors": getattr(args, "sensors", None),
+            "sensors": options.sensors,
             "results": results,
             "markdown": table,
         }
     return {
         "experiment": "all",
-        "seed": args.seed,
-        "sensors": getattr(args, "sensors", None),
+        "seed": options.seed,
+        "sensors": options.sensors,
         "results": results,
         "markdown": table,
     }

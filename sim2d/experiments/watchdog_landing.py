@@ -27,8 +27,11 @@ import argparse
 import math
 import random
 import sys
+from dataclasses import dataclass
 
 from onboard.phase import Phase
+
+from ._options import ExperimentOptions
 
 __all__ = ["add_arguments", "run", "run_one"]
 
@@ -54,8 +57,18 @@ AFTER_EXPIRY_S = 8.0
 """Longest run after the expiry, s."""
 
 
+@dataclass(frozen=True, kw_only=True)
+class Options(ExperimentOptions):
+    """``hopper experiment watchdog-landing``'s options."""
+
+    vz: float = 3.0
+    """Takeoff vz the ground planner asks, m/s."""
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--vz", type=float, default=3.0, help="takeoff vz the ground planner asks, m/s")
+    p.add_argument(
+        "--vz", type=float, default=Options.vz, help="takeoff vz the ground planner asks, m/s"
+    )
 
 
 def _hop_cycle(liftoffs: list[float], t: float) -> float:
@@ -155,22 +168,22 @@ def run_one(seed: int, *, vz: float = 3.0) -> dict:
     }
 
 
-def run(args: argparse.Namespace) -> dict:
-    if (getattr(args, "estimation", None) or ESTIMATION) != ESTIMATION:
+def run(options: Options) -> dict:
+    if (getattr(options, "estimation", None) or ESTIMATION) != ESTIMATION:
         from ._common import OptionError
 
         raise OptionError("--estimation mocap does not apply: the emulated robot has none")
     from onboard.remote import WatchdogParams
 
-    out = run_one(args.seed, vz=args.vz)
-    print(f"watchdog-landing seed {args.seed}: {out}", file=sys.stderr, flush=True)
+    out = run_one(options.seed, vz=options.vz)
+    print(f"watchdog-landing seed {options.seed}: {out}", file=sys.stderr, flush=True)
     wd = WatchdogParams()
     return {
         "experiment": "watchdog-landing",
-        "seed": args.seed,
+        "seed": options.seed,
         "robot": "sim2d.emulator.Emulator (hopper emulate's firmware and SetpointBrain)",
         "ground": "onboard.remote.GroundPlanner, station-keeping, setpoints every 20 ms",
         "hold_after_s": wd.hold_after_s,
         "stop_after_s": wd.stop_after_s,
-        "vz_cmd": args.vz,
+        "vz_cmd": options.vz,
     } | out
