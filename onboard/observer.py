@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 from .leg_model import LegLookup, LegParams, mechanical_advantage, spring_torque
 
-__all__ = ["ObserverParams", "StanceObserver", "cg_velocity_from_leg"]
+__all__ = ["ObserverParams", "StanceObserver", "cg_velocity_from_leg", "cg_velocity_from_leg_3d"]
 
 
 @dataclass(frozen=True)
@@ -57,13 +57,34 @@ class ObserverParams:
     """Window of the peak leg velocity used at liftoff, s."""
 
 
+def cg_velocity_from_leg_3d(
+    leg_length: float, leg_rate: float, roll: float, pitch: float, rate_x: float, rate_y: float
+) -> tuple[float, float, float]:
+    """CG velocity (vx, vy, vz) in m/s of a robot pivoting on a fixed foot, in the heading
+    frame (world axes turned by the yaw): section 3.2's ``R [0, 0, l_dot] + R (omega x [0, 0,
+    l])`` with ``R = Rx(roll) Ry(pitch)`` (ZXY, yaw taken out) and ``omega x [0, 0, l] = (l
+    omega_y, -l omega_x, 0)``. Leg length (m), rate (m/s), roll and pitch (rad), body rates
+    about x and y (rad/s). The planar robot's :func:`cg_velocity_from_leg` is this at roll =
+    omega_x = 0."""
+    s, c = math.sin(pitch), math.cos(pitch)
+    # Ry(pitch) (l omega_y, -l omega_x, l_dot), written as the planar robot's
+    vx = leg_rate * s + leg_length * rate_y * c
+    vz = leg_rate * c - leg_length * rate_y * s
+    vy = -(leg_length * rate_x)
+    if roll == 0.0:  # the planar robot (and exactly its numbers)
+        return vx, vy, vz
+    sr, cr = math.sin(roll), math.cos(roll)
+    return vx, cr * vy - sr * vz, sr * vy + cr * vz
+
+
 def cg_velocity_from_leg(
     leg_length: float, leg_rate: float, pitch: float, pitch_rate: float
 ) -> tuple[float, float]:
     """CG velocity (vx, vz) in m/s of a robot pivoting on a fixed foot: ``l_dot b_z +
-    l omega b_x`` with leg length (m), rate (m/s), pitch (rad), pitch rate (rad/s)."""
-    s, c = math.sin(pitch), math.cos(pitch)
-    return leg_rate * s + leg_length * pitch_rate * c, leg_rate * c - leg_length * pitch_rate * s
+    l omega b_x`` with leg length (m), rate (m/s), pitch (rad), pitch rate (rad/s): the 3D
+    :func:`cg_velocity_from_leg_3d` with roll and omega_x zero."""
+    vx, _, vz = cg_velocity_from_leg_3d(leg_length, leg_rate, 0.0, pitch, 0.0, pitch_rate)
+    return vx, vz
 
 
 class StanceObserver:
@@ -111,9 +132,19 @@ class StanceObserver:
             recent.pop(0)
 
     def liftoff_velocity(self, pitch: float, pitch_rate: float) -> tuple[float, float]:
-        """v_LO (vx, vz), m/s, from the observer state and the IMU."""
+        """v_LO (vx, vz), m/s, from the observer state and the IMU: the planar robot's
+        :meth:`liftoff_velocity_3d` (roll and omega_x zero)."""
+        vx, _, vz = self.liftoff_velocity_3d(0.0, pitch, 0.0, pitch_rate)
+        return vx, vz
+
+    def liftoff_velocity_3d(
+        self, roll: float, pitch: float, rate_x: float, rate_y: float, bias_vy: float = 0.0
+    ) -> tuple[float, float, float]:
+        """v_LO (vx, vy, vz), m/s, in the heading frame: section 3.2's ``R [0, 0, l_dot] + R
+        (omega x [0, 0, l]) + [v_bx, v_by, 0]`` (:func:`cg_velocity_from_leg_3d`) with the
+        peak l_dot of the last ``peak_window`` and the CG's share of it; ``bias_vy``: v_by."""
         p = self.params
         peak = max((r for _, r in self._recent), default=self.leg_rate)
-        vx, vz = cg_velocity_from_leg(self.leg_length, peak, pitch, pitch_rate)
+        vx, vy, vz = cg_velocity_from_leg_3d(self.leg_length, peak, roll, pitch, rate_x, rate_y)
         share = (p.mass) / (p.mass + p.foot_mass)
-        return share * vx + p.bias_vx, share * vz
+        return share * vx + p.bias_vx, share * vy + bias_vy, share * vz

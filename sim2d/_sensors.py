@@ -69,9 +69,13 @@ class SensorParams:
     """Gyro scale-factor error, fraction, drawn uniform in +-this per run (MPU-6000 datasheet:
     sensitivity scale factor tolerance +-3 %; realistic 0.03)."""
     accel_cross_axis_tolerance: float = 0.0
-    """Accelerometer cross-axis sensitivity, fraction of the other in-plane axis, drawn uniform
-    in +-this per axis (MPU-6000 / ICM-20602: +-2 %; realistic 0.02). The gyro's +-2 % cross
-    axis multiplies the roll and yaw rates, which are zero in this planar model: left out."""
+    """Accelerometer cross-axis sensitivity, fraction of each other axis, drawn uniform in
+    +-this per pair of axes (MPU-6000 / ICM-20602: +-2 %; realistic 0.02). The planar robot
+    has two pairs (x from z, z from x); the 3D one (``sim3d.Sensors3d``) all six."""
+    gyro_cross_axis_tolerance: float = 0.0
+    """Gyro cross-axis sensitivity, fraction of each other axis' rate, drawn uniform in +-this
+    per pair of axes (MPU-6000: +-2 %; realistic 0.02). It multiplies the roll and yaw rates,
+    zero on the planar robot: only the 3D sensors (``sim3d.Sensors3d``) draw it."""
     gyro_rate_random_walk: float = 0.0
     """Gyro bias random walk, rad/s per sqrt(s) (rate random walk plus the in-run drift as
     the motors warm the board; MPU-6000 class Allan deviations put the bias instability near
@@ -89,6 +93,11 @@ class SensorParams:
     """Gyro ringing amplitude after a touchdown impact, rad/s (drawn in [0.5, 1] x this, with
     a random phase, per impact). Thesis section 3.1: landing vibrations large enough that
     shocks can saturate the +-2000 deg/s gyro; realistic 800 deg/s (calibrated on Fig. 3.7)."""
+    ring_roll_yaw_fraction: float = 1.0
+    """3D sensors only: the roll and yaw gyros' ringing amplitude after an impact, as a
+    fraction of the pitch gyro's (each axis its own draw in [0.5, 1] and phase). No figure
+    separates the axes; the thesis' roll and pitch errors are alike (Fig. 3.7: 0.91 and 1.10
+    degrees std), so the same law on every axis (1)."""
     ring_accel_amplitude: float = 0.0
     """Accelerometer ringing amplitude along b_z after a touchdown impact, m/s^2 (realistic
     8 g: on top of the stance's ~14 g it saturates the 16 g accelerometer, section 3.1)."""
@@ -112,6 +121,7 @@ class SensorParams:
         return cls(
             gyro_scale_tolerance=0.03,
             accel_cross_axis_tolerance=0.02,
+            gyro_cross_axis_tolerance=0.02,
             gyro_rate_random_walk=math.radians(0.006),
             gyro_g_sensitivity=math.radians(0.1) / _G,
             ring_gyro_amplitude=math.radians(800.0),
@@ -127,6 +137,7 @@ class SensorParams:
             (
                 self.gyro_scale_tolerance,
                 self.accel_cross_axis_tolerance,
+                self.gyro_cross_axis_tolerance,
                 self.gyro_rate_random_walk,
                 self.gyro_g_sensitivity,
                 self.ring_gyro_amplitude,
@@ -266,44 +277,46 @@ class Sensors:
         w = rate_y + self.gyro_bias
         if p.gyro_noise:
             w += next(self.noise) * p.gyro_noise
-        # saturate, round to the LSB (written out: this runs at 1 kHz)
-        lo, hi, lsb = self._gyro_q
-        w = hi if w > hi else lo if w < lo else w
-        r.gyro_y = round(w / lsb) * lsb
+        r.gyro_y = _quantise(w, self._gyro_q)
         if p.accel_noise:
             ax += next(self.noise) * p.accel_noise
             az += next(self.noise) * p.accel_noise
-        lo, hi, lsb = self._accel_q
-        ax = hi if ax > hi else lo if ax < lo else ax
-        az = hi if az > hi else lo if az < lo else az
-        r.accel_x = round(ax / lsb) * lsb
-        r.accel_z = round(az / lsb) * lsb
+        q = self._accel_q
+        r.accel_x = _quantise(ax, q)
+        r.accel_z = _quantise(az, q)
+        self._read_encoders(r, crank_angle, motor_angle, tail_angle)
+        return r
+
+    def _read_encoders(
+        self, r: SensorReading, crank_angle: float, motor_angle: float, tail_angle: float
+    ) -> None:
+        """The three encoders (rad, true) into ``r``: 14-bit, and the spring twist from them."""
         lsb = self._enc_lsb
         r.crank_angle = round(crank_angle / lsb) * lsb
         r.motor_angle = round(motor_angle / lsb) * lsb
         r.tail_angle = round(tail_angle / lsb) * lsb
         r.spring_twist = r.motor_angle / self._gear - r.crank_angle
-        return r
 
-    def _imperfections(
-        self, t: float, rate_y: float, fx: float, fz: float
-    ) -> tuple[float, float, float]:
-        """The realistic model's gyro rate and accelerometer axes before noise and the
-        converter (scale, g-sensitivity, bias walk, impact ringing, misalignment, cross axis)."""
+    def _walk_bias(self, t: float) -> float:
+        """Advance the gyro bias' random walk to ``t`` (s); the step's std (rad/s, 0: none),
+        for the other axes of a 3-axis gyro to walk by as much."""
         p = self.params
-        r = self._irng
-        # bias random walk since the last sample
+        sigma = 0.0
         if self._t_last is not None and p.gyro_rate_random_walk and t > self._t_last:
-            self.gyro_bias += r.gauss(0.0, p.gyro_rate_random_walk * math.sqrt(t - self._t_last))
+            sigma = p.gyro_rate_random_walk * math.sqrt(t - self._t_last)
+            self.gyro_bias += self._irng.gauss(0.0, sigma)
         self._t_last = t
-        # the IMU is tilted by the misalignment relative to the leg's body frame
-        c, s = self._cos_m, self._sin_m
-        fx, fz = c * fx - s * fz, s * fx + c * fz
-        gx, gz = self.g_sensitivity
-        w = self.gyro_scale * rate_y + gx * fx + gz * (fz - _G)
-        # impact ringing: starts when the specific force first exceeds ring_trigger
-        mag = math.hypot(fx, fz)
-        if self._ring_armed and mag > p.ring_trigger:
+        return sigma
+
+    def _ring_osc(self, t: float, magnitude: float) -> float | None:
+        """The impact ringing's oscillation at ``t`` (s) given the specific force's magnitude
+        (m/s^2): ``exp(-age / decay) sin(2 pi f age + phase)``, None outside a ring. A ring
+        starts when the magnitude first exceeds ``ring_trigger`` (re-armed below 2 g), with
+        its amplitude factor and phase drawn then (``_ring``: gyro and accelerometer
+        amplitudes, phase)."""
+        p = self.params
+        if self._ring_armed and magnitude > p.ring_trigger:
+            r = self._irng
             self._ring_armed = False
             self._ring_t0 = t
             k = r.uniform(0.5, 1.0)
@@ -312,14 +325,37 @@ class Sensors:
                 k * p.ring_accel_amplitude,
                 r.uniform(0.0, _TWO_PI),
             )
-        elif mag < 2.0 * _G:
+        elif magnitude < 2.0 * _G:
             self._ring_armed = True
         age = t - self._ring_t0
         if age < 6.0 * p.ring_decay:
             env = math.exp(-age / p.ring_decay)
-            ag, aa, phase = self._ring
-            osc = env * math.sin(_TWO_PI * p.ring_frequency * age + phase)
+            return env * math.sin(_TWO_PI * p.ring_frequency * age + self._ring[2])
+        return None
+
+    def _imperfections(
+        self, t: float, rate_y: float, fx: float, fz: float
+    ) -> tuple[float, float, float]:
+        """The realistic model's gyro rate and accelerometer axes before noise and the
+        converter (scale, g-sensitivity, bias walk, impact ringing, misalignment, cross axis)."""
+        self._walk_bias(t)
+        # the IMU is tilted by the misalignment relative to the leg's body frame
+        c, s = self._cos_m, self._sin_m
+        fx, fz = c * fx - s * fz, s * fx + c * fz
+        gx, gz = self.g_sensitivity
+        w = self.gyro_scale * rate_y + gx * fx + gz * (fz - _G)
+        # impact ringing: starts when the specific force first exceeds ring_trigger
+        osc = self._ring_osc(t, math.hypot(fx, fz))
+        if osc is not None:
+            ag, aa, _ = self._ring
             w += ag * osc
             fz += aa * osc
         cx, cz = self.accel_cross
         return w, fx + cx * fz, fz + cz * fx
+
+
+def _quantise(value: float, converter: tuple[float, float, float]) -> float:
+    """``value`` saturated to the converter's (lower, upper) limits and rounded to its LSB."""
+    lo, hi, lsb = converter
+    value = hi if value > hi else lo if value < lo else value
+    return round(value / lsb) * lsb
