@@ -9,12 +9,17 @@ approximation to save dsPIC cycles; here the exact sine and cosine are used.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 __all__ = [
+    "RollYaw",
     "attitude_from_accelerometer",
     "euler_zxy_rates",
     "gyro_bias_from_correction",
     "integrate_euler_zxy",
+    "median_departure",
+    "roll_yaw_tick",
 ]
 
 
@@ -42,6 +47,57 @@ def integrate_euler_zxy(
     """One Riemann step of the ZXY Euler angles over ``dt`` (s); returns (phi, theta, psi)."""
     dphi, dtheta, dpsi = euler_zxy_rates(phi, theta, wx, wy, wz)
     return phi + dphi * dt, theta + dtheta * dt, psi + dpsi * dt
+
+
+@dataclass(frozen=True)
+class RollYaw:
+    """The roll and yaw half of the ZXY attitude estimate (the pitch is the planar firmware's,
+    ``OnboardController.pitch``): ``roll`` phi and ``yaw`` psi (rad), and the Euler rates
+    summed since their last integration step, ``roll_sum`` and ``yaw_sum`` (rad/s), over
+    ``ticks`` firmware ticks."""
+
+    roll: float = 0.0
+    yaw: float = 0.0
+    roll_sum: float = 0.0
+    yaw_sum: float = 0.0
+    ticks: int = 0
+
+
+def roll_yaw_tick(
+    state: RollYaw,
+    pitch: float,
+    wx: float,
+    wy: float,
+    wz: float,
+    every: int,
+    tick: float,
+) -> tuple[RollYaw, float, float, float]:
+    """One firmware tick of the ZXY attitude (section 3.2, "Hardware Platform": Riemann
+    integration of the Euler angles from the rate gyros): the Euler rates of
+    :func:`euler_zxy_rates` at the estimate (roll, ``pitch``) from the body rates (wx, wy, wz,
+    rad/s, bias removed), ``phi_dot = cos(theta) wx + sin(theta) wz``, ``psi_dot =
+    (-sin(theta) wx + cos(theta) wz) / cos(phi)``, ``theta_dot = wy - sin(phi) psi_dot``; roll
+    and yaw advance by their summed rates times ``tick`` (s) every ``every`` ticks (2: 500 Hz,
+    as the planar firmware's pitch). Returns (the new state, phi_dot, theta_dot, psi_dot): the
+    planar firmware integrates theta_dot as its pitch rate, which at roll 0 is wy, the
+    planar robot's gyro."""
+    dphi, dtheta, dpsi = euler_zxy_rates(state.roll, pitch, wx, wy, wz)
+    roll_sum, yaw_sum, ticks = state.roll_sum + dphi, state.yaw_sum + dpsi, state.ticks + 1
+    roll, yaw = state.roll, state.yaw
+    if ticks % every == 0:
+        roll += roll_sum * tick
+        yaw += yaw_sum * tick
+        roll_sum = yaw_sum = 0.0
+    return RollYaw(roll, yaw, roll_sum, yaw_sum, ticks), dphi, dtheta, dpsi
+
+
+def median_departure(recent: Sequence[tuple[float, float]]) -> tuple[float, float]:
+    """(time s, departure rad/s) of the middle one of ``recent``'s (time, rate) samples from
+    their median: what a landing shock's ringing adds to the rate there (``FirmwareParams.
+    shock_median``; section 3.1: the landings' vibrations can saturate the gyro)."""
+    half = len(recent) // 2
+    t_c, w_c = recent[half]
+    return t_c, w_c - sorted(w for _, w in recent)[half]
 
 
 def attitude_from_accelerometer(fx: float, fy: float, fz: float) -> tuple[float, float]:

@@ -19,7 +19,9 @@ docs/robot.md, "Onboard loop"):
 * ``mocap``: chapter 2's setup, where a ground station streams motion-capture position,
   velocity and attitude (:meth:`OnboardController.on_mocap`) in place of onboard estimation.
 
-The roll and yaw channels of the 3D robot are not modelled here: the simulator is planar.
+The roll and yaw channels of the 3D robot are :mod:`.firmware3d`'s, around this stack: it
+feeds this firmware the ZXY Euler pitch rate (:func:`.attitude.roll_yaw_tick`), which on the
+planar robot (roll = yaw = 0) is the gyro's rate about y.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ import random
 from collections import deque
 from dataclasses import dataclass
 
-from .attitude import attitude_from_accelerometer, gyro_bias_from_correction
+from .attitude import attitude_from_accelerometer, gyro_bias_from_correction, median_departure
 from .brain import Brain, BrainParams, Target
 from .firmware_params import FirmwareParams
 from .launch_landing import (
@@ -459,13 +461,12 @@ class OnboardController:
         recent.append((r.t, r.gyro_y - self.gyro_bias))
         if self._shock_sum is None or len(recent) < fw.shock_median:
             return
-        half = fw.shock_median // 2
-        t_c, w_c = recent[half]
+        t_c, departure = median_departure(recent)
         age = t_c - self.t_td
         if age >= fw.shock_window:
             self._end_shock()
         elif age >= 0.0:
-            self._shock_sum += w_c - sorted(w for _, w in recent)[half]
+            self._shock_sum += departure
 
     def _end_shock(self) -> None:
         if self._shock_sum is not None:

@@ -16,6 +16,7 @@ from ._control import (
 from ._model import build_model, model_xml
 from ._mujoco import MISSING_MUJOCO, MujocoMissing, require_mujoco
 from ._params import GRAM_FORCE, Sim3dParams
+from ._sensors import SensorReading3d, Sensors3d
 from ._simulation import Simulation3d, Truth3d
 
 __all__ = [
@@ -26,6 +27,8 @@ __all__ = [
     "MujocoMissing",
     "Output3d",
     "SagittalController3d",
+    "SensorReading3d",
+    "Sensors3d",
     "Sim3dParams",
     "Simulation3d",
     "ThrusterPd",

@@ -8,10 +8,11 @@ chassis and wheel; the thrusters are the model's actuators. All as ``qfrc_applie
 ``ctrl`` before ``mj_step``. MuJoCo's contacts give the toe's friction on the floor; the
 chassis box touching the floor is a fall (latched until reset).
 
-The firmware tick (every ``control_every`` steps) samples the planar sensor model
-(``sim2d.Sensors``) from the 3D chassis' body-frame quantities (rate about body y, specific
-force along body x and z, crank, motor and tail encoders), hands the controller that and the
-true roll and yaw (:class:`Input3d`), and applies its commands. The hop records are the planar
+The firmware tick (every ``control_every`` steps) samples the 3-axis sensors
+(:class:`sim3d.Sensors3d`, the planar sensor model on every axis) from the 3D chassis'
+body-frame quantities (rates about body x, y, z, specific force along them, crank, motor and
+tail encoders), hands the controller that (and, for a truth-fed controller, the true roll,
+yaw and lateral speed: :class:`Input3d`), and applies its commands. The hop records are the planar
 simulator's (``sim2d.HopRecord``), measured the same way: stance = toe contact (a gap of
 up to 2 ms, a bounce of the toe at impact, does not end it), peak
 acceleration = the peak leg force over chassis + wheel mass, apex = the CG's highest point
@@ -25,12 +26,13 @@ import random
 from dataclasses import dataclass
 
 from onboard.leg_model import crank_angle, motor_angle_at_rest
-from sim2d import HopRecord, Sensors, leg_physics
+from sim2d import HopRecord, leg_physics
 
 from ._control import Controller3d, Input3d, SagittalController3d, ThrusterPd, euler_zxy
 from ._model import build_model
 from ._mujoco import require_mujoco
 from ._params import Sim3dParams
+from ._sensors import Sensors3d
 
 __all__ = ["Simulation3d", "Truth3d"]
 
@@ -122,7 +124,8 @@ class Simulation3d:
         q = p.planar
         self.seed = seed
         self._rng = random.Random(seed)
-        self.sensors = Sensors(q.sensors, self._rng, q.leg.gear_ratio)
+        lateral = random.Random(f"{seed}:lateral")  # what only 3 axes have (Sensors3d)
+        self.sensors = Sensors3d(q.sensors, self._rng, q.leg.gear_ratio, lateral)
         if controller is None:
             controller = SagittalController3d(thrusters=ThrusterPd(robot=p))
         self.controller = controller
@@ -181,7 +184,10 @@ class Simulation3d:
         ctl = self.controller
         ctl.reset()
         ctl.set_estop(self.estop)
-        rd = self.sensors.read(self.t, 0.0, 0.0, q.gravity, 0.0, 0.0, 0.0)
+        R = self._frame()[0]  # at rest: the specific force is R^T (0, 0, g)
+        g = q.gravity
+        rest = (R[2][0] * g, R[2][1] * g, R[2][2] * g)
+        rd = self.sensors.read3(self.t, (0.0, 0.0, 0.0), rest, 0.0, 0.0, 0.0)
         cx, _, cz, _, _, _ = self._cg()
         ctl.initialize_at_rest(rd, cx, cz)
 
@@ -444,12 +450,13 @@ class Simulation3d:
         fy = (v[1] - prev[1]) / h
         fz = (v[2] - prev[2]) / h + q.gravity
         self._prev_cv = v
-        # the specific force in the body frame (R^T f): along body x and z
+        # the specific force in the body frame (R^T f)
         bx = R[0][0] * fx + R[1][0] * fy + R[2][0] * fz
+        by = R[0][1] * fx + R[1][1] * fy + R[2][1] * fz
         bz = R[0][2] * fx + R[1][2] * fy + R[2][2] * fz
         tail = self._qpos.item(self._itail)
         inp = self._inp
-        inp.reading = self.sensors.read(t, w[1], bx, bz, th_c, self._q, tail)
+        inp.reading = self.sensors.read3(t, (w[0], w[1], w[2]), (bx, by, bz), th_c, self._q, tail)
         yaw, roll, pitch = euler_zxy(R)
         # ZXY Euler rates from the body rates
         sp, cp = math.sin(pitch), math.cos(pitch)
