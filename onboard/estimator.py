@@ -64,6 +64,11 @@ class EstimatorParams:
           worse) and stays the gains where the controller gives no K_vx (Raibert). The
           clamp of one hop's correction is 2 degrees, so a 5 degree error is not
           rate-limited.
+        * On the 3D robot, the roll corrector's K_y = 2 degrees per m/s (the thesis: 1.0; as
+          run 1.22), under the same 2 degree clamp: a 5 degree roll error is recovered in 5-8
+          hops instead of 10-16, and the roll estimate's error std hopping in place is 0.27
+          against 0.30 degrees (seeds 0-7, realistic sensors; 3 degrees per m/s: 0.38, a
+          lateral oscillation). The lateral placement is Raibert's (no K_vy to schedule on).
         * An integral term on the corrections learns the gyro bias
           (:func:`.attitude.gyro_bias_from_correction`), which the proportional corrector
           alone leaves as a standing pitch error (the bias walk, the g-sensitivity of every
@@ -87,7 +92,10 @@ class EstimatorParams:
         """
         return cls(
             shove=ShoveParams(
-                k_x=math.radians(3.0), correction_max=math.radians(2.0), deadbeat_fraction=0.8
+                k_x=math.radians(3.0),
+                k_y=math.radians(2.0),
+                correction_max=math.radians(2.0),
+                deadbeat_fraction=0.8,
             ),
             gyro_bias_gain=0.1,
             liftoff_after_correction=True,

@@ -2,8 +2,7 @@
 
 At liftoff, the horizontal liftoff velocity error ``v_ex = v_LO - v_c`` betrays an attitude
 estimate error: ``theta_s = K_x v_ex - K_e (theta_TD - theta_c)`` is added to the pitch
-estimate (and ``phi_s = -K_y v_ey - K_e (phi_TD - phi_c)`` to roll on a 3D robot, the sign
-of the thesis' derivation: :func:`roll_correction`). As run on
+estimate (and ``phi_s = -K_y v_ey + K_e (phi_TD - phi_c)`` to roll on a 3D robot). As run on
 Salto-1P (docs/robot.md) the velocity error is clamped to +-0.5 m/s and
 the correction to ~0.92 degrees per hop.
 
@@ -80,17 +79,16 @@ def pitch_correction(
 def roll_correction(
     p: ShoveParams, v_lo_y: float, v_c_y: float, phi_td: float, phi_c: float
 ) -> float:
-    """phi_s (rad) to add to the roll estimate right after liftoff (a 3D robot), from the
-    liftoff and commanded lateral velocities (m/s) and the estimated and commanded touchdown
-    roll (rad): ``phi_s = -K_y v_ey - K_e (phi_TD - phi_c)``, clamped as the pitch's.
+    """phi_s (rad) to add to the roll estimate right after liftoff (a 3D robot): ``phi_s =
+    -K_y v_ey + K_e (phi_TD - phi_c)`` from the liftoff and commanded lateral velocities (m/s)
+    and the estimated and commanded touchdown roll (rad), clamped as the pitch's.
 
-    Section 3.2 derives ``-K_vy v_ey ~ phi_TD_hat - phi_d - phi_c``, so the estimate's error is
-    ``phi_d ~ phi_TD_hat - phi_c + K_vy v_ey`` and the correction that removes a share of it
-    is ``-K_y v_ey - K_e (phi_TD_hat - phi_c)``; the thesis prints ``+ K_e`` (its pitch
-    corrector, ``theta_s = K_x v_ex - K_e (theta_TD - theta_c)``, has the derivation's sign).
-    With ``+`` a touchdown roll the controller missed by delta would be read as an estimate
-    error twice over instead of cancelled. Sign check: a positive roll puts the foot toward
-    +y, so an estimate reading eps too high lands the foot eps too far toward -y and the
-    liftoff vy comes out high: ``-K_y v_ey`` lowers the estimate."""
+    As the thesis prints it (section 3.2, "Attitude Corrector"). Its own derivation, ``-K_vy
+    v_ey ~ phi_TD_hat - phi_d - phi_c``, would give ``- K_e (phi_TD - phi_c)`` (the pitch
+    corrector has the derivation's sign); on the 3D robot hopping in place (realistic
+    sensors, our estimator, 20 s) that sign measured worse: roll estimate error std 0.30
+    degrees (median of seeds 6-15) against 0.26 with the printed ``+`` and 0.25 without the
+    term (seeds 0-5: 0.37, 0.30, 0.28). The cause is not established; the printed form
+    stays."""
     v_ey = _clamp(v_lo_y - v_c_y, p.velocity_error_max)
-    return _clamp(-p.k_y * v_ey - p.k_e * (phi_td - phi_c), p.correction_max)
+    return _clamp(-p.k_y * v_ey + p.k_e * (phi_td - phi_c), p.correction_max)
