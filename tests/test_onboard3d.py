@@ -21,9 +21,9 @@ from sim2d import SensorParams, Sensors
 from sim2d._sensors import use_sensor_model
 from sim2d.experiments._common import make_controller
 from sim3d import SagittalController3d, SensorReading3d, Sensors3d, Simulation3d
+from sim3d.onboard_figures import hop_in_place, roll_error_recovery
 
 G = 9.81
-DEG = math.radians(1.0)
 
 
 @pytest.fixture
@@ -141,33 +141,10 @@ HOP_SEEDS = (1000, 1001, 1002)
 @pytest.fixture(scope="module")
 def hopping() -> dict[int, dict]:
     """20 s hopping in place on the robot's own sensors (realistic), per seed: the estimate's
-    error against truth and what the body did."""
+    error against truth and what the body did (``sim3d.onboard_figures.hop_in_place``)."""
     use_sensor_model("realistic")
     try:
-        out = {}
-        for seed in HOP_SEEDS:
-            ctl = _stack(seed)
-            sim = Simulation3d(seed=seed, controller=ctl)
-            ob = ctl.onboard
-            er, ep, roll, yaw = [], [], [], []
-            while sim.t < 20.0 and not sim.fallen:
-                sim.step(0.01)
-                tr = sim.truth()
-                er.append(ob.roll - tr.roll)
-                ep.append(ob.pitch - tr.pitch)
-                roll.append(abs(tr.roll))
-                yaw.append(abs(tr.yaw))
-            out[seed] = {
-                "fallen": sim.fallen,
-                "t": sim.t,
-                "hops": sim.hop_count,
-                "roll_err_std": math.degrees(statistics.pstdev(er)),
-                "pitch_err_std": math.degrees(statistics.pstdev(ep)),
-                "roll_max": math.degrees(max(roll)),
-                "yaw_max": math.degrees(max(yaw)),
-                "drift": math.hypot(tr.x, tr.y),
-            }
-        return out
+        return {seed: hop_in_place(seed) for seed in HOP_SEEDS}
     finally:
         use_sensor_model("ideal")
 
@@ -176,8 +153,8 @@ def test_the_attitude_estimate_tracks_the_truth_while_hopping(hopping):
     """Measured (seeds 1000-1002): roll error std 0.41, 0.20, 0.43 degrees, pitch 0.28, 0.23,
     0.28 (the thesis' 200 s run: 0.91 roll, 1.10 pitch, section 3.3)."""
     for seed, run in hopping.items():
-        assert run["roll_err_std"] < 0.6, (seed, run)
-        assert run["pitch_err_std"] < 0.5, (seed, run)
+        assert run["roll_err_std_deg"] < 0.6, (seed, run)
+        assert run["pitch_err_std_deg"] < 0.5, (seed, run)
 
 
 def test_the_robot_hops_in_place_20_s_on_its_own_sensors_with_roll_and_yaw_held(hopping):
@@ -186,23 +163,8 @@ def test_the_robot_hops_in_place_20_s_on_its_own_sensors_with_roll_and_yaw_held(
     for seed, run in hopping.items():
         assert not run["fallen"] and run["t"] >= 20.0, (seed, run)
         assert run["hops"] >= 29, (seed, run)
-        assert run["roll_max"] < 6.0 and run["yaw_max"] < 3.0, (seed, run)
-        assert run["drift"] < 1.5, (seed, run)
-
-
-def _inject_roll_error(seed: int, error_deg: float, seconds: float, **onboard) -> dict:
-    ctl = _stack(seed, **onboard)
-    sim = Simulation3d(seed=seed, controller=ctl)
-    sim.step(3.0)
-    ctl.onboard.set_roll_error(math.radians(error_deg))
-    h0, recovered = sim.hop_count, None
-    while sim.t < 3.0 + seconds and not sim.fallen:
-        sim.step(0.01)
-        tr = sim.truth()
-        if recovered is None and abs(ctl.onboard.roll - tr.roll) < DEG:
-            recovered = sim.hop_count - h0
-    late = abs(ctl.onboard.roll - sim.truth().roll)
-    return {"fallen": sim.fallen, "recovered_hops": recovered, "late_err_deg": math.degrees(late)}
+        assert run["roll_max_deg"] < 6.0 and run["yaw_max_deg"] < 3.0, (seed, run)
+        assert run["drift_m"] < 1.5, (seed, run)
 
 
 def test_shove_recovers_a_5_degree_roll_error_and_without_it_the_robot_falls(realistic):
@@ -211,11 +173,11 @@ def test_shove_recovers_a_5_degree_roll_error_and_without_it_the_robot_falls(rea
     roll corrector seeds 0 and 1 fell within 7 s (the thesis' pitch run: 10 jumps, and a crash
     without the corrector)."""
     for seed in (1000, 1001):
-        run = _inject_roll_error(seed, 5.0, 10.0)
+        run = roll_error_recovery(seed, 5.0, 10.0)
         assert not run["fallen"], (seed, run)
         assert run["recovered_hops"] is not None and run["recovered_hops"] <= 10, (seed, run)
         assert run["late_err_deg"] < 1.5, (seed, run)
-    assert _inject_roll_error(1000, 5.0, 10.0, roll_shove=False)["fallen"]
+    assert roll_error_recovery(1000, 5.0, 10.0, shove=False)["fallen"]
 
 
 def test_a_tilted_and_turned_start_and_a_lateral_push_are_recovered(realistic):
