@@ -2,10 +2,20 @@
 
 from ._bench import bench_realtime_factor
 from ._leg_physics import LegPhysics, leg_physics
+from ._noise import normal_draws
 from ._params import SimParams
 from ._records import EstimateSample, HopRecord, Log, TruthSample
 from ._robot import CT_CHASSIS, CT_FOOT, CT_GROUND, add_chassis, add_leg, add_tail, build_robot
-from ._sensors import SENSOR_MODELS, SensorParams, SensorReading, Sensors
+from ._sensors import (
+    REST_GRAVITY,
+    SENSOR_MODELS,
+    SensorParams,
+    SensorReading,
+    Sensors,
+    quantise,
+    sensor_model,
+    use_sensor_model,
+)
 from ._simulation import Simulation
 from ._terrain import (
     SCENARIOS,
@@ -25,6 +35,7 @@ from ._terrain import (
 
 __all__ = [
     "CT_CHASSIS",
+    "REST_GRAVITY",
     "SENSOR_MODELS",
     "CT_FOOT",
     "CT_GROUND",
@@ -54,7 +65,11 @@ __all__ = [
     "build_robot",
     "build_terrain",
     "leg_physics",
+    "normal_draws",
     "platform_offset",
+    "quantise",
     "scenario_start_x",
+    "sensor_model",
     "terrain_geometry",
+    "use_sensor_model",
 ]

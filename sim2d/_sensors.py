@@ -28,17 +28,22 @@ from dataclasses import dataclass
 from ._noise import normal_draws
 
 __all__ = [
+    "REST_GRAVITY",
     "SENSOR_MODELS",
     "SensorParams",
     "SensorReading",
     "Sensors",
     "default_sensor_params",
+    "quantise",
     "sensor_model",
     "use_sensor_model",
 ]
 
 _TWO_PI = 2.0 * math.pi
 _G = 9.81
+REST_GRAVITY = _G
+"""The specific force at rest the gyro's g-sensitivity acts from (its bias was calibrated
+there), m/s^2."""
 
 
 @dataclass(frozen=True)
@@ -277,13 +282,13 @@ class Sensors:
         w = rate_y + self.gyro_bias
         if p.gyro_noise:
             w += next(self.noise) * p.gyro_noise
-        r.gyro_y = _quantise(w, self._gyro_q)
+        r.gyro_y = quantise(w, self._gyro_q)
         if p.accel_noise:
             ax += next(self.noise) * p.accel_noise
             az += next(self.noise) * p.accel_noise
         q = self._accel_q
-        r.accel_x = _quantise(ax, q)
-        r.accel_z = _quantise(az, q)
+        r.accel_x = quantise(ax, q)
+        r.accel_z = quantise(az, q)
         self._read_encoders(r, crank_angle, motor_angle, tail_angle)
         return r
 
@@ -354,7 +359,7 @@ class Sensors:
         return w, fx + cx * fz, fz + cz * fx
 
 
-def _quantise(value: float, converter: tuple[float, float, float]) -> float:
+def quantise(value: float, converter: tuple[float, float, float]) -> float:
     """``value`` saturated to the converter's (lower, upper) limits and rounded to its LSB."""
     lo, hi, lsb = converter
     value = hi if value > hi else lo if value < lo else value

@@ -1,4 +1,6 @@
-"""3D (roll, pitch, yaw) MuJoCo simulator of the Salto-1P, beside the planar ``sim2d``.
+"""3D (roll, pitch, yaw) MuJoCo simulator of the Salto-1P, beside the planar ``sim2d``: the
+model, its 3-axis sensors (``Sensors3d``) and the 3D onboard stack in the loop
+(``SagittalController3d``: ``onboard.OnboardController3d`` on the robot's own sensors).
 
 Needs MuJoCo (``pip install -e '.[sim3d]'``); importing this package does not, building a
 model or a simulation does (:class:`MujocoMissing` says what to install).

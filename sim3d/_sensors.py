@@ -23,9 +23,10 @@ import math
 import random
 from dataclasses import dataclass
 
-from sim2d import SensorParams, SensorReading, Sensors
-from sim2d._noise import normal_draws
-from sim2d._sensors import _G, _TWO_PI, _quantise
+from sim2d import REST_GRAVITY, SensorParams, SensorReading, Sensors, normal_draws, quantise
+
+_G = REST_GRAVITY
+_TWO_PI = math.tau
 
 __all__ = ["SensorReading3d", "Sensors3d"]
 
@@ -140,13 +141,13 @@ class Sensors3d(Sensors):
         w = wy + self.gyro_bias
         if p.gyro_noise:
             w += next(self.noise) * p.gyro_noise
-        r.gyro_y = _quantise(w, self._gyro_q)
+        r.gyro_y = quantise(w, self._gyro_q)
         if p.accel_noise:
             fx += next(self.noise) * p.accel_noise
             fz += next(self.noise) * p.accel_noise
         q = self._accel_q
-        r.accel_x = _quantise(fx, q)
-        r.accel_z = _quantise(fz, q)
+        r.accel_x = quantise(fx, q)
+        r.accel_z = quantise(fz, q)
         # the roll and yaw gyros and the y accelerometer, from the lateral generator
         wx += bx
         wz += bz
@@ -155,9 +156,9 @@ class Sensors3d(Sensors):
             wz += next(self._lat_noise) * p.gyro_noise
         if p.accel_noise:
             fy += next(self._lat_noise) * p.accel_noise
-        r.gyro_x = _quantise(wx, self._gyro_q)
-        r.gyro_z = _quantise(wz, self._gyro_q)
-        r.accel_y = _quantise(fy, q)
+        r.gyro_x = quantise(wx, self._gyro_q)
+        r.gyro_z = quantise(wz, self._gyro_q)
+        r.accel_y = quantise(fy, q)
         self._read_encoders(r, crank_angle, motor_angle, tail_angle)
         return r
 

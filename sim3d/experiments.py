@@ -2,8 +2,9 @@
 
 Issue 25's first "done when": the planar robot (``sim2d``) and the 3D one (this package) hop in
 place at the same command under the same controller, the planar onboard stack (firmware and
-brain, onboard estimation, ``--estimator``; the 3D robot adds its roll and yaw PD on the
-thrusters), on the same sensor model and seed. Printed: both models' stance time, peak
+brain, onboard estimation, ``--estimator``; on the 3D robot inside the 3D firmware, which
+holds roll and yaw on the thrusters from its own gyro attitude), on the same sensor model and
+seed. Printed: both models' stance time, peak
 acceleration, duty factor, apex (the CG's rise from liftoff) and takeoff vz, their relative
 differences (3D / planar - 1) against the 5 % goal, the 3D robot's largest roll and yaw, and
 the thesis' values and ranges (section 1.4). The experiment's entry and options are the

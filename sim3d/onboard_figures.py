@@ -23,8 +23,8 @@ import statistics
 import sys
 from dataclasses import replace
 
-from sim2d._sensors import sensor_model, use_sensor_model
-from sim2d.experiments._common import make_controller
+from sim2d import sensor_model, use_sensor_model
+from sim2d.experiments import make_controller
 
 from ._control import SagittalController3d
 from ._simulation import Simulation3d
