@@ -143,7 +143,7 @@ def agreements() -> dict[int, dict]:
 def test_both_models_hop_in_the_thesis_ranges(agreements):
     runs = agreements.values()
     assert not any(run[model]["fallen"] for run in runs for model in ("planar", "salto3d"))
-    # roll on the gyro attitude (realistic sensors): largest roll of the 12 hops, median 3.4
+    # roll on the gyro attitude (realistic sensors): largest roll of the 12 hops, median 3.2
     # degrees, 9.1 at most (seed 1014); 0.01 when the roll loop read the truth
     assert statistics.median(run["salto3d"]["roll_max_deg"] for run in runs) < 5.0
     assert all(run["salto3d"]["roll_max_deg"] < 10.0 for run in runs)
@@ -161,13 +161,13 @@ def test_both_models_hop_in_the_thesis_ranges(agreements):
 @pytest.mark.xfail(
     strict=True,
     reason="not met on 1 of 20 seeds since the 3D robot flies on its own sensors: seed 1010's "
-    "apex -5.41 %, stance -4.82 % (docs/experiments.md, 'The 3D model against the planar one')",
+    "apex -5.40 %, stance -4.82 % (docs/experiments.md, 'The 3D model against the planar one')",
 )
 def test_stance_time_peak_acceleration_and_apex_agree_within_five_percent(agreements):
     """The goal as issue 25 sets it, not widened: 5 %, on every reporting seed. Measured with
     the truth-fed roll and yaw loops: apex -2.6 to -4.9 %, stance -2.1 to -4.5 %; on the 3D
-    onboard stack (roll and yaw on the gyro attitude, 3-axis sensors) the apex moves -0.23
-    points on the mean (0.42 std a seed) and seed 1010 misses: -5.41 % (was -4.52)."""
+    onboard stack (roll and yaw on the gyro attitude, 3-axis sensors) the apex moves -0.17
+    points on the mean (0.44 std a seed) and seed 1010 misses: -5.40 % (was -4.52)."""
     misses = {
         seed: {key: round(run["relative_difference"][key], 4) for key in hop_in_place.AGREED}
         for seed, run in agreements.items()
