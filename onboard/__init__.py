@@ -1,7 +1,9 @@
 """On-board algorithms (firmware and brain layers): pure code, no I/O.
 
 * :class:`OnboardController` (``firmware.py``): the onboard stack, sensors in, actuators out,
-  with the :class:`Brain` (``brain.py``: planner, DFPHC or Raibert, SHOVE, footholds) inside.
+  with the :class:`Brain` (``brain.py``: planner, DFPHC or Raibert, SHOVE, footholds) inside;
+  :class:`OnboardController3d` (``firmware3d.py``): the 3D robot's, the planar one inside with
+  roll and yaw on the thrusters (``thrusters.py``) around it.
 * ``attitude.py``, ``observer.py``, ``shove.py``, ``dfphc.py``, ``leg_model.py``: one algorithm
   each, named after the thesis' equations.
 * :class:`RaibertController` (``raibert.py``): the truth-fed reference controller the simulator
@@ -11,6 +13,7 @@
 from .brain import Brain, BrainParams, Target, horizontal_speed_limit
 from .dfphc import DfphcModel, flight_time, load_default_model, planned_takeoff_velocity
 from .firmware import FirmwareParams, HopInfo, OnboardController, plan_leap
+from .firmware3d import Firmware3dParams, OnboardController3d
 from .phase import Phase
 from .raibert import (
     ControllerInput,
@@ -27,9 +30,11 @@ __all__ = [
     "ControllerInput",
     "ControllerOutput",
     "DfphcModel",
+    "Firmware3dParams",
     "FirmwareParams",
     "HopInfo",
     "OnboardController",
+    "OnboardController3d",
     "Phase",
     "RaibertController",
     "RaibertParams",

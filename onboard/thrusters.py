@@ -16,7 +16,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["ThrusterGains", "ThrusterGeometry", "lateral_roll_target", "thruster_forces"]
+__all__ = [
+    "GRAM_FORCE",
+    "ThrusterGains",
+    "ThrusterGeometry",
+    "lateral_roll_target",
+    "thruster_forces",
+]
 
 GRAM_FORCE = 9.80665e-3
 """One gram-force, N."""

@@ -12,12 +12,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from onboard.thrusters import GRAM_FORCE
 from sim2d import SimParams
 
 __all__ = ["GRAM_FORCE", "Sim3dParams"]
-
-GRAM_FORCE = 9.80665e-3
-"""One gram-force, N."""
 
 
 @dataclass(frozen=True)
