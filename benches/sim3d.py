@@ -27,10 +27,11 @@ class _TimedSteps:
 def bench_sim3d(seconds: float, *, repeat: int = 3) -> dict[str, float]:
     """Real-time factors of the 3D robot (``sim3d``): the closed loop (MuJoCo at 2 kHz with the
     planar leg and motor model each step, the 3D onboard stack at 1 kHz on the 3-axis sensors:
-    the planar firmware and brain inside, roll and yaw on the thrusters), by the wall clock and in this process's CPU
-    time; the same physics with the controller's commands frozen (no 1 kHz tick); MuJoCo's
-    ``mj_step`` alone on the same model from a Python loop (one call a step: the floor), and
-    ``mj_step(m, d, nstep)`` (one call for the whole run: MuJoCo's own speed). The floor's
+    the planar firmware and brain inside, roll and yaw on the thrusters), by the wall clock
+    and in this process's CPU time; the same physics with the controller's commands frozen
+    (no 1 kHz tick); MuJoCo's ``mj_step`` alone on the same model from a Python loop (one
+    call a step: the floor), and ``mj_step(m, d, nstep)`` (one call for the whole run:
+    MuJoCo's own speed). The floor's
     robot has no leg force, motor or thrust: it folds up and lies on the floor (its chassis
     box in contact), so ``mujoco_share`` also says what share of the closed loop's own wall
     time its ``mj_step`` calls take (timed one by one in one more run). Raises

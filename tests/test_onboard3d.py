@@ -158,8 +158,8 @@ def test_the_attitude_estimate_tracks_the_truth_while_hopping(hopping):
 
 
 def test_the_robot_hops_in_place_20_s_on_its_own_sensors_with_roll_and_yaw_held(hopping):
-    """Measured (seeds 1000-1002): 31 hops each, largest roll 3.2, 1.8, 3.1 degrees, yaw
-    within 1.5 degrees, 0.17-0.64 m from the start (the dead reckoning's drift)."""
+    """Measured (seeds 1000-1002): 30-31 hops, largest roll 3.2, 1.8, 3.1 degrees, largest
+    yaw 2.3, 0.6, 1.4 degrees, 0.37, 0.17, 0.64 m from the start (dead reckoning's drift)."""
     for seed, run in hopping.items():
         assert not run["fallen"] and run["t"] >= 20.0, (seed, run)
         assert run["hops"] >= 29, (seed, run)
