@@ -79,6 +79,16 @@ def pitch_correction(
 def roll_correction(
     p: ShoveParams, v_lo_y: float, v_c_y: float, phi_td: float, phi_c: float
 ) -> float:
-    """phi_s (rad) for a 3D robot: ``-K_y v_ey + K_e (phi_TD - phi_c)``, clamped."""
+    """phi_s (rad) to add to the roll estimate right after liftoff (a 3D robot): ``phi_s =
+    -K_y v_ey + K_e (phi_TD - phi_c)`` from the liftoff and commanded lateral velocities (m/s)
+    and the estimated and commanded touchdown roll (rad), clamped as the pitch's.
+
+    As the thesis prints it (section 3.2, "Attitude Corrector"). Its own derivation, ``-K_vy
+    v_ey ~ phi_TD_hat - phi_d - phi_c``, would give ``- K_e (phi_TD - phi_c)`` (the pitch
+    corrector has the derivation's sign); on the 3D robot hopping in place (realistic
+    sensors, our estimator, 20 s) that sign measured worse: roll estimate error std 0.30
+    degrees (median of seeds 6-15) against 0.26 with the printed ``+`` and 0.25 without the
+    term (seeds 0-5: 0.37, 0.30, 0.28). The cause is not established; the printed form
+    stays."""
     v_ey = _clamp(v_lo_y - v_c_y, p.velocity_error_max)
     return _clamp(-p.k_y * v_ey + p.k_e * (phi_td - phi_c), p.correction_max)
