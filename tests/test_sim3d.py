@@ -158,6 +158,28 @@ def test_both_models_hop_in_the_thesis_ranges(agreements):
     assert statistics.median(run["salto3d"]["duty_factor"] for run in runs) <= 0.10  # thesis 7.7 %
 
 
+def _misses(agreements: dict[int, dict]) -> dict[int, dict]:
+    """The seeds whose stance, peak acceleration or apex is off by more than the 5 % goal."""
+    return {
+        seed: {key: round(run["relative_difference"][key], 4) for key in hop_in_place.AGREED}
+        for seed, run in agreements.items()
+        if not run["agreement"]
+        or any(
+            abs(run["relative_difference"][key]) > hop_in_place.AGREEMENT_GOAL
+            for key in hop_in_place.AGREED
+        )
+    }
+
+
+KNOWN_MISSES = {1010}
+"""The reporting seeds on which the goal is not met (a finding: docs/experiments.md)."""
+
+
+def test_no_reporting_seed_but_the_known_one_misses_the_five_percent_goal(agreements):
+    """The goal's expected failure below hides nothing more: every other seed meets it."""
+    assert set(_misses(agreements)) <= KNOWN_MISSES, _misses(agreements)
+
+
 @pytest.mark.xfail(
     strict=True,
     reason="not met on 1 of 20 seeds since the 3D robot flies on its own sensors: seed 1010's "
@@ -168,16 +190,7 @@ def test_stance_time_peak_acceleration_and_apex_agree_within_five_percent(agreem
     the truth-fed roll and yaw loops: apex -2.6 to -4.9 %, stance -2.1 to -4.5 %; on the 3D
     onboard stack (roll and yaw on the gyro attitude, 3-axis sensors) the apex moves -0.17
     points on the mean (0.44 std a seed) and seed 1010 misses: -5.40 % (was -4.52)."""
-    misses = {
-        seed: {key: round(run["relative_difference"][key], 4) for key in hop_in_place.AGREED}
-        for seed, run in agreements.items()
-        if not run["agreement"]
-        or any(
-            abs(run["relative_difference"][key]) > hop_in_place.AGREEMENT_GOAL
-            for key in hop_in_place.AGREED
-        )
-    }
-    assert misses == {}
+    assert _misses(agreements) == {}
 
 
 def _figures(sim) -> dict:
