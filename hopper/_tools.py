@@ -126,19 +126,45 @@ def run_echo(args: argparse.Namespace) -> int:
     return 0
 
 
-def _silence_hint(session: zenoh.Session, key: str) -> str:
-    """Why nothing may have arrived: no robot side at all, or one that is up but silent."""
-    parts = key.split("/")
-    robot = parts[1] if len(parts) > 1 and parts[0] == "hopper" and parts[1] else "*"
-    alive = [
-        str(r.ok.key_expr)
+_QUIET_KEYS = {
+    "ack": "it answers commands and lease requests there, and none was sent",
+    "hop": "it sends one at each touchdown: is it hopping?",
+    "link": "only a robot side behind a radio (`hopper xbee`) sends link statistics",
+    "params/event": "it sends one when a parameter changes",
+    "cmd": "commands come from stations and `hopper pub`, not from the robot side",
+}
+"""Keys a live robot side may rightly leave silent, and why (``hopper echo``'s hint)."""
+
+
+def _robots_up(session: zenoh.Session, robot: str) -> list[str]:
+    return sorted(
+        str(r.ok.key_expr).split("/")[1]
         for r in session.liveliness().get(f"hopper/{robot}/alive", timeout=0.5)
         if r.ok is not None
-    ]
-    if not alive:
+    )
+
+
+def _silence_hint(session: zenoh.Session, key: str) -> str:
+    """Why nothing may have arrived: no robot side at all, none of that name (then the ones
+    that are up, and the key for the first of them), or one that is up and rightly silent on
+    this key, or up but silent."""
+    parts = key.split("/")
+    robot = parts[1] if len(parts) > 1 and parts[0] == "hopper" and parts[1] else "*"
+    names = _robots_up(session, robot)
+    if not names:
+        others = _robots_up(session, "*") if robot != "*" else []
+        if others:
+            instead = "/".join(["hopper", others[0], *parts[2:]])
+            return (
+                f" (no robot side named {robot!r} is up; up: {', '.join(others)}: "
+                f"e.g. hopper echo {instead})"
+            )
         return " (no robot side is up: start one, e.g. `hopper demo` or `hopper sim`)"
-    names = ", ".join(sorted(a.split("/")[1] for a in alive))
-    return f" (robot side {names} is up but sent nothing on this key: check its output)"
+    leaf = "/".join(parts[2:])
+    why = _QUIET_KEYS.get(leaf) or _QUIET_KEYS.get(parts[2] if len(parts) > 2 else "")
+    if why:
+        return f" (robot side {', '.join(names)} is up; {why})"
+    return f" (robot side {', '.join(names)} is up but sent nothing on this key: check its output)"
 
 
 def _echo_info(args: argparse.Namespace) -> int:

@@ -139,6 +139,32 @@ def test_echo_says_whether_a_robot_side_is_up():
     assert "no robot side is up" in _one_error_line(result, "echo")
 
 
+def test_echo_names_the_robots_that_are_up_and_why_a_key_may_be_quiet(procs):
+    """A misspelt robot gets the names of those that are up and the key to echo instead; a
+    key a live robot leaves silent by design (Acks answer commands) says so, not "check its
+    output"."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    procs.add(subprocess.Popen([sys.executable, "-m", "hopper", "sim", "--listen", endpoint]))
+    up = hopper(
+        "echo", "hopper/salto/state", "--count", "1", "--timeout", "30", "--connect", endpoint
+    )
+    assert up.returncode == 0, up.stderr
+    result = hopper(
+        "echo", "hopper/salty/state", "--count", "1", "--timeout", "1", "--connect", endpoint
+    )
+    assert result.returncode == 1
+    line = _one_error_line(result, "echo")
+    assert "no robot side named 'salty' is up; up: salto" in line, line
+    assert "hopper echo hopper/salto/state" in line, line
+    quiet = hopper(
+        "echo", "hopper/salto/ack", "--count", "1", "--timeout", "1", "--connect", endpoint
+    )
+    assert quiet.returncode == 1
+    line = _one_error_line(quiet, "echo")
+    assert "robot side salto is up; it answers commands" in line, line
+    assert "check its output" not in line
+
+
 def test_pub_prints_the_ack_and_warns_of_clamps(demo):
     hop = demo.hopper("pub", "hopper/salto/cmd/mode", '{"mode": "hop", "seq": 7}')
     assert hop.returncode == 0, hop.stderr

@@ -123,10 +123,10 @@ def test_a_roll_and_yaw_disturbance_is_recovered_and_without_the_thrusters_it_fa
 
 REPORTING_SEEDS = range(1000, 1020)
 """The seeds issue 25 keeps for reported figures (never used to choose a parameter;
-docs/experiments.md), all of them: the goal is asserted on every one. Seeds 0-9 were used to
-set the lateral placement and the stance bookkeeping; on two of them (0 and 2) the apex misses
-the goal by a hair (seed 0: -5.01 %), a finding explained by
-test_the_planar_model_at_8_khz_agrees_with_the_3d_one (the planar model's 2 kHz step)."""
+docs/experiments.md), all of them: the goal is checked on every one (seed 1010 misses it on
+the 3D onboard stack: KNOWN_MISSES). Seeds 0-15 were used to set the lateral placement, the
+stance bookkeeping and the roll estimator's gain; the gap's cause is the planar model's 2 kHz
+step (test_the_planar_model_at_8_khz_agrees_with_the_3d_one)."""
 
 
 @pytest.fixture(scope="module")
@@ -155,7 +155,9 @@ def test_both_models_hop_in_the_thesis_ranges(agreements):
         assert 60.0 <= median("stance_ms") <= 80.0  # thesis ~70 ms (section 1.4)
         assert 10.0 <= median("peak_accel_g") <= 16.0  # thesis ~14 g
         assert abs(median("takeoff_vz") - 3.0) < 0.15
-    assert statistics.median(run["salto3d"]["duty_factor"] for run in runs) <= 0.10  # thesis 7.7 %
+    # thesis 7.7 %: neither model is there (planar 0.1004, 3D 0.099: docs/experiments.md, a
+    # finding); the 3D one is held to 0.10, which the planar one misses
+    assert statistics.median(run["salto3d"]["duty_factor"] for run in runs) <= 0.10
 
 
 def _misses(agreements: dict[int, dict]) -> dict[int, dict]:
