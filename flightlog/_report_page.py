@@ -406,8 +406,8 @@ def _numbers_section(rv: Review) -> str:
 def _events_section(rv: Review) -> str:
     if not rv.events:
         body = (
-            '<p class="note">No falls, E-stops, mode changes, parameter changes, refusals or '
-            "link losses.</p>"
+            '<p class="note">No falls, E-stops, mode changes, parameter sets or changes, '
+            "refusals or link losses.</p>"
         )
     else:
         trs = "\n".join(

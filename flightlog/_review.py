@@ -26,6 +26,8 @@ SUMMARY_DEFINITIONS: dict[str, str] = {
     "messages": "messages in the log, all keys",
     "hops": "HopEvent messages (one per touchdown)",
     "param_changes": "ParamChanged messages: a live parameter took a new value",
+    "param_sets": "ParamSetAnswered messages: a parameter set the robot side answered "
+    "(applied, pending, unchanged or refused), whoever sent it",
     "hops_with_target": "hops whose HopEvent has a foothold target (has_target)",
     "foot_error_mean_abs_m": "mean |error_x| over the hops with a target, m",
     "foot_error_max_abs_m": "largest |error_x| over the hops with a target, m",
@@ -348,6 +350,36 @@ def _link_numbers(flight: Flight) -> dict[str, dict[str, Any]]:
     return out
 
 
+def _g(value: Any) -> str:
+    """A number as the report prints parameters (6 significant digits); anything else as
+    ``?`` (a log written by another tool)."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        return "?"
+    return f"{value:.6g}"
+
+
+def param_set_text(d: Any) -> str:
+    """One ParamSetAnswered's JSON form in the Events table's words: ``shove.k_x 0.03 asked
+    by NAME (set #4): applied 0.03`` (``pending``, ``unchanged``, ``refused``; ``, clamped``;
+    the reason in parentheses). Any JSON value gives a line, never an error."""
+    d = d if isinstance(d, dict) else {}
+
+    def text(key: str, default: str) -> str:
+        v = d.get(key)
+        return v if isinstance(v, str) and v else default
+
+    seq = d.get("command_seq")
+    number = f" (set #{seq})" if isinstance(seq, int) and not isinstance(seq, bool) else ""
+    status = text("status", "?")
+    answer = f"{status} {_g(d.get('value'))}" if status != "refused" else "refused"
+    clamped = ", clamped" if d.get("clamped") is True else ""
+    reason = f" ({text('reason', '')})" if text("reason", "") else ""
+    return (
+        f"{text('name', '?')} {_g(d.get('requested'))} asked by {text('sender', 'unnamed')}"
+        f"{number}: {answer}{clamped}{reason}"
+    )
+
+
 def review(messages: Iterable[LogRecord]) -> Review:
     """The numbers of a log: summary, per-hop rows, events and link statistics (pure)."""
     flight = messages if isinstance(messages, Flight) else Flight.from_messages(messages)
@@ -373,9 +405,11 @@ def review(messages: Iterable[LogRecord]) -> Review:
     for smp in changes:
         d = smp.data
         events.append(
-            (smp.s, "param", f"{d.get('name')} {d.get('old'):.6g} -> {d.get('new'):.6g} "
+            (smp.s, "param", f"{d.get('name')} {_g(d.get('old'))} -> {_g(d.get('new'))} "
              f"(by {d.get('by') or 'unnamed'})")
         )  # fmt: skip
+    sets = flight.get("params/answered")
+    events += [(smp.s, "set", param_set_text(smp.data)) for smp in sets]
     for smp in flight.get("ack"):
         if smp.data.get("accepted") is False:
             events.append((smp.s, "ack", f"request refused: {smp.data.get('reason', '')}"))
@@ -396,6 +430,7 @@ def review(messages: Iterable[LogRecord]) -> Review:
         + sum(flight.other_keys.values()),
         "hops": len(hops),
         "param_changes": len(changes),
+        "param_sets": len(sets),
         "hops_with_target": len(errors),
         "foot_error_mean_abs_m": sum(map(abs, errors)) / len(errors) if errors else None,
         "foot_error_max_abs_m": max(map(abs, errors)) if errors else None,

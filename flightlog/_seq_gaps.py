@@ -1,6 +1,7 @@
 """Messages lost before the recorder, counted from the robot side's own message counters.
 
-Every message the robot side sends (state, truth, hop, ack, link, lease) carries ``seq``,
+Every message the robot side sends (state, truth, hop, ack, link, lease, and the parameter
+events: params/event, params/answered) carries ``seq``,
 numbered 1, 2, 3... by its one publisher; a jump of the counter on a key is that many messages
 that never reached the recorder (a Zenoh drop, a radio frame lost). Commands are numbered per
 sender (two stations interleave on one key), so they are not checked. The count is taken as
@@ -13,9 +14,27 @@ import threading
 from dataclasses import dataclass
 
 from robot_link import peek_seq
-from robot_link.messages import Ack, HopEvent, LeaseState, LinkStats, RobotState, Truth
+from robot_link.messages import (
+    Ack,
+    HopEvent,
+    LeaseState,
+    LinkStats,
+    ParamChanged,
+    ParamSetAnswered,
+    RobotState,
+    Truth,
+)
 
-ROBOT_SENT = (RobotState, Truth, HopEvent, Ack, LinkStats, LeaseState)
+ROBOT_SENT = (
+    RobotState,
+    Truth,
+    HopEvent,
+    Ack,
+    LinkStats,
+    LeaseState,
+    ParamChanged,
+    ParamSetAnswered,
+)
 """What a robot side sends (no commands), each type numbered by one publisher."""
 
 

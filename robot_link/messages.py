@@ -531,3 +531,38 @@ class ParamChanged:
     version: int = wire(
         "u32", doc="the robot side's parameter version: +1 per change since start", default=0
     )
+
+
+@message(type_id=20, topic="params/answered")
+@dataclass(frozen=True, kw_only=True, slots=True)
+class ParamSetAnswered:
+    """One ParamSet and the robot side's answer to it, robot side -> everyone (and the flight
+    log): published as each set is answered, whoever sent it (refused ones too). The set's
+    lease token and signature are not repeated: only who asked, what, and the answer."""
+
+    seq: int = wire(
+        "u32",
+        doc="message counter: the answer's own (ParamAnswer.seq), +1 per answered set; gaps "
+        "are losses",
+        default=0,
+    )
+    t: float = wire("f64", unit="s", doc="robot clock when the set was answered", default=0.0)
+    sender: str = wire("str", doc="the ParamSet's sender (a name, as it gave it)", default="")
+    sent_unix: float = wire(
+        "f64", unit="s", doc="the ParamSet's t_sent: the sender's Unix time", default=0.0
+    )
+    command_seq: int = wire("u32", doc="the ParamSet's seq (sender's counter)", default=0)
+    name: str = wire("str", doc="the parameter asked", default="")
+    requested: float = wire("f64", doc="the value asked", default=0.0)
+    status: ParamStatus = wire(
+        "enum", enum_type=ParamStatus, doc="the answer: what became of the set",
+        default=ParamStatus.REFUSED,
+    )  # fmt: skip
+    value: float = wire(
+        "f64",
+        doc="the answer's value: in force once its status holds (the value asked, clamped, or "
+        "for refused and unchanged the one in force)",
+        default=0.0,
+    )
+    clamped: bool = wire("bool", doc="the value asked was outside the range", default=False)
+    reason: str = wire("str", doc="the answer's reason (refused, clamped, pending)", default="")

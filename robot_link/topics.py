@@ -90,6 +90,12 @@ class Topics:
         return self.key("params/event")
 
     @property
+    def params_answered(self) -> str:
+        """ParamSetAnswered: each set the robot side answered, and its answer (the flight
+        log's record of every set)."""
+        return self.key("params/answered")
+
+    @property
     def info(self) -> str:
         """Queryable: robot description as JSON (planar, limits, terrain geometry)."""
         return self.key("info")

@@ -5,13 +5,17 @@ point (in flight, never mid-stance), published as a ParamChanged; ``hopper param
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import json
 import math
 import subprocess
 import sys
 import time
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from onboard import BrainParams, Phase, ShoveParams
 from onboard.parameters import (
@@ -24,13 +28,17 @@ from onboard.parameters import (
     with_values,
 )
 from robot_link import (
+    DecodeError,
     HopEvent,
     ParamSet,
+    ParamSetAnswered,
     ParamStatus,
     decode,
     encode,
+    from_json_dict,
     open_session,
     operator_side_config,
+    to_json_dict,
 )
 from robot_link.lease_link import LeaseClient
 from robot_link.params_link import ParamWatch, list_params, set_param
@@ -230,18 +238,117 @@ def test_the_flight_log_keeps_the_start_values_and_every_change(holder, tmp_path
         time.sleep(0.5)  # the list is asked after the info
         assert set_param(station, lease, "shove.k_e", 0.25, seq=1) is not None
         assert watch.wait_changed("shove.k_e", 2.0) is not None
-        time.sleep(0.3)
+        high = set_param(station, lease, "shove.k_x", 1.0, seq=2)  # clamped to its range
+        intruder = LeaseClient(station, "salto", name="intruder")  # never granted
+        try:
+            refused = set_param(station, intruder, "shove.k_e", 0.75, seq=7)
+        finally:
+            intruder.close()
+        assert high is not None and high.clamped and refused is not None
+        time.sleep(1.5)  # a chunk is written once its first message is a second old
     finally:
         recorder.close()
     start = read_metadata(path)[PARAMS_METADATA_NAME]
     assert float(start["shove.k_e"]) == node.side.params.start_values["shove.k_e"]
     assert start["version"] == "0" and len(start) == len(PARAMETERS) + 1
     changes = [m for m in read_log(path) if m.topic == "params/event"]
+    top = by_name()["shove.k_x"].maximum
     assert [(m.data["name"], m.data["new"], m.data["by"]) for m in changes] == [
-        ("shove.k_e", 0.25, "tuner")
+        ("shove.k_e", 0.25, "tuner"),
+        ("shove.k_x", top, "tuner"),  # the clamped set; the refused one changed nothing
     ]
+    # every set and its answer, on a channel of its own with its JSON schema, no secrets
+    sets = [m for m in read_log(path) if m.topic == "params/answered"]
+    assert [m.schema_name for m in sets] == ["ParamSetAnswered"] * 3
+    assert [
+        (m.data["sender"], m.data["name"], m.data["requested"], m.data["status"], m.data["value"])
+        for m in sets
+    ] == [
+        ("tuner", "shove.k_e", 0.25, "applied", 0.25) if sets[0].data["status"] == "applied"
+        else ("tuner", "shove.k_e", 0.25, "pending", 0.25),
+        ("tuner", "shove.k_x", 1.0, high.status.name.lower(), high.value),
+        ("intruder", "shove.k_e", 0.75, "refused", 0.25),
+    ]  # fmt: skip
+    assert sets[1].data["clamped"] and "clamped to [0, 0.0872665]" in sets[1].data["reason"]
+    assert sets[2].data["reason"].startswith("only the lease holder may set (piloted by tuner")
+    assert [m.data["command_seq"] for m in sets] == [1, 2, 7]
+    for m in sets:
+        assert not {"lease", "auth", "auth_seq"} & set(m.data), m.data
+        assert lease.token not in {v for v in m.data.values() if isinstance(v, int)}
+    with open(path, "rb") as f:
+        from mcap.reader import make_reader
+
+        schemas = {s.name: s for s in make_reader(f).get_summary().schemas.values()}
+    assert schemas["ParamSetAnswered"].encoding == "jsonschema"
+    assert '"requested"' in schemas["ParamSetAnswered"].data.decode()
     rv = review(read_log(path))
-    assert rv.summary["param_changes"] == 1
-    assert [text for _, kind, text in rv.events if kind == "param"] == [
+    assert rv.summary["param_changes"] == 2 and rv.summary["param_sets"] == 3
+    assert [text for _, kind, text in rv.events if kind == "param"][0] == (
         "shove.k_e 0.5 -> 0.25 (by tuner)"
+    )
+    assert [text for _, kind, text in rv.events if kind == "set"] == [
+        f"shove.k_e 0.25 asked by tuner (set #1): {sets[0].data['status']} 0.25",
+        f"shove.k_x 1 asked by tuner (set #2): {high.status.name.lower()} 0.0872665, clamped "
+        f"({high.reason})",
+        f"shove.k_e 0.75 asked by intruder (set #7): refused ({refused.reason})",
     ]
+    times = [t for t, kind, _ in rv.events if kind in ("set", "param")]
+    assert times == sorted(times) and times[-1] < rv.summary["duration_s"] + 1e-9
+
+
+# -- the flight log's record of each set, read back -------------------------------------------
+
+_JSON = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=8),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=6), inner),
+    max_leaves=8,
+)
+_ANSWERED = st.builds(
+    ParamSetAnswered,
+    seq=st.integers(0, 0xFFFFFFFF),
+    t=st.floats(allow_nan=False, allow_infinity=False),
+    sender=st.text(max_size=40),
+    sent_unix=st.floats(allow_nan=False, allow_infinity=False),
+    command_seq=st.integers(0, 0xFFFFFFFF),
+    name=st.text(max_size=40),
+    requested=st.floats(allow_nan=False, allow_infinity=False),
+    status=st.sampled_from(list(ParamStatus)),
+    value=st.floats(allow_nan=False, allow_infinity=False),
+    clamped=st.booleans(),
+    reason=st.text(max_size=60),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(msg=_ANSWERED)
+def test_every_answered_set_reads_back_from_the_wire_and_the_log(msg):
+    from flightlog._review import param_set_text
+
+    assert decode(encode(msg), ParamSetAnswered) == msg
+    logged = json.loads(json.dumps(to_json_dict(msg)))  # as the flight log stores it
+    assert from_json_dict(ParamSetAnswered, logged) == msg
+    text = param_set_text(logged)
+    assert text.startswith(f"{msg.name or '?'} {msg.requested:.6g} asked by ")
+    assert f"asked by {msg.sender or 'unnamed'} (set #{msg.command_seq}): " in text
+    word = msg.status.name.lower()
+    assert f": {word}" in text
+    if msg.status is not ParamStatus.REFUSED:
+        assert f": {word} {msg.value:.6g}" in text
+    assert text.endswith(f"({msg.reason})" if msg.reason else text[-1])
+
+
+@settings(max_examples=300, deadline=None)
+@given(data=_JSON)
+def test_a_logged_set_of_any_shape_reads_as_one_line(data):
+    from flightlog._review import param_set_text
+
+    assert isinstance(param_set_text(data), str)
+    if isinstance(data, dict):
+        assert isinstance(param_set_text({**data, "status": "applied", "value": data}), str)
+
+
+@settings(max_examples=200, deadline=None)
+@given(junk=st.binary(max_size=120))
+def test_bytes_on_params_answered_raise_only_decode_errors(junk):
+    with contextlib.suppress(DecodeError):
+        decode(junk, ParamSetAnswered)

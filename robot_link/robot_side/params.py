@@ -7,7 +7,10 @@
 value that will be in force (clamped to the range, or refused with the reason; a set that
 changes nothing says so). A change waits for its safe point (``safe_now()``: the robot is in
 flight or not hopping, never mid-stance), then is applied by the process's ``apply`` and
-published as a :class:`~robot_link.messages.ParamChanged` on ``params/event``.
+published as a :class:`~robot_link.messages.ParamChanged` on ``params/event``. Every answered
+set, whoever sent it, is published with its answer as a
+:class:`~robot_link.messages.ParamSetAnswered` on ``params/answered`` (without the set's lease
+token or signature), so the flight log holds each set and what became of it.
 """
 
 from __future__ import annotations
@@ -23,14 +26,38 @@ import zenoh
 
 from onboard.parameters import Applies, ParamError, ParamSpec, check_value
 from robot_link._schema import encode
-from robot_link.messages import ParamAnswer, ParamChanged, ParamSet, ParamStatus
+from robot_link.messages import (
+    ParamAnswer,
+    ParamChanged,
+    ParamSet,
+    ParamSetAnswered,
+    ParamStatus,
+)
 from robot_link.robot_side.supervisor import Supervisor
 from robot_link.topics import Topics
 
-__all__ = ["LIST_FORMAT", "ParamBinding", "ParamDesk"]
+__all__ = ["LIST_FORMAT", "ParamBinding", "ParamDesk", "answered"]
 
 LIST_FORMAT = 1
 """Version of the ``params/list`` JSON (``{"format", "version", "params": [...]}``)."""
+
+
+def answered(req: ParamSet, answer: ParamAnswer) -> ParamSetAnswered:
+    """The record of one set and its answer: who asked what, and the answer; the set's
+    lease token and signature (``lease``, ``auth_seq``, ``auth``) stay out."""
+    return ParamSetAnswered(
+        seq=answer.seq,
+        t=answer.t,
+        sender=req.sender,
+        sent_unix=req.t_sent,
+        command_seq=req.seq,
+        name=req.name,
+        requested=req.value,
+        status=answer.status,
+        value=answer.value,
+        clamped=answer.clamped,
+        reason=answer.reason,
+    )
 
 
 @dataclass(frozen=True)
@@ -78,6 +105,7 @@ class ParamDesk:
         self._seq = itertools.count(1)
         self._event_seq = itertools.count(1)
         self._pub = session.declare_publisher(topics.params_event)
+        self._answered = session.declare_publisher(topics.params_answered)
         self._list = session.declare_queryable(topics.params_list, self._answer_list)
 
     # -- list (any thread) ----------------------------------------------------------------
@@ -110,6 +138,7 @@ class ParamDesk:
         """A ParamSet from the inbox: answer it in the query's reply."""
         answer = self.decide(req)
         query.reply(query.key_expr, encode(answer))
+        self._answered.put(encode(answered(req, answer)))
 
     def decide(self, req: ParamSet) -> ParamAnswer:
         """The answer to ``req`` (an accepted change is queued for its safe point)."""
@@ -182,6 +211,6 @@ class ParamDesk:
         return events
 
     def close(self) -> None:
-        for d in (self._list, self._pub):
+        for d in (self._list, self._pub, self._answered):
             with contextlib.suppress(zenoh.ZError):
                 d.undeclare()
