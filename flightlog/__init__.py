@@ -9,6 +9,7 @@ JSON form); log time = receive time, publish time = the message's own time.
 from flightlog._format import (
     FORMAT_VERSION,
     INFO_SCHEMA_NAME,
+    LIST_METADATA_NAME,
     PARAMS_METADATA_NAME,
     LogMessage,
     LogWriter,
@@ -25,6 +26,7 @@ from flightlog.record import Recorder, RecordStatus, default_log_path
 __all__ = [
     "FORMAT_VERSION",
     "INFO_SCHEMA_NAME",
+    "LIST_METADATA_NAME",
     "PARAMS_METADATA_NAME",
     "LogMessage",
     "LogWriter",

@@ -54,6 +54,9 @@ END_METADATA_NAME = "hopper.end"
 PARAMS_METADATA_NAME = "hopper.params"
 """Metadata record of the robot's live parameters when the recording began (its
 ``params/list``): ``{name: repr(value)}`` and ``version``; changes are ParamChanged messages."""
+LIST_METADATA_NAME = "hopper.params.list"
+"""Metadata record of the robot's whole ``params/list`` object when the recording began (units,
+ranges, meanings), as JSON text under ``"json"``; logs from before it have only the values."""
 INFO_SCHEMA_NAME = "RobotInfo"
 INFO_SCHEMA: dict[str, Any] = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
@@ -287,11 +290,13 @@ class LogWriter:
 
     def write_params(self, listing: dict[str, Any]) -> None:
         """Write the parameter set in force at the start (a ``params/list`` object) as the
-        ``hopper.params`` metadata record."""
+        ``hopper.params`` metadata record (the values) and ``hopper.params.list`` (the whole
+        object, as JSON text)."""
         values = {str(p["name"]): repr(float(p["value"])) for p in listing.get("params", [])}
         self._writer.add_metadata(
             PARAMS_METADATA_NAME, values | {"version": str(listing.get("version", 0))}
         )
+        self._writer.add_metadata(LIST_METADATA_NAME, {"json": json.dumps(listing)})
 
     def flush_due(self, now_ns: int) -> bool:
         """True when the open chunk's first message is ``chunk_seconds`` old or more."""

@@ -19,8 +19,15 @@ Its own keys are JSON and sit outside ``hopper/{robot}/**`` (so a recorder or an
   message at or before that time (playing or paused), then playback goes on from there.
 * ``hopper-replay/{robot}/status``: JSON published at ``STATUS_HZ`` and after each command:
   ``{"t": s, "duration": s, "playing": bool, "speed": x, "loop": bool, "file": name,
-  "pilot": name}``: ``pilot`` is the recorded lease holder's name at ``t`` (``""``: nobody
-  held it; ``null``: the log has no lease record, e.g. it was recorded before protocol 3).
+  "pilot": name, "params_version": n}``: ``pilot`` is the recorded lease holder's name at
+  ``t`` (``""``: nobody held it; ``null``: the log has no lease record, e.g. it was recorded
+  before protocol 3); ``params_version`` the recorded robot's parameter version in force at
+  ``t`` (``null``: the log holds no parameters).
+
+A log with live parameters is also answered on ``hopper/{robot}/params/list``: the
+parameters in force at the replay's cursor (the start set with the recorded changes up to
+``t``, ``flightlog._params_at``), marked ``"replay": {"changes": n}``. There is no
+``params/set``: a replay is read only.
 
 At the end of the log it starts again with ``--loop``; else it pauses there (still up, so the
 station can seek back; ``play`` then starts from the beginning).
@@ -41,12 +48,15 @@ from typing import Any
 
 import zenoh
 
+from flightlog._params_at import ParamsInLog
 from flightlog._seq_gaps import ROBOT_SENT
 from robot_link import (
     Ack,
     LeaseState,
     LinkStats,
     MessageError,
+    ParamChanged,
+    ParamSetAnswered,
     RobotState,
     Topics,
     Truth,
@@ -60,7 +70,9 @@ from robot_link.robot_side.core import RobotSide, RobotSideError
 
 READ_ONLY = (LeaseState,)
 """Read from the log as it plays, never republished: the recorded pilot goes in the status."""
-REPLAYED = tuple(cls for cls in ROBOT_SENT if cls not in READ_ONLY)
+PARAM_EVENTS = (ParamChanged, ParamSetAnswered)
+"""Never republished: a replay answers ``params/list`` at its cursor instead."""
+REPLAYED = tuple(cls for cls in ROBOT_SENT if cls not in READ_ONLY + PARAM_EVENTS)
 """The message types a replay republishes: what a robot side sends (no commands), but the
 lease."""
 HELD = (RobotState, Truth, LinkStats, LeaseState)
@@ -341,6 +353,8 @@ class Replayer:
         self.pilot: str | None = "" if has_lease else None
         """The recorded lease holder's name at the replayed time ("": nobody; None: the log
         has no lease record). A seek keeps it until a recorded LeaseState (2 Hz) says."""
+        self.params = ParamsInLog.from_log(log.path, log.robot)
+        """The recorded parameters (None: the log has none), answered at the cursor."""
         self._status_pub = session.declare_publisher(status_key(log.robot))
         self._pos_ns = log.start_ns  # log time reached (paused: where it stands)
         self._anchor_wall = time.monotonic()
@@ -360,6 +374,11 @@ class Replayer:
             exclusive=True,
         )
         self._control_q = session.declare_queryable(control_key(log.robot), self._answer_control)
+        self._params_q = (
+            session.declare_queryable(self.topics.params_list, self._answer_params)
+            if self.params is not None
+            else None
+        )
 
     # -- Zenoh callbacks: hand off and wait ---------------------------------------------------
 
@@ -377,6 +396,11 @@ class Replayer:
         else:
             query.reply_err(json.dumps({"error": "the replay did not answer in 2 s"}).encode())
 
+    def _answer_params(self, query: zenoh.Query) -> None:
+        """The parameters in force at the cursor (read-only data: no hand-off needed)."""
+        assert self.params is not None
+        query.reply(query.key_expr, json.dumps(self.params.at(self._position())).encode())
+
     # -- the playing thread -------------------------------------------------------------------
 
     def status(self) -> dict[str, Any]:
@@ -389,6 +413,9 @@ class Replayer:
             "loop": self.loop,
             "file": self.log.path.name,
             "pilot": self.pilot,
+            "params_version": (
+                self.params.version_at(self._position()) if self.params is not None else None
+            ),
         }
 
     def _position(self) -> int:
@@ -523,6 +550,8 @@ class Replayer:
     def close(self) -> None:
         self._side.close()
         self._control_q.undeclare()
+        if self._params_q is not None:
+            self._params_q.undeclare()
         for pub in self._pubs.values():
             pub.undeclare()
         self._status_pub.undeclare()

@@ -7,6 +7,11 @@ ParamSet from a thread of its own; the page's status line shows the robot's answ
 pending, then applied (from the ParamChanged event), clamped (the input shows the value the
 robot took) or refused with the reason (the input goes back to the value in force). Every
 page follows every change, whoever made it. Watchers see the values, disabled.
+
+In front of a replay (``hopper replay``) the folder is read only: a list of the values in
+force at the replay's cursor, as the replay answers ``params/list`` (asked every
+``REPLAY_ASK_S``), each parameter marked ``*`` when changed since the recorded robot side
+started.
 """
 
 from __future__ import annotations
@@ -23,7 +28,9 @@ from robot_link import ParamAnswer, ParamChanged, ParamStatus
 
 __all__ = ["ParamsPanel"]
 
-REPLAY_TEXT = "Parameters: none live (a replay)"
+REPLAY_TEXT = "Parameters: none in this recording (a replay)"
+REPLAY_ASK_S = 0.5
+"""How often a station in front of a replay asks for the parameters at its cursor, s."""
 NONE_TEXT = (
     "Parameters: the robot side serves none (no answer on params/list: a radio robot or the "
     "reference controller); asked again every 2 s"
@@ -77,6 +84,8 @@ class ParamsPanel:
         self._asking = False
         self._unanswered = 0
         """Asks for the list that got no answer so far."""
+        self.replay_text: str | None = None
+        """A replay: the folder's read-only text for the newest answer (None: no answer)."""
         link.listeners["param"].append(self._events.append)  # the Zenoh thread: queue only
 
     # -- pages ----------------------------------------------------------------------------
@@ -162,11 +171,16 @@ class ParamsPanel:
         """From the station's loop: ask for the list until known, build pages, show answers
         and changes, keep inputs enabled for the pilot only."""
         now = time.monotonic()
-        if self.link.read_only:  # a replay: nothing to tune
+        if self.link.read_only:  # a replay: the values at its cursor, nothing to tune
+            if not self._asking and now >= self._next_ask:
+                self._next_ask = now + REPLAY_ASK_S
+                self._asking = True
+                threading.Thread(target=self._ask_replay, name="param-list", daemon=True).start()
+            text = self.replay_text or REPLAY_TEXT
             with self._lock:
                 for page in self._pages.values():
-                    if page.status.content != REPLAY_TEXT:
-                        page.status.content = REPLAY_TEXT
+                    if page.status.content != text:
+                        page.status.content = text
             return
         if self.listing is None and not self._asking and now >= self._next_ask:
             self._next_ask = now + RETRY_S
@@ -197,11 +211,20 @@ class ParamsPanel:
     def _ask(self) -> None:
         try:
             listing = self.link.list_params()
+            if listing is not None and "replay" in listing:
+                return  # a replay's (its info not read yet): no inputs, the read-only list
             if listing is not None:
                 self._specs = {p["name"]: p for p in listing["params"]}
                 self.listing = listing
             else:
                 self._unanswered += 1
+        finally:
+            self._asking = False
+
+    def _ask_replay(self) -> None:
+        try:
+            listing = self.link.list_params(timeout_s=REPLAY_ASK_S)
+            self.replay_text = replay_text(listing) if listing is not None else None
         finally:
             self._asking = False
 
@@ -242,3 +265,19 @@ class ParamsPanel:
                     f"**{e.name}** = {_fmt(e.new)}: applied at t={e.t:.3f} s "
                     f"(was {_fmt(e.old)}, by {e.by or 'unnamed'})"
                 )
+
+
+def replay_text(listing: dict) -> str:
+    """The read-only folder of a replay: the values in force at its cursor, by group."""
+    rows = [p for p in listing.get("params", []) if isinstance(p, dict) and "name" in p]
+    n = (listing.get("replay") or {}).get("changes", 0)
+    lines = [
+        f"**At the replay's cursor** (read only): version {listing.get('version', 0)}, "
+        f"{n} recorded change{'s' if n != 1 else ''} so far",
+        "",
+    ]
+    for p in rows:
+        changed = " *" if p.get("value") != p.get("default") else ""
+        unit = f" {p['unit']}" if p.get("unit") else ""
+        lines.append(f"- `{p['name']}{changed}` = {_fmt(float(p.get('value', 0.0)))}{unit}")
+    return "\n".join(lines)

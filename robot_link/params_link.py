@@ -25,16 +25,27 @@ __all__ = ["ParamWatch", "list_params", "send_param_set", "set_param"]
 def list_params(session: zenoh.Session, robot: str, timeout: float = 2.0) -> dict | None:
     """The robot's ``params/list`` object (``{"format", "version", "params": [...]}``), or
     None when nothing answers within ``timeout`` s (no robot side, or one without tunable
-    parameters)."""
+    parameters). A replay's answer (marked ``"replay"``: the parameters at its cursor) is
+    taken only when no live robot side answers too."""
     deadline = time.monotonic() + timeout
     while (remaining := deadline - time.monotonic()) > 0:
-        replies = session.get(Topics(robot).params_list, timeout=min(0.5, remaining))
+        replies = session.get(
+            Topics(robot).params_list,
+            timeout=min(0.5, remaining),
+            consolidation=zenoh.ConsolidationMode.NONE,
+        )
+        found = []
         for reply in replies:
             if reply.ok is not None:
                 try:
-                    return json.loads(reply.ok.payload.to_bytes())
+                    listing = json.loads(reply.ok.payload.to_bytes())
                 except ValueError:
-                    return None
+                    continue
+                if isinstance(listing, dict):
+                    found.append(listing)
+        if found:
+            live = [x for x in found if "replay" not in x]
+            return (live or found)[0]
     return None
 
 

@@ -1,14 +1,39 @@
 """The page's Parameters folder (docs/parameters.md) in a real headless Chromium: the pilot
 changes a SHOVE gain while the robot hops, the page shows the robot's answer, every page
-follows, the hops carry the new parameter version, and ``hopper param diff`` against a file
-saved before lists exactly that change."""
+follows, the hops carry the new parameter version, the station's flight log holds the set
+and its answer, and ``hopper param diff`` against a file saved before lists exactly that
+change."""
 
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
+from pathlib import Path
 
-from tests.fixtures import open_page
-from tests.helpers import hopper
+import pytest
+
+from robot_link import open_session, zenoh_config
+from tests.fixtures import Rig, Watch, open_page, start_rig
+from tests.helpers import hopper, stop_process_tree
+
+
+@pytest.fixture
+def recorded(tmp_path) -> Iterator[tuple[Rig, Watch, Path]]:
+    """The shared rig (`hopper sim` + `hopper station`), its station recording into a folder
+    of the test's own, and the robot side's view of it: (rig, watch, log folder)."""
+    logs = tmp_path / "logs"
+    rig, procs = start_rig(station_args=("--record", str(logs)))
+    try:
+        cfg = zenoh_config(connect=[rig.sim_endpoint, rig.station_endpoint])
+        with open_session(cfg) as session:
+            watch = Watch(session)
+            try:
+                yield rig, watch, logs
+            finally:
+                watch.close()
+    finally:
+        for p in reversed(procs):
+            stop_process_tree(p)
 
 
 def _number(page, label: str):
@@ -18,8 +43,12 @@ def _number(page, label: str):
     )
 
 
-def test_the_pilot_sets_a_gain_from_the_page_and_sees_the_robot_apply_it(rig, browser, watch,
+def test_the_pilot_sets_a_gain_from_the_page_and_sees_the_robot_apply_it(recorded, browser,
                                                                          tmp_path):  # fmt: skip
+    from flightlog import read_log
+    from flightlog.report import review
+
+    rig, watch, logs = recorded
     connect = ("--connect", rig.sim_endpoint)
     saved = tmp_path / "before.yaml"
     assert hopper("param", "save", str(saved), *connect).returncode == 0
@@ -53,6 +82,7 @@ def test_the_pilot_sets_a_gain_from_the_page_and_sees_the_robot_apply_it(rig, br
         p.locator(".hopper-hop", has_text="P").first.wait_for(timeout=10_000)
     assert time.time() - t_set < 10
     diff = hopper("param", "diff", str(saved), *connect).stdout.splitlines()
+    assert len(diff) == 2, diff  # exactly that change
     assert diff[0].endswith(": 1 differ") and diff[1].startswith("  shove.k_x: 0.03 -> ")
 
     # out of range: the page's input stops at the range's end (the robot side's own clamp,
@@ -61,3 +91,31 @@ def test_the_pilot_sets_a_gain_from_the_page_and_sees_the_robot_apply_it(rig, br
     k_x.press("Enter")
     page.get_by_text("shove.k_x = 0.0872665: applied").wait_for(timeout=10_000)
     assert float(k_x.input_value()) == 0.0872665
+
+    # the station's flight log holds both sets with the robot's answers, and the changes
+    stop_process_tree(rig.station)  # Ctrl-C: the station finishes its log
+    (log,) = logs.glob("*.mcap")
+    messages = list(read_log(log))
+    sets = [m.data for m in messages if m.topic == "params/answered"]
+    changes = [m.data for m in messages if m.topic == "params/event"]
+    holders = {m.data["holder_name"] for m in messages if m.topic == "lease"} - {""}
+    assert [(d["name"], d["requested"], d["status"], d["value"]) for d in sets] == [
+        ("shove.k_x", 0.03, sets[0]["status"], 0.03),
+        ("shove.k_x", 0.0872665, sets[1]["status"], 0.0872665),
+    ]
+    assert {d["status"] for d in sets} <= {"pending", "applied"}  # hopping: mostly pending
+    assert [(d["old"], d["new"]) for d in changes][1:] == [(0.03, 0.0872665)]
+    assert changes[0]["new"] == 0.03 and len(changes) == 2
+    assert len(holders) == 1 and {d["sender"] for d in sets} == holders  # the pilot's page
+    assert {d["by"] for d in changes} == holders
+    rv = review(messages)
+    assert rv.summary["param_sets"] == 2 and rv.summary["param_changes"] == 2
+    lines = [(t, text) for t, kind, text in rv.events if kind == "set"]
+    assert [text.split(" asked by ")[0] for _, text in lines] == [
+        "shove.k_x 0.03",
+        "shove.k_x 0.0872665",
+    ]
+    set_t = [t for t, _ in lines]
+    changed_t = [t for t, kind, _ in rv.events if kind == "param"]
+    assert set_t[0] <= changed_t[0] <= set_t[1] <= changed_t[1]  # each set before its change
+    assert changed_t[0] - set_t[0] < 1.0  # applied at the next flight phase
