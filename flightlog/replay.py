@@ -343,6 +343,8 @@ class Replayer:
         self.bad = 0
         """Log messages that did not rebuild into a catalogue message (skipped)."""
         self._info = replay_info(log)
+        self.params = ParamsInLog.from_log(log.path, log.robot)
+        """The recorded parameters (None: the log has none), answered at the cursor."""
         self._stop = threading.Event()
         self._commands: queue.SimpleQueue[_Pending] = queue.SimpleQueue()
         self._types = {k: _replayed_type(k) for k in log.keys}
@@ -353,8 +355,6 @@ class Replayer:
         self.pilot: str | None = "" if has_lease else None
         """The recorded lease holder's name at the replayed time ("": nobody; None: the log
         has no lease record). A seek keeps it until a recorded LeaseState (2 Hz) says."""
-        self.params = ParamsInLog.from_log(log.path, log.robot)
-        """The recorded parameters (None: the log has none), answered at the cursor."""
         self._status_pub = session.declare_publisher(status_key(log.robot))
         self._pos_ns = log.start_ns  # log time reached (paused: where it stands)
         self._anchor_wall = time.monotonic()

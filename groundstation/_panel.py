@@ -120,7 +120,7 @@ class ClientPanel:
             station.footholds.build_panel(gui, self.id) if station.footholds is not None else None
         )
         if station.params is not None:
-            station.params.build(gui, self.id)
+            station.params.build(gui, self.id, client)
 
     # -- callbacks ------------------------------------------------------------------------
 

@@ -24,6 +24,7 @@ from typing import Any
 
 import viser
 
+from groundstation._params_file import FileControls
 from robot_link import ParamAnswer, ParamChanged, ParamStatus
 
 __all__ = ["ParamsPanel"]
@@ -48,9 +49,15 @@ class _Page:
     """One browser's Parameters folder."""
 
     def __init__(
-        self, gui: viser.GuiApi, folder: viser.GuiFolderHandle, status: viser.GuiMarkdownHandle
+        self,
+        gui: viser.GuiApi,
+        folder: viser.GuiFolderHandle,
+        status: viser.GuiMarkdownHandle,
+        client: viser.ClientHandle | None = None,
     ) -> None:
         self.gui = gui
+        self.client = client
+        self.file: FileControls | None = None
         self.folder = folder
         self.status = status
         self.inputs: dict[str, Any] = {}
@@ -90,13 +97,16 @@ class ParamsPanel:
 
     # -- pages ----------------------------------------------------------------------------
 
-    def build(self, gui: viser.GuiApi, client_id: int) -> None:
-        """The folder of one browser (its inputs come when the robot's list is known)."""
+    def build(
+        self, gui: viser.GuiApi, client_id: int, client: viser.ClientHandle | None = None
+    ) -> None:
+        """The folder of one browser (its inputs come when the robot's list is known);
+        ``client``: the browser, to which Save sends its file."""
         folder = gui.add_folder("Parameters", expand_by_default=False)
         with folder:
             status = gui.add_markdown("Parameters: waiting for the robot's list...")
         with self._lock:
-            self._pages[client_id] = _Page(gui, folder, status)
+            self._pages[client_id] = _Page(gui, folder, status, client)
 
     def forget(self, client_id: int) -> None:
         with self._lock:
@@ -113,6 +123,14 @@ class ParamsPanel:
                 with page.gui.add_folder(group, expand_by_default=group == "shove"):
                     for p in params:
                         page.inputs[p["name"]] = self._add_input(page, client_id, p)
+            page.file = FileControls(
+                page.gui,
+                page.client,
+                robot=self.link.topics.robot,
+                listing=lambda: self.listing,
+                is_pilot=lambda: self._is_pilot(client_id),
+                send=lambda changes: self._send_many(client_id, changes),
+            )
         page.status.content = "Parameters: edit a value to set it (the pilot only)"
         page.built = True
 
@@ -164,6 +182,22 @@ class ParamsPanel:
     def _send(self, client_id: int, name: str, value: float) -> None:
         answer = self.link.set_param(name, value, **self._credentials(client_id))
         self._answers.append((client_id, name, value, answer))
+
+    def _send_many(self, client_id: int, changes: dict[str, float]) -> None:
+        """A loaded file's or a reset's changes, one set after the other (viser's thread)."""
+        with self._lock:
+            page = self._pages.get(client_id)
+        if page is None or not self._is_pilot(client_id):
+            return
+        page.pending.update(changes)
+        names = ", ".join(changes)
+        page.status.content = f"**{names}**: asking {len(changes)} value(s)..."
+
+        def send_all() -> None:
+            for name, value in changes.items():
+                self._send(client_id, name, value)
+
+        threading.Thread(target=send_all, name="param-set", daemon=True).start()
 
     # -- the station's loop ---------------------------------------------------------------
 

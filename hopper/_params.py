@@ -19,6 +19,13 @@ import zenoh
 
 from robot_link import ParamStatus, open_session
 from robot_link.lease_link import LeaseClient, pub_name
+from robot_link.param_file import (
+    ParamFileError,
+    diff_lines,
+    format_param_file,
+    parse_param_file,
+)
+from robot_link.param_file import fmt as _fmt
 from robot_link.params_link import ParamWatch, list_params, set_param
 
 from ._tools import EXIT_BAD_INPUT, _fail, _get_lease, _session_config
@@ -28,35 +35,6 @@ __all__ = ["parse_param_file", "run_param"]
 WAIT_APPLIED_S = 5.0
 """How long ``set`` and ``load`` wait for a pending change to take effect, s."""
 EXIT_REFUSED = 1
-
-
-class ParamFileError(ValueError):
-    """A parameter file line that is not ``name: number``."""
-
-
-def parse_param_file(text: str) -> dict[str, float]:
-    """``name: value`` lines (blank lines and ``#`` comments skipped) -> values."""
-    out: dict[str, float] = {}
-    for n, raw in enumerate(text.splitlines(), 1):
-        line = raw.split("#", 1)[0].strip()
-        if not line:
-            continue
-        name, sep, value = line.partition(":")
-        name, value = name.strip(), value.strip()
-        if not sep or not name or not value:
-            raise ParamFileError(f"line {n}: {raw.strip()!r} is not 'name: value'")
-        if value.lower() in ("true", "false"):
-            out[name] = 1.0 if value.lower() == "true" else 0.0
-            continue
-        try:
-            out[name] = float(value)
-        except ValueError:
-            raise ParamFileError(f"line {n}: {value!r} is not a number") from None
-    return out
-
-
-def _fmt(value: float) -> str:
-    return f"{value:.6g}"
 
 
 def _row(p: dict) -> str:
@@ -118,18 +96,6 @@ def _cmd_get(ctx: _Ctx) -> int:
     return 0
 
 
-def _diff(current: dict[str, dict], wanted: dict[str, float]) -> tuple[list[str], list[str]]:
-    """(lines of the changes, unknown names)."""
-    lines, unknown = [], []
-    for name, value in wanted.items():
-        p = current.get(name)
-        if p is None:
-            unknown.append(name)
-        elif value != p["value"]:
-            lines.append(f"  {name}: {_fmt(p['value'])} -> {_fmt(value)} {p['unit']}".rstrip())
-    return lines, unknown
-
-
 def _read_file(path: str) -> dict[str, float] | int:
     try:
         return parse_param_file(Path(path).read_text())
@@ -142,12 +108,8 @@ def _read_file(path: str) -> dict[str, float] | int:
 def _cmd_save(ctx: _Ctx) -> int:
     if (listing := _listing(ctx)) is None:
         return 1
-    lines = [f"# hopper param save: {ctx.robot}, parameter version {listing['version']}"]
-    for p in listing["params"]:
-        lines.append(f"# {p['doc']} [{p['unit'] or 'switch'}]")
-        lines.append(f"{p['name']}: {p['value']!r}")  # every digit: a load changes nothing
     try:
-        Path(ctx.args.file).write_text("\n".join(lines) + "\n")
+        Path(ctx.args.file).write_text(format_param_file(listing, ctx.robot))
     except OSError as exc:
         return _fail("param", f"cannot write {ctx.args.file}: {exc.strerror or exc}")
     print(f"wrote {len(listing['params'])} parameters to {ctx.args.file}")
@@ -165,7 +127,7 @@ def _file_against_robot(
     if (listing := _listing(ctx)) is None:
         return 1
     current = _by_name(listing)
-    lines, unknown = _diff(current, wanted)
+    lines, unknown = diff_lines(current, wanted)
     print(f"{ctx.args.file} against {ctx.robot}: {len(lines)} {verb}")
     if lines:
         print("\n".join(lines))

@@ -119,3 +119,63 @@ def test_the_pilot_sets_a_gain_from_the_page_and_sees_the_robot_apply_it(recorde
     changed_t = [t for t, kind, _ in rv.events if kind == "param"]
     assert set_t[0] <= changed_t[0] <= set_t[1] <= changed_t[1]  # each set before its change
     assert changed_t[0] - set_t[0] < 1.0  # applied at the next flight phase
+
+
+def test_the_page_saves_loads_and_resets_with_the_diff_shown_before_applying(rig, browser):
+    from robot_link.param_file import parse_param_file
+
+    connect = ("--connect", rig.sim_endpoint)
+    page = open_page(browser, rig.url, pad=False)
+    page.get_by_text("You are the pilot").wait_for(timeout=15_000)
+    page.get_by_text("Parameters", exact=True).click()
+    _number(page, "shove.k_e").wait_for(timeout=15_000)
+
+    def robot(name: str) -> float:
+        got = hopper("param", "get", name, *connect).stdout.split()
+        return float(got[2] if got[0] == "*" else got[1])
+
+    start_e, start_x = robot("shove.k_e"), robot("shove.k_x")
+    with page.expect_download() as download:
+        page.get_by_role("button", name="Save to file").click()
+    saved = Path(download.value.path())
+    assert download.value.suggested_filename == "salto-params.yaml"
+    values = parse_param_file(saved.read_text())
+    assert values["shove.k_e"] == start_e and values["shove.k_x"] == start_x and len(values) > 5
+    assert (
+        hopper("param", "diff", str(saved), *connect).stdout.splitlines()[0].endswith(": 0 differ")
+    )
+
+    k_e = _number(page, "shove.k_e")
+    k_e.fill("0.25")
+    k_e.press("Enter")
+    page.get_by_text("shove.k_e = 0.25: applied at t=").wait_for(timeout=10_000)
+
+    # load the saved file: the diff first, nothing sent until Apply
+    with page.expect_file_chooser() as chooser:
+        page.get_by_role("button", name="Load file").click()
+    chooser.value.set_files(str(saved))
+    page.get_by_text(f"{saved.name} against the robot: 1 change").wait_for(timeout=10_000)
+    assert page.get_by_text(f"shove.k_e: 0.25 -> {start_e:.6g} 1").count() == 1
+    time.sleep(1.0)
+    assert robot("shove.k_e") == 0.25  # shown, not applied
+    page.get_by_role("button", name="Apply", exact=True).click()
+    page.get_by_text(f"shove.k_e = {start_e:.6g}: applied at t=").wait_for(timeout=10_000)
+    assert float(k_e.input_value()) == start_e and robot("shove.k_e") == start_e
+
+    # reset to the start values: the diff, Cancel sends nothing, Apply puts them back
+    k_x = _number(page, "shove.k_x")
+    k_x.fill("0.03")
+    k_x.press("Enter")
+    page.get_by_text("shove.k_x = 0.03: applied at t=").wait_for(timeout=10_000)
+    reset = page.get_by_role("button", name="Reset to start values")
+    reset.click()
+    page.get_by_text("Reset to the start values: 1 change").wait_for(timeout=10_000)
+    assert page.get_by_text(f"shove.k_x: 0.03 -> {start_x:.6g} rad/(m/s)").count() == 1
+    page.get_by_role("button", name="Cancel", exact=True).click()
+    page.get_by_text("Reset to the start values").wait_for(state="detached", timeout=10_000)
+    assert robot("shove.k_x") == 0.03
+    reset.click()
+    page.get_by_role("button", name="Apply", exact=True).click()
+    page.get_by_text(f"shove.k_x = {start_x:.6g}: applied at t=").wait_for(timeout=10_000)
+    changed = hopper("param", "list", "--changed", *connect).stdout.splitlines()
+    assert changed[0].startswith("salto: 0 parameters") and len(changed) == 1
