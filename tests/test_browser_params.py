@@ -6,13 +6,15 @@ change."""
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
-from robot_link import open_session, zenoh_config
+from robot_link import open_session, operator_side_config, zenoh_config
+from robot_link.params_link import list_params
 from tests.fixtures import Rig, Watch, open_page, start_rig
 from tests.helpers import hopper, stop_process_tree
 
@@ -122,6 +124,11 @@ def test_the_pilot_sets_a_gain_from_the_page_and_sees_the_robot_apply_it(recorde
 
 
 def test_the_page_saves_loads_and_resets_with_the_diff_shown_before_applying(rig, browser):
+    with contextlib.ExitStack() as stack:
+        _save_load_reset(rig, browser, stack)
+
+
+def _save_load_reset(rig, browser, stack: contextlib.ExitStack) -> None:
     from robot_link.param_file import parse_param_file
 
     connect = ("--connect", rig.sim_endpoint)
@@ -130,9 +137,12 @@ def test_the_page_saves_loads_and_resets_with_the_diff_shown_before_applying(rig
     page.get_by_text("Parameters", exact=True).click()
     _number(page, "shove.k_e").wait_for(timeout=15_000)
 
+    session = stack.enter_context(open_session(operator_side_config(connect=rig.sim_endpoint)))
+
     def robot(name: str) -> float:
-        got = hopper("param", "get", name, *connect).stdout.split()
-        return float(got[2] if got[0] == "*" else got[1])
+        """The value in force, every digit (the robot's params/list)."""
+        listing = list_params(session, "salto")
+        return next(p["value"] for p in listing["params"] if p["name"] == name)
 
     start_e, start_x = robot("shove.k_e"), robot("shove.k_x")
     with page.expect_download() as download:
