@@ -49,6 +49,7 @@ def test_the_pilot_sets_a_gain_from_the_page_and_sees_the_robot_apply_it(recorde
                                                                          tmp_path):  # fmt: skip
     from flightlog import read_log
     from flightlog.report import review
+    from onboard.parameters import by_name
 
     rig, watch, logs = recorded
     connect = ("--connect", rig.sim_endpoint)
@@ -101,22 +102,26 @@ def test_the_pilot_sets_a_gain_from_the_page_and_sees_the_robot_apply_it(recorde
     sets = [m.data for m in messages if m.topic == "params/answered"]
     changes = [m.data for m in messages if m.topic == "params/event"]
     holders = {m.data["holder_name"] for m in messages if m.topic == "lease"} - {""}
-    assert [(d["name"], d["requested"], d["status"], d["value"]) for d in sets] == [
-        ("shove.k_x", 0.03, sets[0]["status"], 0.03),
-        ("shove.k_x", 0.0872665, sets[1]["status"], 0.0872665),
+    top = by_name()["shove.k_x"].maximum  # the page sent 1; the robot clamped it
+    assert [(d["name"], d["requested"], d["value"], d["clamped"]) for d in sets] == [
+        ("shove.k_x", 0.03, 0.03, False),
+        ("shove.k_x", 1.0, top, True),
     ]
     assert {d["status"] for d in sets} <= {"pending", "applied"}  # hopping: mostly pending
-    assert [(d["old"], d["new"]) for d in changes][1:] == [(0.03, 0.0872665)]
+    assert "clamped to [0, 0.0872665] rad/(m/s)" in sets[1]["reason"]
+    assert [(d["old"], d["new"]) for d in changes][1:] == [(0.03, top)]
     assert changes[0]["new"] == 0.03 and len(changes) == 2
     assert len(holders) == 1 and {d["sender"] for d in sets} == holders  # the pilot's page
     assert {d["by"] for d in changes} == holders
     rv = review(messages)
     assert rv.summary["param_sets"] == 2 and rv.summary["param_changes"] == 2
     lines = [(t, text) for t, kind, text in rv.events if kind == "set"]
-    assert [text.split(" asked by ")[0] for _, text in lines] == [
-        "shove.k_x 0.03",
-        "shove.k_x 0.0872665",
-    ]
+    assert [text.split(" asked by ")[0] for _, text in lines] == ["shove.k_x 0.03", "shove.k_x 1"]
+    assert (
+        lines[1][1]
+        .split(": ", 1)[1]
+        .startswith(f"{sets[1]['status']} 0.0872665, clamped (clamped to")
+    )
     set_t = [t for t, _ in lines]
     changed_t = [t for t, kind, _ in rv.events if kind == "param"]
     assert set_t[0] <= changed_t[0] <= set_t[1] <= changed_t[1]  # each set before its change
