@@ -137,11 +137,14 @@ class ParamDesk:
     def on_request(self, req: ParamSet, arrived: float, query: zenoh.Query) -> None:
         """A ParamSet from the inbox: answer it in the query's reply."""
         answer = self.decide(req)
+        self._answered.put(encode(answered(req, answer)))  # the set first, then its effect
+        if answer.status is ParamStatus.APPLIED:
+            self.apply_due()  # a safe point now: in force before the asker hears "applied"
         query.reply(query.key_expr, encode(answer))
-        self._answered.put(encode(answered(req, answer)))
 
     def decide(self, req: ParamSet) -> ParamAnswer:
-        """The answer to ``req`` (an accepted change is queued for its safe point)."""
+        """The answer to ``req`` (an accepted change is queued for its safe point; APPLIED:
+        the safe point is now, and the caller puts it in force with :meth:`apply_due`)."""
         spec = self.specs.get(req.name)
         now = self._values.get(req.name, 0.0)
 
@@ -176,7 +179,6 @@ class ParamDesk:
                 return answer(ParamStatus.UNCHANGED, now, clamp or "already in force", clamped)
             self._pending[req.name] = (value, req.sender)
         if self.binding.safe_now():
-            self.apply_due()
             return answer(ParamStatus.APPLIED, value, clamp, clamped)
         why = f"takes effect at the {spec.applies.value}"
         return answer(ParamStatus.PENDING, value, f"{clamp}; {why}" if clamp else why, clamped)
