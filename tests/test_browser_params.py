@@ -57,8 +57,7 @@ def test_the_pilot_sets_a_gain_from_the_page_and_sees_the_robot_apply_it(recorde
     assert hopper("param", "save", str(saved), *connect).returncode == 0
     page = open_page(browser, rig.url, pad=False)
     page.get_by_text("You are the pilot").wait_for(timeout=15_000)
-    # smaller: both pages draw WebGL in software, in one browser's GPU process
-    watcher = open_page(browser, rig.url, pad=False, width=640, height=480)
+    watcher = open_page(browser, rig.url, pad=False)
     for p in (page, watcher):
         p.get_by_text("Parameters", exact=True).click()  # the folder starts collapsed
         _number(p, "shove.k_x").wait_for(timeout=15_000)
