@@ -32,6 +32,8 @@ __all__ = ["ParamsPanel"]
 REPLAY_TEXT = "Parameters: none in this recording (a replay)"
 REPLAY_ASK_S = 0.5
 """How often a station in front of a replay asks for the parameters at its cursor, s."""
+REPLAY_SILENT_S = 3.0
+"""No answer from the replay for this long: the folder stops showing its last list, s."""
 NONE_TEXT = (
     "Parameters: the robot side serves none (no answer on params/list: a radio robot or the "
     "reference controller); asked again every 2 s"
@@ -93,6 +95,8 @@ class ParamsPanel:
         """Asks for the list that got no answer so far."""
         self.replay_text: str | None = None
         """A replay: the folder's read-only text for the newest answer (None: no answer)."""
+        self._replay_answered = 0.0
+        """When the replay last answered its list (monotonic s)."""
         link.listeners["param"].append(self._events.append)  # the Zenoh thread: queue only
 
     # -- pages ----------------------------------------------------------------------------
@@ -257,8 +261,12 @@ class ParamsPanel:
 
     def _ask_replay(self) -> None:
         try:
-            listing = self.link.list_params(timeout_s=REPLAY_ASK_S)
-            self.replay_text = replay_text(listing) if listing is not None else None
+            listing = self.link.list_params(timeout_s=1.0)
+            now = time.monotonic()
+            if listing is not None:
+                self.replay_text, self._replay_answered = replay_text(listing), now
+            elif now - self._replay_answered > REPLAY_SILENT_S:  # one late answer: keep it
+                self.replay_text = None
         finally:
             self._asking = False
 
