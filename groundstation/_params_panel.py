@@ -7,6 +7,11 @@ ParamSet from a thread of its own; the page's status line shows the robot's answ
 pending, then applied (from the ParamChanged event), clamped (the input shows the value the
 robot took) or refused with the reason (the input goes back to the value in force). Every
 page follows every change, whoever made it. Watchers see the values, disabled.
+
+In front of a replay (``hopper replay``) the folder is read only: a list of the values in
+force at the replay's cursor, as the replay answers ``params/list`` (asked every
+``REPLAY_ASK_S``), each parameter marked ``*`` when changed since the recorded robot side
+started.
 """
 
 from __future__ import annotations
@@ -19,11 +24,16 @@ from typing import Any
 
 import viser
 
+from groundstation._params_file import FileControls
 from robot_link import ParamAnswer, ParamChanged, ParamStatus
 
 __all__ = ["ParamsPanel"]
 
-REPLAY_TEXT = "Parameters: none live (a replay)"
+REPLAY_TEXT = "Parameters: none in this recording (a replay)"
+REPLAY_ASK_S = 0.5
+"""How often a station in front of a replay asks for the parameters at its cursor, s."""
+REPLAY_SILENT_S = 3.0
+"""No answer from the replay for this long: the folder stops showing its last list, s."""
 NONE_TEXT = (
     "Parameters: the robot side serves none (no answer on params/list: a radio robot or the "
     "reference controller); asked again every 2 s"
@@ -41,9 +51,15 @@ class _Page:
     """One browser's Parameters folder."""
 
     def __init__(
-        self, gui: viser.GuiApi, folder: viser.GuiFolderHandle, status: viser.GuiMarkdownHandle
+        self,
+        gui: viser.GuiApi,
+        folder: viser.GuiFolderHandle,
+        status: viser.GuiMarkdownHandle,
+        client: viser.ClientHandle | None = None,
     ) -> None:
         self.gui = gui
+        self.client = client
+        self.file: FileControls | None = None
         self.folder = folder
         self.status = status
         self.inputs: dict[str, Any] = {}
@@ -77,17 +93,24 @@ class ParamsPanel:
         self._asking = False
         self._unanswered = 0
         """Asks for the list that got no answer so far."""
+        self.replay_text: str | None = None
+        """A replay: the folder's read-only text for the newest answer (None: no answer)."""
+        self._replay_answered = 0.0
+        """When the replay last answered its list (monotonic s)."""
         link.listeners["param"].append(self._events.append)  # the Zenoh thread: queue only
 
     # -- pages ----------------------------------------------------------------------------
 
-    def build(self, gui: viser.GuiApi, client_id: int) -> None:
-        """The folder of one browser (its inputs come when the robot's list is known)."""
+    def build(
+        self, gui: viser.GuiApi, client_id: int, client: viser.ClientHandle | None = None
+    ) -> None:
+        """The folder of one browser (its inputs come when the robot's list is known);
+        ``client``: the browser, to which Save sends its file."""
         folder = gui.add_folder("Parameters", expand_by_default=False)
         with folder:
             status = gui.add_markdown("Parameters: waiting for the robot's list...")
         with self._lock:
-            self._pages[client_id] = _Page(gui, folder, status)
+            self._pages[client_id] = _Page(gui, folder, status, client)
 
     def forget(self, client_id: int) -> None:
         with self._lock:
@@ -104,6 +127,14 @@ class ParamsPanel:
                 with page.gui.add_folder(group, expand_by_default=group == "shove"):
                     for p in params:
                         page.inputs[p["name"]] = self._add_input(page, client_id, p)
+            page.file = FileControls(
+                page.gui,
+                page.client,
+                robot=self.link.topics.robot,
+                listing=lambda: self.listing,
+                is_pilot=lambda: self._is_pilot(client_id),
+                send=lambda changes: self._send_many(client_id, changes),
+            )
         page.status.content = "Parameters: edit a value to set it (the pilot only)"
         page.built = True
 
@@ -156,17 +187,38 @@ class ParamsPanel:
         answer = self.link.set_param(name, value, **self._credentials(client_id))
         self._answers.append((client_id, name, value, answer))
 
+    def _send_many(self, client_id: int, changes: dict[str, float]) -> None:
+        """A loaded file's or a reset's changes, one set after the other (viser's thread)."""
+        with self._lock:
+            page = self._pages.get(client_id)
+        if page is None or not self._is_pilot(client_id):
+            return
+        page.pending.update(changes)
+        names = ", ".join(changes)
+        page.status.content = f"**{names}**: asking {len(changes)} value(s)..."
+
+        def send_all() -> None:
+            for name, value in changes.items():
+                self._send(client_id, name, value)
+
+        threading.Thread(target=send_all, name="param-set", daemon=True).start()
+
     # -- the station's loop ---------------------------------------------------------------
 
     def update(self) -> None:
         """From the station's loop: ask for the list until known, build pages, show answers
         and changes, keep inputs enabled for the pilot only."""
         now = time.monotonic()
-        if self.link.read_only:  # a replay: nothing to tune
+        if self.link.read_only:  # a replay: the values at its cursor, nothing to tune
+            if not self._asking and now >= self._next_ask:
+                self._next_ask = now + REPLAY_ASK_S
+                self._asking = True
+                threading.Thread(target=self._ask_replay, name="param-list", daemon=True).start()
+            text = self.replay_text or REPLAY_TEXT
             with self._lock:
                 for page in self._pages.values():
-                    if page.status.content != REPLAY_TEXT:
-                        page.status.content = REPLAY_TEXT
+                    if page.status.content != text:
+                        page.status.content = text
             return
         if self.listing is None and not self._asking and now >= self._next_ask:
             self._next_ask = now + RETRY_S
@@ -197,11 +249,24 @@ class ParamsPanel:
     def _ask(self) -> None:
         try:
             listing = self.link.list_params()
+            if listing is not None and "replay" in listing:
+                return  # a replay's (its info not read yet): no inputs, the read-only list
             if listing is not None:
                 self._specs = {p["name"]: p for p in listing["params"]}
                 self.listing = listing
             else:
                 self._unanswered += 1
+        finally:
+            self._asking = False
+
+    def _ask_replay(self) -> None:
+        try:
+            listing = self.link.list_params(timeout_s=1.0)
+            now = time.monotonic()
+            if listing is not None:
+                self.replay_text, self._replay_answered = replay_text(listing), now
+            elif now - self._replay_answered > REPLAY_SILENT_S:  # one late answer: keep it
+                self.replay_text = None
         finally:
             self._asking = False
 
@@ -242,3 +307,19 @@ class ParamsPanel:
                     f"**{e.name}** = {_fmt(e.new)}: applied at t={e.t:.3f} s "
                     f"(was {_fmt(e.old)}, by {e.by or 'unnamed'})"
                 )
+
+
+def replay_text(listing: dict) -> str:
+    """The read-only folder of a replay: the values in force at its cursor, by group."""
+    rows = [p for p in listing.get("params", []) if isinstance(p, dict) and "name" in p]
+    n = (listing.get("replay") or {}).get("changes", 0)
+    lines = [
+        f"**At the replay's cursor** (read only): version {listing.get('version', 0)}, "
+        f"{n} recorded change{'s' if n != 1 else ''} so far",
+        "",
+    ]
+    for p in rows:
+        changed = " *" if p.get("value") != p.get("default") else ""
+        unit = f" {p['unit']}" if p.get("unit") else ""
+        lines.append(f"- `{p['name']}{changed}` = {_fmt(float(p.get('value', 0.0)))}{unit}")
+    return "\n".join(lines)
