@@ -23,6 +23,7 @@ from collections.abc import Callable
 from typing import Any
 
 import viser
+import zenoh
 
 from groundstation._params_file import FileControls
 from robot_link import ParamAnswer, ParamChanged, ParamStatus
@@ -248,7 +249,10 @@ class ParamsPanel:
 
     def _ask(self) -> None:
         try:
-            listing = self.link.list_params()
+            try:
+                listing = self.link.list_params()
+            except zenoh.ZError:  # the session closed under the query: the station is stopping
+                return
             if listing is not None and "replay" in listing:
                 return  # a replay's (its info not read yet): no inputs, the read-only list
             if listing is not None:
@@ -261,7 +265,10 @@ class ParamsPanel:
 
     def _ask_replay(self) -> None:
         try:
-            listing = self.link.list_params(timeout_s=1.0)
+            try:
+                listing = self.link.list_params(timeout_s=1.0)
+            except zenoh.ZError:  # the session closed under the query: the station is stopping
+                return
             now = time.monotonic()
             if listing is not None:
                 self.replay_text, self._replay_answered = replay_text(listing), now
