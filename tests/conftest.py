@@ -52,14 +52,10 @@ def _test_drives_a_browser(item: pytest.Item) -> bool:
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Groups for ``pytest -n 3 --dist loadgroup`` (pytest-xdist; three workers on two cores:
-    most tests wait on real time, a robot hopping or a link's timeout, with the CPU mostly idle
-    (tests/test_lease_stations.py, tests/test_link_faults.py: 36 s of CPU each, for 80-160 s
-    of wall time), and the seed sweeps, which do use
-    the CPU, run at a lower priority: tests/helpers.py): each test file runs on one
+    """Groups for ``pytest -n 2 --dist loadgroup`` (pytest-xdist): each test file runs on one
     worker, so its module-scoped robots and stations start once; the tests that drive a
     headless Chromium share one group, so at most one software-rendered page runs at a time
-    while the other workers run the rest (two at once starve a 2-core machine). A file's
+    while the other worker runs the rest (two at once starve a 2-core machine). A file's
     tests that drive no browser form a group of their own beside it (their module-scoped
     fixtures then start once more, on the other worker), so that they do not wait in line
     behind the pages."""
